@@ -1,0 +1,62 @@
+"""Which effects a scene calls for, and the passes that follow from them (SPEC §1 "Effects").
+
+An effect the scene does not call for is not computed at all: the engine builds its list of
+passes once from this frozen set, and no kernel code of an absent pass is compiled (the passes
+are selected with `ti.static`) or launched.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+ALL = ("gravity", "loads", "rods", "plasticity", "damping", "collisions", "walls")
+
+
+def infer_effects(model, requested=None) -> frozenset:
+    """The scene's `effects:` list when given, else what its content calls for."""
+    if requested is not None:
+        eff = set(requested)
+    else:
+        eff = set()
+        if np.any(model.gravity != 0):
+            eff.add("gravity")
+        if model.n_loads:
+            eff.add("loads")
+        if model.n_rods:
+            eff.add("rods")
+            if model.has_yield:
+                eff.add("plasticity")
+            if np.any(model.damping > 0):
+                eff.add("damping")
+        if np.count_nonzero(model.radius > 0) >= 2:
+            eff.add("collisions")
+        if model.walls is not None:
+            eff.add("walls")
+    # plasticity and damping live in the rod pass: without rods there is nothing to yield or damp
+    if "rods" not in eff:
+        eff -= {"plasticity", "damping"}
+    return frozenset(eff)
+
+
+def passes_for(effects: frozenset, integrator: str) -> tuple:
+    """The ordered stages of one step (names as in the engine), for display and tests."""
+    forces = ["clear_forces"]
+    if "gravity" in effects:
+        forces.append("eval_gravity")
+    if "loads" in effects:
+        forces.append("eval_loads")
+    if "rods" in effects:
+        rod = "eval_rod_forces"
+        if "plasticity" in effects:
+            rod += "+plasticity"
+        forces.append(rod)
+        if "damping" in effects:
+            forces.append("eval_rod_damping")
+    forces.append("apply_supports")
+    contacts = []
+    if "collisions" in effects:
+        contacts.append("solve_collisions")
+    if "walls" in effects:
+        contacts.append("solve_walls")
+    if integrator == "verlet":
+        return tuple(["kick_drift"] + contacts + forces + ["kick"])
+    return tuple(forces + [f"integrate_{integrator}"] + contacts)

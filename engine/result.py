@@ -1,0 +1,85 @@
+"""The result file, `fpm-result/1` (SPEC §4)."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+
+import numpy as np
+
+FORMAT = "fpm-result/1"
+YIELD_TOL = 1e-6  # yielded while |F| ≥ (1 − 1e-6)·Fy on that side
+
+
+def yielded(model, rod_force):
+    """(R,) bool: the rod's force sits on a yield limit."""
+    f = np.asarray(rod_force)
+    return ((f >= (1 - YIELD_TOL) * model.yield_tension) & np.isfinite(model.yield_tension)) | \
+           ((-f >= (1 - YIELD_TOL) * model.yield_compression) & np.isfinite(model.yield_compression))
+
+
+def rod_geometry(model, x):
+    d = x[model.rod_nodes[:, 1]] - x[model.rod_nodes[:, 0]]
+    length = np.sqrt((d ** 2).sum(axis=1))
+    return length, (length - model.rest_length) / model.rest_length
+
+
+def _f(v):
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
+    st, x, v = outcome.state, outcome.state.x, outcome.state.v
+    e = outcome.energy
+    res = {
+        "format": FORMAT, "scene": scene_name, "status": outcome.status, "message": outcome.message,
+        "time": outcome.time, "steps": outcome.steps, "dt": settings.dt,
+        "integrator": settings.integrator, "precision": settings.precision,
+        "effects": sorted(settings.effects), "wall_seconds": round(outcome.wall_seconds, 4),
+    }
+    if settings.warnings:
+        res["warnings"] = list(settings.warnings)
+    if not brief:
+        react = outcome.derived["reaction"]
+        react = np.where(model.support, react, 0.0)
+        res["particles"] = {
+            pid: {"pos": [_f(x[i, 0]), _f(x[i, 1])], "vel": [_f(v[i, 0]), _f(v[i, 1])],
+                  "displacement": [_f(x[i, 0] - model.x0[i, 0]), _f(x[i, 1] - model.x0[i, 1])],
+                  "reaction": [_f(react[i, 0]) + 0.0, _f(react[i, 1]) + 0.0]}
+            for i, pid in enumerate(model.particle_ids)}
+        length, strain = rod_geometry(model, x)
+        force = outcome.derived["rod_force"]
+        yl = yielded(model, force)
+        res["rods"] = {
+            rid: {"force": _f(force[j]), "strain": _f(strain[j]), "plastic_strain": _f(st.eps_p[j]),
+                  "yielded": bool(yl[j]), "length": _f(length[j])}
+            for j, rid in enumerate(model.rod_ids)}
+    else:
+        res["particles"], res["rods"] = {}, {}
+        res["summary"] = {"particles": model.n_particles, "rods": model.n_rods,
+                          "max_displacement": e["max_displacement"]}
+    res["energy"] = {"kinetic": e["kinetic"], "strain": e["strain"],
+                     "work_external": e["work_loads"] - e["gravity_potential"],
+                     "dissipated_damping": e["dissipated_damping"],
+                     "dissipated_plastic": e["dissipated_plastic"]}
+    return res
+
+
+def write_atomic(path, text):
+    """Write via a temporary file in the same folder and rename: never a half-written file."""
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".fpm-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def dumps(res) -> str:
+    return json.dumps(res, indent=1, allow_nan=False)

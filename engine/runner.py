@@ -1,0 +1,172 @@
+"""Run control: duration, `stop: equilibrium`, history, progress, divergence (SPEC §1).
+
+The simulation advances in chunks of steps (one launch each on the fused layout). After every
+chunk the ledger is checked: a non-finite state brings back the state saved at the chunk's start
+(the last finite one) and stops with status `diverged`; so does a mechanical energy above ten
+times the energy supplied (initial energy + external work).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import stability
+from .effects import infer_effects
+from .model import Model, State, build_model
+from .simulation import Simulation
+
+ENERGY_FACTOR = 10.0     # SPEC: mechanical energy above ten times the energy supplied → diverged
+CHUNK_SECONDS = 0.05     # wall time per chunk between checks
+
+
+@dataclass
+class RunSettings:
+    dt: float
+    integrator: str
+    precision: str
+    duration: float
+    stop_equilibrium: bool
+    tolerance: float
+    effects: frozenset
+    layout: str = "auto"
+    warnings: list = field(default_factory=list)
+
+
+@dataclass
+class Outcome:
+    status: str                 # completed | equilibrium | diverged
+    message: str
+    steps: int
+    time: float
+    wall_seconds: float
+    state: State
+    energy: dict
+    derived: dict
+    history: list               # rows: [t, probe values...]
+    history_header: list
+
+
+def settings_for(scene, model=None, dt=None, integrator=None, precision=None, duration=None,
+                 layout="auto") -> RunSettings:
+    """The run's settings: the scene's, with command-line overrides (None = keep)."""
+    model = model or build_model(scene)
+    effects = infer_effects(model, scene.effects)
+    duration = float(duration if duration is not None else scene.duration)
+    dt_req = dt if dt is not None else scene.dt
+    warnings = []
+    if dt_req == "auto" or dt_req is None:
+        dt_val = stability.auto_dt(model, effects, duration)
+    else:
+        dt_val = float(dt_req)
+        w = stability.dt_warning(model, effects, dt_val)
+        if w:
+            warnings.append(w)
+    return RunSettings(dt=dt_val, integrator=integrator or scene.integrator,
+                       precision=precision or scene.precision, duration=duration,
+                       stop_equilibrium=scene.stop == "equilibrium", tolerance=scene.tolerance,
+                       effects=effects, layout=layout, warnings=warnings)
+
+
+def make_simulation(model: Model, st: RunSettings, capacity=None) -> Simulation:
+    sim = Simulation(model, effects=st.effects, integrator=st.integrator, precision=st.precision,
+                     dt=st.dt, stop_equilibrium=st.stop_equilibrium, layout=st.layout,
+                     capacity=capacity)
+    scale = model.load_scale()
+    sim.set_equilibrium_threshold(st.tolerance * (scale if scale > 0 else 1.0))
+    return sim
+
+
+def probe_header(probes):
+    cols = ["time"]
+    for p in probes:
+        if p["kind"] == "node":
+            cols += [f"{p['id']}.{p['quantity']}.x", f"{p['id']}.{p['quantity']}.y"]
+        else:
+            cols.append(f"{p['id']}.{p['quantity']}")
+    return cols
+
+
+def probe_row(model, state, derived, probes):
+    row = [state.t]
+    for p in probes:
+        i, q = p["index"], p["quantity"]
+        if p["kind"] == "node":
+            val = {"displacement": state.x[i] - model.x0[i], "position": state.x[i],
+                   "velocity": state.v[i], "reaction": derived["reaction"][i]}[q]
+            row += [float(val[0]), float(val[1])]
+        else:
+            a, b = model.rod_nodes[i]
+            L = float(np.hypot(*(state.x[b] - state.x[a])))
+            eps = (L - model.rest_length[i]) / model.rest_length[i]
+            row.append({"force": float(derived["rod_force"][i]), "strain": eps,
+                        "plastic_strain": float(state.eps_p[i]), "length": L}[q])
+    return row
+
+
+def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=None) -> Outcome:
+    """Advance `sim` for the settings' duration (or to equilibrium / divergence)."""
+    model = sim.model
+    total = max(1, math.ceil(st.duration / st.dt * (1 - 1e-12)))
+    t_start = time.perf_counter()
+    sim.prime()
+    e0 = sim.measure()
+    energy0 = e0["kinetic"] + e0["strain"]
+    history, header = [], probe_header(probes) if probes else []
+
+    def record():
+        sim.refresh()
+        history.append(probe_row(model, sim.get_state(), sim.derived(), probes))
+
+    if probes:
+        record()
+    done, chunk = 0, 16
+    status, message = "completed", ""
+    last_report = 0.0
+    while done < total:
+        n = min(chunk, total - done)
+        if probes:
+            n = min(n, history_every - done % history_every)
+        saved = sim.get_state()
+        t0 = time.perf_counter()
+        took = sim.advance(n)
+        wall = time.perf_counter() - t0
+        done += took
+        e = sim.measure()
+        mech = e["kinetic"] + e["strain"]
+        supplied = energy0 + e["work_loads"] - e["gravity_potential"]
+        finite = all(math.isfinite(v) for v in (mech, e["max_displacement"], supplied))
+        if not finite:
+            sim.set_state(saved)
+            done -= took
+            status = "diverged"
+            message = stability.diagnose(model, st.effects, st.dt, st.integrator, None,
+                                         f"the state became non-finite near t = {sim.t + took * st.dt:.4g} s")
+            break
+        if mech > ENERGY_FACTOR * max(supplied, 0.0) + 1e-12:
+            status = "diverged"
+            message = stability.diagnose(model, st.effects, st.dt, st.integrator, sim.get_state(),
+                                         f"mechanical energy {mech:.3g} J exceeds {ENERGY_FACTOR:g}× the "
+                                         f"energy supplied ({supplied:.3g} J) at t = {sim.t:.4g} s")
+            break
+        if probes and done % history_every == 0:
+            record()
+        if sim.reached_equilibrium:
+            status = "equilibrium"
+            break
+        if wall < CHUNK_SECONDS / 2 and chunk < 1 << 20:
+            chunk *= 2
+        elif wall > CHUNK_SECONDS * 2 and chunk > 1:
+            chunk //= 2
+        if progress and time.perf_counter() - last_report > 0.2:
+            progress(done / total, sim.t)
+            last_report = time.perf_counter()
+    if progress:
+        progress(1.0, sim.t)
+    sim.refresh()
+    energy = sim.measure()
+    return Outcome(status=status, message=message, steps=done, time=sim.t,
+                   wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
+                   energy=energy, derived=sim.derived(), history=history, history_header=header)

@@ -1,0 +1,555 @@
+"""Load and validate an `fpm-scene/1` YAML file (SPEC §2).
+
+Everything is checked before anything runs. A problem raises `SceneError` whose text is one line:
+``<file>: <place>: <what is wrong>``, e.g. ``truss.yaml: rods[3].nodes[1]: unknown particle 'E'``.
+
+The result is a `Scene`: plain Python/NumPy data (ids, positions, per-rod properties already
+resolved from materials and overrides). The builder in `model.py` turns it into a `Model`.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+import yaml
+
+FORMAT = "fpm-scene/1"
+INTEGRATORS = ("taylor2", "verlet", "euler")
+PRECISIONS = ("f64", "f32")
+EFFECTS = ("gravity", "loads", "rods", "plasticity", "damping", "collisions", "walls")
+ROD_PROPS = ("EA", "yield_tension", "yield_compression", "damping", "mass_per_length", "mass",
+             "rest_length")
+NODE_QUANTITIES = ("displacement", "position", "velocity", "reaction")
+ROD_QUANTITIES = ("force", "strain", "plastic_strain", "length")
+
+# YAML 1.2 core-schema floats. PyYAML (YAML 1.1) reads `2.0e8` and `1e5` as strings; numeric
+# fields accept such strings when they match this pattern, so `EA: 2.0e8` is a number.
+_FLOAT12 = re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$")
+
+
+class SceneError(ValueError):
+    """A scene that cannot run; str() is the one-line message for the user."""
+
+
+@dataclass
+class Scene:
+    """A validated scene. Arrays are NumPy, SI units; index order = particle/rod order."""
+    path: str
+    name: str
+    description: str
+    dt: object                      # "auto" or float [s]
+    integrator: str
+    precision: str
+    duration: float                 # [s]
+    stop: str | None                # None or "equilibrium"
+    tolerance: float
+    mode: str                       # "dynamic" | "static"
+    effects: tuple | None           # names given by the scene, or None (inferred)
+    gravity: tuple | None           # (gx, gy) [m/s²]
+    particle_ids: list
+    particle_pos: np.ndarray        # (N, 2) [m]
+    particle_vel: np.ndarray        # (N, 2) [m/s]
+    particle_mass: np.ndarray       # (N,) own mass [kg], before the rods' halves are added
+    particle_radius: np.ndarray     # (N,) [m], 0 = no collisions
+    particle_support: np.ndarray    # (N, 2) bool, True = component restrained
+    rod_ids: list
+    rod_nodes: np.ndarray           # (R, 2) int, particle indices
+    rod_EA: np.ndarray              # (R,) [N]
+    rod_yield_tension: np.ndarray   # (R,) [N], inf = elastic
+    rod_yield_compression: np.ndarray  # (R,) [N], inf = elastic
+    rod_damping: np.ndarray         # (R,) [N s/m]
+    rod_mass: np.ndarray            # (R,) [kg] (explicit mass, or mass_per_length × rest length)
+    rod_rest_length: np.ndarray     # (R,) [m]
+    loads: list                     # dicts: node (index), force (fx, fy) [N], ramp [s] | None, schedule [(t, factor)] | None
+    restitution: float              # particle–particle coefficient of restitution
+    walls: dict | None              # {"box": (x0, y0, x1, y1) | None, "ground": y | None, "restitution": e}
+    history_every: int
+    probes: list                    # dicts: kind ("node"|"rod"), index, id, quantity
+    view: dict = field(default_factory=dict)
+    materials: dict = field(default_factory=dict)
+    raw: dict = field(default_factory=dict)  # the parsed YAML (for saving edits back)
+
+    @property
+    def particle_index(self):
+        return {pid: i for i, pid in enumerate(self.particle_ids)}
+
+    @property
+    def rod_index(self):
+        return {rid: i for i, rid in enumerate(self.rod_ids)}
+
+
+class _Ctx:
+    """Error reporting with the file name and a place path."""
+
+    def __init__(self, path):
+        self.file = os.path.basename(path) if path else "<scene>"
+
+    def fail(self, place, msg):
+        raise SceneError(f"{self.file}: {place}: {msg}" if place else f"{self.file}: {msg}")
+
+    # -- typed readers -------------------------------------------------------------------------
+    def mapping(self, v, place):
+        if not isinstance(v, dict):
+            self.fail(place, f"expected a mapping (key: value), got {_kind(v)}")
+        return v
+
+    def keys(self, d, place, allowed, required=()):
+        for k in d:
+            if not isinstance(k, str) or k not in allowed:
+                close = [a for a in allowed if isinstance(k, str) and _similar(k, a)]
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                self.fail(_join(place, str(k)), f"unknown key '{k}'{hint}; allowed: {', '.join(allowed)}")
+        for k in required:
+            if k not in d:
+                self.fail(place, f"missing required key '{k}'")
+
+    def number(self, v, place, positive=False, nonneg=False):
+        if isinstance(v, str) and _FLOAT12.match(v.strip()):
+            v = float(v)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self.fail(place, f"expected a number, got {_kind(v)}")
+        v = float(v)
+        if not math.isfinite(v):
+            self.fail(place, f"must be a finite number, got {v}")
+        if positive and v <= 0:
+            self.fail(place, f"must be positive, got {v:g}")
+        if nonneg and v < 0:
+            self.fail(place, f"must not be negative, got {v:g}")
+        return v
+
+    def integer(self, v, place, minimum=None):
+        if isinstance(v, bool) or not isinstance(v, int):
+            if isinstance(v, float) and v.is_integer():
+                v = int(v)
+            else:
+                self.fail(place, f"expected a whole number, got {_kind(v)}")
+        if minimum is not None and v < minimum:
+            self.fail(place, f"must be at least {minimum}, got {v}")
+        return v
+
+    def vec2(self, v, place):
+        if not isinstance(v, (list, tuple)) or len(v) != 2:
+            self.fail(place, f"expected a pair [x, y], got {_kind(v)}")
+        return (self.number(v[0], f"{place}[0]"), self.number(v[1], f"{place}[1]"))
+
+    def string(self, v, place, choices=None):
+        if not isinstance(v, str):
+            self.fail(place, f"expected text, got {_kind(v)}")
+        if choices is not None and v not in choices:
+            self.fail(place, f"'{v}' is not one of: {', '.join(choices)}")
+        return v
+
+    def ident(self, v, place):
+        if isinstance(v, bool) or not isinstance(v, (str, int)):
+            self.fail(place, f"an id must be text, got {_kind(v)}")
+        v = str(v)
+        if not v or any(c in v for c in "\n\r"):
+            self.fail(place, "an id must be a non-empty single-line text")
+        return v
+
+    def seq(self, v, place):
+        if v is None:
+            return []
+        if not isinstance(v, list):
+            self.fail(place, f"expected a list, got {_kind(v)}")
+        return v
+
+
+def _kind(v):
+    if v is None:
+        return "nothing (null)"
+    if isinstance(v, bool):
+        return f"a boolean ({v})"
+    if isinstance(v, str):
+        return f"text '{v[:40]}'"
+    if isinstance(v, dict):
+        return "a mapping"
+    if isinstance(v, list):
+        return f"a list of {len(v)}"
+    return f"{type(v).__name__} {v!r}"[:60]
+
+
+def _join(place, key):
+    return f"{place}.{key}" if place else key
+
+
+def _similar(a, b):
+    """Cheap typo detector: same letters give or take one (for 'did you mean')."""
+    a, b = a.lower(), b.lower()
+    if abs(len(a) - len(b)) > 1 or a == b:
+        return False
+    i = 0
+    while i < min(len(a), len(b)) and a[i] == b[i]:
+        i += 1
+    return a[i + 1:] == b[i:] or a[i:] == b[i + 1:] or a[i + 1:] == b[i + 1:]
+
+
+TOP_KEYS = ("format", "name", "description", "simulation", "effects", "gravity", "materials",
+            "particles", "rods", "loads", "collisions", "walls", "history", "view", "arrays")
+SIM_KEYS = ("dt", "integrator", "precision", "duration", "stop", "tolerance", "mode")
+PARTICLE_KEYS = ("id", "pos", "vel", "mass", "radius", "support")
+ROD_KEYS = ("id", "nodes", "material") + ROD_PROPS
+MATERIAL_KEYS = tuple(k for k in ROD_PROPS if k != "rest_length")
+LOAD_KEYS = ("node", "force", "ramp", "schedule")
+VIEW_KEYS = ("scale", "force_unit", "labels", "ghost", "title", "size", "fps", "frames")
+
+
+def load_scene(path, text=None) -> Scene:
+    """Read and validate a scene file. Raises SceneError (one line) on any problem."""
+    ctx = _Ctx(path)
+    if text is None:
+        try:
+            with open(path, "rb") as fh:
+                data = fh.read()
+        except OSError as e:
+            ctx.fail("", f"cannot read the file ({e.strerror})")
+        if b"\0" in data:
+            ctx.fail("", "not a text file (binary data); expected a YAML scene")
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            ctx.fail("", "not UTF-8 text; expected a YAML scene")
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        ctx.fail(where, f"not valid YAML: {problem}")
+    return parse_scene(doc, path, ctx)
+
+
+def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
+    ctx = ctx or _Ctx(path)
+    ctx.mapping(doc, "")
+    ctx.keys(doc, "", TOP_KEYS, required=("format",))
+    if doc.get("format") != FORMAT:
+        ctx.fail("format", f"expected '{FORMAT}', got {_kind(doc.get('format'))}")
+    name = doc.get("name", os.path.splitext(os.path.basename(path))[0] if path else "scene")
+    name = ctx.string(name, "name") if not isinstance(name, (int, float)) else str(name)
+    description = ctx.string(doc.get("description", "") or "", "description")
+
+    # -- simulation ----------------------------------------------------------------------------
+    sim = ctx.mapping(doc.get("simulation") or {}, "simulation")
+    ctx.keys(sim, "simulation", SIM_KEYS)
+    dt = sim.get("dt", "auto")
+    if dt != "auto":
+        dt = ctx.number(dt, "simulation.dt", positive=True)
+    integrator = ctx.string(sim.get("integrator", "verlet"), "simulation.integrator", INTEGRATORS)
+    precision = ctx.string(sim.get("precision", "f64"), "simulation.precision", PRECISIONS)
+    duration = ctx.number(sim.get("duration", 1.0), "simulation.duration", positive=True)
+    stop = sim.get("stop")
+    if stop is not None:
+        stop = ctx.string(stop, "simulation.stop", ("equilibrium", "duration"))
+        stop = None if stop == "duration" else stop
+    tolerance = ctx.number(sim.get("tolerance", 1e-6), "simulation.tolerance", positive=True)
+    mode = ctx.string(sim.get("mode", "dynamic"), "simulation.mode", ("dynamic", "static"))
+
+    effects = doc.get("effects")
+    if effects is not None:
+        effects = ctx.seq(effects, "effects")
+        for k, e in enumerate(effects):
+            ctx.string(e, f"effects[{k}]", EFFECTS)
+        effects = tuple(sorted(set(effects)))
+    gravity = doc.get("gravity")
+    if gravity is not None:
+        gravity = ctx.vec2(gravity, "gravity")
+
+    # -- materials ----------------------------------------------------------------------------
+    materials = ctx.mapping(doc.get("materials") or {}, "materials")
+    mats = {}
+    for mname, m in materials.items():
+        place = f"materials.{mname}"
+        ctx.mapping(m, place)
+        ctx.keys(m, place, MATERIAL_KEYS)
+        mats[str(mname)] = {k: _rod_prop(ctx, k, v, f"{place}.{k}") for k, v in m.items()}
+
+    # -- large models from arrays -------------------------------------------------------------
+    arr = _load_arrays(ctx, doc.get("arrays"), path, list(mats))
+
+    # -- particles ----------------------------------------------------------------------------
+    plist = ctx.seq(doc.get("particles"), "particles")
+    n0 = len(arr["pos"])
+    n = n0 + len(plist)
+    ids = [f"p{i}" for i in range(n0)]
+    pos = np.zeros((n, 2)); vel = np.zeros((n, 2)); mass = np.zeros(n); rad = np.zeros(n)
+    sup = np.zeros((n, 2), bool)
+    if n0:
+        pos[:n0] = arr["pos"]; vel[:n0] = arr["vel"]; mass[:n0] = arr["mass"]
+        rad[:n0] = arr["radius"]; sup[:n0] = arr["support"]
+    seen = set(ids)
+    for k, p in enumerate(plist):
+        place = f"particles[{k}]"
+        ctx.mapping(p, place)
+        ctx.keys(p, place, PARTICLE_KEYS, required=("id", "pos"))
+        pid = ctx.ident(p["id"], f"{place}.id")
+        if pid in seen:
+            ctx.fail(f"{place}.id", f"duplicate particle id '{pid}'")
+        seen.add(pid)
+        i = n0 + k
+        ids.append(pid)
+        pos[i] = ctx.vec2(p["pos"], f"{place}.pos")
+        if "vel" in p:
+            vel[i] = ctx.vec2(p["vel"], f"{place}.vel")
+        if "mass" in p:
+            mass[i] = ctx.number(p["mass"], f"{place}.mass", nonneg=True)
+        if "radius" in p:
+            rad[i] = ctx.number(p["radius"], f"{place}.radius", nonneg=True)
+        if "support" in p:
+            sup[i] = _support(ctx, p["support"], f"{place}.support")
+    pindex = {pid: i for i, pid in enumerate(ids)}
+
+    # -- rods ---------------------------------------------------------------------------------
+    rlist = ctx.seq(doc.get("rods"), "rods")
+    r0 = len(arr["rod_nodes"])
+    nr = r0 + len(rlist)
+    rod_ids = [f"r{j}" for j in range(r0)]
+    nodes = np.zeros((nr, 2), np.int64)
+    props = {k: np.full(nr, np.nan) for k in ROD_PROPS}
+    if r0:
+        nodes[:r0] = arr["rod_nodes"]
+        mat_names = list(mats)
+        for j_mat, mname in enumerate(mat_names):
+            sel = arr["rod_material"] == j_mat
+            for k, v in mats[mname].items():
+                props[k][:r0][sel] = v
+    rseen = set(rod_ids)
+    for k, r in enumerate(rlist):
+        place = f"rods[{k}]"
+        ctx.mapping(r, place)
+        ctx.keys(r, place, ROD_KEYS, required=("nodes",))
+        rid = ctx.ident(r.get("id", f"rod{k}"), f"{place}.id")
+        if rid in rseen:
+            ctx.fail(f"{place}.id", f"duplicate rod id '{rid}'")
+        rseen.add(rid)
+        rod_ids.append(rid)
+        j = r0 + k
+        nd = r["nodes"]
+        if not isinstance(nd, list) or len(nd) != 2:
+            ctx.fail(f"{place}.nodes", f"expected two particle ids [A, B], got {_kind(nd)}")
+        for e in (0, 1):
+            nid = ctx.ident(nd[e], f"{place}.nodes[{e}]")
+            if nid not in pindex:
+                ctx.fail(f"{place}.nodes[{e}]", f"unknown particle '{nid}'")
+            nodes[j, e] = pindex[nid]
+        if nodes[j, 0] == nodes[j, 1]:
+            ctx.fail(f"{place}.nodes", f"rod '{rid}' joins particle '{ids[nodes[j, 0]]}' to itself")
+        if "material" in r:
+            mname = ctx.ident(r["material"], f"{place}.material")
+            if mname not in mats:
+                ctx.fail(f"{place}.material", f"unknown material '{mname}'"
+                         + (f"; defined: {', '.join(mats)}" if mats else "; no materials defined"))
+            for key, v in mats[mname].items():
+                props[key][j] = v
+        for key in ROD_PROPS:
+            if key in r:
+                props[key][j] = _rod_prop(ctx, key, r[key], f"{place}.{key}")
+
+    # Defaults and per-rod checks (vectorised for large models).
+    geo = np.linalg.norm(pos[nodes[:, 1]] - pos[nodes[:, 0]], axis=1) if nr else np.zeros(0)
+    rest = np.where(np.isnan(props["rest_length"]), geo, props["rest_length"])
+    for j in np.flatnonzero(~(rest > 0)):
+        ctx.fail(f"rods[{j - r0}]" if j >= r0 else f"arrays.rod_nodes[{j}]",
+                 f"rod '{rod_ids[j]}' has zero length (both ends at {tuple(pos[nodes[j, 0]])})")
+    ea = props["EA"]
+    for j in np.flatnonzero(~(ea > 0)):
+        place = f"rods[{j - r0}]" if j >= r0 else f"arrays (rod '{rod_ids[j]}')"
+        ctx.fail(f"{place}.EA", f"rod '{rod_ids[j]}' needs a positive axial stiffness EA [N]"
+                 + ("" if np.isnan(ea[j]) else f", got {ea[j]:g}"))
+    mpl = np.nan_to_num(props["mass_per_length"], nan=0.0)
+    rod_mass = np.where(np.isnan(props["mass"]), mpl * rest, props["mass"])
+    fyt = np.where(np.isnan(props["yield_tension"]), np.inf, props["yield_tension"])
+    fyc = np.where(np.isnan(props["yield_compression"]), np.inf, props["yield_compression"])
+    damping = np.nan_to_num(props["damping"], nan=0.0)
+
+    # -- loads --------------------------------------------------------------------------------
+    loads = []
+    for k, ld in enumerate(ctx.seq(doc.get("loads"), "loads")):
+        place = f"loads[{k}]"
+        ctx.mapping(ld, place)
+        ctx.keys(ld, place, LOAD_KEYS, required=("node", "force"))
+        nid = ctx.ident(ld["node"], f"{place}.node")
+        if nid not in pindex:
+            ctx.fail(f"{place}.node", f"unknown particle '{nid}'")
+        item = {"node": pindex[nid], "force": ctx.vec2(ld["force"], f"{place}.force"),
+                "ramp": None, "schedule": None}
+        if "ramp" in ld and "schedule" in ld:
+            ctx.fail(place, "give either 'ramp' or 'schedule', not both")
+        if "ramp" in ld:
+            item["ramp"] = ctx.number(ld["ramp"], f"{place}.ramp", positive=True)
+        if "schedule" in ld:
+            sch = ctx.seq(ld["schedule"], f"{place}.schedule")
+            if not sch:
+                ctx.fail(f"{place}.schedule", "needs at least one [time, factor] pair")
+            pts = [ctx.vec2(s, f"{place}.schedule[{q}]") for q, s in enumerate(sch)]
+            for q in range(1, len(pts)):
+                if pts[q][0] < pts[q - 1][0]:
+                    ctx.fail(f"{place}.schedule[{q}]", "times must not decrease")
+            item["schedule"] = pts
+        loads.append(item)
+
+    # -- collisions, walls --------------------------------------------------------------------
+    col = ctx.mapping(doc.get("collisions") or {}, "collisions")
+    ctx.keys(col, "collisions", ("restitution",))
+    restitution = ctx.number(col.get("restitution", 1.0), "collisions.restitution", nonneg=True)
+    if restitution > 1:
+        ctx.fail("collisions.restitution", f"must be between 0 and 1, got {restitution:g}")
+    walls = None
+    if doc.get("walls") is not None:
+        w = ctx.mapping(doc["walls"], "walls")
+        ctx.keys(w, "walls", ("box", "ground", "restitution"))
+        box = None
+        if "box" in w:
+            b = w["box"]
+            if not isinstance(b, list) or len(b) != 4:
+                ctx.fail("walls.box", f"expected [xmin, ymin, xmax, ymax], got {_kind(b)}")
+            box = tuple(ctx.number(b[q], f"walls.box[{q}]") for q in range(4))
+            if box[2] <= box[0] or box[3] <= box[1]:
+                ctx.fail("walls.box", "needs xmax > xmin and ymax > ymin")
+        ground = ctx.number(w["ground"], "walls.ground") if "ground" in w else None
+        e = ctx.number(w.get("restitution", 1.0), "walls.restitution", nonneg=True)
+        if e > 1:
+            ctx.fail("walls.restitution", f"must be between 0 and 1, got {e:g}")
+        if box is None and ground is None:
+            ctx.fail("walls", "give a 'box' [xmin, ymin, xmax, ymax] or a 'ground' height")
+        walls = {"box": box, "ground": ground, "restitution": e}
+
+    # -- history, view ------------------------------------------------------------------------
+    hist = ctx.mapping(doc.get("history") or {}, "history")
+    ctx.keys(hist, "history", ("every", "probes"))
+    every = ctx.integer(hist.get("every", 100), "history.every", minimum=1)
+    rindex = {rid: j for j, rid in enumerate(rod_ids)}
+    probes = []
+    for k, pr in enumerate(ctx.seq(hist.get("probes"), "history.probes")):
+        place = f"history.probes[{k}]"
+        ctx.mapping(pr, place)
+        ctx.keys(pr, place, ("node", "rod", "quantity"), required=("quantity",))
+        if ("node" in pr) == ("rod" in pr):
+            ctx.fail(place, "name exactly one of 'node' or 'rod'")
+        if "node" in pr:
+            nid = ctx.ident(pr["node"], f"{place}.node")
+            if nid not in pindex:
+                ctx.fail(f"{place}.node", f"unknown particle '{nid}'")
+            q = ctx.string(pr["quantity"], f"{place}.quantity", NODE_QUANTITIES)
+            probes.append({"kind": "node", "index": pindex[nid], "id": nid, "quantity": q})
+        else:
+            rid = ctx.ident(pr["rod"], f"{place}.rod")
+            if rid not in rindex:
+                ctx.fail(f"{place}.rod", f"unknown rod '{rid}'")
+            q = ctx.string(pr["quantity"], f"{place}.quantity", ROD_QUANTITIES)
+            probes.append({"kind": "rod", "index": rindex[rid], "id": rid, "quantity": q})
+    view = ctx.mapping(doc.get("view") or {}, "view")
+    ctx.keys(view, "view", VIEW_KEYS)
+    if "scale" in view:
+        view = dict(view, scale=ctx.number(view["scale"], "view.scale", positive=True))
+    if "force_unit" in view:
+        ctx.string(view["force_unit"], "view.force_unit", ("N", "kN", "MN"))
+
+    # -- physical consistency -----------------------------------------------------------------
+    total = mass.copy()
+    if nr:
+        np.add.at(total, nodes[:, 0], 0.5 * rod_mass)
+        np.add.at(total, nodes[:, 1], 0.5 * rod_mass)
+    for i in np.flatnonzero((total <= 0) & ~sup.all(axis=1)):
+        place = f"particles[{i - n0}]" if i >= n0 else "arrays.particle_mass"
+        ctx.fail(place, f"particle '{ids[i]}' has no mass (give it 'mass' or its rods "
+                 "'mass_per_length') and is not fully supported")
+
+    return Scene(path=path, name=name, description=description, dt=dt, integrator=integrator,
+                 precision=precision, duration=duration, stop=stop, tolerance=tolerance, mode=mode,
+                 effects=effects, gravity=gravity, particle_ids=ids, particle_pos=pos,
+                 particle_vel=vel, particle_mass=mass, particle_radius=rad, particle_support=sup,
+                 rod_ids=rod_ids, rod_nodes=nodes, rod_EA=ea, rod_yield_tension=fyt,
+                 rod_yield_compression=fyc, rod_damping=damping, rod_mass=rod_mass,
+                 rod_rest_length=rest, loads=loads, restitution=restitution, walls=walls,
+                 history_every=every, probes=probes, view=view, materials=mats, raw=doc)
+
+
+def _rod_prop(ctx, key, v, place):
+    if key in ("yield_tension", "yield_compression"):
+        return ctx.number(v, place, positive=True)
+    if key == "EA":
+        return ctx.number(v, place, positive=True)
+    if key == "rest_length":
+        return ctx.number(v, place, positive=True)
+    return ctx.number(v, place, nonneg=True)
+
+
+def _support(ctx, v, place):
+    if v in (None, False, [], "none"):
+        return (False, False)
+    if v in ("pin", "xy", True):
+        return (True, True)
+    if isinstance(v, str):
+        v = [v]
+    if not isinstance(v, list):
+        ctx.fail(place, f"expected a list of restrained components like [x, y], got {_kind(v)}")
+    out = [False, False]
+    for k, c in enumerate(v):
+        c = ctx.string(c, f"{place}[{k}]", ("x", "y"))
+        out["xy".index(c)] = True
+    return tuple(out)
+
+
+def _load_arrays(ctx, spec, path, material_names):
+    empty = {"pos": np.zeros((0, 2)), "rod_nodes": np.zeros((0, 2), np.int64)}
+    if spec is None:
+        return empty
+    name = ctx.string(spec, "arrays")
+    full = os.path.join(os.path.dirname(os.path.abspath(path)), name) if path else name
+    try:
+        z = np.load(full, allow_pickle=False)
+    except (OSError, ValueError) as e:
+        ctx.fail("arrays", f"cannot read '{name}' as a NumPy .npz file ({str(e).splitlines()[0]})")
+    allowed = ("particle_pos", "particle_vel", "particle_mass", "particle_radius",
+               "particle_support", "rod_nodes", "rod_material")
+    for k in z.files:
+        if k not in allowed:
+            ctx.fail(f"arrays.{k}", f"unknown array '{k}'; allowed: {', '.join(allowed)}")
+    if "particle_pos" not in z.files:
+        ctx.fail("arrays", f"'{name}' has no 'particle_pos' (N, 2) array")
+
+    def get(key, shape, dtype, default):
+        if key not in z.files:
+            return default
+        a = z[key]
+        if a.shape != shape:
+            ctx.fail(f"arrays.{key}", f"expected shape {shape}, got {a.shape}")
+        if dtype is bool:
+            return a.astype(bool)
+        if not np.issubdtype(a.dtype, np.number):
+            ctx.fail(f"arrays.{key}", f"expected numbers, got dtype {a.dtype}")
+        a = a.astype(dtype)
+        if dtype is float and not np.isfinite(a).all():
+            ctx.fail(f"arrays.{key}[{int(np.flatnonzero(~np.isfinite(a.reshape(len(a), -1)).all(1))[0])}]",
+                     "must be finite")
+        return a
+
+    pos = z["particle_pos"]
+    if pos.ndim != 2 or pos.shape[1] != 2:
+        ctx.fail("arrays.particle_pos", f"expected shape (N, 2), got {pos.shape}")
+    n = len(pos)
+    pos = get("particle_pos", (n, 2), float, None)
+    out = {"pos": pos,
+           "vel": get("particle_vel", (n, 2), float, np.zeros((n, 2))),
+           "mass": get("particle_mass", (n,), float, np.zeros(n)),
+           "radius": get("particle_radius", (n,), float, np.zeros(n)),
+           "support": get("particle_support", (n, 2), bool, np.zeros((n, 2), bool))}
+    if (out["mass"] < 0).any() or (out["radius"] < 0).any():
+        ctx.fail("arrays", "particle_mass and particle_radius must not be negative")
+    rn = z["rod_nodes"] if "rod_nodes" in z.files else np.zeros((0, 2), np.int64)
+    if rn.ndim != 2 or rn.shape[1] != 2 or not np.issubdtype(rn.dtype, np.integer):
+        ctx.fail("arrays.rod_nodes", f"expected (R, 2) integers, got {rn.shape} {rn.dtype}")
+    rn = rn.astype(np.int64)
+    bad = np.flatnonzero(((rn < 0) | (rn >= n)).any(axis=1))
+    if len(bad):
+        ctx.fail(f"arrays.rod_nodes[{bad[0]}]", f"particle index out of range 0..{n - 1}")
+    out["rod_nodes"] = rn
+    rm = get("rod_material", (len(rn),), np.int64, np.zeros(len(rn), np.int64))
+    if len(rn) and (not material_names or rm.min() < 0 or rm.max() >= len(material_names)):
+        ctx.fail("arrays.rod_material", f"material index out of range (materials defined: {len(material_names)})")
+    out["rod_material"] = rm
+    return out

@@ -1,0 +1,378 @@
+"""The finite particle method in Taichi: fields for Model and State, and the step.
+
+One step (paper section 2.1), as a short fixed list of named stages:
+
+    taylor2 / euler:  clear → gravity → loads → rods (Hooke + plasticity, damping) → supports
+                      → integrate → collisions → walls
+    verlet:           kick + drift → collisions → walls → clear → gravity → loads → rods
+                      → supports → kick
+
+Only the stages of the effects the scene calls for are compiled (`ti.static`), and `self.passes`
+lists them. Two layouts of the same stages:
+  * fused    — many steps inside ONE kernel launch, serially (lecture-size scenes are bound by
+               launch cost: FACTS.md, ≈ 60× faster than a launch per stage per step);
+  * parallel — one launch per step, each stage a parallel loop, rod forces scattered with atomic
+               adds or (`gather`) summed per particle over a fixed CSR adjacency, deterministic.
+The caller picks the Taichi backend (`ti.init`); nothing here initialises Taichi.
+"""
+
+import math
+from collections import Counter
+
+import numpy as np
+import taichi as ti
+
+from .effects import infer_effects, passes_for
+from .integrators import INTEGRATORS
+from .kernels import contacts, forces
+from .model import Model, State
+
+FUSED_MAX = 20_000      # particles + rods up to which the fused (serial, many-steps) layout runs
+GATHER_MIN_RODS = 50_000  # rods from which the deterministic gather beats atomics (FACTS.md)
+
+
+def _pad(a, n, fill=0):
+    a = np.asarray(a)
+    out = np.full((n,) + a.shape[1:], fill, dtype=a.dtype)
+    out[: len(a)] = a
+    return out
+
+
+@ti.data_oriented
+class Simulation:
+    """A model uploaded to Taichi fields, with its state, advanced by `advance(n)`.
+
+    Field names follow the scene file; units are SI. N = particle capacity, R = rod capacity.
+    """
+
+    def __init__(self, model, effects=None, integrator="verlet", precision="f64",
+                 dt=1e-4, stop_equilibrium=False, layout="auto", capacity=None):
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"unknown integrator '{integrator}'")
+        self.model = model
+        self.effects = effects if isinstance(effects, frozenset) else infer_effects(model, effects)
+        self.integrator_name = integrator
+        self.integ = INTEGRATORS[integrator]
+        self.precision = precision
+        self.real = ti.f64 if precision == "f64" else ti.f32
+        self.np_real = np.float64 if precision == "f64" else np.float32
+        self.dt = float(dt)
+        size = model.n_particles + model.n_rods
+        self.fused = layout == "fused" or (layout == "auto" and size <= FUSED_MAX)
+        self.gather = layout == "gather" or (layout == "auto" and not self.fused
+                                             and model.n_rods >= GATHER_MIN_RODS)
+        self.layout = "fused" if self.fused else ("gather" if self.gather else "atomic")
+        # compile-time switches: a pass not called for is never compiled
+        eff = self.effects
+        self.has_gravity = "gravity" in eff
+        self.has_loads = "loads" in eff
+        self.has_rods = "rods" in eff
+        self.has_plasticity = "plasticity" in eff
+        self.has_damping = "damping" in eff
+        self.has_collisions = "collisions" in eff
+        self.has_walls = "walls" in eff and model.walls is not None
+        self.has_box = self.has_walls and model.walls.get("box") is not None
+        self.has_ground = self.has_walls and model.walls.get("ground") is not None
+        self.track_residual = bool(stop_equilibrium)
+        self.passes = passes_for(eff, integrator)
+        self.launches = Counter()   # kernel name → launches from Python
+        self.steps_taken = 0
+        cap = capacity or {}
+        self.cap_n = max(1, cap.get("particles", model.n_particles))
+        self.cap_r = max(1, cap.get("rods", model.n_rods))
+        self.cap_l = max(1, cap.get("loads", model.n_loads))
+        self.cap_s = max(1, cap.get("schedule", len(model.sched_t)))
+        self._allocate()
+        self.upload_model(model)
+        self.set_state(model.state())
+
+    # ---------------------------------------------------------------------------------------
+    def _allocate(self):
+        real, N, R = self.real, self.cap_n, self.cap_r
+        V = lambda n: ti.Vector.field(2, real, shape=n)
+        S = lambda dtype, n: ti.field(dtype, shape=n)
+        self.n_particles, self.n_rods, self.n_loads = S(ti.i32, ()), S(ti.i32, ()), S(ti.i32, ())
+        # -- model: does not change while running
+        self.mass = S(real, N)            # lumped mass [kg]
+        self.inv_mass = S(real, N)        # 1/m [1/kg] (0 for massless, fully supported nodes)
+        self.fixed = ti.Vector.field(2, ti.i32, shape=N)  # restrained components
+        self.x0 = V(N)                    # initial position [m]
+        self.rod_i, self.rod_j = S(ti.i32, R), S(ti.i32, R)
+        self.rod_L0 = S(real, R)          # rest length [m]
+        self.rod_EA = S(real, R)          # axial stiffness [N]
+        self.rod_fy_t = S(real, R)        # yield force in tension [N] (inf: elastic)
+        self.rod_fy_c = S(real, R)        # yield force in compression [N], positive
+        self.rod_C = S(real, R)           # damping coefficient [N s/m]
+        self.adj_start = S(ti.i32, N + 1)  # CSR adjacency (rod-joined pairs, gather path)
+        self.adj_rod, self.adj_sign = S(ti.i32, 2 * R), S(real, 2 * R)
+        L = self.cap_l
+        self.load_node, self.load_force = S(ti.i32, L), V(L)
+        self.load_ramp = S(ti.f64, L)     # [s], 0: not ramped
+        self.load_sched_start, self.load_sched_len = S(ti.i32, L), S(ti.i32, L)
+        self.sched_t, self.sched_f = S(ti.f64, self.cap_s), S(ti.f64, self.cap_s)
+        self.gravity = ti.Vector.field(2, real, shape=())  # [m/s²]
+        # -- state: integrated
+        self.x, self.v, self.a = V(N), V(N), V(N)  # [m], [m/s], [m/s²]
+        self.eps_p = S(real, R)           # plastic strain [-]
+        # -- derived from the state
+        self.f, self.fd = V(N), V(N)      # external + elastic–plastic / damping forces [N]
+        self.reaction = V(N)              # support reactions [N]
+        self.rod_force = S(real, R)       # elastic–plastic axial force EA(ε − εp) [N]
+        if self.gather:
+            self.rod_e, self.rod_fd = V(R), S(real, R)
+        # -- ledgers (f64 whatever the precision)
+        self.work_loads = S(ti.f64, ())   # external work of the nodal loads [J]
+        self.diss_damping = S(ti.f64, ())  # energy dissipated by rod damping [J]
+        self.diss_plastic = S(ti.f64, ())  # energy dissipated by plastic flow [J]
+        self.residual = S(ti.f64, ())     # max |f| on free components at the last force evaluation [N]
+        self.eq_count = S(ti.i32, ())     # consecutive steps below the equilibrium threshold
+        self.eq_threshold = S(ti.f64, ())
+        self.settle_time = S(ti.f64, ())
+        self.stop_flag = S(ti.i32, ())
+        self.steps_done = S(ti.i32, ())
+        self.energy = S(ti.f64, 6)        # kinetic, strain, gravity potential, max displacement, finite flag
+        if self.has_collisions:
+            self.radius = S(real, N)
+            self.coll_w = S(real, N)      # inverse mass for contacts (0: immovable)
+            self.coll_idx = S(ti.i32, N)
+            self.n_coll = S(ti.i32, ())
+            self.x_prev = V(N)
+            self.cell_capacity = 4 * N + 16
+            self.pair_capacity = 8 * N + 16
+            self.contact_sweeps = 4
+            self.cell_count = S(ti.i32, self.cell_capacity)
+            self.cell_start = S(ti.i32, self.cell_capacity)
+            self.cell_items = S(ti.i32, N)
+            self.pair_i, self.pair_j = S(ti.i32, self.pair_capacity), S(ti.i32, self.pair_capacity)
+            self.n_pairs, self.pair_overflow = S(ti.i32, ()), S(ti.i32, ())
+            self.grid_bb = S(real, 4)
+            self.grid_origin = ti.Vector.field(2, real, shape=())
+            self.grid_h, self.grid_h_min = S(real, ()), S(real, ())
+            self.grid_nx, self.grid_ny = S(ti.i32, ()), S(ti.i32, ())
+            self.restitution = S(real, ())
+        elif self.has_walls:
+            self.radius = S(real, N)
+        if self.has_walls:
+            self.wall_e, self.wall_ground = S(real, ()), S(real, ())
+            self.wall_box = ti.Vector.field(4, real, shape=())
+
+    # ---------------------------------------------------------------------------------------
+    def upload_model(self, model):
+        """(Re)load the constant data; used at start and by live edits (no recompilation)."""
+        if model.n_particles > self.cap_n or model.n_rods > self.cap_r or model.n_loads > self.cap_l \
+                or len(model.sched_t) > self.cap_s:
+            raise ValueError("model exceeds the simulation's capacity")
+        self.model = model
+        r, N, R, L = self.np_real, self.cap_n, self.cap_r, self.cap_l
+        self.n_particles[None] = model.n_particles
+        self.n_rods[None] = model.n_rods if self.has_rods else 0
+        self.n_loads[None] = model.n_loads if self.has_loads else 0
+        self.mass.from_numpy(_pad(model.mass.astype(r), N))
+        with np.errstate(divide="ignore"):
+            inv = np.where(model.mass > 0, 1.0 / np.where(model.mass > 0, model.mass, 1), 0.0)
+        self.inv_mass.from_numpy(_pad(inv.astype(r), N))
+        self.fixed.from_numpy(_pad(model.support.astype(np.int32), N))
+        self.x0.from_numpy(_pad(model.x0.astype(r), N))
+        self.rod_i.from_numpy(_pad(model.rod_nodes[:, 0].astype(np.int32), R))
+        self.rod_j.from_numpy(_pad(model.rod_nodes[:, 1].astype(np.int32), R))
+        self.rod_L0.from_numpy(_pad(model.rest_length.astype(r), R, 1))
+        self.rod_EA.from_numpy(_pad(model.EA.astype(r), R, 1))
+        self.rod_fy_t.from_numpy(_pad(model.yield_tension.astype(r), R, np.inf))
+        self.rod_fy_c.from_numpy(_pad(model.yield_compression.astype(r), R, np.inf))
+        self.rod_C.from_numpy(_pad(model.damping.astype(r), R))
+        start, rods, sign = model.adjacency()
+        start = np.concatenate([start, np.full(N + 1 - len(start), start[-1], np.int32)])
+        self.adj_start.from_numpy(start.astype(np.int32))
+        self.adj_rod.from_numpy(_pad(rods, 2 * R))
+        self.adj_sign.from_numpy(_pad(sign.astype(r), 2 * R))
+        self.load_node.from_numpy(_pad(model.load_node, L))
+        self.load_force.from_numpy(_pad(model.load_force.astype(r), L))
+        self.load_ramp.from_numpy(_pad(model.load_ramp, L))
+        self.load_sched_start.from_numpy(_pad(np.maximum(model.load_sched_start, 0), L))
+        self.load_sched_len.from_numpy(_pad(model.load_sched_len, L))
+        self.sched_t.from_numpy(_pad(model.sched_t, self.cap_s))
+        self.sched_f.from_numpy(_pad(model.sched_f, self.cap_s))
+        self.gravity[None] = model.gravity.astype(r) if self.has_gravity else np.zeros(2, r)
+        self.settle_time[None] = model.settle_time
+        if self.has_collisions or self.has_walls:
+            self.radius.from_numpy(_pad(model.radius.astype(r), N))
+        if self.has_collisions:
+            coll = np.flatnonzero(model.radius > 0).astype(np.int32)
+            self.coll_idx.from_numpy(_pad(coll, N))
+            self.n_coll[None] = len(coll)
+            w = np.where(model.support.any(axis=1), 0.0, inv)
+            self.coll_w.from_numpy(_pad(w.astype(r), N))
+            self.grid_h_min[None] = 2.0 * float(model.radius.max()) if len(coll) else 1.0
+            self.grid_bb.from_numpy(np.array([1e30, 1e30, -1e30, -1e30], r))
+            self.restitution[None] = model.restitution
+        if self.has_walls:
+            w = model.walls
+            self.wall_e[None] = w["restitution"]
+            self.wall_ground[None] = w["ground"] if w.get("ground") is not None else -1e30
+            self.wall_box[None] = w["box"] if w.get("box") is not None else (-1e30, -1e30, 1e30, 1e30)
+        self._primed = False
+
+    def set_state(self, state):
+        r, N, R = self.np_real, self.cap_n, self.cap_r
+        self.x.from_numpy(_pad(state.x.astype(r), N))
+        self.v.from_numpy(_pad(state.v.astype(r), N))
+        self.eps_p.from_numpy(_pad(state.eps_p.astype(r), R))
+        if self.has_collisions:
+            self.x_prev.from_numpy(_pad(state.x.astype(r), N))
+        self.t = float(state.t)
+        self.a.fill(0)
+        self._primed = False
+        self.eq_count[None] = 0
+        self.stop_flag[None] = 0
+
+    def get_state(self):
+        n, nr = self.model.n_particles, self.model.n_rods
+        return State(x=self.x.to_numpy()[:n].astype(float), v=self.v.to_numpy()[:n].astype(float),
+                     eps_p=self.eps_p.to_numpy()[:nr].astype(float), t=self.t)
+
+    def reset_ledgers(self):
+        for fld in (self.work_loads, self.diss_damping, self.diss_plastic):
+            fld[None] = 0.0
+
+    # -- the step -----------------------------------------------------------------------------
+    @ti.func
+    def _forces(self, t, dt, write: ti.template()):
+        forces.clear_forces(self)
+        if ti.static(self.has_gravity):
+            forces.eval_gravity(self)
+        if ti.static(self.has_loads):
+            forces.eval_loads(self, t, dt)
+        if ti.static(self.has_rods):
+            forces.eval_rod_forces(self, dt, write)
+            if ti.static(self.gather):
+                forces.gather_rod_forces(self)
+        if ti.static(self.track_residual):
+            self.residual[None] = 0.0
+        forces.apply_supports(self, write)
+
+    @ti.func
+    def _contacts(self):
+        if ti.static(self.has_collisions):
+            contacts.solve_collisions(self)
+        if ti.static(self.has_walls):
+            contacts.solve_walls(self)
+
+    @ti.func
+    def _check_equilibrium(self, t_force):
+        if ti.static(self.track_residual):
+            if t_force >= self.settle_time[None] and self.residual[None] < self.eq_threshold[None]:
+                self.eq_count[None] += 1
+            else:
+                self.eq_count[None] = 0
+            if self.eq_count[None] >= 20:
+                self.stop_flag[None] = 1
+
+    @ti.func
+    def _step(self, t, dt_):
+        dt = ti.cast(dt_, self.real)
+        self.integ.pre(self, dt)
+        if ti.static(self.integ.forces_after_drift):
+            self._contacts()
+            self._forces(t + dt_, dt_, True)
+            self.integ.post(self, dt)
+            self._check_equilibrium(t + dt_)
+        else:
+            self._forces(t, dt_, True)
+            self.integ.post(self, dt)
+            self._contacts()
+            self._check_equilibrium(t)
+
+    @ti.kernel
+    def _advance_fused(self, nsub: ti.i32, t0: ti.f64, dt: ti.f64):
+        self.steps_done[None] = 0
+        ti.loop_config(serialize=True)
+        for s in range(nsub):
+            if self.stop_flag[None] == 0:
+                self._step(t0 + s * dt, dt)
+                self.steps_done[None] += 1
+
+    @ti.kernel
+    def _advance_one(self, t: ti.f64, dt: ti.f64):
+        self._step(t, dt)
+
+    @ti.kernel
+    def _eval_forces(self, t: ti.f64):
+        """Forces, reactions and rod forces at the current state; writes no state."""
+        self._forces(t, 0.0, False)
+
+    @ti.kernel
+    def _prime(self, t: ti.f64):
+        """Accelerations at the current state (velocity Verlet needs a_n before its first kick)."""
+        self._forces(t, 0.0, True)
+
+    @ti.kernel
+    def _measure(self):
+        """energy[0] kinetic, [1] strain, [2] gravity potential relative to x0 [J], [3] max |x − x0| [m]."""
+        for k in ti.static(range(4)):
+            self.energy[k] = 0.0
+        for i in range(self.n_particles[None]):
+            v = ti.cast(self.v[i], ti.f64)
+            du = ti.cast(self.x[i] - self.x0[i], ti.f64)
+            self.energy[0] += 0.5 * ti.cast(self.mass[i], ti.f64) * v.dot(v)
+            self.energy[2] -= ti.cast(self.mass[i], ti.f64) * ti.cast(self.gravity[None], ti.f64).dot(du)
+            ti.atomic_max(self.energy[3], ti.sqrt(du.dot(du)))
+        for r in range(self.n_rods[None]):
+            d = ti.cast(self.x[self.rod_j[r]] - self.x[self.rod_i[r]], ti.f64)
+            L0 = ti.cast(self.rod_L0[r], ti.f64)
+            el = (ti.sqrt(d.dot(d)) - L0) / L0 - ti.cast(self.eps_p[r], ti.f64)
+            self.energy[1] += 0.5 * ti.cast(self.rod_EA[r], ti.f64) * L0 * el * el
+
+    # -- driver -------------------------------------------------------------------------------
+    def set_equilibrium_threshold(self, value):
+        self.eq_threshold[None] = float(value)
+
+    def prime(self):
+        if not self._primed:
+            self._prime(self.t)
+            self.launches["prime"] += 1
+            self._primed = True
+
+    def advance(self, n: int) -> int:
+        """Take up to n steps; returns how many were taken (fewer when equilibrium was reached)."""
+        if n <= 0:
+            return 0
+        self.prime()
+        if self.fused:
+            self._advance_fused(n, self.t, self.dt)
+            self.launches["advance_fused"] += 1
+            done = int(self.steps_done[None])
+        else:
+            done = 0
+            for _ in range(n):
+                self._advance_one(self.t + done * self.dt, self.dt)
+                done += 1
+                if self.track_residual and self.stop_flag[None]:
+                    break
+            self.launches["advance_one"] += done
+        self.t += done * self.dt
+        self.steps_taken += done
+        return done
+
+    @property
+    def reached_equilibrium(self) -> bool:
+        return bool(self.stop_flag[None])
+
+    def refresh(self):
+        """Update forces, reactions and rod forces for the current state (for results/drawing)."""
+        self._eval_forces(self.t)
+        self.launches["eval_forces"] += 1
+
+    def measure(self) -> dict:
+        self._measure()
+        e = self.energy.to_numpy()
+        return {"kinetic": float(e[0]), "strain": float(e[1]), "gravity_potential": float(e[2]),
+                "max_displacement": float(e[3]),
+                "work_loads": float(self.work_loads[None]),
+                "dissipated_damping": float(self.diss_damping[None]),
+                "dissipated_plastic": float(self.diss_plastic[None])}
+
+    def derived(self) -> dict:
+        """Reactions [N] (N, 2) and rod forces [N] (R,) from the last force evaluation."""
+        n, nr = self.model.n_particles, self.model.n_rods
+        rf = self.rod_force.to_numpy()[:nr].astype(float) if self.has_rods else np.zeros(nr)
+        return {"reaction": self.reaction.to_numpy()[:n].astype(float), "rod_force": rf}
