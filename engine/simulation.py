@@ -140,6 +140,7 @@ class Simulation:
             self.cell_capacity = 4 * N + 16
             self.pair_capacity = 8 * N + 16
             self.contact_sweeps = 4
+            self.contact_margin = 0.25    # near pairs within 1.25·(r_i + r_j) are candidates
             self.cell_count = S(ti.i32, self.cell_capacity)
             self.cell_start = S(ti.i32, self.cell_capacity)
             self.cell_items = S(ti.i32, N)
@@ -202,7 +203,8 @@ class Simulation:
             self.n_coll[None] = len(coll)
             w = np.where(model.support.any(axis=1), 0.0, inv)
             self.coll_w.from_numpy(_pad(w.astype(r), N))
-            self.grid_h_min[None] = 2.0 * float(model.radius.max()) if len(coll) else 1.0
+            # cells at least as large as the widest candidate distance: 2·r_max·(1 + margin)
+            self.grid_h_min[None] = 2.0 * float(model.radius.max()) * (1 + self.contact_margin) if len(coll) else 1.0
             self.grid_bb.from_numpy(np.array([1e30, 1e30, -1e30, -1e30], r))
             self.restitution[None] = model.restitution
         if self.has_walls:
@@ -321,6 +323,19 @@ class Simulation:
             L0 = ti.cast(self.rod_L0[r], ti.f64)
             el = (ti.sqrt(d.dot(d)) - L0) / L0 - ti.cast(self.eps_p[r], ti.f64)
             self.energy[1] += 0.5 * ti.cast(self.rod_EA[r], ti.f64) * L0 * el * el
+
+    @ti.kernel
+    def _broad_phase(self):
+        contacts.build_grid(self)
+        contacts.find_pairs(self)
+
+    def contact_pairs(self):
+        """(P, 2) sorted index pairs (i < j) the grid broad phase finds at the current positions."""
+        self._broad_phase()
+        n = min(int(self.n_pairs[None]), self.pair_capacity)
+        i, j = self.pair_i.to_numpy()[:n], self.pair_j.to_numpy()[:n]
+        pairs = np.sort(np.stack([i, j], axis=1), axis=1)
+        return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
     # -- driver -------------------------------------------------------------------------------
     def set_equilibrium_threshold(self, value):

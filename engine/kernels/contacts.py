@@ -87,7 +87,8 @@ def find_pairs(sim):
                         if kk > k:
                             j = sim.coll_idx[kk]
                             d = sim.x[j] - sim.x[i]
-                            rr = sim.radius[i] + sim.radius[j]
+                            # near pairs too (margin): a correction elsewhere may push them together
+                            rr = (sim.radius[i] + sim.radius[j]) * (1 + sim.contact_margin)
                             if d.dot(d) < rr * rr and _joined(sim, i, j) == 0:
                                 slot = ti.atomic_add(sim.n_pairs[None], 1)
                                 if slot < sim.pair_capacity:
@@ -141,13 +142,18 @@ def resolve_pair(sim, i, j):
 
 @ti.func
 def solve_collisions(sim):
+    """Broad phase, then serial Gauss–Seidel sweeps over the pairs (and the walls, when present,
+    inside each sweep so that a wall never pushes a disc back into a neighbour)."""
     build_grid(sim)
     find_pairs(sim)
-    for _ in range(1):  # serial Gauss–Seidel over the pairs, a few sweeps for chains of contacts
+    for _ in range(1):
         npairs = ti.min(sim.n_pairs[None], sim.pair_capacity)
         for sweep in range(sim.contact_sweeps):
             for p in range(npairs):
                 resolve_pair(sim, sim.pair_i[p], sim.pair_j[p])
+            if ti.static(sim.has_walls):
+                for k in range(sim.n_coll[None]):
+                    wall_particle(sim, sim.coll_idx[k])
         if sim.n_pairs[None] > sim.pair_capacity:
             sim.pair_overflow[None] = 1
 
@@ -165,9 +171,15 @@ def _reflect(x, v, lim, e, sign):
 
 @ti.func
 def solve_walls(sim):
+    for i in range(sim.n_particles[None]):
+        wall_particle(sim, i)
+
+
+@ti.func
+def wall_particle(sim, i):
     e = sim.wall_e[None]
     box = sim.wall_box[None]
-    for i in range(sim.n_particles[None]):
+    if True:
         r = sim.radius[i]
         for c in ti.static(range(2)):
             if not sim.fixed[i][c]:

@@ -1,0 +1,58 @@
+"""The Taichi kernels agree with the independent NumPy step, step by step (f64, round-off),
+on a random truss with yielding, damping, ramped loads and gravity, for every integrator and
+kernel layout; and the gather layout is bit-reproducible."""
+import hashlib
+
+import numpy as np
+import pytest
+
+from engine import reference
+from engine.model import build_model
+from engine.simulation import Simulation
+from tests.test_effects import random_truss
+
+
+@pytest.mark.parametrize("integrator,layout", [("verlet", "fused"), ("taylor2", "fused"),
+                                               ("euler", "fused"), ("verlet", "atomic"),
+                                               ("verlet", "gather")])
+def test_taichi_equals_numpy_reference(integrator, layout):
+    m = build_model(random_truss())
+    eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
+    dt = 2e-4
+    sim = Simulation(m, effects=eff, integrator=integrator, dt=dt, layout=layout)
+    st = m.state()
+    a, st = reference.initial_accel(m, st, eff)
+    yielded_any = False
+    for block in range(6):
+        sim.advance(50)
+        for _ in range(50):
+            st, a, F, R = reference.step(m, st, a, dt, integrator, eff)
+        got = sim.get_state()
+        scale = np.abs(st.x).max()
+        assert np.abs(got.x - st.x).max() <= 1e-11 * scale, f"block {block}"
+        assert np.abs(got.v - st.v).max() <= 1e-8 * max(np.abs(st.v).max(), 1e-12)
+        assert np.abs(got.eps_p - st.eps_p).max() <= 1e-11
+        yielded_any |= bool(np.any(st.eps_p != 0))
+    d = sim.derived()
+    if integrator == "verlet":  # its last force evaluation is at the final state, as the reference's
+        assert np.abs(d["rod_force"] - F).max() <= 1e-7 * np.abs(F).max()
+        assert np.abs(d["reaction"] - R).max() <= 1e-7 * np.abs(R).max()
+    assert yielded_any, "the test truss must yield somewhere"
+
+
+def state_hash(sim):
+    s = sim.get_state()
+    return hashlib.sha256(s.x.tobytes() + s.v.tobytes() + s.eps_p.tobytes()).hexdigest()
+
+
+def test_gather_is_bit_reproducible_and_matches_atomic():
+    m = build_model(random_truss(seed=11, n=40))
+    eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
+    hashes, states = [], []
+    for layout in ("gather", "gather", "atomic"):
+        sim = Simulation(m, effects=eff, dt=2e-4, layout=layout)
+        sim.advance(300)
+        hashes.append(state_hash(sim))
+        states.append(sim.get_state())
+    assert hashes[0] == hashes[1]
+    assert np.abs(states[0].x - states[2].x).max() <= 1e-12 * np.abs(states[2].x).max()
