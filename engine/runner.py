@@ -75,8 +75,23 @@ def make_simulation(model: Model, st: RunSettings, capacity=None) -> Simulation:
                      dt=st.dt, stop_equilibrium=st.stop_equilibrium, layout=st.layout,
                      capacity=capacity)
     scale = model.load_scale()
-    sim.set_equilibrium_threshold(st.tolerance * (scale if scale > 0 else 1.0))
+    threshold = st.tolerance * (scale if scale > 0 else 1.0)
+    floor = roundoff_force(model, st.precision)
+    if st.stop_equilibrium and floor > threshold:
+        st.warnings.append(f"{st.precision}: the equilibrium residual cannot fall below its round-off "
+                           f"floor {floor:.3g} N (tolerance × load = {threshold:.3g} N); using the floor")
+        threshold = floor
+    sim.set_equilibrium_threshold(threshold)
     return sim
+
+
+def roundoff_force(model, precision) -> float:
+    """Rod-force noise of one ulp of position: 1.5 · eps · max(EA · |x| / L0) [N]."""
+    if model.n_rods == 0:
+        return 0.0
+    eps = float(np.finfo(np.float64 if precision == "f64" else np.float32).eps)
+    xmax = float(np.abs(model.x0).max()) or 1.0
+    return 1.5 * eps * float((model.EA * xmax / model.rest_length).max())
 
 
 def probe_header(probes):
