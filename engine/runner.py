@@ -121,8 +121,10 @@ def probe_row(model, state, derived, probes):
     return row
 
 
-def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=None) -> Outcome:
-    """Advance `sim` for the settings' duration (or to equilibrium / divergence)."""
+def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=None,
+        frame_every=0, on_frame=None) -> Outcome:
+    """Advance `sim` for the settings' duration (or to equilibrium / divergence). `on_frame(sim)`
+    is called at t = 0 and every `frame_every` steps (animations)."""
     model = sim.model
     total = max(1, math.ceil(st.duration / st.dt * (1 - 1e-12)))
     t_start = time.perf_counter()
@@ -137,6 +139,8 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
 
     if probes:
         record()
+    if on_frame:
+        on_frame(sim)
     done, chunk = 0, 16
     status, message = "completed", ""
     last_report = 0.0
@@ -144,6 +148,8 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
         n = min(chunk, total - done)
         if probes:
             n = min(n, history_every - done % history_every)
+        if on_frame:
+            n = min(n, frame_every - done % frame_every)
         saved = sim.get_state()
         t0 = time.perf_counter()
         took = sim.advance(n)
@@ -168,6 +174,8 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
             break
         if probes and done % history_every == 0:
             record()
+        if on_frame and (done % frame_every == 0 or done == total):
+            on_frame(sim)
         if sim.reached_equilibrium:
             status = "equilibrium"
             break

@@ -25,4 +25,4 @@ rods:
   - {id: R4, nodes: [S4, B4], material: string}
   - {id: R5, nodes: [S5, B5], material: string}
 collisions: {restitution: 1.0}
-view: {scale: 1}
+view: {scale: 1, force_unit: N, labels: false}

@@ -1,5 +1,6 @@
-"""Subcommands beyond `run`: each registers its parser and imports its module only when used."""
+"""Subcommands beyond `run`: each registers its parser; modules load their heavy parts lazily."""
 
 
 def add_parsers(sub):
-    pass
+    from tools import render_cmd
+    render_cmd.add_parser(sub)

@@ -1,0 +1,1 @@
+"""FPM Studio rendering: reads (model, state), never writes simulation data."""
