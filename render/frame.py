@@ -192,7 +192,8 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     if model.support.any() and model.n_rods:
         R = np.where(model.support, derived["reaction"], 0.0)
         mag = np.hypot(*R.T)
-        scale = max(mag.max(), 1e-300)
+        # round-off reactions (a self-equilibrated load) are not drawn
+        scale = max(mag.max(), model.load_scale(t) if model.n_loads else 0.0, 1e-300)
         _arrows(fr, P, R, np.flatnonzero(mag > 1e-3 * scale), REACTION, view, tail_at_node=False)
     fr.subtitle = f"t = {t:.3f} s"
     parts = []

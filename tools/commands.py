@@ -2,5 +2,6 @@
 
 
 def add_parsers(sub):
-    from tools import render_cmd
+    from tools import force_method_cmd, render_cmd
     render_cmd.add_parser(sub)
+    force_method_cmd.add_parser(sub)

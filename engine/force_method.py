@@ -1,0 +1,186 @@
+"""The adapted force method of the paper (section 3.2, eq. 10), on simulated displacements.
+
+Stage 0: the original structure under the load. Stage 1: the base structure (the redundant
+released: the rod removed, or the support component freed) under the load. Stage 2: the base
+structure under the unit action: for a rod, the pair of forces a unit tension exerts on its end
+particles (+e on the first, −e on the second); for a support component, a unit force along
++x/+y. Each stage runs the engine to static equilibrium in the linear range (its loads scaled so
+the largest strain is about 1e-5, results scaled back). Δ is the rod's elongation (change of
+distance between its end particles) or the support component's displacement. Then
+    Δ0 = Δ1 + X·Δ2   →   X = (Δ0 − Δ1) / Δ2,
+and superposition N0 = N1 + X·N2 is checked. `X_exact` is the direct-stiffness value.
+Loads act at their full value (ramps and schedules at factor 1); gravity is left out.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import statics
+from .effects import infer_effects
+from .runner import RunSettings, make_simulation, run
+from .stability import auto_dt
+
+TARGET_STRAIN = 1e-5
+FORMAT = "fpm-force-method/1"
+
+
+class ForceMethodError(ValueError):
+    """A redundant that cannot be used (one line, for the user)."""
+
+
+def parse_redundant(model, text):
+    """'rod:CD' → ("rod", r); 'support:D.x' → ("support", (i, c))."""
+    kind, _, name = text.partition(":")
+    if kind == "rod":
+        if name not in model.rod_ids:
+            raise ForceMethodError(f"--redundant {text}: no rod '{name}' in the scene")
+        return "rod", model.rod_ids.index(name)
+    if kind == "support":
+        node, _, comp = name.rpartition(".")
+        if node not in model.particle_ids or comp not in ("x", "y"):
+            raise ForceMethodError(f"--redundant {text}: expected support:NODE.x or support:NODE.y")
+        i, c = model.particle_ids.index(node), "xy".index(comp)
+        if not model.support[i, c]:
+            raise ForceMethodError(f"--redundant {text}: {node}.{comp} is not restrained, so it is no redundant")
+        return "support", (i, c)
+    raise ForceMethodError(f"--redundant {text}: expected rod:ID or support:NODE.x|y")
+
+
+def _release(model, kind, which):
+    """The base structure: the same particles (and masses), the redundant released."""
+    if kind == "rod":
+        keep = np.array([r for r in range(model.n_rods) if r != which], int)
+        return model, keep, model.support
+    sup = model.support.copy()
+    sup[which] = False
+    return model, np.arange(model.n_rods), sup
+
+
+def _unit_action(model, kind, which):
+    F = np.zeros((model.n_particles, 2))
+    if kind == "rod":
+        i, j = model.rod_nodes[which]
+        d = model.x0[j] - model.x0[i]
+        e = d / np.hypot(*d)
+        F[i] += e            # a unit tension pulls its end particles towards each other
+        F[j] -= e
+    else:
+        i, c = which
+        F[i, c] = 1.0
+    return F
+
+
+def _delta(model, kind, which, x):
+    if kind == "rod":
+        i, j = model.rod_nodes[which]
+        return float(np.hypot(*(x[j] - x[i])) - np.hypot(*(model.x0[j] - model.x0[i])))
+    i, c = which
+    return float(x[i, c] - model.x0[i, c])
+
+
+def _stage_model(model, rods, support, F):
+    """A model for one stage: the chosen rods, supports and constant nodal loads F (no gravity),
+    elastic, with dynamic-relaxation damping where the scene has none."""
+    sel = np.asarray(rods, int)
+    nodes = np.flatnonzero(np.hypot(*F.T) > 0)
+    EA = model.EA[sel]
+    L0 = model.rest_length[sel]
+    m = np.maximum(model.mass, 1e-12)
+    mpair = 0.5 * (m[model.rod_nodes[sel, 0]] + m[model.rod_nodes[sel, 1]])
+    c_dr = 0.4 * np.sqrt(EA / L0 * mpair)          # ζ ≈ 0.2 per rod–mass pair
+    damping = np.maximum(model.damping[sel], c_dr)
+    return model.with_changes(
+        rod_ids=[model.rod_ids[r] for r in sel], rod_nodes=model.rod_nodes[sel],
+        rest_length=L0, EA=EA, yield_tension=np.full(len(sel), np.inf),
+        yield_compression=np.full(len(sel), np.inf), damping=damping,
+        rod_mass=model.rod_mass[sel], support=support,
+        load_node=nodes.astype(np.int32), load_force=F[nodes],
+        load_ramp=np.zeros(len(nodes)), load_sched_start=np.full(len(nodes), -1, np.int32),
+        load_sched_len=np.zeros(len(nodes), np.int32), sched_t=np.zeros(0), sched_f=np.zeros(0),
+        gravity=np.zeros(2))
+
+
+def _run_stage(model, rods, support, F, tolerance=1e-10):
+    """Scale F so the linear peak strain is TARGET_STRAIN, run to equilibrium, scale back."""
+    lin = statics.solve(model, F=F, rods=rods, support=support)
+    strain = np.abs(lin["N"][rods] / model.EA[rods]) if len(rods) else np.zeros(1)
+    peak = float(strain.max()) if strain.size else 0.0
+    k = TARGET_STRAIN / peak if peak > 0 else 1.0
+    sm = _stage_model(model, rods, support, F * k)
+    eff = infer_effects(sm)
+    dt = auto_dt(sm, eff, 1.0)
+    # the slowest mode sets the time to settle: allow many of its periods
+    st = RunSettings(dt=dt, integrator="verlet", precision="f64", duration=200.0,
+                     stop_equilibrium=True, tolerance=tolerance, effects=eff)
+    sim = make_simulation(sm, st)
+    out = run(sim, st)
+    if out.status != "equilibrium":
+        raise ForceMethodError(f"a stage did not reach equilibrium ({out.status}: {out.message})")
+    N = np.zeros(model.n_rods)
+    N[rods] = out.derived["rod_force"] / k
+    R = np.where(support, out.derived["reaction"], 0.0) / k
+    x = model.x0 + (out.state.x - model.x0) / k
+    return {"N": N, "R": R, "x": x, "x_small": out.state.x, "steps": out.steps, "scale": k, "lin": lin}
+
+
+def force_method(model, redundant: str) -> dict:
+    kind, which = parse_redundant(model, redundant)
+    if model.n_loads == 0 or not np.any(model.load_force):
+        raise ForceMethodError("the scene has no loads: the force method needs a loaded structure")
+    all_rods = np.arange(model.n_rods)
+    try:
+        exact0 = statics.solve(model, F=_loads(model), support=model.support)
+    except statics.Mechanism as e:
+        raise ForceMethodError(f"the original structure is already a mechanism ({statics.describe_mode(model, e.mode)}): "
+                               "nothing is redundant")
+    _, base_rods, base_sup = _release(model, kind, which)
+    label = model.rod_ids[which] if kind == "rod" else f"{model.particle_ids[which[0]]}.{'xy'[which[1]]}"
+    try:
+        statics.solve(model, F=_loads(model), rods=base_rods, support=base_sup)
+    except statics.Mechanism as e:
+        raise ForceMethodError(f"releasing {label} leaves the structure {statics.describe_mode(model, e.mode)}: "
+                               "it is not a redundant; choose another rod or support component")
+    F = _loads(model)
+    s0 = _run_stage(model, all_rods, model.support, F)
+    s1 = _run_stage(model, base_rods, base_sup, F)
+    s2 = _run_stage(model, base_rods, base_sup, _unit_action(model, kind, which))
+    # Δ measured in the small-strain state, then scaled back (measuring it on the scaled-back
+    # positions would add the geometric second-order term u²/2L, ≈ 0.6% on the square)
+    d0, d1, d2 = (_delta(model, kind, which, s["x_small"]) / s["scale"] for s in (s0, s1, s2))
+    X = (d0 - d1) / d2
+    if kind == "rod":
+        X_exact = float(exact0["N"][which])
+        s2["N"][which] = 1.0            # the unit pair stands in for the rod: N2 = 1 there
+    else:
+        X_exact = float(exact0["reaction"][which])
+    # superposition on the rod forces: N0 = N1 + X·N2
+    N0, N1, N2 = s0["N"], s1["N"], s2["N"]
+    resid = float(np.abs(N0 - (N1 + X * N2)).max() / max(np.abs(N0).max(), 1e-300))
+    sup_nodes = np.flatnonzero(model.support.any(axis=1))
+
+    def stage_json(s):
+        return {"rods": {rid: float(s["N"][r]) for r, rid in enumerate(model.rod_ids)},
+                "reactions": {model.particle_ids[i]: [float(s["R"][i, 0]), float(s["R"][i, 1])] for i in sup_nodes}}
+    return {
+        "format": FORMAT, "scene": model.name, "redundant": redundant, "X": float(X), "X_exact": X_exact,
+        "relative_error": float(abs(X - X_exact) / max(abs(X_exact), 1e-300)),
+        "delta": {"0": d0, "1": d1, "2": d2},
+        "stages": {"0": stage_json(s0), "1": stage_json(s1), "2": stage_json(s2)},
+        "superposition_residual": resid,
+        "exact": {"rods": {rid: float(exact0["N"][r]) for r, rid in enumerate(model.rod_ids)}},
+        "_stages": (s0, s1, s2), "_kind": kind, "_which": which, "_base_rods": base_rods, "_base_support": base_sup,
+    }
+
+
+def _loads(model):
+    F = np.zeros((model.n_particles, 2))
+    if model.n_loads:
+        np.add.at(F, model.load_node, model.load_force)
+    return F
+
+
+def public(result: dict) -> dict:
+    """The JSON-serialisable part (SPEC §5)."""
+    return {k: v for k, v in result.items() if not k.startswith("_")}

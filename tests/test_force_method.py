@@ -1,0 +1,65 @@
+"""The adapted force method (SPEC §5) on the hyperstatic square against direct stiffness."""
+import json
+
+import numpy as np
+import pytest
+
+from engine import statics
+from engine.force_method import ForceMethodError, force_method
+from engine.model import build_model
+from tests.conftest import load, scene_path
+from tools import cli
+
+
+@pytest.fixture(scope="module")
+def square():
+    return build_model(load("hyperstatic_square.yaml"))
+
+
+def test_rod_redundant_cd(square):
+    res = force_method(square, "rod:CD")
+    exact = statics.solve(square, F=np.array([[0, 0], [0, 0], [260e3, 0], [0, 0]], float))
+    cd = square.rod_ids.index("CD")
+    assert res["X_exact"] == pytest.approx(exact["N"][cd], rel=1e-12)
+    # the stages run to a residual of 1e-10 of the load at strains ~1e-5: X to ~1e-4
+    assert res["X"] == pytest.approx(res["X_exact"], rel=2e-4)
+    assert res["superposition_residual"] <= 1e-3
+    base = statics.solve(square, F=np.array([[0, 0], [0, 0], [260e3, 0], [0, 0]], float),
+                         rods=[r for r in range(6) if r != cd])
+    N1 = np.array([res["stages"]["1"]["rods"][r] for r in square.rod_ids])
+    assert np.abs(N1 - base["N"]).max() <= 1e-4 * np.abs(base["N"]).max()
+    assert res["stages"]["1"]["rods"]["CD"] == 0.0 and res["stages"]["2"]["rods"]["CD"] == 1.0
+    assert res["delta"]["2"] < 0     # a unit tension pair pulls C and D together
+
+
+def test_support_redundant(square):
+    """D pinned (x and y): D.y is an external redundant; X is its reaction."""
+    sup = square.support.copy()
+    sup[3] = [True, True]
+    m = square.with_changes(support=sup)
+    res = force_method(m, "support:D.y")
+    exact = statics.solve(m, F=np.array([[0, 0], [0, 0], [260e3, 0], [0, 0]], float))
+    assert res["X_exact"] == pytest.approx(exact["reaction"][3, 1], rel=1e-12)
+    assert abs(res["X_exact"]) > 1e3
+    assert res["X"] == pytest.approx(res["X_exact"], rel=2e-4)
+    assert res["superposition_residual"] <= 1e-3
+
+
+def test_mechanism_release_is_refused(square, capsys):
+    with pytest.raises(ForceMethodError, match="rotate about A"):
+        force_method(square, "support:D.x")
+    assert cli.main(["force-method", scene_path("hyperstatic_square.yaml"), "--redundant", "support:D.x"]) == 2
+    assert "not a redundant" in capsys.readouterr().err
+    with pytest.raises(ForceMethodError, match="not restrained"):
+        force_method(square, "support:C.x")
+
+
+def test_cli_writes_json_and_png(tmp_path):
+    out, png = tmp_path / "fm.json", tmp_path / "fm.png"
+    assert cli.main(["force-method", scene_path("hyperstatic_square.yaml"), "--redundant", "rod:CD",
+                     "-o", str(out), "--png", str(png)]) == 0
+    res = json.loads(out.read_text())
+    assert res["format"] == "fpm-force-method/1" and set(res["stages"]) == {"0", "1", "2"}
+    from PIL import Image
+    im = Image.open(png)
+    assert im.size[0] > 2 * im.size[1] and np.asarray(im.convert("L")).std() > 10

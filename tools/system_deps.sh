@@ -1,0 +1,16 @@
+#!/bin/sh
+# Debian packages the tests use: Vulkan (Mesa lavapipe) for the GGUI backend and window, Xvfb and
+# xdotool for the real-window test. Installed when missing and we are root; otherwise those
+# tests skip with a reason.
+need=""
+for p in libvulkan1 mesa-vulkan-drivers xvfb xdotool; do
+  dpkg -s "$p" >/dev/null 2>&1 || need="$need $p"
+done
+[ -z "$need" ] && exit 0
+if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
+  echo "installing:$need"
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $need >/dev/null
+else
+  echo "note: missing Debian packages:$need (GGUI/window tests will be skipped); as root: apt-get install$need"
+fi
+exit 0
