@@ -224,11 +224,11 @@ def _arrows(fr, P, F, idx, rgb, view, tail_at_node):
         fr.arrows.append((tail, head, rgb, txt, tail_at_node))
 
 
-def _label_spot(p0, p1, placed, min_gap=34.0):
-    """The rod's midpoint, or a point further along it when another label sits there."""
+def _label_spot(p0, p1, placed, box=(58.0, 22.0)):
+    """The rod's midpoint, or a point further along it when another label's box sits there."""
     for f in (0.5, 0.32, 0.68, 0.22, 0.78):
         c = p0 + f * (p1 - p0)
-        if all(np.hypot(*(c - q)) >= min_gap for q in placed):
+        if all(abs(c[0] - q[0]) >= box[0] or abs(c[1] - q[1]) >= box[1] for q in placed):
             break
     placed.append(c)
     return c
