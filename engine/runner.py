@@ -19,6 +19,7 @@ from .model import Model, State, build_model
 from .simulation import Simulation
 
 ENERGY_FACTOR = 10.0     # SPEC: mechanical energy above ten times the energy supplied → diverged
+STRAIN_BOUND = 0.5       # a rod stretched or squashed by half its length: a mechanism or too soft
 CHUNK_SECONDS = 0.05     # wall time per chunk between checks
 
 
@@ -33,6 +34,7 @@ class RunSettings:
     effects: frozenset
     layout: str = "auto"
     warnings: list = field(default_factory=list)
+    mode: str = "dynamic"          # dynamic | static (dynamic relaxation, engine/relaxation.py)
 
 
 @dataclass
@@ -57,11 +59,16 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
     duration = float(duration if duration is not None else scene.duration)
     dt_req = dt if dt is not None else scene.dt
     warnings = []
+    if scene.mode == "static":
+        return RunSettings(dt=1.0, integrator="verlet", precision=precision or scene.precision,
+                           duration=duration, stop_equilibrium=True, tolerance=scene.tolerance,
+                           effects=effects - {"damping"}, layout=layout, warnings=warnings,
+                           mode="static")
     if dt_req == "auto" or dt_req is None:
         dt_val = stability.auto_dt(model, effects, duration)
     else:
         dt_val = float(dt_req)
-        w = stability.dt_warning(model, effects, dt_val)
+        w = stability.dt_warning(model, effects, dt_val, duration)
         if w:
             warnings.append(w)
     return RunSettings(dt=dt_val, integrator=integrator or scene.integrator,
@@ -71,9 +78,12 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
 
 
 def make_simulation(model: Model, st: RunSettings, capacity=None) -> Simulation:
+    if st.mode == "static":
+        from .relaxation import relaxation_model
+        model = relaxation_model(model)
     sim = Simulation(model, effects=st.effects, integrator=st.integrator, precision=st.precision,
                      dt=st.dt, stop_equilibrium=st.stop_equilibrium, layout=st.layout,
-                     capacity=capacity)
+                     capacity=capacity, static=st.mode == "static")
     scale = model.load_scale()
     threshold = st.tolerance * (scale if scale > 0 else 1.0)
     floor = roundoff_force(model, st.precision)
@@ -141,6 +151,14 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
         record()
     if on_frame:
         on_frame(sim)
+    if st.mode == "static":
+        from .relaxation import run_static
+        status, message, done = run_static(sim, st, progress)
+        sim.refresh()
+        return Outcome(status=status, message=message, steps=done, time=sim.t,
+                       wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
+                       energy=sim.measure(), derived=sim.derived(), history=history,
+                       history_header=header)
     done, chunk = 0, 16
     status, message = "completed", ""
     last_report = 0.0
@@ -171,6 +189,12 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
             message = stability.diagnose(model, st.effects, st.dt, st.integrator, sim.get_state(),
                                          f"mechanical energy {mech:.3g} J exceeds {ENERGY_FACTOR:g}× the "
                                          f"energy supplied ({supplied:.3g} J) at t = {sim.t:.4g} s")
+            break
+        if e["max_strain"] > STRAIN_BOUND:
+            status = "diverged"
+            message = stability.diagnose(model, st.effects, st.dt, st.integrator, sim.get_state(),
+                                         f"a rod's strain reached {e['max_strain']:.2g} (bound {STRAIN_BOUND:g}) "
+                                         f"at t = {sim.t:.4g} s", strain_bound=True)
             break
         if probes and done % history_every == 0:
             record()

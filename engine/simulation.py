@@ -46,7 +46,7 @@ class Simulation:
     """
 
     def __init__(self, model, effects=None, integrator="verlet", precision="f64",
-                 dt=1e-4, stop_equilibrium=False, layout="auto", capacity=None):
+                 dt=1e-4, stop_equilibrium=False, layout="auto", capacity=None, static=False):
         if integrator not in INTEGRATORS:
             raise ValueError(f"unknown integrator '{integrator}'")
         self.model = model
@@ -73,7 +73,8 @@ class Simulation:
         self.has_walls = "walls" in eff and model.walls is not None
         self.has_box = self.has_walls and model.walls.get("box") is not None
         self.has_ground = self.has_walls and model.walls.get("ground") is not None
-        self.track_residual = bool(stop_equilibrium)
+        self.track_residual = bool(stop_equilibrium) or static
+        self.static = bool(static)      # dynamic relaxation: kinetic damping + a global load factor
         self.passes = passes_for(eff, integrator)
         self.launches = Counter()   # kernel name → launches from Python
         self.steps_taken = 0
@@ -131,6 +132,10 @@ class Simulation:
         self.stop_flag = S(ti.i32, ())
         self.steps_done = S(ti.i32, ())
         self.energy = S(ti.f64, 6)        # kinetic, strain, gravity potential, max displacement, finite flag
+        if self.static:
+            self.load_level = S(ti.f64, ())   # factor on every external force (load increments)
+            self.ke, self.ke_prev = S(ti.f64, ()), S(ti.f64, ())
+            self.ke_resets = S(ti.i32, ())
         if self.has_collisions:
             self.radius = S(real, N)
             self.coll_w = S(real, N)      # inverse mass for contacts (0: immovable)
@@ -260,6 +265,24 @@ class Simulation:
             contacts.solve_walls(self)
 
     @ti.func
+    def _kinetic_damping(self):
+        """Dynamic relaxation: at each peak of the kinetic energy, stop every particle."""
+        if ti.static(self.static):
+            self.ke[None] = 0.0
+            for i in range(self.n_particles[None]):
+                self.ke[None] += ti.cast(self.mass[i] * self.v[i].dot(self.v[i]), ti.f64)
+            for _ in range(1):
+                if self.ke[None] < self.ke_prev[None]:
+                    self.ke_prev[None] = 0.0
+                    self.ke[None] = -1.0
+                    self.ke_resets[None] += 1
+                else:
+                    self.ke_prev[None] = self.ke[None]
+            for i in range(self.n_particles[None]):
+                if self.ke[None] < 0:
+                    self.v[i] = ti.Vector([0.0, 0.0], self.real)
+
+    @ti.func
     def _check_equilibrium(self, t_force):
         if ti.static(self.track_residual):
             if t_force >= self.settle_time[None] and self.residual[None] < self.eq_threshold[None]:
@@ -277,11 +300,13 @@ class Simulation:
             self._contacts()
             self._forces(t + dt_, dt_, True)
             self.integ.post(self, dt)
+            self._kinetic_damping()
             self._check_equilibrium(t + dt_)
         else:
             self._forces(t, dt_, True)
             self.integ.post(self, dt)
             self._contacts()
+            self._kinetic_damping()
             self._check_equilibrium(t)
 
     @ti.kernel
@@ -309,8 +334,9 @@ class Simulation:
 
     @ti.kernel
     def _measure(self):
-        """energy[0] kinetic, [1] strain, [2] gravity potential relative to x0 [J], [3] max |x − x0| [m]."""
-        for k in ti.static(range(4)):
+        """energy[0] kinetic, [1] strain, [2] gravity potential relative to x0 [J], [3] max |x − x0| [m],
+        [4] max |ε| over the rods [-]."""
+        for k in ti.static(range(5)):
             self.energy[k] = 0.0
         for i in range(self.n_particles[None]):
             v = ti.cast(self.v[i], ti.f64)
@@ -321,8 +347,10 @@ class Simulation:
         for r in range(self.n_rods[None]):
             d = ti.cast(self.x[self.rod_j[r]] - self.x[self.rod_i[r]], ti.f64)
             L0 = ti.cast(self.rod_L0[r], ti.f64)
-            el = (ti.sqrt(d.dot(d)) - L0) / L0 - ti.cast(self.eps_p[r], ti.f64)
+            eps = (ti.sqrt(d.dot(d)) - L0) / L0
+            el = eps - ti.cast(self.eps_p[r], ti.f64)
             self.energy[1] += 0.5 * ti.cast(self.rod_EA[r], ti.f64) * L0 * el * el
+            ti.atomic_max(self.energy[4], ti.abs(eps))
 
     @ti.kernel
     def _broad_phase(self):
@@ -381,7 +409,7 @@ class Simulation:
         self._measure()
         e = self.energy.to_numpy()
         return {"kinetic": float(e[0]), "strain": float(e[1]), "gravity_potential": float(e[2]),
-                "max_displacement": float(e[3]),
+                "max_displacement": float(e[3]), "max_strain": float(e[4]),
                 "work_loads": float(self.work_loads[None]),
                 "dissipated_damping": float(self.diss_damping[None]),
                 "dissipated_plastic": float(self.diss_plastic[None])}

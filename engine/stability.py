@@ -1,11 +1,11 @@
 """Stable time step and divergence diagnosis (the paper's section 4, "Common errors").
 
-Critical time step. For a lumped-mass truss the largest eigenfrequency is bounded (Gershgorin)
-by ω_i² ≤ 2·S_i/m_i at every free node i, with S_i = Σ EA/L0 over the rods at i. Central
-differences / velocity Verlet / symplectic Euler are stable for ω·dt < 2, so
-    dt ≤ min_i √(2 m_i / S_i).
-Damping lowers the limit to (2/ω)(√(1+ξ²) − ξ), ξ = c/(2 m ω), with the damping bound
-c_i = 2·Σ C at node i (the same Gershgorin argument on the damping matrix).
+Critical time step. For a lumped-mass truss the largest eigenfrequency ω_max² of M⁻¹K is bounded
+by Gershgorin's theorem applied row by row to M^{-1/2} K M^{-1/2} (`_row_bound`); it never exceeds
+the simple per-node bound ω_i² ≤ 2·S_i/m_i (S_i = Σ EA/L0 at node i), i.e. dt ≤ √(2 m_i/S_i), and
+is exact for a rod–mass pair. Central differences / velocity Verlet / symplectic Euler are
+stable for ω·dt < 2. Damping lowers the limit to (2/ω)(√(1+ξ²) − ξ), ξ = c/(2ω), with c the
+same row bound of M⁻¹C.
 `dt: auto` takes SAFETY × that bound, and for collision scenes also keeps v·dt below a fraction of
 the smallest radius (no tunnelling).
 """
@@ -28,32 +28,53 @@ class StableStep:
     reason: str        # "rods" | "collisions" | "none"
 
 
-def critical_dt(model, effects=None) -> StableStep:
-    """The stability bound from rods (and damping) at free nodes."""
+def _row_bound(model, coef):
+    """Gershgorin bound per free component (i, a) of M^{-1/2} A M^{-1/2}, A = Σ coef·[P, −P; −P, P]
+    with P = e eᵀ: |A_ii(a,a)|/m_i + |A_ii(a,b)|·free/m_i + Σ_j (|A_ij(a,·)|·free_j)/√(m_i m_j).
+    The node's own block is summed with signs first (opposite rods cancel), supported components
+    are left out: for a single rod–mass pair the bound is exact. Returns (N, 2)."""
     n = model.n_particles
+    i, j = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
+    d = model.x0[j] - model.x0[i]
+    e = d / np.sqrt((d ** 2).sum(axis=1))[:, None]
+    P = e[:, :, None] * e[:, None, :]                       # (R, 2, 2)
+    free = ~model.support
+    m = np.where(model.mass > 0, model.mass, np.inf)
+    Kii = np.zeros((n, 2, 2))
+    np.add.at(Kii, i, coef[:, None, None] * P)
+    np.add.at(Kii, j, coef[:, None, None] * P)
+    rows = np.zeros((n, 2))
+    for a in (0, 1):
+        b = 1 - a
+        rows[:, a] = (np.abs(Kii[:, a, a]) + np.abs(Kii[:, a, b]) * free[:, b]) / m
+        for p, q in ((i, j), (j, i)):
+            off = coef * (np.abs(P[:, a, a]) * free[q, a] + np.abs(P[:, a, b]) * free[q, b])
+            np.add.at(rows[:, a], p, off / np.sqrt(m[p] * m[q]))
+    return np.where(free, rows, 0.0)
+
+
+def critical_dt(model, effects=None) -> StableStep:
+    """The stability bound from rods (and damping): dt ≤ (2/ω)(√(1+ξ²) − ξ) at the component with
+    the largest Gershgorin bound ω² (`_row_bound`)."""
     best = StableStep(math.inf, -1, -1, "none")
     if model.n_rods == 0 or (effects is not None and "rods" not in effects):
         return best
     k = model.EA / model.rest_length
-    S = np.zeros(n)
-    C = np.zeros(n)
-    for e in (0, 1):
-        np.add.at(S, model.rod_nodes[:, e], k)
-        np.add.at(C, model.rod_nodes[:, e], model.damping if (effects is None or "damping" in effects) else 0.0)
-    free = ~model.support.all(axis=1) & (S > 0)
-    if not free.any():
-        return best
-    m = np.where(model.mass > 0, model.mass, np.inf)
-    omega = np.sqrt(2.0 * S / m)
-    c = 2.0 * C
     with np.errstate(divide="ignore", invalid="ignore"):
-        xi = np.where(omega > 0, c / (2.0 * m * omega), 0.0)
+        w2 = _row_bound(model, k)
+        damp = model.damping if (effects is None or "damping" in effects) else np.zeros(model.n_rods)
+        c = _row_bound(model, damp) if np.any(damp > 0) else np.zeros_like(w2)
+        omega = np.sqrt(w2)
+        # ξ = c/(2ω) in the mass-normalised form (c already divided by m)
+        xi = np.where(omega > 0, c / (2.0 * omega), 0.0)
         dt = np.where(omega > 0, (2.0 / omega) * (np.sqrt(1 + xi ** 2) - xi), np.inf)
-    dt = np.where(free, dt, np.inf)
-    i = int(np.argmin(dt))
+    if not np.isfinite(dt).any():
+        return best
+    flat = int(np.argmin(dt))
+    i = flat // 2
     at_i = np.flatnonzero((model.rod_nodes == i).any(axis=1))
     r = int(at_i[np.argmax(k[at_i])]) if len(at_i) else -1
-    return StableStep(float(dt[i]), i, r, "rods")
+    return StableStep(float(dt.flat[flat]), i, r, "rods")
 
 
 def collision_dt(model, duration) -> float:
@@ -84,9 +105,14 @@ def auto_dt(model, effects, duration) -> float:
     return float(bound)
 
 
-def dt_warning(model, effects, dt) -> str | None:
-    """A one-line warning when a fixed dt exceeds the stable limit, else None."""
+def dt_warning(model, effects, dt, duration=1.0) -> str | None:
+    """A one-line warning when a fixed dt exceeds the stable limit (or lets particles tunnel)."""
     cs = critical_dt(model, effects)
+    if "collisions" in effects:
+        ct = collision_dt(model, duration)
+        if dt > ct / TUNNEL_FRACTION * 0.5 and dt <= cs.dt:
+            return (f"dt = {dt:.3g} s lets fast particles move more than half a radius per step: they may "
+                    f"pass through each other (tunnel); dt: auto would use {ct:.3g} s")
     if dt > cs.dt:
         rod = model.rod_ids[cs.rod] if cs.rod >= 0 else "?"
         return (f"dt = {dt:.3g} s exceeds the stable limit {cs.dt:.3g} s set by rod '{rod}' at "
@@ -94,10 +120,21 @@ def dt_warning(model, effects, dt) -> str | None:
     return None
 
 
-def diagnose(model, effects, dt, integrator, state, reason) -> str:
+def diagnose(model, effects, dt, integrator, state, reason, strain_bound=False) -> str:
     """Name the likely cause of a divergence (SPEC §1)."""
     cs = critical_dt(model, effects)
     parts = []
+    if strain_bound and state is not None and dt <= cs.dt:
+        plastic = [model.rod_ids[r] for r in np.flatnonzero(state.eps_p != 0)]
+        L = np.sqrt(((state.x[model.rod_nodes[:, 1]] - state.x[model.rod_nodes[:, 0]]) ** 2).sum(axis=1))
+        r = int(np.argmax(np.abs(L - model.rest_length) / model.rest_length))
+        if plastic:
+            parts.append(f"mechanism: after rods {', '.join(plastic[:6])} yielded the structure moves "
+                         f"without bound (rod '{model.rod_ids[r]}' the most stretched)")
+        else:
+            parts.append(f"stiffness or damping too low for the load: rod '{model.rod_ids[r]}' "
+                         "is stretched beyond any elastic range")
+        return f"{reason}: " + "; ".join(parts)
     if dt > cs.dt and cs.rod >= 0:
         parts.append(f"dt = {dt:.3g} s is too large for rod '{model.rod_ids[cs.rod]}' "
                      f"(stable dt ≤ {cs.dt:.3g} s; dt: auto uses {cs.dt * SAFETY:.3g} s)")

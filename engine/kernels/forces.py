@@ -16,6 +16,8 @@ def clear_forces(sim):
 @ti.func
 def eval_gravity(sim):
     g = sim.gravity[None]
+    if ti.static(sim.static):
+        g *= ti.cast(sim.load_level[None], sim.real)
     for i in range(sim.n_particles[None]):
         sim.f[i] += sim.mass[i] * g
 
@@ -45,7 +47,10 @@ def eval_loads(sim, t, dt):
     """Nodal loads at time t; external work W += F·v·dt (v as seen by this force evaluation)."""
     for k in range(sim.n_loads[None]):
         node = sim.load_node[k]
-        F = sim.load_force[k] * ti.cast(load_factor(sim, k, t), sim.real)
+        fac = load_factor(sim, k, t)
+        if ti.static(sim.static):
+            fac *= sim.load_level[None]
+        F = sim.load_force[k] * ti.cast(fac, sim.real)
         sim.f[node] += F
         sim.work_loads[None] += ti.cast(F.dot(sim.v[node]), ti.f64) * dt
 

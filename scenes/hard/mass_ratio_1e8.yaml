@@ -1,0 +1,10 @@
+format: fpm-scene/1
+name: Mass ratio 1e8
+description: >
+  A 1 kg particle at 5 m/s hits a resting 100,000,000 kg particle head-on (Cr = 1): eqs. 8–9 give
+  −4.9999999 m/s and +1.0e-7 m/s; momentum and energy must hold to round-off.
+simulation: {dt: auto, duration: 0.2}
+particles:
+  - {id: P1, pos: [-0.5, 0.0], vel: [5.0, 0.0], mass: 1.0, radius: 0.1}
+  - {id: P2, pos: [0.0, 0.0], mass: 1.0e8, radius: 0.1}
+collisions: {restitution: 1.0}
