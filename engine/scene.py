@@ -88,7 +88,9 @@ class _Ctx:
         self.file = os.path.basename(path) if path else "<scene>"
 
     def fail(self, place, msg):
-        raise SceneError(f"{self.file}: {place}: {msg}" if place else f"{self.file}: {msg}")
+        text = f"{self.file}: {place}: {msg}" if place else f"{self.file}: {msg}"
+        # always one line, whatever the scene's keys or texts contain
+        raise SceneError(text.replace("\r", "\\r").replace("\n", "\\n"))
 
     # -- typed readers -------------------------------------------------------------------------
     def mapping(self, v, place):
@@ -101,7 +103,8 @@ class _Ctx:
             if not isinstance(k, str) or k not in allowed:
                 close = [a for a in allowed if isinstance(k, str) and _similar(k, a)]
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
-                self.fail(_join(place, str(k)), f"unknown key '{k}'{hint}; allowed: {', '.join(allowed)}")
+                shown = str(k).replace("\n", "\\n").replace("\r", "\\r")
+                self.fail(_join(place, str(k)), f"unknown key '{shown}'{hint}; allowed: {', '.join(allowed)}")
         for k in required:
             if k not in d:
                 self.fail(place, f"missing required key '{k}'")
@@ -164,7 +167,7 @@ def _kind(v):
     if isinstance(v, bool):
         return f"a boolean ({v})"
     if isinstance(v, str):
-        return f"text '{v[:40]}'"
+        return f"text {v[:40]!r}"   # repr: a newline in the text never breaks the one-line message
     if isinstance(v, dict):
         return "a mapping"
     if isinstance(v, list):
@@ -173,6 +176,7 @@ def _kind(v):
 
 
 def _join(place, key):
+    key = key.replace("\n", "\\n").replace("\r", "\\r")
     return f"{place}.{key}" if place else key
 
 
