@@ -212,7 +212,7 @@ def chart(rows, path, orders):
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     styles = {"verlet": "C0", "euler": "C1", "taylor2": "C3"}
     for ax, prob, title in zip(axes, ("oscillator", "square", "plastic"),
-                               ("rod–mass oscillator: phase error after 40.25 periods",
+                               ("rod–mass oscillator: phase error after 40.25 periods\n(taylor2 at large dt blows up, off the top)",
                                 "hyperstatic square (elastic): force error",
                                 "elastic + yielding rod: residual plastic strain\n(dt-independent part: dynamic vs quasi-static)")):
         for integ in INTEGRATORS:
@@ -225,6 +225,8 @@ def chart(rows, path, orders):
                     ax.plot([p[0] * 1e3 for p in pts], [p[1] for p in pts], ls, marker="o", color=styles[integ], label=lab)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        if prob == "oscillator":
+            ax.set_ylim(top=10)          # taylor2 near the limit grows by 1e22: off the chart
         ax.set_xlabel("wall time of the steps [ms]")
         ax.set_ylabel("relative error")
         ax.set_title(title, fontsize=10)
