@@ -31,14 +31,19 @@ def forces(model, x, v, eps_p, t, effects, write=True):
             ec = model.yield_compression / model.EA
             new_p = np.where(el > et, eps - et, np.where(el < -ec, eps + ec, eps_p))
         F = model.EA * (eps - new_p)          # eq. 2
-        np.add.at(f, i, F[:, None] * e)
-        np.add.at(f, j, -F[:, None] * e)
+        _scatter(f, i, j, F[:, None] * e)
         if "damping" in effects:              # eq. 6
             vrel = ((v[j] - v[i]) * e).sum(axis=1)
             Fd = model.damping * vrel
-            np.add.at(fd, i, Fd[:, None] * e)
-            np.add.at(fd, j, -Fd[:, None] * e)
+            _scatter(fd, i, j, Fd[:, None] * e)
     return f, fd, F, (new_p if write else eps_p)
+
+
+def _scatter(out, i, j, fe):
+    """out[i] += fe, out[j] −= fe (bincount: the fast NumPy scatter, ~5× np.add.at)."""
+    n = len(out)
+    for c in (0, 1):
+        out[:, c] += np.bincount(i, fe[:, c], minlength=n) - np.bincount(j, fe[:, c], minlength=n)
 
 
 def accel(model, f, fd):

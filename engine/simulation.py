@@ -27,7 +27,8 @@ from .integrators import INTEGRATORS
 from .kernels import contacts, forces
 from .model import Model, State
 
-FUSED_MAX = 20_000      # particles + rods up to which the fused (serial, many-steps) layout runs
+FUSED_MAX = 200_000     # particles + rods up to which the fused (serial, many-steps) layout runs
+                        # (fpm bench: at 3e4 rods serial-fused ≈ 117 M rod-updates/s, parallel ≈ 20–40 M)
 GATHER_MIN_RODS = 50_000  # rods from which the deterministic gather beats atomics (FACTS.md)
 
 
@@ -395,6 +396,16 @@ class Simulation:
         self.t += done * self.dt
         self.steps_taken += done
         return done
+
+    def memory_bytes(self) -> int:
+        """Bytes held in this simulation's Taichi fields (for `fpm bench`)."""
+        total = 0
+        for v in vars(self).values():
+            if isinstance(v, (ti.Field, ti.MatrixField)):
+                n = int(np.prod(v.shape)) if v.shape else 1
+                comps = v.n * v.m if isinstance(v, ti.MatrixField) else 1
+                total += n * comps * (8 if v.dtype in (ti.f64, ti.i64) else 4)
+        return total
 
     @property
     def reached_equilibrium(self) -> bool:

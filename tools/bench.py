@@ -1,0 +1,331 @@
+"""`fpm bench`: throughput of the engine against the NumPy reference, measured in the same run.
+
+Reports, with medians of several runs:
+  * lattices of ~1e3, 3e4, 1e6, 3e6 rods (plasticity, damping, loads): rod-updates/s (one rod
+    force + its share of integration per rod per step), the layout that ran, the NumPy reference
+    step in the same run and the ratio, bytes of field memory per rod, scene load time;
+  * disc boxes of 1e3, 1e4, 1e5 particles with collisions and walls: particle-steps/s;
+  * the cost of each effect (on/off) on a lattice;
+  * start-up (import + first step, warm cache) in a fresh process;
+  * lecture scenes in real time: substeps per 1/60 s frame and frames per second with the
+    software renderer;
+  * render cost per frame for 1e2…1e5 rods at 640×480 and 1280×720, per backend, and a 100-frame GIF.
+Writes bench.json and bench.md into the output folder.
+"""
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def add_parser(sub):
+    r = sub.add_parser("bench", help="throughput against the NumPy reference in the same run",
+                       epilog="example: fpm bench -o out/bench   (fpm bench --quick for a short run)")
+    r.add_argument("-o", "--output", default="out/bench", help="output folder (default out/bench)")
+    r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
+    r.add_argument("--quick", action="store_true", help="small sizes only (a minute)")
+    r.add_argument("--repeats", type=int, default=5)
+    r.set_defaults(func=cmd_bench)
+
+
+def lattice_model(nx, ny, folder):
+    """A braced lattice scene written as .npz + YAML and loaded through the scene loader."""
+    from engine.model import build_model
+    from engine.scene import load_scene
+    from tools.scene_gen import lattice
+    np.savez(os.path.join(folder, "lat.npz"), **lattice(nx, ny))
+    top = ny * (nx + 1)
+    loads = "\n".join(f"  - {{node: p{top + i}, force: [300.0, -500.0]}}" for i in range(0, nx + 1, max(1, nx // 8)))
+    with open(os.path.join(folder, "lat.yaml"), "w") as fh:
+        fh.write(f"""format: fpm-scene/1
+name: lattice {nx}x{ny}
+arrays: lat.npz
+materials:
+  m: {{EA: 1.0e7, yield_tension: 2.0e3, yield_compression: 2.0e3, damping: 50.0, mass_per_length: 1.0}}
+loads:
+{loads}
+""")
+    t0 = time.perf_counter()
+    scene = load_scene(os.path.join(folder, "lat.yaml"))
+    model = build_model(scene)
+    return scene, model, time.perf_counter() - t0
+
+
+def time_steps(sim, steps, repeats):
+    """Median seconds per step over `repeats` timed blocks of `steps` steps (after a warm-up)."""
+    sim.advance(max(1, steps // 4))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        sim.advance(steps)
+        times.append((time.perf_counter() - t0) / steps)
+    return statistics.median(times)
+
+
+def numpy_step_time(model, effects, repeats, budget=0.5):
+    from engine import reference
+    st = model.state()
+    a, st = reference.initial_accel(model, st, effects)
+    t0 = time.perf_counter()
+    reference.step(model, st, a, 1e-5, "verlet", effects)
+    one = time.perf_counter() - t0
+    n = max(1, min(50, int(budget / max(one, 1e-9))))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            st, a, _, _ = reference.step(model, st, a, 1e-5, "verlet", effects)
+        times.append((time.perf_counter() - t0) / n)
+    return statistics.median(times)
+
+
+def steps_for(size, budget=0.25, rate=1.5e8):
+    return int(max(5, min(20000, budget * rate / max(size, 1))))
+
+
+def bench_lattices(sizes, repeats, tmp, log):
+    from engine.effects import infer_effects
+    from engine.simulation import Simulation
+    from engine.stability import auto_dt
+    rows = []
+    for nx, ny in sizes:
+        scene, model, load_s = lattice_model(nx, ny, tmp)
+        eff = infer_effects(model)
+        dt = auto_dt(model, eff, 1.0)
+        layouts = ["auto"] + (["atomic", "gather"] if model.n_rods >= 20000 else [])
+        for layout in layouts:
+            sim = Simulation(model, effects=eff, dt=dt, layout=layout)
+            t = time_steps(sim, steps_for(model.n_rods), repeats)
+            row = {"rods": model.n_rods, "particles": model.n_particles, "layout": sim.layout,
+                   "step_s": t, "rod_updates_per_s": model.n_rods / t,
+                   "bytes_per_rod": sim.memory_bytes() / model.n_rods, "load_s": load_s}
+            rows.append(row)
+            log(f"lattice {model.n_rods:>9,} rods  {sim.layout:7s} {row['rod_updates_per_s'] / 1e6:8.1f} M rod-updates/s")
+            del sim
+        t_np = numpy_step_time(model, eff, min(repeats, 3))
+        for row in rows[-len(layouts):]:
+            row["numpy_step_s"] = t_np
+            row["numpy_rod_updates_per_s"] = model.n_rods / t_np
+            row["ratio_vs_numpy"] = t_np / row["step_s"]
+        log(f"   numpy reference {model.n_rods / t_np / 1e6:8.1f} M rod-updates/s")
+    return rows
+
+
+def bench_discs(sizes, repeats, log):
+    from engine.scene import parse_scene
+    from engine.model import build_model
+    from engine.effects import infer_effects
+    from engine.simulation import Simulation
+    from engine.stability import auto_dt
+    from tools.scene_gen import disc_box
+    rows = []
+    for n in sizes:
+        half = 5.0 * math.sqrt(n / 1000.0)
+        d = disc_box(n, box=(-half, -half, half, half))
+        doc = {"format": "fpm-scene/1", "collisions": {"restitution": 1.0},
+               "walls": {"box": [-half, -half, half, half], "restitution": 1.0}}
+        with tempfile.TemporaryDirectory() as tmp:
+            np.savez(os.path.join(tmp, "d.npz"), **d)
+            doc["arrays"] = "d.npz"
+            model = build_model(parse_scene(doc, os.path.join(tmp, "d.yaml")))
+        eff = infer_effects(model)
+        sim = Simulation(model, effects=eff, dt=auto_dt(model, eff, 1.0))
+        t = time_steps(sim, steps_for(n, rate=2e7), repeats)
+        rows.append({"particles": n, "layout": sim.layout, "step_s": t, "particle_steps_per_s": n / t})
+        log(f"discs {n:>7,}  {sim.layout:7s} {n / t / 1e6:8.2f} M particle-steps/s")
+    return rows
+
+
+def bench_effects(nx, ny, repeats, tmp, log):
+    from engine.simulation import Simulation
+    from engine.stability import auto_dt
+    scene, model, _ = lattice_model(nx, ny, tmp)
+    model = model.with_changes(gravity=np.array([0.0, -9.81]))
+    sets = [("rods", {"rods"}), ("rods+plasticity", {"rods", "plasticity"}),
+            ("rods+damping", {"rods", "damping"}), ("rods+loads", {"rods", "loads"}),
+            ("rods+gravity", {"rods", "gravity"}),
+            ("all", {"rods", "plasticity", "damping", "loads", "gravity"})]
+    rows = []
+    for name, eff in sets:
+        eff = frozenset(eff)
+        sim = Simulation(model, effects=eff, dt=auto_dt(model, eff, 1.0))
+        t = time_steps(sim, steps_for(model.n_rods), repeats)
+        rows.append({"effects": name, "rods": model.n_rods, "layout": sim.layout, "step_s": t,
+                     "passes": list(sim.passes)})
+        log(f"effects {name:18s} {t * 1e6:8.2f} µs/step")
+    base = rows[0]["step_s"]
+    for r in rows:
+        r["relative"] = r["step_s"] / base
+    return rows
+
+
+def bench_startup(log):
+    code = ("import time; t0 = time.perf_counter(); import sys; sys.path.insert(0, %r)\n"
+            "from tools.backend import init; init('cpu')\n"
+            "from engine.scene import load_scene; from engine.model import build_model\n"
+            "from engine.runner import settings_for, make_simulation\n"
+            "sc = load_scene(%r); m = build_model(sc); st = settings_for(sc, m)\n"
+            "sim = make_simulation(m, st); sim.advance(1); print(time.perf_counter() - t0)") % (
+        ROOT, os.path.join(ROOT, "scenes", "two_bar.yaml"))
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        wall = time.perf_counter() - t0
+        if p.returncode == 0:
+            times.append((float(p.stdout.strip().splitlines()[-1]), wall))
+    inside, process = times[-1] if times else (float("nan"), float("nan"))
+    log(f"startup: import + first step {inside:.2f} s (whole process {process:.2f} s, warm cache)")
+    return {"import_and_first_step_s": inside, "process_s": process}
+
+
+def bench_realtime(repeats, log):
+    from engine.model import build_model
+    from engine.runner import make_simulation, settings_for
+    from engine.scene import load_scene
+    from tools.render_cmd import FrameRenderer, make_view
+    rows = []
+    for name in ("two_bar.yaml", "hyperstatic_square.yaml", "pratt_bridge.yaml", "newtons_cradle.yaml"):
+        scene = load_scene(os.path.join(ROOT, "scenes", name))
+        model = build_model(scene)
+        st = settings_for(scene, model)
+        st.stop_equilibrium = False
+        sim = make_simulation(model, st)
+        sub = 100
+        t_step = time_steps(sim, sub, repeats) * sub
+        r = FrameRenderer(model, make_view(scene, model, size=(800, 500)), st.effects, "software")
+        sim.refresh()
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            r.image(sim.get_state(), sim.derived(), sim.t)
+            ts.append(time.perf_counter() - t0)
+        t_draw = statistics.median(ts)
+        fps = 1.0 / (t_step + t_draw)
+        rows.append({"scene": name, "rods": model.n_rods, "dt": st.dt, "substeps_per_frame": sub,
+                     "advance_ms": t_step * 1e3, "draw_ms": t_draw * 1e3, "fps": fps,
+                     "substeps_in_16ms": int(sub * 0.0167 / t_step),
+                     "realtime_factor_at_60fps_100sub": 100 * st.dt * 60})
+        log(f"realtime {name:26s} 100 substeps {t_step * 1e3:6.2f} ms + draw {t_draw * 1e3:5.2f} ms → {fps:6.0f} fps")
+    return rows
+
+
+def bench_render(repeats, tmp, log):
+    """Software at both sizes; GGUI (one window per process, FACTS.md) at 1280×720 only."""
+    from engine.effects import infer_effects
+    from render.frame import View
+    from render.ggui import GguiCanvas, vulkan_available
+    from render.writer import GifWriter
+    from tools.render_cmd import FrameRenderer
+    rows = []
+    ggui = GguiCanvas(1280, 720) if vulkan_available() else None
+    for nx, ny in ((6, 5), (18, 18), (58, 57), (182, 182)):
+        scene, model, _ = lattice_model(nx, ny, tmp)
+        state = model.state()
+        rng = np.random.default_rng(0)
+        derived = {"rod_force": rng.normal(0, 1e3, model.n_rods), "reaction": np.zeros((model.n_particles, 2))}
+        for size, be in (((640, 480), "software"), ((1280, 720), "software"), ((1280, 720), "ggui")):
+            if be == "ggui" and ggui is None:
+                continue
+            view = View(scale=1.0, labels=model.n_rods <= 200, width=size[0], height=size[1])
+            r = FrameRenderer(model, view, infer_effects(model), "software")
+            if be == "ggui":
+                r.canvas, r.backend = ggui, "ggui"
+            ts = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                r.image(state, derived, 0.0)
+                ts.append(time.perf_counter() - t0)
+            rows.append({"rods": model.n_rods, "size": f"{size[0]}x{size[1]}", "backend": be,
+                         "ms_per_frame": statistics.median(ts) * 1e3})
+            log(f"render {model.n_rods:>7,} rods {size[0]}x{size[1]} {be:8s} {rows[-1]['ms_per_frame']:7.1f} ms/frame")
+    # a 100-frame GIF of a lecture scene at 640×480
+    scene, model, _ = lattice_model(6, 5, tmp)
+    r = FrameRenderer(model, View(width=640, height=480), infer_effects(model), "software")
+    frames = [r.image(model.state(), {"rod_force": np.linspace(-1e3, 1e3, model.n_rods) * k / 100,
+                                      "reaction": np.zeros((model.n_particles, 2))}, k * 0.01) for k in range(100)]
+    t0 = time.perf_counter()
+    w = GifWriter(os.path.join(tmp, "b.gif"), 20)
+    for f in frames:
+        w.add(f)
+    w.close()
+    gif_s = time.perf_counter() - t0
+    log(f"GIF: 100 frames 640x480 written in {gif_s:.2f} s ({os.path.getsize(os.path.join(tmp, 'b.gif')) / 1024:.0f} KiB)")
+    return rows, {"gif_100_frames_s": gif_s, "gif_kib": os.path.getsize(os.path.join(tmp, "b.gif")) / 1024}
+
+
+def machine():
+    import platform
+    info = {"python": platform.python_version(), "machine": platform.machine(), "cores": os.cpu_count()}
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                info["cpu"] = line.split(":", 1)[1].strip()
+                break
+        info["memory_gib"] = round(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2 ** 30, 1)
+    except (OSError, ValueError):
+        pass
+    import taichi
+    info["taichi"] = taichi.__version__
+    return info
+
+
+def markdown(res):
+    m = res["machine"]
+    out = [f"Machine: {m.get('cpu', '?')}, {m['cores']} cores, {m.get('memory_gib', '?')} GiB, "
+           f"Python {m['python']}, Taichi {m['taichi']}, arch {res['arch']}, f64. Medians of {res['repeats']} runs.", "",
+           "| rods | particles | layout | M rod-updates/s | NumPy M/s | × NumPy | bytes/rod | scene load [s] |",
+           "|---:|---:|---|---:|---:|---:|---:|---:|"]
+    for r in res["lattices"]:
+        out.append(f"| {r['rods']:,} | {r['particles']:,} | {r['layout']} | {r['rod_updates_per_s'] / 1e6:.1f} | "
+                   f"{r['numpy_rod_updates_per_s'] / 1e6:.1f} | {r['ratio_vs_numpy']:.1f} | {r['bytes_per_rod']:.0f} | {r['load_s']:.2f} |")
+    out += ["", "| discs | layout | M particle-steps/s |", "|---:|---|---:|"]
+    out += [f"| {r['particles']:,} | {r['layout']} | {r['particle_steps_per_s'] / 1e6:.2f} |" for r in res["discs"]]
+    out += ["", f"Per-effect cost ({res['effects'][0]['rods']:,}-rod lattice, {res['effects'][0]['layout']} layout):", "",
+            "| effects | µs/step | relative | passes |", "|---|---:|---:|---|"]
+    out += [f"| {r['effects']} | {r['step_s'] * 1e6:.2f} | {r['relative']:.2f} | {', '.join(r['passes'])} |" for r in res["effects"]]
+    s = res["startup"]
+    out += ["", f"Start-up (import + first step, warm cache): {s['import_and_first_step_s']:.2f} s; whole process {s['process_s']:.2f} s.", ""]
+    out += ["| lecture scene | rods | dt [s] | 100 substeps [ms] | draw [ms] | fps | substeps in 16.7 ms |",
+            "|---|---:|---:|---:|---:|---:|---:|"]
+    out += [f"| {r['scene']} | {r['rods']} | {r['dt']:.3g} | {r['advance_ms']:.2f} | {r['draw_ms']:.2f} | {r['fps']:.0f} | {r['substeps_in_16ms']:,} |"
+            for r in res["realtime"]]
+    if res.get("render"):
+        out += ["", "| rods | size | backend | ms/frame |", "|---:|---|---|---:|"]
+        out += [f"| {r['rods']:,} | {r['size']} | {r['backend']} | {r['ms_per_frame']:.1f} |" for r in res["render"]]
+        g = res["gif"]
+        out += ["", f"GIF: 100 frames at 640×480 written in {g['gif_100_frames_s']:.2f} s ({g['gif_kib']:.0f} KiB)."]
+    return "\n".join(out) + "\n"
+
+
+def cmd_bench(args):
+    from tools.backend import init
+    init(args.arch)
+    os.makedirs(args.output, exist_ok=True)
+    log = lambda s: print(s, file=sys.stderr, flush=True)
+    rep = max(1, args.repeats)
+    sizes = [(18, 18), (100, 100)] if args.quick else [(18, 18), (100, 100), (577, 577), (1000, 1000)]
+    discs = [1000, 10000] if args.quick else [1000, 10000, 100000]
+    with tempfile.TemporaryDirectory() as tmp:
+        res = {"arch": args.arch, "repeats": rep, "machine": machine()}
+        res["lattices"] = bench_lattices(sizes, rep, tmp, log)
+        res["discs"] = bench_discs(discs, rep, log)
+        res["effects"] = bench_effects(18, 18, rep, tmp, log)
+        res["startup"] = bench_startup(log)
+        res["realtime"] = bench_realtime(rep, log)
+        if not args.quick:
+            res["render"], res["gif"] = bench_render(rep, tmp, log)
+    with open(os.path.join(args.output, "bench.json"), "w") as fh:
+        json.dump(res, fh, indent=1)
+    with open(os.path.join(args.output, "bench.md"), "w") as fh:
+        fh.write(markdown(res))
+    log(f"fpm bench: wrote {args.output}/bench.json and bench.md")
+    return 0
