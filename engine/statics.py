@@ -9,6 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 
+DENSE_MAX = 3000   # particles: the dense solver's limit (a 6000² matrix is 288 MB)
+
+
 class Mechanism(ValueError):
     """The structure can move without straining a rod (K_ff is singular)."""
 

@@ -37,7 +37,8 @@ def draw_overlay(im, fr):
     if fr.legend:
         d.text((s * 0.6, H - s * 1.6), fr.legend, fill=(60, 60, 60), font=font(max(10, s - 2)))
     if fr.colourbar:
-        _colourbar(d, fr.colourbar, W, H, small)
+        bar, pos = _colourbar_image(fr.colourbar[0], fr.colourbar[1], W, H, s)
+        im.paste(bar, pos, bar)
     return im
 
 
@@ -67,6 +68,16 @@ def _boxed(d, c, txt, f):
     d.rounded_rectangle([x0, y0, x0 + w + 6, y0 + h + 6], radius=3, fill=(255, 255, 255),
                         outline=(120, 120, 120))
     d.text((x0 + 3, y0 + 3 - box[1]), txt, fill=(10, 10, 10), font=f)
+
+
+@lru_cache(maxsize=16)
+def _colourbar_image(fmax, unit, W, H, s):
+    """The colour bar with its ticks, drawn once per (scale, unit, size) and pasted each frame."""
+    from PIL import Image
+    im = Image.new("RGBA", (W, H), (0, 0, 0, 0))
+    _colourbar(ImageDraw.Draw(im), (fmax, unit), W, H, font(s))
+    box = im.getbbox() or (0, 0, 1, 1)
+    return im.crop(box), box[:2]
 
 
 def _colourbar(d, spec, W, H, f):

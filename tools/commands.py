@@ -2,8 +2,9 @@
 
 
 def add_parsers(sub):
-    from tools import accuracy, bench, force_method_cmd, render_cmd
+    from tools import accuracy, bench, force_method_cmd, render_cmd, view_cmd
     render_cmd.add_parser(sub)
     force_method_cmd.add_parser(sub)
     accuracy.add_parser(sub)
     bench.add_parser(sub)
+    view_cmd.add_parser(sub)

@@ -42,7 +42,8 @@ def camera_for(model, view):
     extra = []
     lin = None
     try:
-        if model.n_rods:
+        # the dense direct-stiffness solve is for lecture-size models only
+        if model.n_rods and model.n_particles <= statics.DENSE_MAX:
             lin = statics.solve(model)
             extra.append(model.x0 + 1.5 * view.scale * lin["u"])
     except statics.Mechanism:

@@ -1,0 +1,127 @@
+"""The command layer of `fpm view`, without a window: each command's effect on the simulation."""
+import time
+
+import numpy as np
+import pytest
+
+from engine.commands import CommandError, Session
+from engine.model import build_model
+from engine.scene import load_scene, parse_scene
+from tests.conftest import load
+
+
+@pytest.fixture
+def session():
+    return Session(build_model(load("hyperstatic_square.yaml")))
+
+
+def test_edit_EA_mid_run_takes_effect_next_step(session):
+    s = session
+    s.step(2000)
+    cd = s.model.rod_ids.index("CD")
+    s.set_rod(cd, "EA", 2.0e8)
+    s.step(1)
+    st = s.state()
+    a, b = s.model.rod_nodes[cd]
+    L = np.hypot(*(st.x[b] - st.x[a]))
+    eps = (L - s.model.rest_length[cd]) / s.model.rest_length[cd]
+    F = s.sim.derived()["rod_force"][cd]
+    assert F == pytest.approx(2.0e8 * (eps - st.eps_p[cd]), rel=1e-9)
+    assert ("set_rod", {"rod": "CD", "key": "EA", "value": 2.0e8}) in s.log
+
+
+def test_deleted_rod_takes_its_mass_share(session):
+    s = session
+    m0 = s.model.mass.copy()
+    cd = s.model.rod_ids.index("CD")
+    half = 0.5 * s.model.rod_mass[cd]
+    s.delete(("rod", cd))
+    c, d = s.model.particle_ids.index("C"), s.model.particle_ids.index("D")
+    assert s.model.mass[c] == pytest.approx(m0[c] - half) and s.model.mass[d] == pytest.approx(m0[d] - half)
+    assert "CD" not in s.model.rod_ids and s.model.n_rods == 5
+    assert s.sim.n_rods[None] == 5
+
+
+def test_undo_restores_the_exact_model_and_redo_reapplies(session):
+    s = session
+    s.step(500)
+    before_model, before_state = s.model, s.state()
+    s.set_rod(0, "damping", 123.0)
+    s.delete(("rod", 2))
+    assert s.undo() and s.undo()
+    assert s.model is before_model
+    after = s.state()
+    assert np.array_equal(after.x, before_state.x) and np.array_equal(after.eps_p, before_state.eps_p)
+    assert s.redo() and s.model.damping[0] == 123.0
+
+
+def test_save_and_reload_equal(session, tmp_path):
+    s = session
+    i = s.add_particle([3.0, 1.5], mass=2.0)
+    s.add_rod(s.model.particle_ids.index("C"), i)
+    s.set_particle(i, "support_y", True)
+    path = tmp_path / "edited.yaml"
+    s.save(str(path))
+    m2 = build_model(load_scene(str(path)))
+    m = s.model
+    assert m2.particle_ids == m.particle_ids and m2.rod_ids == m.rod_ids
+    for key in ("x0", "mass", "support", "rod_nodes", "rest_length", "EA", "yield_tension",
+                "yield_compression", "damping", "load_node", "load_force"):
+        a, b = getattr(m2, key), getattr(m, key)
+        assert np.allclose(a, b, rtol=1e-12) if a.dtype.kind == "f" else np.array_equal(a, b), key
+
+
+def test_build_without_recompiling(session):
+    s = session
+    s.step(10)
+    sim_before = s.sim
+    t0 = time.perf_counter()
+    i = s.add_particle([2.5, 0.5])
+    s.add_rod(s.model.particle_ids.index("B"), i)
+    s.add_rod(s.model.particle_ids.index("C"), i)
+    s.step(10)
+    took = time.perf_counter() - t0
+    assert s.sim is sim_before        # same compiled kernels, bigger counts
+    assert took < 1.0                 # no compile (a compile here costs ≈ 1 s)
+    assert s.sim.n_particles[None] == 5 and s.sim.n_rods[None] == 8
+
+
+def test_load_factor_slider_makes_cd_yield():
+    s = Session(build_model(load("hyperstatic_square.yaml")))
+    s.set_load_factor(0.8)             # 208 kN < 240 kN: elastic
+    s.step(40000)
+    assert not np.any(s.state().eps_p)
+    s.set_load_factor(1.0)             # 260 kN: CD yields
+    s.step(40000)
+    cd = s.model.rod_ids.index("CD")
+    assert s.state().eps_p[cd] > 0 and np.count_nonzero(s.state().eps_p) == 1
+
+
+def test_toggle_effect_changes_the_passes(session):
+    s = session
+    assert "eval_gravity" not in s.sim.passes
+    s.set_effect("gravity", True)
+    assert "eval_gravity" in s.sim.passes
+    s.set_effect("damping", False)
+    assert "eval_rod_damping" not in s.sim.passes
+
+
+def test_drag_is_a_kinematic_grab(session):
+    s = session
+    b = s.model.particle_ids.index("B")
+    s.grab_start(b)
+    s.grab_move([1.52, 0.01])
+    s.step(50)
+    assert s.state().x[b] == pytest.approx([1.52, 0.01])
+    assert np.hypot(*s.sim.derived()["reaction"][b]) > 0      # the hand holds it
+    s.grab_end()
+    assert not s.model.support[b].any()
+
+
+def test_bad_edits_are_refused(session):
+    with pytest.raises(CommandError):
+        session.set_rod(0, "EA", -1)
+    empty = Session(build_model(parse_scene({"format": "fpm-scene/1"}, "e.yaml")))
+    i = empty.add_particle([0, 0], mass=0.0 + 1.0)
+    with pytest.raises(CommandError):
+        empty.set_particle(i, "mass", 0.0)
