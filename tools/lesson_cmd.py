@@ -1,0 +1,75 @@
+"""`fpm lesson`: the yield sequence of a slowly loaded structure, the dynamic run beside the
+exact event-to-event elastic–plastic solution: a load–displacement plot and a JSON summary."""
+import json
+import os
+import sys
+
+import numpy as np
+
+
+def add_parser(sub):
+    r = sub.add_parser("lesson", help="yield sequence: dynamic run vs the exact event-to-event solution",
+                       epilog="example: fpm lesson scenes/hyperstatic_lesson.yaml -o out/lesson")
+    r.add_argument("scene")
+    r.add_argument("-o", "--output", default="out/lesson", help="output folder")
+    r.set_defaults(func=cmd_lesson)
+
+
+def cmd_lesson(args):
+    from tools.cli import InputError, load
+    scene = load(args.scene)
+    node_probes = [p for p in scene.probes if p["kind"] == "node" and p["quantity"] == "displacement"]
+    if not node_probes or not scene.loads:
+        raise InputError(f"{os.path.basename(args.scene)}: the lesson needs loads and a "
+                         "history probe {node: X, quantity: displacement}")
+    from tools.backend import init
+    init("cpu")
+    from engine.collapse import event_to_event
+    from engine.model import build_model
+    from engine.runner import make_simulation, run, settings_for
+    model = build_model(scene)
+    st = settings_for(scene, model)
+    out = run(make_simulation(model, st), st, probes=scene.probes, history_every=scene.history_every)
+    e2e = event_to_event(model)
+    probe = node_probes[0]
+    # history columns: time, then two per node probe (x, y) and one per rod probe
+    col = 1 + sum(2 if p["kind"] == "node" else 1 for p in scene.probes[:scene.probes.index(probe)])
+    F = model.load_force
+    k_main = int(np.argmax(np.hypot(*F.T)))
+    direction = F[k_main] / np.hypot(*F[k_main])
+    hist = np.array(out.history)
+    P = np.array([np.hypot(*F[k_main]) * model.load_factor(t)[k_main] for t in hist[:, 0]])
+    u = hist[:, col:col + 2] @ direction
+    i = probe["index"]
+    ue = [e["u"][i] @ direction for e in e2e["events"]]
+    Pe = [e["lambda"] * np.hypot(*F[k_main]) for e in e2e["events"]]
+    os.makedirs(args.output, exist_ok=True)
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    ax.plot(np.array(u) * 1e3, P / 1e3, label="FPM (dynamic, slow ramp)", lw=2)
+    ax.plot(np.array(ue) * 1e3, np.array(Pe) / 1e3, "k--o", label="exact event-to-event (small displacements)")
+    if np.isfinite(e2e["collapse_lambda"]):
+        ax.axhline(e2e["collapse_lambda"] * np.hypot(*F[k_main]) / 1e3, color="grey", lw=0.8)
+    for e, p_, uu in zip(e2e["events"][1:], Pe[1:], ue[1:]):
+        ax.annotate(" + ".join(e["yielded"]) + " yield", (uu * 1e3, p_ / 1e3), textcoords="offset points",
+                    xytext=(8, -14))
+    ax.set_xlabel(f"displacement of {probe['id']} along the load [mm]")
+    ax.set_ylabel("load [kN]")
+    ax.set_xlim(0, max(ue[-1] * 1e3 * 2.5, 1e-3))
+    ax.set_title(f"{scene.name}: load–displacement")
+    ax.legend(loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    png = os.path.join(args.output, "load_displacement.png")
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    summary = {"scene": scene.name, "status": out.status, "message": out.message,
+               "exact": {"order": e2e["order"], "loads_N": Pe[1:], "collapse_N":
+                         e2e["collapse_lambda"] * float(np.hypot(*F[k_main])) if np.isfinite(e2e["collapse_lambda"]) else None}}
+    with open(os.path.join(args.output, "lesson.json"), "w") as fh:
+        json.dump(summary, fh, indent=1)
+    print(f"fpm lesson: exact yield order {e2e['order']} at "
+          + ", ".join(f"{p / 1e3:.1f} kN" for p in Pe[1:]) + f"; dynamic run: {out.status} → {png}", file=sys.stderr)
+    return 0
