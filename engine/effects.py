@@ -37,8 +37,18 @@ def infer_effects(model, requested=None) -> frozenset:
     return frozenset(eff)
 
 
-def passes_for(effects: frozenset, integrator: str) -> tuple:
+def passes_for(effects: frozenset, integrator: str, gather=False) -> tuple:
     """The ordered stages of one step (names as in the engine), for display and tests."""
+    contacts = [p for p, e in (("solve_collisions", "collisions"), ("solve_walls", "walls")) if e in effects]
+    if gather:
+        forces = ["eval_particle_forces_gather(" + "+".join(
+            e for e in ("gravity", "rods", "plasticity", "damping") if e in effects) + ")"]
+        if "loads" in effects:
+            forces.append("eval_loads")
+        forces.append("apply_supports")
+        if integrator == "verlet":
+            return tuple(["kick_drift"] + contacts + forces + ["kick"])
+        return tuple(forces + [f"integrate_{integrator}"] + contacts)
     forces = ["clear_forces"]
     if "gravity" in effects:
         forces.append("eval_gravity")
@@ -52,11 +62,6 @@ def passes_for(effects: frozenset, integrator: str) -> tuple:
         if "damping" in effects:
             forces.append("eval_rod_damping")
     forces.append("apply_supports")
-    contacts = []
-    if "collisions" in effects:
-        contacts.append("solve_collisions")
-    if "walls" in effects:
-        contacts.append("solve_walls")
     if integrator == "verlet":
         return tuple(["kick_drift"] + contacts + forces + ["kick"])
     return tuple(forces + [f"integrate_{integrator}"] + contacts)

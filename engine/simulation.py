@@ -76,7 +76,7 @@ class Simulation:
         self.has_ground = self.has_walls and model.walls.get("ground") is not None
         self.track_residual = bool(stop_equilibrium) or static
         self.static = bool(static)      # dynamic relaxation: kinetic damping + a global load factor
-        self.passes = passes_for(eff, integrator)
+        self.passes = passes_for(eff, integrator, self.gather)
         self.launches = Counter()   # kernel name → launches from Python
         self.steps_taken = 0
         cap = capacity or {}
@@ -101,6 +101,9 @@ class Simulation:
         self.x0 = V(N)                    # initial position [m]
         self.rod_i, self.rod_j = S(ti.i32, R), S(ti.i32, R)
         self.rod_L0 = S(real, R)          # rest length [m]
+        self.rod_inv_L0 = S(real, R)      # 1/L0 [1/m] (no division in the step)
+        self.rod_eps_t = S(real, R)       # elastic strain range in tension Fy_t/EA [-]
+        self.rod_eps_c = S(real, R)       # elastic strain range in compression Fy_c/EA [-]
         self.rod_EA = S(real, R)          # axial stiffness [N]
         self.rod_fy_t = S(real, R)        # yield force in tension [N] (inf: elastic)
         self.rod_fy_c = S(real, R)        # yield force in compression [N], positive
@@ -120,8 +123,6 @@ class Simulation:
         self.f, self.fd = V(N), V(N)      # external + elastic–plastic / damping forces [N]
         self.reaction = V(N)              # support reactions [N]
         self.rod_force = S(real, R)       # elastic–plastic axial force EA(ε − εp) [N]
-        if self.gather:
-            self.rod_e, self.rod_fd = V(R), S(real, R)
         # -- ledgers (f64 whatever the precision)
         self.work_loads = S(ti.f64, ())   # external work of the nodal loads [J]
         self.diss_damping = S(ti.f64, ())  # energy dissipated by rod damping [J]
@@ -183,6 +184,9 @@ class Simulation:
         self.rod_i.from_numpy(_pad(model.rod_nodes[:, 0].astype(np.int32), R))
         self.rod_j.from_numpy(_pad(model.rod_nodes[:, 1].astype(np.int32), R))
         self.rod_L0.from_numpy(_pad(model.rest_length.astype(r), R, 1))
+        self.rod_inv_L0.from_numpy(_pad((1.0 / model.rest_length).astype(r), R, 1))
+        self.rod_eps_t.from_numpy(_pad((model.yield_tension / model.EA).astype(r), R, np.inf))
+        self.rod_eps_c.from_numpy(_pad((model.yield_compression / model.EA).astype(r), R, np.inf))
         self.rod_EA.from_numpy(_pad(model.EA.astype(r), R, 1))
         self.rod_fy_t.from_numpy(_pad(model.yield_tension.astype(r), R, np.inf))
         self.rod_fy_c.from_numpy(_pad(model.yield_compression.astype(r), R, np.inf))
@@ -245,15 +249,18 @@ class Simulation:
     # -- the step -----------------------------------------------------------------------------
     @ti.func
     def _forces(self, t, dt, write: ti.template()):
-        forces.clear_forces(self)
-        if ti.static(self.has_gravity):
-            forces.eval_gravity(self)
-        if ti.static(self.has_loads):
-            forces.eval_loads(self, t, dt)
-        if ti.static(self.has_rods):
-            forces.eval_rod_forces(self, dt, write)
-            if ti.static(self.gather):
-                forces.gather_rod_forces(self)
+        if ti.static(self.gather):
+            forces.eval_particle_forces_gather(self, dt, write)   # assigns: gravity + rods
+            if ti.static(self.has_loads):
+                forces.eval_loads(self, t, dt)
+        else:
+            forces.clear_forces(self)
+            if ti.static(self.has_gravity):
+                forces.eval_gravity(self)
+            if ti.static(self.has_loads):
+                forces.eval_loads(self, t, dt)
+            if ti.static(self.has_rods):
+                forces.eval_rod_forces(self, dt, write)
         if ti.static(self.track_residual):
             self.residual[None] = 0.0
         forces.apply_supports(self, write)

@@ -58,7 +58,7 @@ def test_window_takes_clicks_keys_and_drags(tmp_path):
     try:
         time.sleep(1.0)
         app = subprocess.Popen([sys.executable, "-m", "tools.cli", "view", scene_path("hyperstatic_square.yaml"),
-                                "--log", str(log), "--exit-after", "40", "--screenshot", str(shot)],
+                                "--log", str(log), "--exit-after", "25", "--screenshot", str(shot)],
                                cwd=str(tmp_path), env=dict(env, PYTHONPATH=ROOT),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         layout = wait_for(lambda: next((e for e in read_log(log) if e["event"] == "layout"), None), 90)

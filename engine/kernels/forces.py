@@ -56,80 +56,90 @@ def eval_loads(sim, t, dt):
 
 
 @ti.func
-def rod_elastic_force(sim, r, eps, write: ti.template()):
+def rod_elastic_force(sim, r, eps, write: ti.template(), owner):
     """Paper eqs. 2–5: F = EA(ε − εp); the elastic range is [−εc, εt] around εp, and εp follows ε
-    when the elastic strain leaves it (elastic–perfectly plastic, loading and unloading)."""
-    ea = sim.rod_EA[r]
+    when the elastic strain leaves it (elastic–perfectly plastic, loading and unloading).
+    εt = Fy_t/EA and εc = Fy_c/EA are precomputed per rod. Only the `owner` evaluation (one per
+    rod per step) writes the plastic strain; the return map is idempotent, so an evaluation that
+    sees the updated εp computes the same force."""
     el = eps - sim.eps_p[r]
     if ti.static(sim.has_plasticity):
-        et = sim.rod_fy_t[r] / ea
-        ec = sim.rod_fy_c[r] / ea
         new_p = sim.eps_p[r]
-        if el > et:
-            new_p = eps - et
-        elif el < -ec:
-            new_p = eps + ec
+        if el > sim.rod_eps_t[r]:
+            new_p = eps - sim.rod_eps_t[r]
+        elif el < -sim.rod_eps_c[r]:
+            new_p = eps + sim.rod_eps_c[r]
         if ti.static(write):
-            # plastic work: the yield force times the plastic elongation
             dp = new_p - sim.eps_p[r]
-            fy = ti.select(dp > 0, sim.rod_fy_t[r], sim.rod_fy_c[r])
-            if dp != 0:
+            if owner and dp != 0:
+                # plastic work: the yield force times the plastic elongation
+                fy = ti.select(dp > 0, sim.rod_fy_t[r], sim.rod_fy_c[r])
                 sim.diss_plastic[None] += ti.cast(fy * ti.abs(dp) * sim.rod_L0[r], ti.f64)
-            sim.eps_p[r] = new_p
+                sim.eps_p[r] = new_p
         el = eps - new_p
-    return ea * el
+    return sim.rod_EA[r] * el
 
 
 @ti.func
-def rod_damping_force(sim, r, i, j, e, dt):
-    """Paper eq. 6: F_d = −C · (relative axial velocity); returned as the force on node j along e."""
-    vrel = (sim.v[j] - sim.v[i]).dot(e)
-    sim.diss_damping[None] += ti.cast(sim.rod_C[r] * vrel * vrel, ti.f64) * dt
-    return -sim.rod_C[r] * vrel
+def rod_axial(sim, r, dt, write: ti.template(), owner):
+    """One rod: [F, F_d, e_x, e_y] with F = EA(ε − εp) (tension positive), F_d the eq. 6 damping
+    force C·(relative axial velocity) and e the unit vector from its first to its second node."""
+    i, j = sim.rod_i[r], sim.rod_j[r]
+    d = sim.x[j] - sim.x[i]
+    length = ti.sqrt(d.dot(d))
+    e = d * (1.0 / length)
+    eps = (length - sim.rod_L0[r]) * sim.rod_inv_L0[r]
+    F = rod_elastic_force(sim, r, eps, write, owner)
+    Fd = ti.cast(0.0, sim.real)
+    if ti.static(sim.has_damping):
+        vrel = (sim.v[j] - sim.v[i]).dot(e)
+        Fd = sim.rod_C[r] * vrel
+        if owner:
+            sim.diss_damping[None] += ti.cast(Fd * vrel, ti.f64) * dt
+    if owner:
+        sim.rod_force[r] = F
+    return ti.Vector([F, Fd, e[0], e[1]])
 
 
 @ti.func
 def eval_rod_forces(sim, dt, write: ti.template()):
-    """Axial force of every rod; scattered onto its end particles (atomic add) or, on the gather
-    path, stored per rod for `gather_rod_forces`."""
+    """Scatter layout: every rod once, its force added to both end particles (atomic adds).
+    Tension (F > 0) pulls the first node along +e and the second along −e; damping opposes the
+    relative axial velocity."""
     for r in range(sim.n_rods[None]):
+        q = rod_axial(sim, r, dt, write, True)
         i, j = sim.rod_i[r], sim.rod_j[r]
-        d = sim.x[j] - sim.x[i]
-        length = ti.sqrt(d.dot(d))
-        e = d / length
-        eps = (length - sim.rod_L0[r]) / sim.rod_L0[r]
-        F = rod_elastic_force(sim, r, eps, write)
-        sim.rod_force[r] = F
-        Fd = ti.cast(0.0, sim.real)
+        e = ti.Vector([q[2], q[3]])
+        sim.f[i] += q[0] * e
+        sim.f[j] -= q[0] * e
         if ti.static(sim.has_damping):
-            Fd = rod_damping_force(sim, r, i, j, e, dt)
-        if ti.static(sim.gather):
-            sim.rod_e[r] = e
-            sim.rod_fd[r] = -Fd
-        else:
-            # tension (F > 0) pulls i towards j (+e) and j towards i
-            sim.f[i] += F * e
-            sim.f[j] -= F * e
-            if ti.static(sim.has_damping):
-                sim.fd[i] -= Fd * e
-                sim.fd[j] += Fd * e
+            sim.fd[i] += q[1] * e
+            sim.fd[j] -= q[1] * e
 
 
 @ti.func
-def gather_rod_forces(sim):
-    """Deterministic per-particle sum over a fixed CSR adjacency (fixed summation order)."""
+def eval_particle_forces_gather(sim, dt, write: ti.template()):
+    """Gather layout, one fused pass: each particle sums gravity and its rods' forces over a
+    fixed CSR adjacency (each rod is evaluated from both ends, bit-identically; the first end
+    owns its state). Assigns f and fd: no separate clear or scatter, no atomics,
+    deterministic summation order."""
     for i in range(sim.n_particles[None]):
         acc = ti.Vector([0.0, 0.0], sim.real)
         accd = ti.Vector([0.0, 0.0], sim.real)
-        for k in range(sim.adj_start[i], sim.adj_start[i + 1]):
-            r = sim.adj_rod[k]
-            s = sim.adj_sign[k]
-            acc += s * sim.rod_force[r] * sim.rod_e[r]
-            if ti.static(sim.has_damping):
-                accd += s * sim.rod_fd[r] * sim.rod_e[r]
-        sim.f[i] += acc
-        if ti.static(sim.has_damping):
-            sim.fd[i] += accd
+        if ti.static(sim.has_gravity):
+            acc = sim.mass[i] * sim.gravity[None]
+            if ti.static(sim.static):
+                acc *= ti.cast(sim.load_level[None], sim.real)
+        if ti.static(sim.has_rods):
+            for k in range(sim.adj_start[i], sim.adj_start[i + 1]):
+                r = sim.adj_rod[k]
+                q = rod_axial(sim, r, dt, write, sim.rod_i[r] == i)
+                s = sim.adj_sign[k]
+                e = ti.Vector([q[2], q[3]])
+                acc += s * q[0] * e
+                accd += s * q[1] * e
+        sim.f[i] = acc
+        sim.fd[i] = accd
 
 
 @ti.func
