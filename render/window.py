@@ -47,7 +47,9 @@ class ViewerApp:
         self.build_mode = session.model.n_particles == 0
         self.pending_rod = None
         self.message = ""
-        self.fm = None                               # force-method result for the panel
+        self.fm = None                               # force-method summary for the panel
+        self.fm_result = None
+        self.fm_stage = None                         # None: live simulation; 0, 1, 2: a stage
         self._fit_camera()
         if log_path:
             open(log_path, "w").close()
@@ -86,8 +88,37 @@ class ViewerApp:
                 "window": [self.W, self.H], "panel_x": PANEL[0] * self.W}
 
     # -- drawing ------------------------------------------------------------------------------
+    def stage_frame(self):
+        """Force-method mode: the chosen stage (0 original, 1 base + load, 2 base + X·unit)."""
+        from engine.force_method import _loads, _stage_model, _unit_action
+        from engine.model import State
+        res, k = self.fm_result, self.fm_stage
+        m = self.s.model
+        s0, s1, s2 = res["_stages"]
+        X = res["X"]
+        rods, sup = (np.arange(m.n_rods), m.support) if k == 0 else (res["_base_rods"], res["_base_support"])
+        F = _unit_action(m, res["_kind"], res["_which"]) * X if k == 2 else _loads(m)
+        stage, f = (s0, s1, s2)[k], (1.0, 1.0, X)[k]
+        sm = _stage_model(m, rods, sup, F)
+        x = m.x0 + (stage["x"] - m.x0) * f
+        d = {"rod_force": stage["N"][rods] * f, "reaction": stage["R"] * f}
+        import copy
+        view = copy.copy(self.view)
+        # a magnification that shows the largest stage displacement at ~8% of the structure
+        u_max = max(float(np.abs(st_["x"] - m.x0).max()) for st_ in (s0, s1)) or 1e-9
+        span = float(np.ptp(m.x0, axis=0).max()) or 1.0
+        view.scale = float(10 ** np.floor(np.log10(0.08 * span / u_max)))
+        view.title = [f"{res['redundant']} (0): original structure", f"{res['redundant']} (1): base + load",
+                      f"{res['redundant']} (2): base + X = {X / 1e3:.4g} kN"][k]
+        fr = build_frame(sm, State(x, np.zeros_like(x), np.zeros(len(rods)), 0.0), d, view,
+                         self.camera, self.fmax, 0.0, effects=("loads",))
+        fr.subtitle = ""
+        return draw_overlay(draw_geometry(fr), fr)
+
     def frame_image(self):
         s = self.s
+        if self.fm_result is not None and self.fm_stage is not None:
+            return self.stage_frame()
         s.sim.refresh()
         st, d = s.state(), s.sim.derived()
         fr = build_frame(s.model, st, d, self.view, self.camera, self.fmax, s.sim.t,
@@ -296,11 +327,21 @@ class ViewerApp:
                 s.add_load(k, [0.0, -1e4])
         if self.fm:
             gui.text(self.fm)
+        if self.fm_result is not None:
+            show = gui.checkbox("show force-method stages", self.fm_stage is not None)
+            if show:
+                k = gui.slider_int("stage 0 / 1 / 2", self.fm_stage or 0, 0, 2)
+                if k != self.fm_stage:
+                    self.fm_stage = k
+                    self.s.log.append(("force_method_stage", {"stage": k}))
+            else:
+                self.fm_stage = None
 
     def run_force_method(self, redundant):
         from engine.force_method import ForceMethodError, force_method
         try:
             res = force_method(self.s.model, redundant)
+            self.fm_result, self.fm_stage = res, 0
             d = res["delta"]
             self.fm = (f"{redundant}: D0={d['0']:.3g} D1={d['1']:.3g} D2={d['2']:.3g} m; "
                        f"X = {res['X'] / 1e3:.4g} kN (exact {res['X_exact'] / 1e3:.4g})")

@@ -125,3 +125,22 @@ def test_bad_edits_are_refused(session):
     i = empty.add_particle([0, 0], mass=0.0 + 1.0)
     with pytest.raises(CommandError):
         empty.set_particle(i, "mass", 0.0)
+
+
+def test_window_force_method_mode_draws_three_stages():
+    """The window's force-method mode (no window needed to draw its frames)."""
+    from render.window import ViewerApp
+    from tools.render_cmd import make_view
+    scene = load("hyperstatic_square.yaml")
+    m = build_model(scene)
+    app = ViewerApp(Session(m), make_view(scene, m, None, (600, 500)), scene.name, size=(880, 500))
+    app.run_force_method("rod:CD")
+    assert "X = 233.1 kN" in app.fm
+    imgs = []
+    for k in range(3):
+        app.fm_stage = k
+        imgs.append(np.asarray(app.frame_image().convert("L"), float))
+    assert all(im.std() > 10 for im in imgs)
+    assert np.abs(imgs[0] - imgs[1]).mean() > 1 and np.abs(imgs[1] - imgs[2]).mean() > 1
+    app.fm_stage = None
+    assert app.frame_image().size == (600, 500)
