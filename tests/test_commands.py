@@ -143,4 +143,4 @@ def test_window_force_method_mode_draws_three_stages():
     assert all(im.std() > 10 for im in imgs)
     assert np.abs(imgs[0] - imgs[1]).mean() > 1 and np.abs(imgs[1] - imgs[2]).mean() > 1
     app.fm_stage = None
-    assert app.frame_image().size == (600, 500)
+    assert app.frame_image().size == (app.cw, app.H)     # the live frame, canvas-sized
