@@ -35,6 +35,15 @@ def force_colour(f, fmax):
     return tuple(int(round(NEUTRAL[k] + (end[k] - NEUTRAL[k]) * a)) for k in range(3))
 
 
+def force_colours(F, fmax):
+    """force_colour for an array of forces at once: (R, 3) integer RGB."""
+    s_ = np.clip(np.asarray(F, float) / fmax, -1.0, 1.0) if fmax > 0 else np.zeros(len(F))
+    a = np.abs(s_) ** 0.8
+    end = np.where(s_[:, None] > 0, np.array(TENSION, float), np.array(COMPRESSION, float))
+    neutral = np.array(NEUTRAL, float)
+    return np.rint(neutral + (end - neutral) * a[:, None]).astype(int)
+
+
 def colour_table(n=96):
     """(n, 3) colours of the map from −fmax to +fmax (for the GIF palette and the colour bar)."""
     return [force_colour(v, 1.0) for v in np.linspace(-1, 1, n)]
@@ -93,6 +102,7 @@ class Frame:
     subtitle: str = ""
     legend: str = ""
     colourbar: tuple | None = None                # (fmax [N], unit)
+    arrays: dict | None = None                    # vector=True: rods/nodes/ghost as NumPy arrays
 
 
 @dataclass
@@ -139,14 +149,24 @@ def colour_scale(model, statics_forces=None):
 
 
 def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, t: float,
-                effects=(), yielded=None) -> Frame:
+                effects=(), yielded=None, vector=False) -> Frame:
+    """vector=True (large scenes): rods, nodes and the ghost as arrays in `fr.arrays`, no per-rod
+    Python objects and no rod labels; supports, arrows and text as usual."""
     W, H = camera.width, camera.height
     fr = Frame(W, H, title=view.title or model.name)
     x0 = model.x0
     xd = x0 + view.scale * (state.x - x0)        # drawn positions: displacements magnified
     P = camera.px(xd)
     rod_px = max(2, int(round(min(W, H) / 110)))
-    if model.n_rods:
+    tri = max(9.0, rod_px * 3.5)
+    if vector:
+        # dense scenes: line width, dots and supports shrink with the rod length on screen
+        med = float(np.median(np.hypot(*(P[model.rod_nodes[:, 1]] - P[model.rod_nodes[:, 0]]).T))) \
+            if model.n_rods else 10.0
+        rod_px = int(np.clip(round(0.35 * med), 1, rod_px))
+        tri = float(np.clip(0.4 * med, 2.0, tri))
+        _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med)
+    if model.n_rods and not vector:
         ends = model.rod_nodes
         if view.ghost and view.scale != 1.0:
             G = camera.px(x0)
@@ -155,15 +175,17 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         yl = np.zeros(model.n_rods, bool) if yielded is None else yielded
         halo = np.where(yl, 2, np.where(state.eps_p != 0, 1, 0))
         placed = []
+        cols = [tuple(c) for c in force_colours(F, fmax).tolist()]
         for r, (i, j) in enumerate(ends):
-            fr.rods.append((P[i], P[j], force_colour(F[r], fmax), rod_px * (2 if yl[r] else 1), int(halo[r])))
+            fr.rods.append((P[i], P[j], cols[r], rod_px * (2 if yl[r] else 1), int(halo[r])))
             if view.labels:
                 fr.labels.append((_label_spot(P[i], P[j], placed), format_force(F[r], view.force_unit)))
-        fr.colourbar = (fmax, view.force_unit)
     structural = np.zeros(model.n_particles, bool)
     if model.n_rods:
         structural[model.rod_nodes.ravel()] = True
-    for i in range(model.n_particles):
+    if model.n_rods:
+        fr.colourbar = (fmax, view.force_unit)
+    for i in range(0 if vector else model.n_particles):
         r_px = model.radius[i] * camera.scale
         if model.radius[i] > 0 and r_px >= 1.5:
             fr.discs.append((P[i], r_px, DISC_FILL))
@@ -172,7 +194,6 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         else:
             fr.discs.append((P[i], 1.5, DISC_FILL))
     # supports: pin (x and y) triangle below; roller (one component) triangle + wheels
-    tri = max(9.0, rod_px * 3.5)
     for i in np.flatnonzero(model.support.any(axis=1)):
         c = P[i]
         sx, sy = model.support[i]
@@ -204,6 +225,25 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         parts.append(f"displacements x {view.scale:g}")
     fr.legend = "; ".join(parts)
     return fr
+
+
+def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med):
+    ends = model.rod_nodes
+    ghost = view.ghost and view.scale != 1.0 and model.n_rods
+    G = camera.px(model.x0) if ghost else None
+    yl = np.zeros(model.n_rods, bool) if yielded is None else np.asarray(yielded)
+    halo = np.where(yl, 2, np.where(state.eps_p != 0, 1, 0)) if model.n_rods else np.zeros(0, int)
+    r_px = model.radius * camera.scale
+    disc = (model.radius > 0) & (r_px >= 1.5)
+    node_r = 0.0 if med < 6 else min(max(1.5, rod_px * 0.8), 0.25 * med)   # no node dots when dense
+    dot_r = np.where(disc, r_px, node_r)
+    dot_col = np.where(disc[:, None], np.array(DISC_FILL), np.array(NODE))
+    fr.arrays = {"p0": P[ends[:, 0]], "p1": P[ends[:, 1]],
+                 "colour": force_colours(derived["rod_force"], fmax) if model.n_rods else np.zeros((0, 3), int),
+                 "width": np.where(yl, 2 * rod_px, rod_px), "halo": halo,
+                 "ghost0": G[ends[:, 0]] if ghost else np.zeros((0, 2)),
+                 "ghost1": G[ends[:, 1]] if ghost else np.zeros((0, 2)),
+                 "dots_c": P[dot_r > 0], "dots_r": dot_r[dot_r > 0], "dots_col": dot_col[dot_r > 0]}
 
 
 def _arrows(fr, P, F, idx, rgb, view, tail_at_node):

@@ -40,8 +40,9 @@ def dominant(rgb):
     return "red" if rgb[0] > rgb[2] + 60 else "blue" if rgb[2] > rgb[0] + 60 else "other"
 
 
-def test_tension_red_compression_blue():
-    model, out, r, im = render_state("pratt_bridge.yaml")
+@pytest.mark.parametrize("backend", ["software", "raster"])
+def test_tension_red_compression_blue(backend):
+    model, out, r, im = render_state("pratt_bridge.yaml", backend=backend)
     F = out.derived["rod_force"]
     for k, f in enumerate(F):
         if abs(f) > 0.3 * np.abs(F).max():

@@ -232,11 +232,12 @@ def bench_render(repeats, tmp, log):
         state = model.state()
         rng = np.random.default_rng(0)
         derived = {"rod_force": rng.normal(0, 1e3, model.n_rods), "reaction": np.zeros((model.n_particles, 2))}
-        for size, be in (((640, 480), "software"), ((1280, 720), "software"), ((1280, 720), "ggui")):
+        for size, be in (((640, 480), "software"), ((1280, 720), "software"), ((640, 480), "raster"),
+                         ((1280, 720), "raster"), ((1280, 720), "ggui")):
             if be == "ggui" and ggui is None:
                 continue
             view = View(scale=1.0, labels=model.n_rods <= 200, width=size[0], height=size[1])
-            r = FrameRenderer(model, view, infer_effects(model), "software")
+            r = FrameRenderer(model, view, infer_effects(model), "raster" if be == "raster" else "software")
             if be == "ggui":
                 r.canvas, r.backend = ggui, "ggui"
             ts = []

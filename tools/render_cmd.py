@@ -18,7 +18,9 @@ def add_parser(sub):
     r.add_argument("--scale", type=float, help="displacement magnification (default: the scene's view.scale)")
     r.add_argument("--duration", type=float, help="simulated seconds (default: the scene's)")
     r.add_argument("--frames", type=int, default=None, help="number of frames (default: fps × duration, at most 150)")
-    r.add_argument("--backend", default="auto", choices=("auto", "ggui", "software"))
+    r.add_argument("--backend", default="auto", choices=("auto", "ggui", "software", "raster"),
+                   help="software: Pillow; raster: a Taichi raster kernel (large scenes); ggui: Vulkan "
+                        "offscreen canvas; auto: software up to 5,000 rods, raster above")
     r.add_argument("--no-labels", action="store_true", help="leave the rod force labels out")
     r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
     r.set_defaults(func=cmd_render)
@@ -52,6 +54,9 @@ def camera_for(model, view):
     return Camera.fit(lo, hi, view.width, view.height), lin
 
 
+RASTER_MIN_RODS = 5000
+
+
 class FrameRenderer:
     """(model, state) → RGB image, with the chosen backend and the Pillow overlay."""
 
@@ -61,13 +66,18 @@ class FrameRenderer:
         self.model, self.view, self.effects = model, view, effects
         self.camera, lin = camera_for(model, view)
         self.fmax = colour_scale(model, lin["N"] if lin is not None else None)
-        if backend == "auto":
-            backend = "ggui" if model.n_rods > 20000 and ggui.vulkan_available() else "software"
+        if backend == "auto":      # measured in fpm bench: Pillow wins on small scenes, raster on large
+            backend = "raster" if model.n_rods > RASTER_MIN_RODS else "software"
         if backend == "ggui" and not ggui.vulkan_available():
             raise RuntimeError("the ggui backend needs Vulkan (install libvulkan1 mesa-vulkan-drivers) "
                                "or use --backend software")
         self.backend = backend
         self.canvas = ggui.GguiCanvas(view.width, view.height) if backend == "ggui" else None
+        self.raster = None
+        if backend == "raster":
+            from render.raster import Raster
+            self.raster = Raster(view.width, view.height, max(model.n_rods, model.n_particles, 1))
+            view.labels = False     # 5,000+ labels would be unreadable
 
     def image(self, state, derived, t):
         from engine.result import yielded
@@ -75,8 +85,14 @@ class FrameRenderer:
         from render.overlay import draw_overlay
         from render.software import draw_geometry
         fr = build_frame(self.model, state, derived, self.view, self.camera, self.fmax, t,
-                         effects=self.effects, yielded=yielded(self.model, derived["rod_force"]))
-        if self.canvas is not None:
+                         effects=self.effects, yielded=yielded(self.model, derived["rod_force"]),
+                         vector=self.raster is not None)
+        if self.raster is not None:
+            im = self.raster.draw(fr)
+            from render.software import draw_geometry as _draw
+            fr.ghost, fr.rods, fr.discs, fr.nodes = [], [], [], []
+            im = _draw(fr, im)          # supports on top (few)
+        elif self.canvas is not None:
             self.canvas.draw(fr)
             im = self.canvas.capture()
         else:
