@@ -105,11 +105,9 @@ class Simulation:
         self.rod_eps_t = S(real, R)       # elastic strain range in tension Fy_t/EA [-]
         self.rod_eps_c = S(real, R)       # elastic strain range in compression Fy_c/EA [-]
         self.rod_EA = S(real, R)          # axial stiffness [N]
-        self.rod_fy_t = S(real, R)        # yield force in tension [N] (inf: elastic)
-        self.rod_fy_c = S(real, R)        # yield force in compression [N], positive
         self.rod_C = S(real, R)           # damping coefficient [N s/m]
         self.adj_start = S(ti.i32, N + 1)  # CSR adjacency (rod-joined pairs, gather path)
-        self.adj_rod, self.adj_sign = S(ti.i32, 2 * R), S(real, 2 * R)
+        self.adj_rod, self.adj_sign = S(ti.i32, 2 * R), S(ti.i32, 2 * R)   # sign ±1
         L = self.cap_l
         self.load_node, self.load_force = S(ti.i32, L), V(L)
         self.load_ramp = S(ti.f64, L)     # [s], 0: not ramped
@@ -188,14 +186,12 @@ class Simulation:
         self.rod_eps_t.from_numpy(_pad((model.yield_tension / model.EA).astype(r), R, np.inf))
         self.rod_eps_c.from_numpy(_pad((model.yield_compression / model.EA).astype(r), R, np.inf))
         self.rod_EA.from_numpy(_pad(model.EA.astype(r), R, 1))
-        self.rod_fy_t.from_numpy(_pad(model.yield_tension.astype(r), R, np.inf))
-        self.rod_fy_c.from_numpy(_pad(model.yield_compression.astype(r), R, np.inf))
         self.rod_C.from_numpy(_pad(model.damping.astype(r), R))
         start, rods, sign = model.adjacency()
         start = np.concatenate([start, np.full(N + 1 - len(start), start[-1], np.int32)])
         self.adj_start.from_numpy(start.astype(np.int32))
         self.adj_rod.from_numpy(_pad(rods, 2 * R))
-        self.adj_sign.from_numpy(_pad(sign.astype(r), 2 * R))
+        self.adj_sign.from_numpy(_pad(sign.astype(np.int32), 2 * R))
         self.load_node.from_numpy(_pad(model.load_node, L))
         self.load_force.from_numpy(_pad(model.load_force.astype(r), L))
         self.load_ramp.from_numpy(_pad(model.load_ramp, L))

@@ -318,11 +318,23 @@ class ViewerApp:
             mass = gui.slider_float("own mass kg", float(m.own_mass[k]), 0.0, max(100.0, 2 * float(m.own_mass[k])))
             if _moved(mass, m.own_mass[k]):
                 s.set_particle(k, "mass", mass)
+            rad = gui.slider_float("radius m", float(m.radius[k]), 0.0, max(1.0, 2 * float(m.radius[k])))
+            if _moved(rad, m.radius[k]):
+                s.set_particle(k, "radius", rad)
             for c, key in (("x", "support_x"), ("y", "support_y")):
                 on = bool(m.support[k, "xy".index(c)])
                 new = gui.checkbox(f"support {c}", on)
                 if new != on:
                     s.set_particle(k, key, new)
+            loads = np.flatnonzero(m.load_node == k)
+            if len(loads):                      # the particle's first load: magnitude and direction
+                q = int(loads[0])
+                fx, fy = s.base_load_force[q]
+                mag, ang = math.hypot(fx, fy) / 1e3, math.degrees(math.atan2(fy, fx))
+                new_mag = gui.slider_float("load kN", mag, 0.0, max(500.0, 2 * mag))
+                new_ang = gui.slider_float("load angle deg", ang, -180.0, 180.0)
+                if _moved(new_mag, mag) or _moved(new_ang, ang):
+                    s.set_load(q, new_mag * 1e3, new_ang)
             if gui.button("Add load 10 kN down"):
                 s.add_load(k, [0.0, -1e4])
         if self.fm:

@@ -42,12 +42,12 @@ def test_table1(tmp_path, case):
     assert v1[1] == 0 and v2[1] == 0
 
 
-def test_table2_oblique():
+def test_table2_oblique(tmp_path):
     """Case vi: line of centres at θ = 0.524105 rad at contact (see the scene); equal masses,
     elastic: P2 takes the normal component 5 cos θ (cos θ, sin θ), P1 keeps the tangential one."""
     th = 0.524105
-    m, st, out = simulate("collision_vi.yaml")
-    v = out.state.v
+    res = run_cli(tmp_path, "collision_vi.yaml")
+    v = np.array([res["particles"]["P1"]["vel"], res["particles"]["P2"]["vel"]])
     n = np.array([math.cos(th), math.sin(th)])
     exp2 = 5 * math.cos(th) * n
     exp1 = np.array([5.0, 0]) - exp2

@@ -144,3 +144,13 @@ def test_window_force_method_mode_draws_three_stages():
     assert np.abs(imgs[0] - imgs[1]).mean() > 1 and np.abs(imgs[1] - imgs[2]).mean() > 1
     app.fm_stage = None
     assert app.frame_image().size == (app.cw, app.H)     # the live frame, canvas-sized
+
+
+def test_load_magnitude_and_direction(session):
+    s = session
+    c = s.model.particle_ids.index("C")
+    s.set_load(0, 100e3, 90.0)                 # 100 kN straight up at C
+    assert s.model.load_force[0] == pytest.approx([0.0, 100e3], abs=1e-6)
+    s.set_load_factor(2.0)
+    assert s.model.load_force[0] == pytest.approx([0.0, 200e3], abs=1e-6)
+    assert s.model.load_node[0] == c

@@ -214,3 +214,20 @@ def test_composition_equals_sum():
     together = total(all_eff)
     assert np.abs(parts - together).max() <= 1e-9 * np.abs(together).max()
     assert np.abs(total({"gravity"})).max() > 0 and np.abs(total({"loads"})).max() > 0
+
+
+def test_passes_follow_the_effects():
+    """A rods-only scene compiles no collision pass (its fields do not even exist) and a
+    collision-only scene no rod pass."""
+    from tests.conftest import load
+    m = build_model(load("pratt_bridge.yaml"))
+    sim = Simulation(m, effects=None, dt=1e-4)
+    assert "solve_collisions" not in sim.passes and "solve_walls" not in sim.passes
+    assert not hasattr(sim, "pair_i") and not hasattr(sim, "x_prev")
+    sim.advance(10)
+    m2 = build_model(load("disc_box.yaml"))
+    sim2 = Simulation(m2, effects=None, dt=1e-3)
+    assert "solve_collisions" in sim2.passes and not any(p.startswith("eval_rod") for p in sim2.passes)
+    assert sim2.n_rods[None] == 0
+    sim2.advance(10)
+    assert set(sim2.launches) <= {"prime", "advance_fused"}

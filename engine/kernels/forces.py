@@ -72,8 +72,8 @@ def rod_elastic_force(sim, r, eps, write: ti.template(), owner):
         if ti.static(write):
             dp = new_p - sim.eps_p[r]
             if owner and dp != 0:
-                # plastic work: the yield force times the plastic elongation
-                fy = ti.select(dp > 0, sim.rod_fy_t[r], sim.rod_fy_c[r])
+                # plastic work: the yield force (EA·ε-range) times the plastic elongation
+                fy = sim.rod_EA[r] * ti.select(dp > 0, sim.rod_eps_t[r], sim.rod_eps_c[r])
                 sim.diss_plastic[None] += ti.cast(fy * ti.abs(dp) * sim.rod_L0[r], ti.f64)
                 sim.eps_p[r] = new_p
         el = eps - new_p
@@ -134,7 +134,7 @@ def eval_particle_forces_gather(sim, dt, write: ti.template()):
             for k in range(sim.adj_start[i], sim.adj_start[i + 1]):
                 r = sim.adj_rod[k]
                 q = rod_axial(sim, r, dt, write, sim.rod_i[r] == i)
-                s = sim.adj_sign[k]
+                s = ti.cast(sim.adj_sign[k], sim.real)
                 e = ti.Vector([q[2], q[3]])
                 acc += s * q[0] * e
                 accd += s * q[1] * e
