@@ -35,13 +35,20 @@ def force_colour(f, fmax):
     return tuple(int(round(NEUTRAL[k] + (end[k] - NEUTRAL[k]) * a)) for k in range(3))
 
 
+_LUT_N = 1024
+_LUT = None
+
+
 def force_colours(F, fmax):
-    """force_colour for an array of forces at once: (R, 3) integer RGB."""
+    """force_colour for an array of forces at once, through a 1024-entry table: (R, 3) RGB."""
+    global _LUT
+    if _LUT is None:
+        _LUT = np.array([force_colour(v, 1.0) for v in np.linspace(-1, 1, _LUT_N)], np.uint8)
+    if not len(F):
+        return np.zeros((0, 3), int)
     s_ = np.clip(np.asarray(F, float) / fmax, -1.0, 1.0) if fmax > 0 else np.zeros(len(F))
-    a = np.abs(s_) ** 0.8
-    end = np.where(s_[:, None] > 0, np.array(TENSION, float), np.array(COMPRESSION, float))
-    neutral = np.array(NEUTRAL, float)
-    return np.rint(neutral + (end - neutral) * a[:, None]).astype(int)
+    idx = np.rint((s_ + 1.0) * (0.5 * (_LUT_N - 1))).astype(np.intp)
+    return _LUT[idx].astype(int)
 
 
 def colour_table(n=96):

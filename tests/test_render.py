@@ -115,3 +115,11 @@ def test_ggui_and_software_backends_agree():
     line = [l for l in p.stdout.splitlines() if l.startswith("CORR")][0].split()
     corr, std = float(line[1]), float(line[3])
     assert std > 5 and corr > 0.8, line
+
+
+def test_vectorised_colours_match_the_map():
+    from render.frame import force_colour, force_colours
+    F = np.linspace(-3, 3, 2001)
+    got = force_colours(F, 2.0)
+    ref = np.array([force_colour(f, 2.0) for f in F])
+    assert np.abs(got - ref).max() <= 2     # a 1024-entry table: within 2/255 of the exact map
