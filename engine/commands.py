@@ -81,7 +81,7 @@ class Session:
     def _apply(self, name, new_model, new_state=None, **details):
         """Swap in an edited model (keeping the state); record undo and the event log."""
         state = new_state if new_state is not None else self.state()
-        self.undo_stack.append((self.model, self.state(), self.load_factor, self.requested))
+        self.undo_stack.append(self._snapshot())
         self.redo_stack.clear()
         self.model = new_model
         self._make_sim(state)
@@ -101,7 +101,7 @@ class Session:
             self.step()
 
     def reset(self):
-        self.undo_stack.append((self.model, self.state(), self.load_factor, self.requested))
+        self.undo_stack.append(self._snapshot())
         self.model, st = self._initial[0], self._initial[1].copy()
         self.load_factor = 1.0
         self._make_sim(st)
@@ -112,9 +112,10 @@ class Session:
         self.substeps = int(max(1, min(100000, n)))
 
     # -- selection ----------------------------------------------------------------------------
-    def pick(self, point, tolerance):
-        """The particle within `tolerance` [m] of the point, else the nearest rod within it."""
-        x = self.state().x
+    def pick(self, point, tolerance, positions=None):
+        """The particle within `tolerance` [m] of the point, else the nearest rod within it.
+        `positions` (N, 2): where the particles are drawn (default: the current state)."""
+        x = self.state().x if positions is None else positions
         p = np.asarray(point, float)
         if self.model.n_particles:
             d = np.hypot(*(x - p).T)
@@ -207,7 +208,7 @@ class Session:
         eff = set(self.effects)
         (eff.add if on else eff.discard)(name)
         st = self.state()
-        self.undo_stack.append((self.model, st, self.load_factor, self.requested))
+        self.undo_stack.append(self._snapshot())
         self.requested = eff
         self._make_sim(st)
         self.log.append(("effect", {"name": name, "on": bool(on), "passes": list(self.sim.passes)}))
@@ -321,25 +322,24 @@ class Session:
         self.log.append(("release", {"particle": self.model.particle_ids[i], "pos": list(map(float, st.x[i]))}))
 
     # -- undo / redo --------------------------------------------------------------------------
-    def undo(self):
-        if not self.undo_stack:
+    def _snapshot(self):
+        return (self.model, self.state(), self.load_factor, self.base_load_force.copy(), self.requested)
+
+    def _swap(self, source, target, name):
+        if not source:
             return False
-        self.redo_stack.append((self.model, self.state(), self.load_factor, self.requested))
-        self.model, st, self.load_factor, self.requested = self.undo_stack.pop()
-        self.base_load_force = self.model.load_force / (self.load_factor or 1.0)
+        target.append(self._snapshot())
+        self.model, st, self.load_factor, self.base_load_force, self.requested = source.pop()
         self._make_sim(st)
-        self.log.append(("undo", {}))
+        self.log.append((name, {}))
         return True
 
+    def undo(self):
+        """Back to the state before the last edit (exact: the same model object and state)."""
+        return self._swap(self.undo_stack, self.redo_stack, "undo")
+
     def redo(self):
-        if not self.redo_stack:
-            return False
-        self.undo_stack.append((self.model, self.state(), self.load_factor, self.requested))
-        self.model, st, self.load_factor, self.requested = self.redo_stack.pop()
-        self.base_load_force = self.model.load_force / (self.load_factor or 1.0)
-        self._make_sim(st)
-        self.log.append(("redo", {}))
-        return True
+        return self._swap(self.redo_stack, self.undo_stack, "redo")
 
     # -- saving -------------------------------------------------------------------------------
     def scene_document(self, name=None):

@@ -40,27 +40,21 @@ def infer_effects(model, requested=None) -> frozenset:
 def passes_for(effects: frozenset, integrator: str, gather=False) -> tuple:
     """The ordered stages of one step (names as in the engine), for display and tests."""
     contacts = [p for p, e in (("solve_collisions", "collisions"), ("solve_walls", "walls")) if e in effects]
-    if gather:
+    if gather:   # one fused per-particle pass: gravity and rods, then the loads
         forces = ["eval_particle_forces_gather(" + "+".join(
             e for e in ("gravity", "rods", "plasticity", "damping") if e in effects) + ")"]
         if "loads" in effects:
             forces.append("eval_loads")
-        forces.append("apply_supports")
-        if integrator == "verlet":
-            return tuple(["kick_drift"] + contacts + forces + ["kick"])
-        return tuple(forces + [f"integrate_{integrator}"] + contacts)
-    forces = ["clear_forces"]
-    if "gravity" in effects:
-        forces.append("eval_gravity")
-    if "loads" in effects:
-        forces.append("eval_loads")
-    if "rods" in effects:
-        rod = "eval_rod_forces"
-        if "plasticity" in effects:
-            rod += "+plasticity"
-        forces.append(rod)
-        if "damping" in effects:
-            forces.append("eval_rod_damping")
+    else:
+        forces = ["clear_forces"]
+        if "gravity" in effects:
+            forces.append("eval_gravity")
+        if "loads" in effects:
+            forces.append("eval_loads")
+        if "rods" in effects:
+            forces.append("eval_rod_forces" + ("+plasticity" if "plasticity" in effects else ""))
+            if "damping" in effects:
+                forces.append("eval_rod_damping")
     forces.append("apply_supports")
     if integrator == "verlet":
         return tuple(["kick_drift"] + contacts + forces + ["kick"])

@@ -177,24 +177,9 @@ class ViewerApp:
             self.message = str(e)
 
     def _pick_drawn(self, p, tol):
-        s = self.s
-        st = s.state()
-        m = s.model
-        xd = m.x0 + self.view.scale * (st.x - m.x0)
-        if m.n_particles:
-            d = np.hypot(*(xd - p).T)
-            i = int(np.argmin(d))
-            if d[i] <= max(tol, m.radius[i]):
-                return ("particle", i)
-        if m.n_rods:
-            a, b = xd[m.rod_nodes[:, 0]], xd[m.rod_nodes[:, 1]]
-            ab = b - a
-            t = np.clip(((p - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
-            d = np.hypot(*(a + t[:, None] * ab - p).T)
-            r = int(np.argmin(d))
-            if d[r] <= tol:
-                return ("rod", r)
-        return None
+        """Hit-test on the drawn (magnified) positions."""
+        m = self.s.model
+        return self.s.pick(p, tol, positions=m.x0 + self.view.scale * (self.s.state().x - m.x0))
 
     def on_drag(self, cursor):
         if self.s.grab is None:
