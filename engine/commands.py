@@ -10,7 +10,6 @@ the force the hand applies) and released with the drag velocity.
 """
 from __future__ import annotations
 
-import copy
 import math
 import os
 

@@ -13,7 +13,6 @@ Loads act at their full value (ramps and schedules at factor 1); gravity is left
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

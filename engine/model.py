@@ -8,7 +8,6 @@ reference step (`reference.py`) and the direct-stiffness solver (`statics.py`) a
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np

@@ -9,7 +9,6 @@ scene with yield limits is loaded in INCREMENTS equal steps of the load factor, 
 equilibrium before the next. Loads act at their final value (ramps/schedules at their end);
 `time` in the result counts pseudo-seconds (one per iteration).
 """
-import time
 
 import numpy as np
 

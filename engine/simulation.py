@@ -16,7 +16,6 @@ lists them. Two layouts of the same stages:
 The caller picks the Taichi backend (`ti.init`); nothing here initialises Taichi.
 """
 
-import math
 from collections import Counter
 
 import numpy as np
@@ -25,7 +24,7 @@ import taichi as ti
 from .effects import infer_effects, passes_for
 from .integrators import INTEGRATORS
 from .kernels import contacts, forces
-from .model import Model, State
+from .model import State
 
 FUSED_MAX = 200_000     # particles + rods up to which the fused (serial, many-steps) layout runs
                         # (fpm bench: at 3e4 rods serial-fused ≈ 117 M rod-updates/s, parallel ≈ 20–40 M)

@@ -10,7 +10,6 @@ a yielded rod (its force on a yield limit) is drawn wider with an orange halo.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

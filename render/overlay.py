@@ -1,7 +1,6 @@
 """Text and annotations over a rendered frame (any backend): rod labels in the chosen unit,
 load and reaction arrows with values, colour bar, title, time and legend. Pillow's built-in
 font (`ImageFont.load_default(size=…)`) so no system fonts are needed."""
-import math
 from functools import lru_cache
 
 import numpy as np

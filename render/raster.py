@@ -6,7 +6,7 @@ import numpy as np
 import taichi as ti
 from PIL import Image
 
-from .frame import GHOST, NODE, YIELD_HALO
+from .frame import GHOST, YIELD_HALO
 
 
 @ti.data_oriented

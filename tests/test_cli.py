@@ -3,7 +3,6 @@ import csv
 import json
 import math
 
-import numpy as np
 import pytest
 
 from tests.conftest import scene_path

@@ -10,7 +10,7 @@ from engine import reference
 from engine.model import build_model
 from engine.scene import parse_scene
 from engine.simulation import Simulation
-from tests.conftest import load, scene_path, simulate
+from tests.conftest import scene_path, simulate
 from tools import cli
 
 # Expected velocities from eqs. 8–9 (derived here, compared with the paper's printed values)

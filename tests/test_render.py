@@ -11,7 +11,7 @@ from PIL import Image
 from engine.model import build_model
 from engine.result import yielded
 from engine.runner import make_simulation, run, settings_for
-from render.frame import TENSION, COMPRESSION, YIELD_HALO
+from render.frame import YIELD_HALO
 from tests.conftest import ROOT, load, scene_path
 from tools import cli
 from tools.render_cmd import FrameRenderer, make_view

@@ -153,7 +153,7 @@ def test_von_mises_snap_through():
     m, st, out = simulate("hard/von_mises_arch.yaml")
     assert out.status == "completed"
     hist = np.array(out.history)
-    t, w, vy = hist[:, 0], -hist[:, 2], -hist[:, 4]
+    t, vy = hist[:, 0], -hist[:, 4]
     P = 600.0 * np.minimum(t / 60.0, 1.0)
     creep = np.median(np.abs(vy[(P > 50) & (P < 300)]))
     k = np.flatnonzero(vy > 10 * creep + 1e-3)[0]

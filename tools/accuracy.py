@@ -78,7 +78,7 @@ def oscillator(integrator, precision, frac):
 def truss(name, factor, integrator, precision, frac):
     from engine import statics
     from engine.model import build_model
-    from engine.runner import make_simulation, run, settings_for
+    from engine.runner import make_simulation, settings_for
     from engine.scene import load_scene
     scene = load_scene(os.path.join(_scenes(), name))
     model = build_model(scene)
@@ -97,7 +97,7 @@ def truss(name, factor, integrator, precision, frac):
 
 def collision(integrator, precision, frac):
     from engine.model import build_model
-    from engine.runner import make_simulation, run, settings_for
+    from engine.runner import make_simulation, settings_for
     from engine.scene import load_scene
     scene = load_scene(os.path.join(_scenes(), "collision_vi.yaml"))
     model = build_model(scene)
@@ -115,7 +115,7 @@ def plastic(integrator, precision, frac):
     """Rods 1 (elastic, EA1) and 2 (EA2, yield Fy) in parallel between A (pinned) and B; the load
     at B rises to Pmax then returns to 0. Exact: εp2 = (Pmax − Fy)/EA1 − Fy/EA2."""
     from engine.model import build_model
-    from engine.runner import RunSettings, make_simulation, run
+    from engine.runner import RunSettings, make_simulation
     from engine.effects import infer_effects
     from engine.scene import parse_scene
     from engine.stability import critical_dt

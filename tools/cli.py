@@ -53,7 +53,6 @@ def load(path):
 
 
 def cmd_run(args) -> int:
-    import json
     scene = load(args.scene)
     from engine.model import build_model
     from engine.runner import settings_for

@@ -52,7 +52,7 @@ def three_panels(scene, model, res, path, scale=None, panel=(520, 420)):
     from PIL import Image, ImageDraw
     from engine.force_method import _stage_model, _unit_action, _loads
     from engine.model import State
-    from render.frame import Camera, build_frame, colour_scale, view_bounds
+    from render.frame import Camera, build_frame, view_bounds
     from render.overlay import draw_overlay, font
     from render.software import draw_geometry
     from tools.render_cmd import make_view

@@ -3,11 +3,8 @@ import math
 import os
 import sys
 
-import numpy as np
-
 
 def add_parser(sub):
-    from tools.cli import EXAMPLES  # noqa: F401  (help text lives with the CLI)
     r = sub.add_parser("render", help="headless animation: GIF and/or numbered PNG frames",
                        epilog="example: fpm render scenes/hyperstatic_square.yaml -o square.gif --frames-dir frames/")
     r.add_argument("scene")
