@@ -82,8 +82,11 @@ def rod_elastic_force(sim, r, eps, write: ti.template(), owner):
 
 @ti.func
 def rod_axial(sim, r, dt, write: ti.template(), owner):
-    """One rod: [F, F_d, e_x, e_y] with F = EA(ε − εp) (tension positive), F_d the eq. 6 damping
-    force C·(relative axial velocity) and e the unit vector from its first to its second node."""
+    """One rod: [F, F_d, e_x, e_y, P_d] with F = EA(ε − εp) (tension positive), F_d the eq. 6
+    damping force C·(relative axial velocity), e the unit vector from its first to its second
+    node and P_d the damping power of the owner evaluation (0 for the other end). The caller
+    adds P_d·dt to the ledger at its own loop level, where Taichi reduces it per thread (an
+    atomic add per rod on one scalar inside the gather's inner loop cost 2.5× the whole pass)."""
     i, j = sim.rod_i[r], sim.rod_j[r]
     d = sim.x[j] - sim.x[i]
     length = ti.sqrt(d.dot(d))
@@ -91,14 +94,15 @@ def rod_axial(sim, r, dt, write: ti.template(), owner):
     eps = (length - sim.rod_L0[r]) * sim.rod_inv_L0[r]
     F = rod_elastic_force(sim, r, eps, write, owner)
     Fd = ti.cast(0.0, sim.real)
+    power = ti.cast(0.0, sim.real)
     if ti.static(sim.has_damping):
         vrel = (sim.v[j] - sim.v[i]).dot(e)
         Fd = sim.rod_C[r] * vrel
         if owner:
-            sim.diss_damping[None] += ti.cast(Fd * vrel, ti.f64) * dt
+            power = Fd * vrel
     if owner:
         sim.rod_force[r] = F
-    return ti.Vector([F, Fd, e[0], e[1]])
+    return ti.Vector([F, Fd, e[0], e[1], power])
 
 
 @ti.func
@@ -115,6 +119,7 @@ def eval_rod_forces(sim, dt, write: ti.template()):
         if ti.static(sim.has_damping):
             sim.fd[i] += q[1] * e
             sim.fd[j] -= q[1] * e
+            sim.diss_damping[None] += ti.cast(q[4], ti.f64) * dt
 
 
 @ti.func
@@ -126,6 +131,7 @@ def eval_particle_forces_gather(sim, dt, write: ti.template()):
     for i in range(sim.n_particles[None]):
         acc = ti.Vector([0.0, 0.0], sim.real)
         accd = ti.Vector([0.0, 0.0], sim.real)
+        power = ti.cast(0.0, sim.real)
         if ti.static(sim.has_gravity):
             acc = sim.mass[i] * sim.gravity[None]
             if ti.static(sim.static):
@@ -138,8 +144,11 @@ def eval_particle_forces_gather(sim, dt, write: ti.template()):
                 e = ti.Vector([q[2], q[3]])
                 acc += s * q[0] * e
                 accd += s * q[1] * e
+                power += q[4]
         sim.f[i] = acc
         sim.fd[i] = accd
+        if ti.static(sim.has_damping):
+            sim.diss_damping[None] += ti.cast(power, ti.f64) * dt
 
 
 @ti.func
