@@ -40,7 +40,9 @@ class GifWriter:
         try:
             self.frames[0].save(tmp, format="GIF", save_all=True, append_images=self.frames[1:],
                                 duration=int(round(1000 / self.fps)), loop=0, optimize=False)
-            os.chmod(tmp, 0o644)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
             os.replace(tmp, self.path)
         finally:
             if os.path.exists(tmp):
