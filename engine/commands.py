@@ -292,6 +292,7 @@ class Session:
     # -- drag (kinematic grab) ----------------------------------------------------------------
     def grab_start(self, i):
         self.grab = (i, self.model.support[i].copy())
+        self._drag_v = np.zeros(2)          # [m/s], the hand's velocity at release
         sup = self.model.support.copy()
         sup[i] = True
         self.model = self.model.with_changes(support=sup)
@@ -314,7 +315,7 @@ class Session:
         sup[i] = saved
         self.model = self.model.with_changes(support=sup)
         st = self.state()
-        st.v[i] = np.where(saved, 0.0, getattr(self, "_drag_v", np.zeros(2)))
+        st.v[i] = np.where(saved, 0.0, self._drag_v)
         self.sim.upload_model(self.model)
         self.sim.set_state(st)
         self.grab = None
