@@ -38,9 +38,19 @@ def infer_effects(model, requested=None) -> frozenset:
 
 
 def passes_for(effects: frozenset, integrator: str, gather=False) -> tuple:
-    """The ordered stages of one step (names as in the engine), for display and tests."""
+    """The ordered stages of one step (names as in the engine), for display and tests.
+    `gather`: False (scatter layouts), True (the one-pass gather) or "gather2" (the two-pass
+    gather: rods store their forces, particles sum them, apply the supports and kick)."""
     contacts = [p for p, e in (("solve_collisions", "collisions"), ("solve_walls", "walls")) if e in effects]
-    if gather:   # one fused per-particle pass: gravity and rods, then the loads
+    rod_effects = "+".join(e for e in ("rods", "plasticity", "damping") if e in effects)
+    kick_inside = gather == "gather2" and integrator == "verlet"
+    if gather == "gather2":
+        forces = ["eval_loads_ext"] if "loads" in effects else []
+        if "rods" in effects:
+            forces.append(f"eval_rods_store({rod_effects})")
+        inputs = "+".join(e for e in ("gravity", "loads", "rods") if e in effects)
+        forces.append(f"gather_particles({inputs})+supports" + ("+kick" if kick_inside else ""))
+    elif gather:   # one fused per-particle pass: gravity and rods, then the loads
         forces = ["eval_particle_forces_gather(" + "+".join(
             e for e in ("gravity", "rods", "plasticity", "damping") if e in effects) + ")"]
         if "loads" in effects:
@@ -55,7 +65,8 @@ def passes_for(effects: frozenset, integrator: str, gather=False) -> tuple:
             forces.append("eval_rod_forces" + ("+plasticity" if "plasticity" in effects else ""))
             if "damping" in effects:
                 forces.append("eval_rod_damping")
-    forces.append("apply_supports")
+    if gather != "gather2":
+        forces.append("apply_supports")
     if integrator == "verlet":
-        return tuple(["kick_drift"] + contacts + forces + ["kick"])
+        return tuple(["kick_drift"] + contacts + forces + ([] if kick_inside else ["kick"]))
     return tuple(forces + [f"integrate_{integrator}"] + contacts)

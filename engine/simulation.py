@@ -12,7 +12,11 @@ lists them. Two layouts of the same stages:
   * fused    — many steps inside ONE kernel launch, serially (lecture-size scenes are bound by
                launch cost: FACTS.md, ≈ 60× faster than a launch per stage per step);
   * parallel — one launch per step, each stage a parallel loop, rod forces scattered with atomic
-               adds or (`gather`) summed per particle over a fixed CSR adjacency, deterministic.
+               adds (`atomic`) or (`gather`) stored per rod and summed per particle over a fixed
+               CSR adjacency, deterministic, with the supports and the kicks in the particle
+               pass (and, where nothing runs between them, the next step's drift too).
+Rods are held sorted by their first node (better locality for every layout); `rod_order` maps
+them back to the model's numbering on the way in and out.
 The caller picks the Taichi backend (`ti.init`); nothing here initialises Taichi.
 """
 
@@ -24,7 +28,7 @@ import taichi as ti
 from .effects import infer_effects, passes_for
 from .integrators import INTEGRATORS
 from .kernels import contacts, forces
-from .model import State
+from .model import State, csr_adjacency
 
 FUSED_MAX = 200_000     # particles + rods up to which the fused (serial, many-steps) layout runs
                         # (fpm bench: at 3e4 rods serial-fused ≈ 117 M rod-updates/s, parallel ≈ 20–40 M)
@@ -75,7 +79,13 @@ class Simulation:
         self.has_ground = self.has_walls and model.walls.get("ground") is not None
         self.track_residual = bool(stop_equilibrium) or static
         self.static = bool(static)      # dynamic relaxation: kinetic damping + a global load factor
-        self.passes = passes_for(eff, integrator, self.gather)
+        # gather, two passes (rods store, particles gather); the residual needs the damping
+        # forces apart, so a run that tracks it uses the one-pass gather (each rod from both ends)
+        self.gather2 = self.gather and not self.track_residual
+        self.kick_in_gather = self.gather2 and integrator == "verlet"
+        # the particle pass may also take the next step's drift when nothing runs in between
+        self.merge_drift = self.kick_in_gather and not (self.has_collisions or self.has_walls)
+        self.passes = passes_for(eff, integrator, "gather2" if self.gather2 else self.gather)
         self.launches = Counter()   # kernel name → launches from Python
         self.steps_taken = 0
         cap = capacity or {}
@@ -106,7 +116,11 @@ class Simulation:
         self.rod_EA = S(real, R)          # axial stiffness [N]
         self.rod_C = S(real, R)           # damping coefficient [N s/m]
         self.adj_start = S(ti.i32, N + 1)  # CSR adjacency (rod-joined pairs, gather path)
-        self.adj_rod, self.adj_sign = S(ti.i32, 2 * R), S(ti.i32, 2 * R)   # sign ±1
+        self.adj_rod = S(ti.i32, 2 * R)   # r (first node) or ~r (second node): forces.adj_entry
+        if self.gather2:
+            self.rod_fvec = V(R)          # a rod's force on its first node [N] (gather pass 1)
+            if self.has_loads:
+                self.fext = V(N)          # nodal loads per particle [N]
         L = self.cap_l
         self.load_node, self.load_force = S(ti.i32, L), V(L)
         self.load_ramp = S(ti.f64, L)     # [s], 0: not ramped
@@ -178,19 +192,20 @@ class Simulation:
         self.inv_mass.from_numpy(_pad(inv.astype(r), N))
         self.fixed.from_numpy(_pad(model.support.astype(np.int32), N))
         self.x0.from_numpy(_pad(model.x0.astype(r), N))
-        self.rod_i.from_numpy(_pad(model.rod_nodes[:, 0].astype(np.int32), R))
-        self.rod_j.from_numpy(_pad(model.rod_nodes[:, 1].astype(np.int32), R))
-        self.rod_L0.from_numpy(_pad(model.rest_length.astype(r), R, 1))
-        self.rod_inv_L0.from_numpy(_pad((1.0 / model.rest_length).astype(r), R, 1))
-        self.rod_eps_t.from_numpy(_pad((model.yield_tension / model.EA).astype(r), R, np.inf))
-        self.rod_eps_c.from_numpy(_pad((model.yield_compression / model.EA).astype(r), R, np.inf))
-        self.rod_EA.from_numpy(_pad(model.EA.astype(r), R, 1))
-        self.rod_C.from_numpy(_pad(model.damping.astype(r), R))
-        start, rods, sign = model.adjacency()
+        nodes = model.rod_nodes
+        o = self.rod_order = np.lexsort((nodes[:, 1], nodes[:, 0])) if model.n_rods else np.zeros(0, int)
+        self.rod_i.from_numpy(_pad(nodes[o, 0].astype(np.int32), R))
+        self.rod_j.from_numpy(_pad(nodes[o, 1].astype(np.int32), R))
+        self.rod_L0.from_numpy(_pad(model.rest_length[o].astype(r), R, 1))
+        self.rod_inv_L0.from_numpy(_pad((1.0 / model.rest_length[o]).astype(r), R, 1))
+        self.rod_eps_t.from_numpy(_pad((model.yield_tension / model.EA)[o].astype(r), R, np.inf))
+        self.rod_eps_c.from_numpy(_pad((model.yield_compression / model.EA)[o].astype(r), R, np.inf))
+        self.rod_EA.from_numpy(_pad(model.EA[o].astype(r), R, 1))
+        self.rod_C.from_numpy(_pad(model.damping[o].astype(r), R))
+        start, rods, sign = csr_adjacency(nodes[o], model.n_particles)
         start = np.concatenate([start, np.full(N + 1 - len(start), start[-1], np.int32)])
         self.adj_start.from_numpy(start.astype(np.int32))
-        self.adj_rod.from_numpy(_pad(rods, 2 * R))
-        self.adj_sign.from_numpy(_pad(sign.astype(np.int32), 2 * R))
+        self.adj_rod.from_numpy(_pad(np.where(sign > 0, rods, ~rods).astype(np.int32), 2 * R))
         self.load_node.from_numpy(_pad(model.load_node, L))
         self.load_force.from_numpy(_pad(model.load_force.astype(r), L))
         self.load_ramp.from_numpy(_pad(model.load_ramp, L))
@@ -223,7 +238,7 @@ class Simulation:
         r, N, R = self.np_real, self.cap_n, self.cap_r
         self.x.from_numpy(_pad(state.x.astype(r), N))
         self.v.from_numpy(_pad(state.v.astype(r), N))
-        self.eps_p.from_numpy(_pad(state.eps_p.astype(r), R))
+        self.eps_p.from_numpy(_pad(state.eps_p[self.rod_order].astype(r), R))
         if self.has_collisions:
             self.x_prev.from_numpy(_pad(state.x.astype(r), N))
         self.t = float(state.t)
@@ -235,7 +250,13 @@ class Simulation:
     def get_state(self):
         n, nr = self.model.n_particles, self.model.n_rods
         return State(x=self.x.to_numpy()[:n].astype(float), v=self.v.to_numpy()[:n].astype(float),
-                     eps_p=self.eps_p.to_numpy()[:nr].astype(float), t=self.t)
+                     eps_p=self._model_order(self.eps_p.to_numpy()[:nr]), t=self.t)
+
+    def _model_order(self, rod_values):
+        """Per-rod values from the engine's order (sorted by first node) to the model's."""
+        out = np.empty(len(rod_values), float)
+        out[self.rod_order] = rod_values
+        return out
 
     def reset_ledgers(self):
         for fld in (self.work_loads, self.diss_damping, self.diss_plastic):
@@ -243,8 +264,14 @@ class Simulation:
 
     # -- the step -----------------------------------------------------------------------------
     @ti.func
-    def _forces(self, t, dt, write: ti.template()):
-        if ti.static(self.gather):
+    def _forces(self, t, dt, write: ti.template(), drift_next):
+        if ti.static(self.gather2 and write):
+            if ti.static(self.has_loads):
+                forces.eval_loads_ext(self, t, dt)
+            if ti.static(self.has_rods):
+                forces.eval_rods_store(self, dt)
+            forces.gather_particles(self, ti.cast(dt, self.real), ti.static(self.kick_in_gather), drift_next)
+        elif ti.static(self.gather):
             forces.eval_particle_forces_gather(self, dt, write)   # assigns: gravity + rods
             if ti.static(self.has_loads):
                 forces.eval_loads(self, t, dt)
@@ -256,9 +283,10 @@ class Simulation:
                 forces.eval_loads(self, t, dt)
             if ti.static(self.has_rods):
                 forces.eval_rod_forces(self, dt, write)
-        if ti.static(self.track_residual):
-            self.residual[None] = 0.0
-        forces.apply_supports(self, write)
+        if ti.static(not (self.gather2 and write)):
+            if ti.static(self.track_residual):
+                self.residual[None] = 0.0
+            forces.apply_supports(self, write)
 
     @ti.func
     def _contacts(self):
@@ -296,17 +324,22 @@ class Simulation:
                 self.stop_flag[None] = 1
 
     @ti.func
-    def _step(self, t, dt_):
+    def _step(self, t, dt_, drift_done: ti.template(), drift_next):
+        """One step. `drift_done` ≠ 0: the previous step's particle pass already took this step's
+        opening kick and drift; `drift_next` ≠ 0: this one takes the next step's (gather layout,
+        `merge_drift`); both are 0 elsewhere."""
         dt = ti.cast(dt_, self.real)
-        self.integ.pre(self, dt)
+        if ti.static(not drift_done):    # compile time: a loop under a run-time `if` runs serially
+            self.integ.pre(self, dt)
         if ti.static(self.integ.forces_after_drift):
             self._contacts()
-            self._forces(t + dt_, dt_, True)
-            self.integ.post(self, dt)
+            self._forces(t + dt_, dt_, True, drift_next)
+            if ti.static(not self.kick_in_gather):
+                self.integ.post(self, dt)
             self._kinetic_damping()
             self._check_equilibrium(t + dt_)
         else:
-            self._forces(t, dt_, True)
+            self._forces(t, dt_, True, 0)
             self.integ.post(self, dt)
             self._contacts()
             self._kinetic_damping()
@@ -318,22 +351,22 @@ class Simulation:
         ti.loop_config(serialize=True)
         for s in range(nsub):
             if self.stop_flag[None] == 0:
-                self._step(t0 + s * dt, dt)
+                self._step(t0 + s * dt, dt, 0, 0)
                 self.steps_done[None] += 1
 
     @ti.kernel
-    def _advance_one(self, t: ti.f64, dt: ti.f64):
-        self._step(t, dt)
+    def _advance_one(self, t: ti.f64, dt: ti.f64, drift_done: ti.template(), drift_next: ti.i32):
+        self._step(t, dt, drift_done, drift_next)
 
     @ti.kernel
     def _eval_forces(self, t: ti.f64):
         """Forces, reactions and rod forces at the current state; writes no state."""
-        self._forces(t, 0.0, False)
+        self._forces(t, 0.0, False, 0)
 
     @ti.kernel
     def _prime(self, t: ti.f64):
         """Accelerations at the current state (velocity Verlet needs a_n before its first kick)."""
-        self._forces(t, 0.0, True)
+        self._forces(t, 0.0, True, 0)
 
     @ti.kernel
     def _measure(self):
@@ -389,8 +422,9 @@ class Simulation:
             done = int(self.steps_done[None])
         else:
             done = 0
-            for _ in range(n):
-                self._advance_one(self.t + done * self.dt, self.dt)
+            m = int(self.merge_drift)
+            for k in range(n):
+                self._advance_one(self.t + done * self.dt, self.dt, bool(m and k > 0), m * (k < n - 1))
                 done += 1
                 if self.track_residual and self.stop_flag[None]:
                     break
@@ -430,5 +464,5 @@ class Simulation:
     def derived(self) -> dict:
         """Reactions [N] (N, 2) and rod forces [N] (R,) from the last force evaluation."""
         n, nr = self.model.n_particles, self.model.n_rods
-        rf = self.rod_force.to_numpy()[:nr].astype(float) if self.has_rods else np.zeros(nr)
+        rf = self._model_order(self.rod_force.to_numpy()[:nr]) if self.has_rods else np.zeros(nr)
         return {"reaction": self.reaction.to_numpy()[:n].astype(float), "rod_force": rf}

@@ -56,3 +56,27 @@ def test_gather_is_bit_reproducible_and_matches_atomic():
         states.append(sim.get_state())
     assert hashes[0] == hashes[1]
     assert np.abs(states[0].x - states[2].x).max() <= 1e-12 * np.abs(states[2].x).max()
+
+
+def test_gather_drift_merge_is_bit_identical():
+    """The gather layout's particle pass takes the next step's kick and drift inside one
+    advance() call; the same 300 steps with the separate kick–drift pass give the same bits,
+    and the run that tracks the residual (one-pass gather, f and f_d apart) agrees to
+    round-off."""
+    m = build_model(random_truss(seed=5, n=30))
+    eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
+    one = Simulation(m, effects=eff, dt=2e-4, layout="gather")
+    assert one.merge_drift and "kick" not in one.passes
+    one.advance(300)
+    apart = Simulation(m, effects=eff, dt=2e-4, layout="gather")
+    apart.merge_drift = False
+    apart.advance(300)
+    assert state_hash(one) == state_hash(apart)
+    tracked = Simulation(m, effects=eff, dt=2e-4, layout="gather", stop_equilibrium=True)
+    tracked.set_equilibrium_threshold(-1.0)       # never stops
+    assert not tracked.gather2
+    tracked.advance(300)
+    a, b = one.get_state(), tracked.get_state()
+    assert np.any(a.eps_p != 0)
+    assert np.abs(a.x - b.x).max() <= 1e-12 * np.abs(a.x).max()
+    assert np.abs(a.eps_p - b.eps_p).max() <= 1e-12

@@ -2,6 +2,12 @@
 
 Force buffers: `sim.f` [N] holds external + elastic–plastic rod forces (what the equilibrium
 residual measures); `sim.fd` [N] holds the damping forces. The integrators use f + fd.
+
+The gather layout's step is two parallel passes without atomics (`eval_rods_store`, then
+`gather_particles`): every rod once, storing its end force, then every particle summing its
+rods' stored forces over the fixed CSR adjacency, with the supports and the kick in the same
+pass. Its refresh (and steps that track the equilibrium residual, which needs the damping part
+apart) use `eval_particle_forces_gather`, which evaluates each rod from both ends.
 """
 import taichi as ti
 
@@ -43,16 +49,33 @@ def load_factor(sim, k, t):
 
 
 @ti.func
+def load_at(sim, k, t, dt):
+    """Load k at time t; external work W += F·v·dt (v as seen by this force evaluation)."""
+    fac = load_factor(sim, k, t)
+    if ti.static(sim.static):
+        fac *= sim.load_level[None]
+    F = sim.load_force[k] * ti.cast(fac, sim.real)
+    sim.work_loads[None] += ti.cast(F.dot(sim.v[sim.load_node[k]]), ti.f64) * dt
+    return F
+
+
+@ti.func
 def eval_loads(sim, t, dt):
-    """Nodal loads at time t; external work W += F·v·dt (v as seen by this force evaluation)."""
+    """Nodal loads at time t, added to f."""
     for k in range(sim.n_loads[None]):
-        node = sim.load_node[k]
-        fac = load_factor(sim, k, t)
-        if ti.static(sim.static):
-            fac *= sim.load_level[None]
-        F = sim.load_force[k] * ti.cast(fac, sim.real)
-        sim.f[node] += F
-        sim.work_loads[None] += ti.cast(F.dot(sim.v[node]), ti.f64) * dt
+        sim.f[sim.load_node[k]] += load_at(sim, k, t, dt)
+
+
+@ti.func
+def eval_loads_ext(sim, t, dt):
+    """Gather layout: the nodal loads into the per-particle buffer fext, serially (loads on the
+    same node add in a fixed order: bit-reproducible)."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        for k in range(sim.n_loads[None]):
+            sim.fext[sim.load_node[k]] = ti.Vector([0.0, 0.0], sim.real)
+        for k in range(sim.n_loads[None]):
+            sim.fext[sim.load_node[k]] += load_at(sim, k, t, dt)
 
 
 @ti.func
@@ -123,6 +146,62 @@ def eval_rod_forces(sim, dt, write: ti.template()):
 
 
 @ti.func
+def adj_entry(sim, k):
+    """Rod and sign of adjacency entry k: the code is r where the particle is the rod's first
+    node (sign +1), ~r = −r−1 where it is the second (sign −1)."""
+    code = sim.adj_rod[k]
+    return ti.select(code >= 0, code, ~code), ti.select(code >= 0, 1.0, -1.0)
+
+
+@ti.func
+def eval_rods_store(sim, dt):
+    """Gather layout, pass 1 of 2: every rod once, in parallel, no atomics: its force on its
+    first node, (F + F_d)·e, into rod_fvec (the second node gets the opposite)."""
+    for r in range(sim.n_rods[None]):
+        q = rod_axial(sim, r, dt, True, True)
+        sim.rod_fvec[r] = (q[0] + q[1]) * ti.Vector([q[2], q[3]])
+        if ti.static(sim.has_damping):
+            sim.diss_damping[None] += ti.cast(q[4], ti.f64) * dt
+
+
+@ti.func
+def gather_particles(sim, dt, kick: ti.template(), drift_next):
+    """Gather layout, pass 2 of 2: each particle sums gravity, its loads (fext) and its rods'
+    stored forces in a fixed order, then as `apply_supports` (a = F/m; restrained components
+    get a = v = 0 and the reaction) and, with `kick`, velocity Verlet's closing half kick. With
+    `drift_next` ≠ 0 it also takes the next step's opening kick and drift (v += a·dt/2,
+    x += v·dt): the same operations in the same order as the separate pass, so the result is
+    bit-identical; the caller allows it only where nothing runs between the two (no contacts,
+    no kinetic damping, no equilibrium check)."""
+    for i in range(sim.n_particles[None]):
+        ftot = ti.Vector([0.0, 0.0], sim.real)
+        if ti.static(sim.has_gravity):
+            ftot = sim.mass[i] * sim.gravity[None]
+        if ti.static(sim.has_loads):
+            ftot += sim.fext[i]
+        if ti.static(sim.has_rods):
+            for k in range(sim.adj_start[i], sim.adj_start[i + 1]):
+                r, s = adj_entry(sim, k)
+                ftot += ti.cast(s, sim.real) * sim.rod_fvec[r]
+        a = ti.Vector([0.0, 0.0], sim.real)
+        v = sim.v[i]
+        for c in ti.static(range(2)):
+            if sim.fixed[i][c]:
+                sim.reaction[i][c] = -ftot[c]
+                v[c] = 0.0
+            else:
+                sim.reaction[i][c] = 0.0
+                a[c] = ftot[c] * sim.inv_mass[i]
+        sim.a[i] = a
+        if ti.static(kick):
+            v += 0.5 * dt * a
+            if drift_next:
+                v += 0.5 * dt * a
+                sim.x[i] += dt * v
+        sim.v[i] = v
+
+
+@ti.func
 def eval_particle_forces_gather(sim, dt, write: ti.template()):
     """Gather layout, one fused pass: each particle sums gravity and its rods' forces over a
     fixed CSR adjacency (each rod is evaluated from both ends, bit-identically; the first end
@@ -138,9 +217,9 @@ def eval_particle_forces_gather(sim, dt, write: ti.template()):
                 acc *= ti.cast(sim.load_level[None], sim.real)
         if ti.static(sim.has_rods):
             for k in range(sim.adj_start[i], sim.adj_start[i + 1]):
-                r = sim.adj_rod[k]
-                q = rod_axial(sim, r, dt, write, sim.rod_i[r] == i)
-                s = ti.cast(sim.adj_sign[k], sim.real)
+                r, sgn = adj_entry(sim, k)
+                q = rod_axial(sim, r, dt, write, sgn > 0)
+                s = ti.cast(sgn, sim.real)
                 e = ti.Vector([q[2], q[3]])
                 acc += s * q[0] * e
                 accd += s * q[1] * e
