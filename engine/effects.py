@@ -37,36 +37,39 @@ def infer_effects(model, requested=None) -> frozenset:
     return frozenset(eff)
 
 
-def passes_for(effects: frozenset, integrator: str, gather=False) -> tuple:
-    """The ordered stages of one step (names as in the engine), for display and tests.
-    `gather`: False (scatter layouts), True (the one-pass gather) or "gather2" (the two-pass
-    gather: rods store their forces, particles sum them, apply the supports and kick)."""
+def passes_for(effects: frozenset, integrator: str, layout="fused") -> tuple:
+    """The loops of one step, in order (names as in the engine), for display and tests. Stages
+    that run inside one loop are joined with "+" (`stages` splits them).
+
+    layout: "fused" or "atomic" (rod forces scattered), "gather1" (one pass per particle,
+    each rod evaluated from both ends) or "gather2" (rods store their forces, then particles
+    sum them)."""
     contacts = [p for p, e in (("solve_collisions", "collisions"), ("solve_walls", "walls")) if e in effects]
-    rod_effects = "+".join(e for e in ("rods", "plasticity", "damping") if e in effects)
-    kick_inside = gather == "gather2" and integrator == "verlet"
-    if gather == "gather2":
-        forces = ["eval_loads_ext"] if "loads" in effects else []
+    rod_parts = [p for p, e in (("plasticity", "plasticity"), ("eval_rod_damping", "damping")) if e in effects]
+    gravity = ["eval_gravity"] if "gravity" in effects else []
+    verlet = integrator == "verlet"
+    kick = ["kick"] if verlet else []
+    loads = ["eval_loads"] if "loads" in effects else []
+    init = "+".join(["clear_forces"] + gravity)
+    if layout == "gather2":
+        forces = ["eval_loads_ext"] if loads else []
         if "rods" in effects:
-            forces.append(f"eval_rods_store({rod_effects})")
-        inputs = "+".join(e for e in ("gravity", "loads", "rods") if e in effects)
-        forces.append(f"gather_particles({inputs})+supports" + ("+kick" if kick_inside else ""))
-    elif gather:   # one fused per-particle pass: gravity and rods, then the loads
-        forces = ["eval_particle_forces_gather(" + "+".join(
-            e for e in ("gravity", "rods", "plasticity", "damping") if e in effects) + ")"]
-        if "loads" in effects:
-            forces.append("eval_loads")
+            forces.append("+".join(["eval_rods_store"] + rod_parts))
+        forces.append("+".join(["gather_particles"] + gravity + ["apply_supports"] + kick))
+        first = ["kick_drift"]
+    elif layout == "gather1":
+        forces = ["+".join(["gather_forces_both_ends"] + gravity + rod_parts)] + loads \
+            + ["+".join(["apply_supports"] + kick)]
+        first = ["kick_drift"]
     else:
-        forces = ["clear_forces"]
-        if "gravity" in effects:
-            forces.append("eval_gravity")
-        if "loads" in effects:
-            forces.append("eval_loads")
-        if "rods" in effects:
-            forces.append("eval_rod_forces" + ("+plasticity" if "plasticity" in effects else ""))
-            if "damping" in effects:
-                forces.append("eval_rod_damping")
-    if gather != "gather2":
-        forces.append("apply_supports")
-    if integrator == "verlet":
-        return tuple(["kick_drift"] + contacts + forces + ([] if kick_inside else ["kick"]))
+        rods = ["+".join(["eval_rod_forces"] + rod_parts)] if "rods" in effects else []
+        forces = ([] if verlet else [init]) + loads + rods + ["+".join(["apply_supports"] + kick)]
+        first = ["kick_drift+" + init]
+    if verlet:
+        return tuple(first + contacts + forces)
     return tuple(forces + [f"integrate_{integrator}"] + contacts)
+
+
+def stages(passes) -> list:
+    """The stage names of a pass list ("a+b" is one loop running stages a and b)."""
+    return [s for p in passes for s in p.split("+")]

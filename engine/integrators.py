@@ -33,6 +33,7 @@ def verlet_kick_drift(sim, dt):
         sim.v[i] += 0.5 * dt * sim.a[i]
         _save_prev(sim, i)
         sim.x[i] += dt * sim.v[i]
+        sim.start_particle(i)
 
 
 @ti.func

@@ -82,10 +82,14 @@ class Simulation:
         # gather, two passes (rods store, particles gather); the residual needs the damping
         # forces apart, so a run that tracks it uses the one-pass gather (each rod from both ends)
         self.gather2 = self.gather and not self.track_residual
-        self.kick_in_gather = self.gather2 and integrator == "verlet"
-        # the particle pass may also take the next step's drift when nothing runs in between
-        self.merge_drift = self.kick_in_gather and not (self.has_collisions or self.has_walls)
-        self.passes = passes_for(eff, integrator, "gather2" if self.gather2 else self.gather)
+        # fewer loops per step: velocity Verlet's closing kick runs in the supports (or gather)
+        # loop; the scatter layouts start the force buffers in the drift loop; and the gather
+        # particle pass may take the next step's drift when nothing runs in between
+        self.kick_in_forces = integrator == "verlet"
+        self.init_in_drift = integrator == "verlet" and not self.gather
+        self.merge_drift = self.gather2 and self.kick_in_forces and not (self.has_collisions or self.has_walls)
+        self.passes = passes_for(eff, integrator, ("gather2" if self.gather2 else "gather1")
+                                 if self.gather else self.layout)
         self.launches = Counter()   # kernel name → launches from Python
         self.steps_taken = 0
         cap = capacity or {}
@@ -264,29 +268,38 @@ class Simulation:
 
     # -- the step -----------------------------------------------------------------------------
     @ti.func
-    def _forces(self, t, dt, write: ti.template(), drift_next):
+    def _forces(self, t, dt, write: ti.template(), drift_next, initialized: ti.template()):
+        """Forces at time t → accelerations (and, for velocity Verlet in a step, its closing kick).
+        `initialized`: the drift pass already set f = m·g (scatter layouts, `init_in_drift`)."""
+        kick = ti.static(write and self.kick_in_forces)
         if ti.static(self.gather2 and write):
             if ti.static(self.has_loads):
                 forces.eval_loads_ext(self, t, dt)
             if ti.static(self.has_rods):
                 forces.eval_rods_store(self, dt)
-            forces.gather_particles(self, ti.cast(dt, self.real), ti.static(self.kick_in_gather), drift_next)
-        elif ti.static(self.gather):
-            forces.eval_particle_forces_gather(self, dt, write)   # assigns: gravity + rods
-            if ti.static(self.has_loads):
-                forces.eval_loads(self, t, dt)
+            forces.gather_particles(self, ti.cast(dt, self.real), kick, drift_next)
         else:
-            forces.clear_forces(self)
-            if ti.static(self.has_gravity):
-                forces.eval_gravity(self)
-            if ti.static(self.has_loads):
-                forces.eval_loads(self, t, dt)
-            if ti.static(self.has_rods):
-                forces.eval_rod_forces(self, dt, write)
-        if ti.static(not (self.gather2 and write)):
+            if ti.static(self.gather):
+                forces.eval_particle_forces_gather(self, dt, write)   # assigns: gravity + rods
+                if ti.static(self.has_loads):
+                    forces.eval_loads(self, t, dt)
+            else:
+                if ti.static(not initialized):
+                    forces.init_forces(self, write)
+                if ti.static(self.has_loads):
+                    forces.eval_loads(self, t, dt)
+                if ti.static(self.has_rods):
+                    forces.eval_rod_forces(self, dt, write)
             if ti.static(self.track_residual):
                 self.residual[None] = 0.0
-            forces.apply_supports(self, write)
+            forces.apply_supports(self, ti.cast(dt, self.real), write, kick)
+
+    @ti.func
+    def start_particle(self, i):
+        """Called by the drift pass per particle (integrators): the scatter layouts start the
+        force evaluation there (f = m·g), saving a loop."""
+        if ti.static(self.init_in_drift):
+            forces.init_particle_forces(self, i, True)
 
     @ti.func
     def _contacts(self):
@@ -325,21 +338,21 @@ class Simulation:
 
     @ti.func
     def _step(self, t, dt_, drift_done: ti.template(), drift_next):
-        """One step. `drift_done` ≠ 0: the previous step's particle pass already took this step's
+        """One step. `drift_done`: the previous step's particle pass already took this step's
         opening kick and drift; `drift_next` ≠ 0: this one takes the next step's (gather layout,
-        `merge_drift`); both are 0 elsewhere."""
+        `merge_drift`); both are off elsewhere."""
         dt = ti.cast(dt_, self.real)
         if ti.static(not drift_done):    # compile time: a loop under a run-time `if` runs serially
             self.integ.pre(self, dt)
         if ti.static(self.integ.forces_after_drift):
             self._contacts()
-            self._forces(t + dt_, dt_, True, drift_next)
-            if ti.static(not self.kick_in_gather):
+            self._forces(t + dt_, dt_, True, drift_next, ti.static(self.init_in_drift))
+            if ti.static(not self.kick_in_forces):
                 self.integ.post(self, dt)
             self._kinetic_damping()
             self._check_equilibrium(t + dt_)
         else:
-            self._forces(t, dt_, True, 0)
+            self._forces(t, dt_, True, 0, False)
             self.integ.post(self, dt)
             self._contacts()
             self._kinetic_damping()
@@ -351,22 +364,32 @@ class Simulation:
         ti.loop_config(serialize=True)
         for s in range(nsub):
             if self.stop_flag[None] == 0:
-                self._step(t0 + s * dt, dt, 0, 0)
+                self._step(t0 + s * dt, dt, False, 0)
                 self.steps_done[None] += 1
 
     @ti.kernel
     def _advance_one(self, t: ti.f64, dt: ti.f64, drift_done: ti.template(), drift_next: ti.i32):
         self._step(t, dt, drift_done, drift_next)
 
+    @ti.func
+    def _forces_once(self, t, write: ti.template()):
+        """A force evaluation outside the step, serial in the fused layout (as its step)."""
+        if ti.static(self.fused):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                self._forces(t, 0.0, write, 0, False)
+        else:
+            self._forces(t, 0.0, write, 0, False)
+
     @ti.kernel
     def _eval_forces(self, t: ti.f64):
         """Forces, reactions and rod forces at the current state; writes no state."""
-        self._forces(t, 0.0, False, 0)
+        self._forces_once(t, False)
 
     @ti.kernel
     def _prime(self, t: ti.f64):
         """Accelerations at the current state (velocity Verlet needs a_n before its first kick)."""
-        self._forces(t, 0.0, True, 0)
+        self._forces_once(t, True)
 
     @ti.kernel
     def _measure(self):

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from engine.commands import CommandError, Session
+from engine.effects import stages
 from engine.model import build_model
 from engine.scene import load_scene, parse_scene
 from tests.conftest import load
@@ -99,11 +100,11 @@ def test_load_factor_slider_makes_cd_yield():
 
 def test_toggle_effect_changes_the_passes(session):
     s = session
-    assert "eval_gravity" not in s.sim.passes
+    assert "eval_gravity" not in stages(s.sim.passes)
     s.set_effect("gravity", True)
-    assert "eval_gravity" in s.sim.passes
+    assert "eval_gravity" in stages(s.sim.passes)
     s.set_effect("damping", False)
-    assert "eval_rod_damping" not in s.sim.passes
+    assert "eval_rod_damping" not in stages(s.sim.passes)
 
 
 def test_drag_is_a_kinematic_grab(session):

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from engine.effects import stages
 from engine.model import build_model
 from engine.scene import parse_scene
 from engine.simulation import Simulation
@@ -27,7 +28,7 @@ def test_gravity_free_fall(integrator):
     Euler gives x_n = x0 + v0 t + g dt² n(n+1)/2."""
     sc = scene(gravity=[0, -9.81], particles=[{"id": "P", "pos": [0, 10], "vel": [1.0, 2.0], "mass": 2.0}])
     m, sim = sim_for(sc, integrator, dt=1e-3)
-    assert sim.passes.count("eval_gravity") == 1 and "eval_loads" not in sim.passes
+    assert stages(sim.passes).count("eval_gravity") == 1 and "eval_loads" not in stages(sim.passes)
     n = 1000
     sim.advance(n)
     x = sim.get_state().x[0]
@@ -101,7 +102,7 @@ def test_plasticity_load_unload_reverse():
     EA, fyt, fyc, L0 = 1e6, 100.0, 150.0, 2.0
     sc = one_rod(EA=EA, yield_tension=fyt, yield_compression=fyc)
     m, sim = sim_for(sc)
-    assert "eval_rod_forces+plasticity" in sim.passes
+    assert "eval_rod_forces+plasticity" in sim.passes     # one loop: Hooke and the return map
     et, ec = fyt / EA, fyc / EA
     path = [0, 0.5 * et, et, 2 * et, 3 * et, 2.5 * et, 2 * et, 0, -ec, -3 * ec, -2 * ec, 0, 4 * et, 0]
     expect = epp(path, EA, fyt, fyc)
@@ -128,7 +129,7 @@ def test_rod_damping_force():
     C = 500.0
     sc = one_rod(EA=1e6, damping=C, vel_b=(0.3, 0.4))
     m, sim = sim_for(sc)
-    assert "eval_rod_damping" in sim.passes
+    assert "eval_rod_damping" in stages(sim.passes)
     sim.refresh()
     fd = sim.fd.to_numpy()[:2]
     assert fd[1] == pytest.approx([-C * 0.3, 0], rel=1e-12)   # only the axial 0.3 m/s counts
@@ -227,7 +228,7 @@ def test_passes_follow_the_effects():
     sim.advance(10)
     m2 = build_model(load("disc_box.yaml"))
     sim2 = Simulation(m2, effects=None, dt=1e-3)
-    assert "solve_collisions" in sim2.passes and not any(p.startswith("eval_rod") for p in sim2.passes)
+    assert "solve_collisions" in sim2.passes and not any("rod" in p for p in sim2.passes)
     assert sim2.n_rods[None] == 0
     sim2.advance(10)
     assert set(sim2.launches) <= {"prime", "advance_fused"}

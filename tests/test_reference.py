@@ -66,7 +66,7 @@ def test_gather_drift_merge_is_bit_identical():
     m = build_model(random_truss(seed=5, n=30))
     eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
     one = Simulation(m, effects=eff, dt=2e-4, layout="gather")
-    assert one.merge_drift and "kick" not in one.passes
+    assert one.merge_drift and one.passes[0] == "kick_drift" and "kick_drift" not in one.passes[1:]
     one.advance(300)
     apart = Simulation(m, effects=eff, dt=2e-4, layout="gather")
     apart.merge_drift = False

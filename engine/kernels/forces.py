@@ -12,20 +12,30 @@ apart) use `eval_particle_forces_gather`, which evaluates each rod from both end
 import taichi as ti
 
 
+def uses_fd(sim, write):
+    """(Compile time.) Whether the damping forces go to their own buffer fd: for a refresh
+    (reported apart) and for the equilibrium residual (it measures f without them); a plain
+    step adds them to f."""
+    return sim.has_damping and (not write or sim.track_residual)
+
+
 @ti.func
-def clear_forces(sim):
-    for i in range(sim.n_particles[None]):
-        sim.f[i] = ti.Vector([0.0, 0.0], sim.real)
+def init_particle_forces(sim, i, write: ti.template()):
+    """The start of a force evaluation for particle i: f = m·g (or 0), fd = 0."""
+    g = ti.Vector([0.0, 0.0], sim.real)
+    if ti.static(sim.has_gravity):
+        g = sim.mass[i] * sim.gravity[None]
+        if ti.static(sim.static):
+            g *= ti.cast(sim.load_level[None], sim.real)
+    sim.f[i] = g
+    if ti.static(uses_fd(sim, write)):
         sim.fd[i] = ti.Vector([0.0, 0.0], sim.real)
 
 
 @ti.func
-def eval_gravity(sim):
-    g = sim.gravity[None]
-    if ti.static(sim.static):
-        g *= ti.cast(sim.load_level[None], sim.real)
+def init_forces(sim, write: ti.template()):
     for i in range(sim.n_particles[None]):
-        sim.f[i] += sim.mass[i] * g
+        init_particle_forces(sim, i, write)
 
 
 @ti.func
@@ -129,20 +139,41 @@ def rod_axial(sim, r, dt, write: ti.template(), owner):
 
 
 @ti.func
-def eval_rod_forces(sim, dt, write: ti.template()):
-    """Scatter layout: every rod once, its force added to both end particles (atomic adds).
-    Tension (F > 0) pulls the first node along +e and the second along −e; damping opposes the
-    relative axial velocity."""
-    for r in range(sim.n_rods[None]):
-        q = rod_axial(sim, r, dt, write, True)
-        i, j = sim.rod_i[r], sim.rod_j[r]
-        e = ti.Vector([q[2], q[3]])
+def scatter_rod(sim, r, dt, write: ti.template()):
+    """One rod's forces added to its end particles; returns its damping power."""
+    q = rod_axial(sim, r, dt, write, True)
+    i, j = sim.rod_i[r], sim.rod_j[r]
+    e = ti.Vector([q[2], q[3]])
+    if ti.static(uses_fd(sim, write)):
         sim.f[i] += q[0] * e
         sim.f[j] -= q[0] * e
+        sim.fd[i] += q[1] * e
+        sim.fd[j] -= q[1] * e
+    else:
+        F = (q[0] + q[1]) * e
+        sim.f[i] += F
+        sim.f[j] -= F
+    return q[4]
+
+
+@ti.func
+def eval_rod_forces(sim, dt, write: ti.template()):
+    """Scatter layouts: every rod once, its force added to both end particles (atomic adds in
+    the parallel layout, plain adds in the serial fused one). Tension (F > 0) pulls the first
+    node along +e and the second along −e; damping opposes the relative axial velocity. The
+    damping power is summed in a register in the serial layout and reduced per thread in the
+    parallel one."""
+    if ti.static(sim.fused):
+        power = ti.cast(0.0, sim.real)
+        for r in range(sim.n_rods[None]):
+            power += scatter_rod(sim, r, dt, write)
         if ti.static(sim.has_damping):
-            sim.fd[i] += q[1] * e
-            sim.fd[j] -= q[1] * e
-            sim.diss_damping[None] += ti.cast(q[4], ti.f64) * dt
+            sim.diss_damping[None] += ti.cast(power, ti.f64) * dt
+    else:
+        for r in range(sim.n_rods[None]):
+            p = scatter_rod(sim, r, dt, write)
+            if ti.static(sim.has_damping):
+                sim.diss_damping[None] += ti.cast(p, ti.f64) * dt
 
 
 @ti.func
@@ -231,11 +262,14 @@ def eval_particle_forces_gather(sim, dt, write: ti.template()):
 
 
 @ti.func
-def apply_supports(sim, write: ti.template()):
+def apply_supports(sim, dt, write: ti.template(), kick: ti.template()):
     """Restrained components: zero acceleration and velocity; reaction = −(net force). Free
-    components: a = F/m. Tracks the equilibrium residual max|f| over free components."""
+    components: a = F/m. Tracks the equilibrium residual max|f| over free components. With
+    `kick` (velocity Verlet, a step), the closing half kick v += a·dt/2 in the same loop."""
     for i in range(sim.n_particles[None]):
-        ftot = sim.f[i] + sim.fd[i]
+        ftot = sim.f[i]
+        if ti.static(uses_fd(sim, write)):
+            ftot += sim.fd[i]
         for c in ti.static(range(2)):
             if sim.fixed[i][c]:
                 sim.reaction[i][c] = -ftot[c]
@@ -248,3 +282,5 @@ def apply_supports(sim, write: ti.template()):
                     sim.a[i][c] = ftot[c] * sim.inv_mass[i]
                 if ti.static(sim.track_residual):
                     ti.atomic_max(sim.residual[None], ti.cast(ti.abs(sim.f[i][c]), ti.f64))
+        if ti.static(write and kick):
+            sim.v[i] += 0.5 * dt * sim.a[i]
