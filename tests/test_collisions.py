@@ -67,9 +67,12 @@ def test_contact_normal_independent_of_overlap_depth(dt):
 def disc_scene(n, seed, box=4.0, r=0.12):
     rng = np.random.default_rng(seed)
     pos = rng.uniform(-box, box, (n, 2))
+    pos[1:40:2] = pos[0:40:2] + 0.2 * r      # the rod-joined pairs below overlap
     rad = rng.uniform(0.3 * r, r, n)
     parts = [{"id": f"d{i}", "pos": pos[i].tolist(), "mass": 1.0, "radius": float(rad[i])} for i in range(n)]
-    rods = [{"id": f"r{k}", "nodes": [f"d{k}", f"d{k + 1}"], "EA": 1e3} for k in range(0, 40, 2)]
+    # joined pairs never collide; half the rods name their higher-numbered end first
+    rods = [{"id": f"r{k}", "nodes": [f"d{k}", f"d{k + 1}"][::1 if k % 4 else -1], "EA": 1e3}
+            for k in range(0, 40, 2)]
     return parse_scene({"format": "fpm-scene/1", "particles": parts, "rods": rods}, "discs.yaml")
 
 

@@ -66,7 +66,8 @@ def _joined(sim, i, j):
     """True when a rod joins particles i and j (such pairs do not collide)."""
     found = 0
     for k in range(sim.adj_start[i], sim.adj_start[i + 1]):
-        r = sim.adj_rod[k]
+        code = sim.adj_rod[k]
+        r = ti.select(code >= 0, code, ~code)       # forces.adj_entry
         if sim.rod_i[r] + sim.rod_j[r] - i == j:
             found = 1
     return found
