@@ -162,10 +162,15 @@ class Simulation:
             self.cell_capacity = 4 * N + 16
             self.pair_capacity = 8 * N + 16
             self.contact_sweeps = 4
+            self.revisit_all = False      # True: every pair in every sweep (tests: the skip is exact)
             self.contact_margin = 0.25    # near pairs within 1.25·(r_i + r_j) are candidates
             self.cell_count = S(ti.i32, self.cell_capacity)
-            self.cell_start = S(ti.i32, self.cell_capacity)
-            self.cell_items = S(ti.i32, N)
+            self.cell_start = S(ti.i32, self.cell_capacity + 1)
+            self.coll_cell = S(ti.i32, N)    # cell of colliding particle k
+            self.cs_id, self.cs_cell = S(ti.i32, N), S(ti.i32, N)   # slots in cell order:
+            self.cs_r, self.cs_x = S(real, N), V(N)                  # particle, cell, radius, position
+            self.touched = S(ti.i32, N)      # the sweep that last moved a particle
+            self.sweeps_done = S(ti.i32, ())   # Gauss–Seidel sweeps run (all steps): the stamp clock
             self.pair_i, self.pair_j = S(ti.i32, self.pair_capacity), S(ti.i32, self.pair_capacity)
             self.n_pairs, self.pair_overflow = S(ti.i32, ()), S(ti.i32, ())
             self.grid_bb = S(real, 4)

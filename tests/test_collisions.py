@@ -10,7 +10,7 @@ from engine import reference
 from engine.model import build_model
 from engine.scene import parse_scene
 from engine.simulation import Simulation
-from tests.conftest import scene_path, simulate
+from tests.conftest import load, scene_path, simulate
 from tools import cli
 
 # Expected velocities from eqs. 8–9 (derived here, compared with the paper's printed values)
@@ -108,3 +108,19 @@ def test_newtons_cradle_passes_momentum():
     speed = np.hypot(v[:, 0], v[:, 1])
     assert speed[4] == pytest.approx(v_in, rel=0.005)
     assert speed[:4].max() < 0.002 * v_in
+
+
+def test_gauss_seidel_skips_only_what_cannot_change():
+    """Later sweeps revisit only pairs with a particle moved since the previous sweep: a
+    thousand discs give the same bits as revisiting every pair in every sweep."""
+    import hashlib
+    m = build_model(load("disc_box.yaml"))
+    sims = []
+    for revisit in (False, True):
+        sim = Simulation(m, effects=None, dt=2e-3)
+        sim.revisit_all = revisit        # read when the step compiles (first advance)
+        sim.advance(400)
+        sims.append(sim)
+    h = [hashlib.sha256(s.x.to_numpy().tobytes() + s.v.to_numpy().tobytes()).hexdigest() for s in sims]
+    assert h[0] == h[1]
+    assert sims[0].sweeps_done[None] > 400         # later sweeps did run

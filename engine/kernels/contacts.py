@@ -1,8 +1,12 @@
 """Particle collisions (paper eqs. 7–9) and straight walls.
 
 Broad phase: a uniform grid rebuilt each step (counting sort of the colliding particles into
-cells of size ≥ 2·r_max), so finding contacts costs O(N), not O(N²). Narrow phase: every pair
-closer than r_i + r_j that is not joined by a rod. Resolution, in a fixed pair order (Gauss–Seidel):
+cells of size ≥ 2·r_max·(1 + margin), their positions and radii copied in cell order), so finding
+contacts costs O(N), not O(N²): each cell is paired with itself and four neighbours (a half
+stencil: every pair of cells once), reading contiguous data. Narrow phase: every pair closer
+than (r_i + r_j)(1 + margin) that is not joined by a rod is a candidate. Resolution, in a fixed
+pair order (Gauss–Seidel), up to `contact_sweeps` sweeps, stopping after a sweep that changed
+nothing (no overlap deeper than 1e-9 of the radii, no approach reversed, no wall crossed):
   1. the overlap is removed along the current line of centres, split by inverse mass (eq. 7;
      a particle with any supported component is immovable);
   2. the normal velocity components follow eqs. 8–9 with the restitution Cr, for approaching
@@ -15,50 +19,70 @@ import taichi as ti
 
 
 @ti.func
-def _cell_coords(sim, p):
+def _cell_of(sim, p):
+    """Cell index of a point; the grid has one empty cell of padding on every side, so the
+    neighbours of an occupied cell always exist."""
     q = (p - sim.grid_origin[None]) / sim.grid_h[None]
-    return ti.Vector([ti.max(0, ti.min(ti.cast(ti.floor(q[0]), ti.i32), sim.grid_nx[None] - 1)),
-                      ti.max(0, ti.min(ti.cast(ti.floor(q[1]), ti.i32), sim.grid_ny[None] - 1))])
+    nx, ny = sim.grid_nx[None], sim.grid_ny[None]
+    cx = ti.max(1, ti.min(ti.cast(ti.floor(q[0]), ti.i32), nx - 2))
+    cy = ti.max(1, ti.min(ti.cast(ti.floor(q[1]), ti.i32), ny - 2))
+    return cy * nx + cx
+
+
+BLOCK = 4096   # particles per bounding-box block (one atomic per block, not per particle)
 
 
 @ti.func
 def build_grid(sim):
+    """Counting sort of the colliding particles into cells: cell_start[c] .. cell_start[c + 1]
+    are cell c's slots; slot q holds particle cs_id[q] with its position, radius and cell."""
     nc = sim.n_coll[None]
     big = ti.cast(1e30, sim.real)
-    for k in range(nc):
-        p = sim.x[sim.coll_idx[k]]
-        ti.atomic_min(sim.grid_bb[0], p[0])
-        ti.atomic_min(sim.grid_bb[1], p[1])
-        ti.atomic_max(sim.grid_bb[2], p[0])
-        ti.atomic_max(sim.grid_bb[3], p[1])
+    for b in range((nc + BLOCK - 1) // BLOCK):
+        lo = ti.Vector([big, big])
+        hi = -lo
+        for k in range(b * BLOCK, ti.min(nc, (b + 1) * BLOCK)):
+            p = sim.x[sim.coll_idx[k]]
+            lo = ti.min(lo, p)
+            hi = ti.max(hi, p)
+        ti.atomic_min(sim.grid_bb[0], lo[0])
+        ti.atomic_min(sim.grid_bb[1], lo[1])
+        ti.atomic_max(sim.grid_bb[2], hi[0])
+        ti.atomic_max(sim.grid_bb[3], hi[1])
     for _ in range(1):
         lo = ti.Vector([sim.grid_bb[0], sim.grid_bb[1]])
         ext = ti.Vector([sim.grid_bb[2], sim.grid_bb[3]]) - lo
         h = ti.max(sim.grid_h_min[None], ti.cast(1e-12, sim.real))
-        while (ti.cast(ext[0] / h, ti.i32) + 1) * (ti.cast(ext[1] / h, ti.i32) + 1) > sim.cell_capacity:
+        while (ti.cast(ext[0] / h, ti.i32) + 3) * (ti.cast(ext[1] / h, ti.i32) + 3) >= sim.cell_capacity:
             h *= 2
         sim.grid_h[None] = h
-        sim.grid_origin[None] = lo
-        sim.grid_nx[None] = ti.cast(ext[0] / h, ti.i32) + 1
-        sim.grid_ny[None] = ti.cast(ext[1] / h, ti.i32) + 1
+        sim.grid_origin[None] = lo - h
+        sim.grid_nx[None] = ti.cast(ext[0] / h, ti.i32) + 3
+        sim.grid_ny[None] = ti.cast(ext[1] / h, ti.i32) + 3
         sim.grid_bb[0], sim.grid_bb[1], sim.grid_bb[2], sim.grid_bb[3] = big, big, -big, -big
         sim.n_pairs[None] = 0
-    for c in range(sim.grid_nx[None] * sim.grid_ny[None]):
+    ncell = sim.grid_nx[None] * sim.grid_ny[None]
+    for c in range(ncell):
         sim.cell_count[c] = 0
     for k in range(nc):
-        cc = _cell_coords(sim, sim.x[sim.coll_idx[k]])
-        sim.cell_count[cc[1] * sim.grid_nx[None] + cc[0]] += 1
+        c = _cell_of(sim, sim.x[sim.coll_idx[k]])
+        sim.coll_cell[k] = c
+        sim.cell_count[c] += 1
     for _ in range(1):  # exclusive prefix sum (serial: a single-iteration outer loop)
         acc = 0
-        for c in range(sim.grid_nx[None] * sim.grid_ny[None]):
+        for c in range(ncell):
             sim.cell_start[c] = acc
             acc += sim.cell_count[c]
             sim.cell_count[c] = 0
+        sim.cell_start[ncell] = acc
     for k in range(nc):
-        cc = _cell_coords(sim, sim.x[sim.coll_idx[k]])
-        c = cc[1] * sim.grid_nx[None] + cc[0]
-        slot = ti.atomic_add(sim.cell_count[c], 1)
-        sim.cell_items[sim.cell_start[c] + slot] = k
+        i = sim.coll_idx[k]
+        c = sim.coll_cell[k]
+        q = sim.cell_start[c] + ti.atomic_add(sim.cell_count[c], 1)
+        sim.cs_id[q] = i
+        sim.cs_cell[q] = c
+        sim.cs_x[q] = sim.x[i]
+        sim.cs_r[q] = sim.radius[i]
 
 
 @ti.func
@@ -74,27 +98,31 @@ def _joined(sim, i, j):
 
 
 @ti.func
+def _pairs_in_slots(sim, a, b0, b1, grow):
+    pa, ra = sim.cs_x[a], sim.cs_r[a]
+    for b in range(b0, b1):
+        d = sim.cs_x[b] - pa
+        rr = (ra + sim.cs_r[b]) * grow
+        if d.dot(d) < rr * rr:
+            i, j = sim.cs_id[a], sim.cs_id[b]
+            if _joined(sim, i, j) == 0:     # the model's rods, even with the rods effect off
+                slot = ti.atomic_add(sim.n_pairs[None], 1)
+                if slot < sim.pair_capacity:
+                    sim.pair_i[slot] = i
+                    sim.pair_j[slot] = j
+
+
+@ti.func
 def find_pairs(sim):
-    for k in range(sim.n_coll[None]):
-        i = sim.coll_idx[k]
-        cc = _cell_coords(sim, sim.x[i])
-        for dy in ti.static(range(-1, 2)):
-            for dx in ti.static(range(-1, 2)):
-                ux, uy = cc[0] + dx, cc[1] + dy
-                if 0 <= ux < sim.grid_nx[None] and 0 <= uy < sim.grid_ny[None]:
-                    c = uy * sim.grid_nx[None] + ux
-                    for q in range(sim.cell_start[c], sim.cell_start[c] + sim.cell_count[c]):
-                        kk = sim.cell_items[q]
-                        if kk > k:
-                            j = sim.coll_idx[kk]
-                            d = sim.x[j] - sim.x[i]
-                            # near pairs too (margin): a correction elsewhere may push them together
-                            rr = (sim.radius[i] + sim.radius[j]) * (1 + sim.contact_margin)
-                            if d.dot(d) < rr * rr and _joined(sim, i, j) == 0:
-                                slot = ti.atomic_add(sim.n_pairs[None], 1)
-                                if slot < sim.pair_capacity:
-                                    sim.pair_i[slot] = i
-                                    sim.pair_j[slot] = j
+    """Each particle against the later ones of its own cell and its east neighbour, and the
+    three cells of the row above (a half stencil: every pair of cells once). In cell order
+    both are one contiguous run of slots."""
+    nx = sim.grid_nx[None]
+    grow = 1 + sim.contact_margin  # near pairs too: a correction elsewhere may push them together
+    for a in range(sim.n_coll[None]):
+        c = sim.cs_cell[a]
+        _pairs_in_slots(sim, a, a + 1, sim.cell_start[c + 2], grow)
+        _pairs_in_slots(sim, a, sim.cell_start[c + nx - 1], sim.cell_start[c + nx + 2], grow)
 
 
 @ti.func
@@ -119,42 +147,68 @@ def contact_normal(d0, d1, rr):
 
 
 @ti.func
-def resolve_pair(sim, i, j):
+def resolve_pair(sim, i, j, clock):
+    """Resolve one pair; returns 1 (and stamps both particles with `clock`) when it moved
+    them: an overlap deeper than 1e-9 of the radii (shallower ones, round-off of an earlier
+    correction, are left) or an approach reversed."""
     d = sim.x[j] - sim.x[i]
     rr = sim.radius[i] + sim.radius[j]
     dist2 = d.dot(d)
     w1, w2 = sim.coll_w[i], sim.coll_w[j]
+    acted = 0
     if dist2 < rr * rr and w1 + w2 > 0:
         n = contact_normal(sim.x_prev[j] - sim.x_prev[i], d, rr)
         dist = ti.sqrt(dist2)
-        u = n
-        if dist > 0:
-            u = d / dist
-        corr = (rr - dist) / (w1 + w2)           # eq. 7, split by inverse mass
-        sim.x[i] -= w1 * corr * u
-        sim.x[j] += w2 * corr * u
+        if rr - dist > 1e-9 * rr:
+            u = n
+            if dist > 0:
+                u = d / dist
+            corr = (rr - dist) / (w1 + w2)           # eq. 7, split by inverse mass
+            sim.x[i] -= w1 * corr * u
+            sim.x[j] += w2 * corr * u
+            acted = 1
         vn = (sim.v[j] - sim.v[i]).dot(n)        # < 0: approaching
         if vn < 0:
             # eqs. 8–9 in inverse-mass form: Δv1 = (1+Cr)·vn·w1/(w1+w2)·n, Δv2 = −(1+Cr)·vn·w2/(w1+w2)·n
             J = (1 + sim.restitution[None]) * vn / (w1 + w2)
             sim.v[i] += w1 * J * n
             sim.v[j] -= w2 * J * n
+            acted = 1
+    if acted:
+        sim.touched[i] = clock
+        sim.touched[j] = clock
+    return acted
 
 
 @ti.func
 def solve_collisions(sim):
     """Broad phase, then serial Gauss–Seidel sweeps over the pairs (and the walls, when present,
-    inside each sweep so that a wall never pushes a disc back into a neighbour)."""
+    inside each sweep so that a wall never pushes a disc back into a neighbour). After the
+    first sweep, a pair (or a wall check) is revisited only when one of its particles moved in
+    the previous sweep or this one: otherwise it would see exactly what it saw last time and
+    change nothing. The sweeps stop when one changes nothing, or after `contact_sweeps`."""
     build_grid(sim)
     find_pairs(sim)
     for _ in range(1):
         npairs = ti.min(sim.n_pairs[None], sim.pair_capacity)
         for sweep in range(sim.contact_sweeps):
+            clock = sim.sweeps_done[None] + 1       # stamps: which sweep last moved a particle
+            acted = 0
             for p in range(npairs):
-                resolve_pair(sim, sim.pair_i[p], sim.pair_j[p])
+                i, j = sim.pair_i[p], sim.pair_j[p]
+                if ti.static(sim.revisit_all) or sweep == 0 or sim.touched[i] >= clock - 1 \
+                        or sim.touched[j] >= clock - 1:
+                    acted += resolve_pair(sim, i, j, clock)
             if ti.static(sim.has_walls):
                 for k in range(sim.n_coll[None]):
-                    wall_particle(sim, sim.coll_idx[k])
+                    i = sim.coll_idx[k]
+                    if ti.static(sim.revisit_all) or sweep == 0 or sim.touched[i] >= clock - 1:
+                        if wall_particle(sim, i):
+                            sim.touched[i] = clock
+                            acted += 1
+            sim.sweeps_done[None] = clock
+            if acted == 0:
+                break
         if sim.n_pairs[None] > sim.pair_capacity:
             sim.pair_overflow[None] = 1
 
@@ -178,17 +232,22 @@ def solve_walls(sim):
 
 @ti.func
 def wall_particle(sim, i):
+    """Reflect particle i off the ground and the box; returns 1 when it crossed one."""
     e = sim.wall_e[None]
     box = sim.wall_box[None]
-    if True:
-        r = sim.radius[i]
-        for c in ti.static(range(2)):
-            if not sim.fixed[i][c]:
-                xv = ti.Vector([sim.x[i][c], sim.v[i][c]])
-                if ti.static(sim.has_box):
-                    xv = _reflect(xv[0], xv[1], box[c] + r, e, 1)
-                    xv = _reflect(xv[0], xv[1], box[c + 2] - r, e, -1)
-                if ti.static(sim.has_ground and c == 1):
-                    xv = _reflect(xv[0], xv[1], sim.wall_ground[None] + r, e, 1)
+    r = sim.radius[i]
+    crossed = 0
+    for c in ti.static(range(2)):
+        if not sim.fixed[i][c]:
+            xv = ti.Vector([sim.x[i][c], sim.v[i][c]])
+            xv0 = xv
+            if ti.static(sim.has_box):
+                xv = _reflect(xv[0], xv[1], box[c] + r, e, 1)
+                xv = _reflect(xv[0], xv[1], box[c + 2] - r, e, -1)
+            if ti.static(sim.has_ground and c == 1):
+                xv = _reflect(xv[0], xv[1], sim.wall_ground[None] + r, e, 1)
+            if xv[0] != xv0[0] or xv[1] != xv0[1]:
                 sim.x[i][c] = xv[0]
                 sim.v[i][c] = xv[1]
+                crossed = 1
+    return crossed
