@@ -62,9 +62,12 @@ class Simulation:
         self.np_real = np.float64 if precision == "f64" else np.float32
         self.dt = float(dt)
         size = model.n_particles + model.n_rods
-        self.fused = layout == "fused" or (layout == "auto" and size <= FUSED_MAX)
-        self.gather = layout == "gather" or (layout == "auto" and not self.fused
-                                             and model.n_rods >= GATHER_MIN_RODS)
+        # on a GPU a serial loop runs on one thread: auto takes the parallel layouts there, the
+        # deterministic gather wherever there are rods
+        gpu = ti.lang.impl.current_cfg().arch not in (ti.x64, ti.arm64)
+        self.fused = layout == "fused" or (layout == "auto" and not gpu and size <= FUSED_MAX)
+        self.gather = layout == "gather" or (layout == "auto" and not self.fused and model.n_rods > 0
+                                             and (gpu or model.n_rods >= GATHER_MIN_RODS))
         self.layout = "fused" if self.fused else ("gather" if self.gather else "atomic")
         # compile-time switches: a pass not called for is never compiled
         eff = self.effects
@@ -200,6 +203,7 @@ class Simulation:
             inv = np.where(model.mass > 0, 1.0 / np.where(model.mass > 0, model.mass, 1), 0.0)
         self.inv_mass.from_numpy(_pad(inv.astype(r), N))
         self.fixed.from_numpy(_pad(model.support.astype(np.int32), N))
+        self.reaction.fill(0)
         self.x0.from_numpy(_pad(model.x0.astype(r), N))
         nodes = model.rod_nodes
         o = self.rod_order = np.lexsort((nodes[:, 1], nodes[:, 0])) if model.n_rods else np.zeros(0, int)
@@ -242,6 +246,7 @@ class Simulation:
             self.wall_ground[None] = w["ground"] if w.get("ground") is not None else -1e30
             self.wall_box[None] = w["box"] if w.get("box") is not None else (-1e30, -1e30, 1e30, 1e30)
         self._primed = False
+        self._rod_force_fresh = False
 
     def set_state(self, state):
         r, N, R = self.np_real, self.cap_n, self.cap_r
@@ -253,6 +258,7 @@ class Simulation:
         self.t = float(state.t)
         self.a.fill(0)
         self._primed = False
+        self._rod_force_fresh = False
         self.eq_count[None] = 0
         self.stop_flag[None] = 0
 
@@ -397,6 +403,12 @@ class Simulation:
         self._forces_once(t, True)
 
     @ti.kernel
+    def _rod_forces_now(self):
+        """rod_force = EA(ε − εp) at the current state (the steps do not store it)."""
+        for r in range(self.n_rods[None]):
+            forces.rod_axial(self, r, 0.0, False, True)
+
+    @ti.kernel
     def _measure(self):
         """energy[0] kinetic, [1] strain, [2] gravity potential relative to x0 [J], [3] max |x − x0| [m],
         [4] max |ε| over the rods [-]."""
@@ -433,11 +445,13 @@ class Simulation:
     def set_equilibrium_threshold(self, value):
         self.eq_threshold[None] = float(value)
 
-    def prime(self):
-        if not self._primed:
+    def prime(self, again=False):
+        """One force evaluation that writes the accelerations (and the plastic strains)."""
+        if again or not self._primed:
             self._prime(self.t)
             self.launches["prime"] += 1
             self._primed = True
+            self._rod_force_fresh = False
 
     def advance(self, n: int) -> int:
         """Take up to n steps; returns how many were taken (fewer when equilibrium was reached)."""
@@ -459,6 +473,7 @@ class Simulation:
             self.launches["advance_one"] += done
         self.t += done * self.dt
         self.steps_taken += done
+        self._rod_force_fresh = False
         return done
 
     def memory_bytes(self) -> int:
@@ -479,6 +494,7 @@ class Simulation:
         """Update forces, reactions and rod forces for the current state (for results/drawing)."""
         self._eval_forces(self.t)
         self.launches["eval_forces"] += 1
+        self._rod_force_fresh = True
 
     def measure(self) -> dict:
         self._measure()
@@ -490,7 +506,12 @@ class Simulation:
                 "dissipated_plastic": float(self.diss_plastic[None])}
 
     def derived(self) -> dict:
-        """Reactions [N] (N, 2) and rod forces [N] (R,) from the last force evaluation."""
+        """Reactions [N] (N, 2) from the last force evaluation and rod forces [N] (R,) at the
+        current state (the same as the last evaluation's, computed on demand)."""
         n, nr = self.model.n_particles, self.model.n_rods
+        if self.has_rods and not self._rod_force_fresh:
+            self._rod_forces_now()        # EA(ε − εp) at the current state: what the last step used
+            self.launches["rod_forces_now"] += 1
+            self._rod_force_fresh = True
         rf = self._model_order(self.rod_force.to_numpy()[:nr]) if self.has_rods else np.zeros(nr)
         return {"reaction": self.reaction.to_numpy()[:n].astype(float), "rod_force": rf}

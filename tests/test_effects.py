@@ -111,7 +111,7 @@ def test_plasticity_load_unload_reverse():
     for e, (F, p) in zip(path, expect):
         st.x[1] = [L0 * (1 + e), 0]
         sim.x.from_numpy(np.pad(st.x, ((0, sim.cap_n - 2), (0, 0))))
-        sim._prime(0.0)  # one force evaluation that updates the plastic strain
+        sim.prime(again=True)  # one force evaluation that updates the plastic strain
         got_F = sim.derived()["rod_force"][0]
         got_p = sim.eps_p.to_numpy()[0]
         assert got_F == pytest.approx(F, rel=1e-9, abs=1e-9)

@@ -25,3 +25,10 @@ def init(arch="cpu"):
             ti.init(arch=target, offline_cache=True)
         _ARCH = arch
     return ti
+
+
+def actual_arch():
+    """The backend Taichi runs on ("x64", "cuda", "vulkan", …): ti.init falls back to the CPU,
+    with only a log line, when the requested GPU backend is missing."""
+    import taichi as ti
+    return ti.lang.impl.current_cfg().arch.name

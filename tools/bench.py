@@ -100,9 +100,12 @@ def bench_lattices(sizes, repeats, tmp, log):
         scene, model, load_s = lattice_model(nx, ny, tmp)
         eff = infer_effects(model)
         dt = auto_dt(model, eff, 1.0)
-        layouts = ["auto"] + (["atomic", "gather"] if model.n_rods >= 20000 else [])
+        layouts, ran = ["auto"] + (["fused", "atomic", "gather"] if model.n_rods >= 20000 else []), []
         for layout in layouts:
+            if layout in ran or (layout == "fused" and model.n_rods > 100_000):
+                continue     # auto already ran it / the serial layout is not for 1e6 rods
             sim = Simulation(model, effects=eff, dt=dt, layout=layout)
+            ran.append(sim.layout)
             t = time_steps(sim, steps_for(model.n_rods), repeats)
             row = {"rods": model.n_rods, "particles": model.n_particles, "layout": sim.layout,
                    "step_s": t, "rod_updates_per_s": model.n_rods / t,
@@ -111,7 +114,7 @@ def bench_lattices(sizes, repeats, tmp, log):
             log(f"lattice {model.n_rods:>9,} rods  {sim.layout:7s} {row['rod_updates_per_s'] / 1e6:8.1f} M rod-updates/s")
             del sim
         t_np = numpy_step_time(model, eff, min(repeats, 3))
-        for row in rows[-len(layouts):]:
+        for row in rows[-len(ran):]:
             row["numpy_step_s"] = t_np
             row["numpy_rod_updates_per_s"] = model.n_rods / t_np
             row["ratio_vs_numpy"] = t_np / row["step_s"]
@@ -137,10 +140,12 @@ def bench_discs(sizes, repeats, log):
             doc["arrays"] = "d.npz"
             model = build_model(parse_scene(doc, os.path.join(tmp, "d.yaml")))
         eff = infer_effects(model)
-        sim = Simulation(model, effects=eff, dt=auto_dt(model, eff, 1.0))
-        t = time_steps(sim, steps_for(n, rate=2e7), repeats)
-        rows.append({"particles": n, "layout": sim.layout, "step_s": t, "particle_steps_per_s": n / t})
-        log(f"discs {n:>7,}  {sim.layout:7s} {n / t / 1e6:8.2f} M particle-steps/s")
+        for layout in ("auto", "atomic") if n >= 100_000 else ("auto",):   # + the parallel one
+            sim = Simulation(model, effects=eff, dt=auto_dt(model, eff, 1.0), layout=layout)
+            t = time_steps(sim, steps_for(n, rate=2e7), repeats)
+            rows.append({"particles": n, "layout": sim.layout, "step_s": t, "particle_steps_per_s": n / t,
+                         "pairs_per_step": int(sim.n_pairs[None])})
+            log(f"discs {n:>7,}  {sim.layout:7s} {n / t / 1e6:8.2f} M particle-steps/s")
     return rows
 
 
@@ -282,17 +287,24 @@ def machine():
 def markdown(res):
     m = res["machine"]
     out = [f"Machine: {m.get('cpu', '?')}, {m['cores']} cores, {m.get('memory_gib', '?')} GiB, "
-           f"Python {m['python']}, Taichi {m['taichi']}, arch {res['arch']}, f64. Medians of {res['repeats']} runs.", "",
+           f"Python {m['python']}, Taichi {m['taichi']}, arch {res['arch']} (ran on {res.get('ran_on', '?')}), f64. Medians of {res['repeats']} runs.", "",
            "| rods | particles | layout | M rod-updates/s | NumPy M/s | × NumPy | bytes/rod | scene load [s] |",
            "|---:|---:|---|---:|---:|---:|---:|---:|"]
     for r in res["lattices"]:
         out.append(f"| {r['rods']:,} | {r['particles']:,} | {r['layout']} | {r['rod_updates_per_s'] / 1e6:.1f} | "
                    f"{r['numpy_rod_updates_per_s'] / 1e6:.1f} | {r['ratio_vs_numpy']:.1f} | {r['bytes_per_rod']:.0f} | {r['load_s']:.2f} |")
-    out += ["", "| discs | layout | M particle-steps/s |", "|---:|---|---:|"]
-    out += [f"| {r['particles']:,} | {r['layout']} | {r['particle_steps_per_s'] / 1e6:.2f} |" for r in res["discs"]]
-    out += ["", f"Per-effect cost ({res['effects'][0]['rods']:,}-rod lattice, {res['effects'][0]['layout']} layout):", "",
-            "| effects | µs/step | relative | passes |", "|---|---:|---:|---|"]
-    out += [f"| {r['effects']} | {r['step_s'] * 1e6:.2f} | {r['relative']:.2f} | {', '.join(r['passes'])} |" for r in res["effects"]]
+    out += ["", "| discs | layout | M particle-steps/s | candidate pairs per step |", "|---:|---|---:|---:|"]
+    out += [f"| {r['particles']:,} | {r['layout']} | {r['particle_steps_per_s'] / 1e6:.2f} | {r['pairs_per_step']:,} |"
+            for r in res["discs"]]
+    for key in ("effects", "effects_large"):
+        if not res.get(key):
+            continue
+        rows = res[key]
+        out += ["", f"Per-effect cost ({rows[0]['rods']:,}-rod lattice, {rows[0]['layout']} layout; passes: the loops of one step, "
+                "stages sharing a loop joined by +):", "",
+                "| effects | µs/step | relative | M rod-updates/s | passes |", "|---|---:|---:|---:|---|"]
+        out += [f"| {r['effects']} | {r['step_s'] * 1e6:.2f} | {r['relative']:.2f} | {r['rods'] / r['step_s'] / 1e6:.1f} | "
+                f"{', '.join(r['passes'])} |" for r in rows]
     s = res["startup"]
     out += ["", f"Start-up (import + first step, warm cache): {s['import_and_first_step_s']:.2f} s; whole process {s['process_s']:.2f} s.", ""]
     out += ["| lecture scene | rods | dt [s] | 100 substeps [ms] | draw [ms] | fps | substeps in 16.7 ms |",
@@ -309,17 +321,24 @@ def markdown(res):
 
 def cmd_bench(args):
     from tools.backend import init
+    from tools.backend import actual_arch
     init(args.arch)
+    ran_on = actual_arch()
+    if args.arch != "cpu" and ran_on in ("x64", "arm64"):
+        print(f"fpm bench: no {args.arch} backend on this machine; Taichi fell back to the CPU ({ran_on})",
+              file=sys.stderr)
     os.makedirs(args.output, exist_ok=True)
     log = lambda s: print(s, file=sys.stderr, flush=True)
     rep = max(1, args.repeats)
     sizes = [(18, 18), (100, 100)] if args.quick else [(18, 18), (100, 100), (577, 577), (1000, 1000)]
     discs = [1000, 10000] if args.quick else [1000, 10000, 100000]
     with tempfile.TemporaryDirectory() as tmp:
-        res = {"arch": args.arch, "repeats": rep, "machine": machine()}
+        res = {"arch": args.arch, "ran_on": ran_on, "repeats": rep, "machine": machine()}
         res["lattices"] = bench_lattices(sizes, rep, tmp, log)
         res["discs"] = bench_discs(discs, rep, log)
         res["effects"] = bench_effects(18, 18, rep, tmp, log)
+        if not args.quick:
+            res["effects_large"] = bench_effects(577, 577, rep, tmp, log)
         res["startup"] = bench_startup(log)
         res["realtime"] = bench_realtime(rep, log)
         if not args.quick:

@@ -133,8 +133,9 @@ def rod_axial(sim, r, dt, write: ti.template(), owner):
         Fd = sim.rod_C[r] * vrel
         if owner:
             power = Fd * vrel
-    if owner:
-        sim.rod_force[r] = F
+    if ti.static(not write):        # a step does not store it: Simulation.derived asks for it
+        if owner:
+            sim.rod_force[r] = F
     return ti.Vector([F, Fd, e[0], e[1], power])
 
 
@@ -218,10 +219,9 @@ def gather_particles(sim, dt, kick: ti.template(), drift_next):
         v = sim.v[i]
         for c in ti.static(range(2)):
             if sim.fixed[i][c]:
-                sim.reaction[i][c] = -ftot[c]
+                sim.reaction[i][c] = -ftot[c]   # free components keep the 0 of upload_model
                 v[c] = 0.0
             else:
-                sim.reaction[i][c] = 0.0
                 a[c] = ftot[c] * sim.inv_mass[i]
         sim.a[i] = a
         if ti.static(kick):
