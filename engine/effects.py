@@ -65,6 +65,8 @@ def passes_for(effects: frozenset, integrator: str, layout="fused") -> tuple:
         rods = ["+".join(["eval_rod_forces"] + rod_parts)] if "rods" in effects else []
         forces = ([] if verlet else [init]) + loads + rods + ["+".join(["apply_supports"] + kick)]
         first = ["kick_drift+" + init]
+    if not effects & {"gravity", "loads", "rods"}:
+        forces, first = [], ["kick_drift"]     # nothing exerts a force: no force stage at all
     if verlet:
         return tuple(first + contacts + forces)
     return tuple(forces + [f"integrate_{integrator}"] + contacts)

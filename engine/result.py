@@ -41,6 +41,8 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
     }
     if settings.warnings:
         res["warnings"] = list(settings.warnings)
+    if outcome.engine:
+        res["engine"] = outcome.engine    # beyond SPEC §4: how it ran (layout, passes, launches)
     if not brief:
         react = outcome.derived["reaction"]
         react = np.where(model.support, react, 0.0)

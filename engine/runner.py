@@ -49,6 +49,12 @@ class Outcome:
     derived: dict
     history: list               # rows: [t, probe values...]
     history_header: list
+    engine: dict = None         # the kernel layout that ran, its loops and kernel launches
+
+
+def engine_report(sim) -> dict:
+    """Which kernel layout ran, the loops of one step, and the kernel launches from Python."""
+    return {"layout": sim.layout, "passes": list(sim.passes), "launches": dict(sim.launches)}
 
 
 def settings_for(scene, model=None, dt=None, integrator=None, precision=None, duration=None,
@@ -158,7 +164,7 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
         return Outcome(status=status, message=message, steps=done, time=sim.t,
                        wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
                        energy=sim.measure(), derived=sim.derived(), history=history,
-                       history_header=header)
+                       history_header=header, engine=engine_report(sim))
     done, chunk = 0, 16
     status, message = "completed", ""
     last_report = 0.0
@@ -216,4 +222,5 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     energy = sim.measure()
     return Outcome(status=status, message=message, steps=done, time=sim.t,
                    wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
-                   energy=energy, derived=sim.derived(), history=history, history_header=header)
+                   energy=energy, derived=sim.derived(), history=history, history_header=header,
+                   engine=engine_report(sim))

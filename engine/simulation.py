@@ -65,7 +65,10 @@ class Simulation:
         # on a GPU a serial loop runs on one thread: auto takes the parallel layouts there, the
         # deterministic gather wherever there are rods
         gpu = ti.lang.impl.current_cfg().arch not in (ti.x64, ti.arm64)
-        self.fused = layout == "fused" or (layout == "auto" and not gpu and size <= FUSED_MAX)
+        # disc scenes stay serial at any size: their Gauss–Seidel sweeps are serial anyway
+        # (fpm bench, 3e5 discs: fused 15.0, parallel 10.8 M particle-steps/s)
+        discs = "collisions" in self.effects and model.n_rods < GATHER_MIN_RODS
+        self.fused = layout == "fused" or (layout == "auto" and not gpu and (size <= FUSED_MAX or discs))
         self.gather = layout == "gather" or (layout == "auto" and not self.fused and model.n_rods > 0
                                              and (gpu or model.n_rods >= GATHER_MIN_RODS))
         self.layout = "fused" if self.fused else ("gather" if self.gather else "atomic")
@@ -89,7 +92,9 @@ class Simulation:
         # loop; the scatter layouts start the force buffers in the drift loop; and the gather
         # particle pass may take the next step's drift when nothing runs in between
         self.kick_in_forces = integrator == "verlet"
-        self.init_in_drift = integrator == "verlet" and not self.gather
+        # no gravity, loads or rods (a disc scene): no force stage at all, a stays 0
+        self.has_forces = self.has_gravity or self.has_loads or self.has_rods
+        self.init_in_drift = integrator == "verlet" and not self.gather and self.has_forces
         self.merge_drift = self.gather2 and self.kick_in_forces and not (self.has_collisions or self.has_walls)
         self.passes = passes_for(eff, integrator, ("gather2" if self.gather2 else "gather1")
                                  if self.gather else self.layout)
@@ -357,13 +362,15 @@ class Simulation:
             self.integ.pre(self, dt)
         if ti.static(self.integ.forces_after_drift):
             self._contacts()
-            self._forces(t + dt_, dt_, True, drift_next, ti.static(self.init_in_drift))
+            if ti.static(self.has_forces):
+                self._forces(t + dt_, dt_, True, drift_next, ti.static(self.init_in_drift))
             if ti.static(not self.kick_in_forces):
                 self.integ.post(self, dt)
             self._kinetic_damping()
             self._check_equilibrium(t + dt_)
         else:
-            self._forces(t, dt_, True, 0, False)
+            if ti.static(self.has_forces):
+                self._forces(t, dt_, True, 0, False)
             self.integ.post(self, dt)
             self._contacts()
             self._kinetic_damping()

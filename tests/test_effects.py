@@ -229,6 +229,7 @@ def test_passes_follow_the_effects():
     m2 = build_model(load("disc_box.yaml"))
     sim2 = Simulation(m2, effects=None, dt=1e-3)
     assert "solve_collisions" in sim2.passes and not any("rod" in p for p in sim2.passes)
+    assert sim2.passes == ("kick_drift", "solve_collisions", "solve_walls")   # no force stage at all
     assert sim2.n_rods[None] == 0
     sim2.advance(10)
     assert set(sim2.launches) <= {"prime", "advance_fused"}
