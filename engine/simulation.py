@@ -111,14 +111,21 @@ class Simulation:
 
     # ---------------------------------------------------------------------------------------
     def _allocate(self):
+        """Every field of the simulation, placed in its own SNode tree (see `_place`)."""
         real, N, R = self.real, self.cap_n, self.cap_r
-        V = lambda n: ti.Vector.field(2, real, shape=n)
-        S = lambda dtype, n: ti.field(dtype, shape=n)
+        pending = []
+
+        def S(dtype, n, k=0):
+            f = ti.Vector.field(k, dtype) if k else ti.field(dtype)
+            pending.append((n, f, dtype in (ti.f64, ti.i64)))
+            return f
+
+        V = lambda n, k=2, dtype=real: S(dtype, n, k)
         self.n_particles, self.n_rods, self.n_loads = S(ti.i32, ()), S(ti.i32, ()), S(ti.i32, ())
         # -- model: does not change while running
         self.mass = S(real, N)            # lumped mass [kg]
         self.inv_mass = S(real, N)        # 1/m [1/kg] (0 for massless, fully supported nodes)
-        self.fixed = ti.Vector.field(2, ti.i32, shape=N)  # restrained components
+        self.fixed = V(N, 2, ti.i32)  # restrained components
         self.x0 = V(N)                    # initial position [m]
         self.rod_i, self.rod_j = S(ti.i32, R), S(ti.i32, R)
         self.rod_L0 = S(real, R)          # rest length [m]
@@ -138,7 +145,7 @@ class Simulation:
         self.load_ramp = S(ti.f64, L)     # [s], 0: not ramped
         self.load_sched_start, self.load_sched_len = S(ti.i32, L), S(ti.i32, L)
         self.sched_t, self.sched_f = S(ti.f64, self.cap_s), S(ti.f64, self.cap_s)
-        self.gravity = ti.Vector.field(2, real, shape=())  # [m/s²]
+        self.gravity = V(())  # [m/s²]
         # -- state: integrated
         self.x, self.v, self.a = V(N), V(N), V(N)  # [m], [m/s], [m/s²]
         self.eps_p = S(real, R)           # plastic strain [-]
@@ -182,7 +189,7 @@ class Simulation:
             self.pair_i, self.pair_j = S(ti.i32, self.pair_capacity), S(ti.i32, self.pair_capacity)
             self.n_pairs, self.pair_overflow = S(ti.i32, ()), S(ti.i32, ())
             self.grid_bb = S(real, 4)
-            self.grid_origin = ti.Vector.field(2, real, shape=())
+            self.grid_origin = V(())
             self.grid_h, self.grid_h_min = S(real, ()), S(real, ())
             self.grid_nx, self.grid_ny = S(ti.i32, ()), S(ti.i32, ())
             self.restitution = S(real, ())
@@ -190,7 +197,22 @@ class Simulation:
             self.radius = S(real, N)
         if self.has_walls:
             self.wall_e, self.wall_ground = S(real, ()), S(real, ())
-            self.wall_box = ti.Vector.field(4, real, shape=())
+            self.wall_box = V((), 4)
+        self._place(pending)
+
+    def _place(self, pending):
+        """Place the fields in two SNode trees of their own, one for the 8-byte types and one for
+        the 4-byte ones: Taichi's Vulkan backend packs a tree's fields without alignment padding,
+        and an f64 field at an offset of 4 mod 8 silently aliases the last element of the field
+        before it (taichi-dev/taichi #8803; seen here as wrong forces on `--arch vulkan`)."""
+        self._snode_trees = []
+        for wide in (True, False):
+            fb = ti.FieldsBuilder()
+            for n, f, is_wide in pending:
+                if is_wide == wide:
+                    (fb.place(f) if n == () else fb.dense(ti.i, n).place(f))
+            if any(w == wide for _, _, w in pending):
+                self._snode_trees.append(fb.finalize())
 
     # ---------------------------------------------------------------------------------------
     def upload_model(self, model):

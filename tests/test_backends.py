@@ -1,0 +1,34 @@
+"""The GPU path on a machine without a GPU: Taichi's Vulkan backend runs on Mesa's software
+device (lavapipe), so the same kernels are checked there (FACTS.md: it is installed for GGUI).
+This found that an f64 field packed at an offset of 4 mod 8 aliases its neighbour on Vulkan
+(taichi-dev/taichi #8803; the engine now places its fields in two trees by width)."""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+
+from render.ggui import vulkan_available
+from tests.conftest import ROOT
+
+
+@pytest.mark.skipif(not vulkan_available(), reason="this Taichi has no Vulkan")
+def test_vulkan_backend_matches_the_numpy_reference():
+    p = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "backend_check.py"), "vulkan"],
+                       capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    if out["ran_on"] != "vulkan":
+        pytest.skip(f"no Vulkan device here (Taichi ran on {out['ran_on']})")
+    assert set(out["layouts"]) == {"gather", "gather+residual", "atomic"}
+    for name, err in out["layouts"].items():     # f64 round-off, as on the CPU (test_reference)
+        assert err["yielded"], name
+        assert err["x"] <= 1e-11 and err["v"] <= 1e-8 and err["eps_p"] <= 1e-11, (name, err)
+        assert err["rod_force"] <= 1e-7, (name, err)
+    th = 0.524105                                 # the paper's Table 2 on the parallel contacts
+    assert out["collision_vi"]["layout"] == "atomic"
+    v = out["collision_vi"]["v"]
+    assert [round(c * 100, 2) for c in (*v[0], *v[1])] == [125.22, -216.63, 374.78, 216.63]
+    assert v[1][0] == pytest.approx(5 * math.cos(th) ** 2, abs=1e-9)
