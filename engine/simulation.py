@@ -68,6 +68,9 @@ class Simulation:
         # disc scenes stay serial at any size: their Gauss–Seidel sweeps are serial anyway
         # (fpm bench, 3e5 discs: fused 15.0, parallel 10.8 M particle-steps/s)
         discs = "collisions" in self.effects and model.n_rods < GATHER_MIN_RODS
+        if gpu and layout == "fused":
+            raise ValueError("layout 'fused' runs serial loops, which Taichi's Vulkan backend does not run "
+                             "correctly (measured); use 'auto', 'gather' or 'atomic' on a GPU backend")
         self.fused = layout == "fused" or (layout == "auto" and not gpu and (size <= FUSED_MAX or discs))
         self.gather = layout == "gather" or (layout == "auto" and not self.fused and model.n_rods > 0
                                              and (gpu or model.n_rods >= GATHER_MIN_RODS))
@@ -177,6 +180,9 @@ class Simulation:
             self.cell_capacity = 4 * N + 16
             self.pair_capacity = 8 * N + 16
             self.contact_sweeps = 4
+            # as a field: a serial loop with a compile-time bound runs only its first few
+            # iterations on Taichi's Vulkan backend (measured on lavapipe; run-time bounds work)
+            self.max_sweeps = S(ti.i32, ())
             self.revisit_all = False      # True: every pair in every sweep (tests: the skip is exact)
             self.contact_margin = 0.25    # near pairs within 1.25·(r_i + r_j) are candidates
             self.cell_count = S(ti.i32, self.cell_capacity)
@@ -185,6 +191,7 @@ class Simulation:
             self.cs_id, self.cs_cell = S(ti.i32, N), S(ti.i32, N)   # slots in cell order:
             self.cs_r, self.cs_x = S(real, N), V(N)                  # particle, cell, radius, position
             self.touched = S(ti.i32, N)      # the sweep that last moved a particle
+            self.pair_start = S(ti.i32, N)   # parallel layouts: each slot's first pair
             self.sweeps_done = S(ti.i32, ())   # Gauss–Seidel sweeps run (all steps): the stamp clock
             self.pair_i, self.pair_j = S(ti.i32, self.pair_capacity), S(ti.i32, self.pair_capacity)
             self.n_pairs, self.pair_overflow = S(ti.i32, ()), S(ti.i32, ())
@@ -267,6 +274,7 @@ class Simulation:
             self.grid_h_min[None] = 2.0 * float(model.radius.max()) * (1 + self.contact_margin) if len(coll) else 1.0
             self.grid_bb.from_numpy(np.array([1e30, 1e30, -1e30, -1e30], r))
             self.restitution[None] = model.restitution
+            self.max_sweeps[None] = self.contact_sweeps
         if self.has_walls:
             w = model.walls
             self.wall_e[None] = w["restitution"]

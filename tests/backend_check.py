@@ -48,6 +48,18 @@ def main(arch):
     csim = make_simulation(cm, cs)
     res = run(csim, cs)
     out["collision_vi"] = {"layout": csim.layout, "v": res.state.v.tolist()}
+    scene = load_scene(os.path.join(ROOT, "scenes", "disc_box.yaml"))     # 1,000 discs, 1 s
+    dm = build_model(scene)
+    ds = settings_for(scene, dm, duration=1.0)
+    dsim = make_simulation(dm, ds)
+    res = run(dsim, ds)
+    x = res.state.x
+    gap = np.hypot(*(x[:, None, :] - x[None, :, :]).transpose(2, 0, 1)) - (dm.radius[:, None] + dm.radius[None, :])
+    np.fill_diagonal(gap, np.inf)
+    k0 = 0.5 * (dm.mass[:, None] * dm.v0 ** 2).sum()
+    out["disc_box"] = {"layout": dsim.layout, "steps": res.steps, "max_overlap_over_r": float(-gap.min() / dm.radius.min()),
+                       "kinetic_over_initial": res.energy["kinetic"] / k0,
+                       "inside": bool(np.all(np.abs(x) <= 5.0 - dm.radius[:, None] + 1e-12))}
     print(json.dumps(out))
     return 0
 

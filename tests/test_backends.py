@@ -1,7 +1,10 @@
 """The GPU path on a machine without a GPU: Taichi's Vulkan backend runs on Mesa's software
 device (lavapipe), so the same kernels are checked there (FACTS.md: it is installed for GGUI).
-This found that an f64 field packed at an offset of 4 mod 8 aliases its neighbour on Vulkan
-(taichi-dev/taichi #8803; the engine now places its fields in two trees by width)."""
+This found three things that go wrong on Taichi's Vulkan backend and are worked around in the
+engine: an f64 field packed at an offset of 4 mod 8 aliases its neighbour (taichi-dev/taichi
+#8803: the fields are placed in two trees by width); a serial loop with a compile-time bound runs
+only its first iterations (the sweep count is a field); pair slots taken from one shared atomic
+counter lost ~6% of the candidate pairs (the parallel broad phase counts, prefix-sums, writes)."""
 import json
 import math
 import os
@@ -32,3 +35,7 @@ def test_vulkan_backend_matches_the_numpy_reference():
     v = out["collision_vi"]["v"]
     assert [round(c * 100, 2) for c in (*v[0], *v[1])] == [125.22, -216.63, 374.78, 216.63]
     assert v[1][0] == pytest.approx(5 * math.cos(th) ** 2, abs=1e-9)
+    d = out["disc_box"]                           # 1,000 discs through the parallel broad phase
+    assert d["layout"] == "atomic" and d["steps"] > 100
+    assert d["max_overlap_over_r"] < 0.01 and d["inside"]
+    assert d["kinetic_over_initial"] == pytest.approx(1.0, rel=1e-2)

@@ -59,8 +59,16 @@ loads:
     return scene, model, time.perf_counter() - t0
 
 
-def time_steps(sim, steps, repeats):
-    """Median seconds per step over `repeats` timed blocks of `steps` steps (after a warm-up)."""
+def time_steps(sim, steps, repeats, budget=0.25):
+    """Median seconds per step over `repeats` timed blocks (after a warm-up that compiles). A
+    block is `steps` steps, fewer when a calibration shows it would take over 2× `budget`
+    (a slow backend, e.g. Vulkan on a software device)."""
+    sim.advance(1)
+    t0 = time.perf_counter()
+    probe = max(1, min(steps, 4))
+    sim.advance(probe)
+    per = (time.perf_counter() - t0) / probe
+    steps = max(1, min(steps, int(2 * budget / max(per, 1e-12))))
     sim.advance(max(1, steps // 4))
     times = []
     for _ in range(repeats):

@@ -60,6 +60,9 @@ def cmd_run(args) -> int:
         raise InputError(f"--dt: must be a positive number of seconds, got {args.dt}")
     if args.duration is not None and not args.duration > 0:
         raise InputError(f"--duration: must be positive, got {args.duration}")
+    if args.layout == "fused" and args.arch != "cpu":
+        raise InputError(f"--layout fused: not on --arch {args.arch} (its serial loops do not run correctly "
+                         "on Taichi's Vulkan backend); use auto, gather or atomic")
     model = build_model(scene)
     st = settings_for(scene, model, dt=args.dt, integrator=args.integrator,
                       precision=args.precision, duration=args.duration, layout=args.layout)

@@ -98,31 +98,58 @@ def _joined(sim, i, j):
 
 
 @ti.func
-def _pairs_in_slots(sim, a, b0, b1, grow):
+def _scan_slot(sim, a, mode: ti.template(), first):
+    """The candidates of slot a: the later particles of its own cell and its east neighbour,
+    and the three cells of the row above (a half stencil: every pair of cells once; in cell
+    order both are one contiguous run of slots). mode 0 counts them; mode 1 writes them from
+    pair slot `first` on; mode 2 takes pair slots from the global counter (serial layout)."""
+    grow = 1 + sim.contact_margin  # near pairs too: a correction elsewhere may push them together
+    nx = sim.grid_nx[None]
+    c = sim.cs_cell[a]
+    s1, n1 = a + 1, sim.cell_start[c + 2] - (a + 1)
+    s2, n2 = sim.cell_start[c + nx - 1], sim.cell_start[c + nx + 2] - sim.cell_start[c + nx - 1]
     pa, ra = sim.cs_x[a], sim.cs_r[a]
-    for b in range(b0, b1):
+    found = 0
+    for t in range(n1 + n2):
+        b = s1 + t
+        if t >= n1:
+            b = s2 + (t - n1)
         d = sim.cs_x[b] - pa
         rr = (ra + sim.cs_r[b]) * grow
         if d.dot(d) < rr * rr:
             i, j = sim.cs_id[a], sim.cs_id[b]
             if _joined(sim, i, j) == 0:     # the model's rods, even with the rods effect off
-                slot = ti.atomic_add(sim.n_pairs[None], 1)
-                if slot < sim.pair_capacity:
-                    sim.pair_i[slot] = i
-                    sim.pair_j[slot] = j
+                slot = first + found
+                if ti.static(mode == 2):
+                    slot = ti.atomic_add(sim.n_pairs[None], 1)
+                if ti.static(mode != 0):
+                    if slot < sim.pair_capacity:
+                        sim.pair_i[slot] = i
+                        sim.pair_j[slot] = j
+                found += 1
+    return found
 
 
 @ti.func
 def find_pairs(sim):
-    """Each particle against the later ones of its own cell and its east neighbour, and the
-    three cells of the row above (a half stencil: every pair of cells once). In cell order
-    both are one contiguous run of slots."""
-    nx = sim.grid_nx[None]
-    grow = 1 + sim.contact_margin  # near pairs too: a correction elsewhere may push them together
-    for a in range(sim.n_coll[None]):
-        c = sim.cs_cell[a]
-        _pairs_in_slots(sim, a, a + 1, sim.cell_start[c + 2], grow)
-        _pairs_in_slots(sim, a, sim.cell_start[c + nx - 1], sim.cell_start[c + nx + 2], grow)
+    """Candidate pairs in slot order. The serial layout appends them as it goes; the parallel
+    ones count per slot, take a prefix sum and write at the offsets (deterministic, and no
+    shared counter: with one, Taichi's Vulkan backend lost ~6% of the pairs, measured)."""
+    if ti.static(sim.fused):
+        for a in range(sim.n_coll[None]):
+            _scan_slot(sim, a, 2, 0)
+    else:
+        for a in range(sim.n_coll[None]):
+            sim.pair_start[a] = _scan_slot(sim, a, 0, 0)
+        for _ in range(1):  # exclusive prefix sum, serial
+            acc = 0
+            for a in range(sim.n_coll[None]):
+                n = sim.pair_start[a]
+                sim.pair_start[a] = acc
+                acc += n
+            sim.n_pairs[None] = acc
+        for a in range(sim.n_coll[None]):
+            _scan_slot(sim, a, 1, sim.pair_start[a])
 
 
 @ti.func
@@ -191,7 +218,7 @@ def solve_collisions(sim):
     find_pairs(sim)
     for _ in range(1):
         npairs = ti.min(sim.n_pairs[None], sim.pair_capacity)
-        for sweep in range(sim.contact_sweeps):
+        for sweep in range(sim.max_sweeps[None]):   # a run-time bound (see Simulation)
             clock = sim.sweeps_done[None] + 1       # stamps: which sweep last moved a particle
             acted = 0
             for p in range(npairs):
