@@ -63,17 +63,22 @@ def time_steps(sim, steps, repeats, budget=0.25):
     """Median seconds per step over `repeats` timed blocks (after a warm-up that compiles). A
     block is `steps` steps, fewer when a calibration shows it would take over 2× `budget`
     (a slow backend, e.g. Vulkan on a software device)."""
+    import taichi as ti
     sim.advance(1)
+    ti.sync()              # a GPU backend returns before the work is done: time to the sync
     t0 = time.perf_counter()
     probe = max(1, min(steps, 4))
     sim.advance(probe)
+    ti.sync()
     per = (time.perf_counter() - t0) / probe
     steps = max(1, min(steps, int(2 * budget / max(per, 1e-12))))
     sim.advance(max(1, steps // 4))
+    ti.sync()
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         sim.advance(steps)
+        ti.sync()
         times.append((time.perf_counter() - t0) / steps)
     return statistics.median(times)
 
