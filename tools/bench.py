@@ -10,7 +10,9 @@ Reports, with medians of several runs:
   * lecture scenes in real time: substeps per 1/60 s frame and frames per second with the
     software renderer;
   * render cost per frame for 1e2…1e5 rods at 640×480 and 1280×720, per backend, and a 100-frame GIF.
-Writes bench.json and bench.md into the output folder.
+Writes bench.json and bench.md into the output folder. Rows compared with each other (the
+layouts of one lattice, the effect sets) are timed in turn, block by block, so that a slow spell
+of a shared machine falls on all of them alike.
 """
 import json
 import math
@@ -59,28 +61,50 @@ loads:
     return scene, model, time.perf_counter() - t0
 
 
-def time_steps(sim, steps, repeats, budget=0.25):
-    """Median seconds per step over `repeats` timed blocks (after a warm-up that compiles). A
-    block is `steps` steps, fewer when a calibration shows it would take over 2× `budget`
-    (a slow backend, e.g. Vulkan on a software device)."""
-    import taichi as ti
+def calibrate(sim, steps, budget=0.25):
+    """Warm up (compile) and return the block length: `steps`, fewer when a probe shows a block
+    would take over 2× `budget` (a slow backend, e.g. Vulkan on a software device)."""
     sim.advance(1)
-    ti.sync()              # a GPU backend returns before the work is done: time to the sync
+    _sync()               # a GPU backend returns before the work is done: time to the sync
     t0 = time.perf_counter()
     probe = max(1, min(steps, 4))
     sim.advance(probe)
-    ti.sync()
+    _sync()
     per = (time.perf_counter() - t0) / probe
     steps = max(1, min(steps, int(2 * budget / max(per, 1e-12))))
     sim.advance(max(1, steps // 4))
+    _sync()
+    return steps
+
+
+def time_block(sim, steps):
+    """Seconds per step over one block of `steps` steps."""
+    t0 = time.perf_counter()
+    sim.advance(steps)
+    _sync()
+    return (time.perf_counter() - t0) / steps
+
+
+def _sync():
+    import taichi as ti
     ti.sync()
-    times = []
+
+
+def time_steps(sim, steps, repeats, budget=0.25):
+    """Median seconds per step over `repeats` timed blocks (after a warm-up that compiles)."""
+    steps = calibrate(sim, steps, budget)
+    return statistics.median(time_block(sim, steps) for _ in range(repeats))
+
+
+def time_interleaved(sims, steps, repeats):
+    """Median seconds per step of each simulation, their blocks taken in turn (round-robin), so
+    that a slow spell of a shared machine falls on all of them alike."""
+    lengths = [calibrate(sim, steps) for sim in sims]
+    times = [[] for _ in sims]
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        sim.advance(steps)
-        ti.sync()
-        times.append((time.perf_counter() - t0) / steps)
-    return statistics.median(times)
+        for k, sim in enumerate(sims):
+            times[k].append(time_block(sim, lengths[k]))
+    return [statistics.median(t) for t in times]
 
 
 def numpy_step_time(model, effects, repeats, budget=0.5):
@@ -113,19 +137,19 @@ def bench_lattices(sizes, repeats, tmp, log):
         scene, model, load_s = lattice_model(nx, ny, tmp)
         eff = infer_effects(model)
         dt = auto_dt(model, eff, 1.0)
-        layouts, ran = ["auto"] + (["fused", "atomic", "gather"] if model.n_rods >= 20000 else []), []
+        layouts, ran, sims = ["auto"] + (["fused", "atomic", "gather"] if model.n_rods >= 20000 else []), [], []
         for layout in layouts:
             if layout in ran or (layout == "fused" and model.n_rods > 100_000):
                 continue     # auto already ran it / the serial layout is not for 1e6 rods
-            sim = Simulation(model, effects=eff, dt=dt, layout=layout)
-            ran.append(sim.layout)
-            t = time_steps(sim, steps_for(model.n_rods), repeats)
+            sims.append(Simulation(model, effects=eff, dt=dt, layout=layout))
+            ran.append(sims[-1].layout)
+        for sim, t in zip(sims, time_interleaved(sims, steps_for(model.n_rods), repeats)):
             row = {"rods": model.n_rods, "particles": model.n_particles, "layout": sim.layout,
                    "step_s": t, "rod_updates_per_s": model.n_rods / t,
                    "bytes_per_rod": sim.memory_bytes() / model.n_rods, "load_s": load_s}
             rows.append(row)
             log(f"lattice {model.n_rods:>9,} rods  {sim.layout:7s} {row['rod_updates_per_s'] / 1e6:8.1f} M rod-updates/s")
-            del sim
+        del sims
         t_np = numpy_step_time(model, eff, min(repeats, 3))
         for row in rows[-len(ran):]:
             row["numpy_step_s"] = t_np
@@ -171,14 +195,15 @@ def bench_effects(nx, ny, repeats, tmp, log):
             ("rods+damping", {"rods", "damping"}), ("rods+loads", {"rods", "loads"}),
             ("rods+gravity", {"rods", "gravity"}),
             ("all", {"rods", "plasticity", "damping", "loads", "gravity"})]
-    rows = []
+    rows, sims = [], []
     for name, eff in sets:
         eff = frozenset(eff)
-        sim = Simulation(model, effects=eff, dt=auto_dt(model, eff, 1.0))
-        t = time_steps(sim, steps_for(model.n_rods), repeats)
+        sims.append(Simulation(model, effects=eff, dt=auto_dt(model, eff, 1.0)))
+    for (name, _), sim, t in zip(sets, sims, time_interleaved(sims, steps_for(model.n_rods), repeats)):
         rows.append({"effects": name, "rods": model.n_rods, "layout": sim.layout, "step_s": t,
                      "passes": list(sim.passes)})
         log(f"effects {name:18s} {t * 1e6:8.2f} µs/step")
+    del sims
     base = rows[0]["step_s"]
     for r in rows:
         r["relative"] = r["step_s"] / base
