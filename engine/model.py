@@ -104,26 +104,8 @@ class Model:
         F = self.external_force(max(t, self.settle_time) if t is None else t)
         return float(np.sqrt((F ** 2).sum(axis=1)).max()) if self.n_particles else 0.0
 
-    def adjacency(self):
-        """CSR rod adjacency: (start (N+1,), rod (2R,), sign (2R,)); see `csr_adjacency`."""
-        return csr_adjacency(self.rod_nodes, self.n_particles)
-
     def with_changes(self, **kw) -> "Model":
         return replace(self, **kw)
-
-
-def csr_adjacency(rod_nodes, n_particles):
-    """CSR rod adjacency: (start (N+1,), rod (2R,), sign (2R,)); sign +1 where the particle is
-    the rod's first node (a tension force pulls it along +e, e from node 0 to node 1). A
-    particle lists the rods it begins, then those it ends, each in rod order."""
-    r = len(rod_nodes)
-    ends = np.concatenate([rod_nodes[:, 0], rod_nodes[:, 1]])
-    rods = np.concatenate([np.arange(r), np.arange(r)])
-    sign = np.concatenate([np.ones(r), -np.ones(r)])
-    order = np.argsort(ends, kind="stable")
-    start = np.zeros(n_particles + 1, np.int64)
-    np.add.at(start, ends + 1, 1)
-    return np.cumsum(start).astype(np.int32), rods[order].astype(np.int32), sign[order]
 
 
 @dataclass

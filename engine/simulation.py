@@ -15,8 +15,9 @@ lists them. Two layouts of the same stages:
                adds (`atomic`) or (`gather`) stored per rod and summed per particle over a fixed
                CSR adjacency, deterministic, with the supports and the kicks in the particle
                pass (and, where nothing runs between them, the next step's drift too).
-Rods are held sorted by their first node (better locality for every layout); `rod_order` maps
-them back to the model's numbering on the way in and out.
+Rods are held sorted by their first node (better locality for every layout, and the rods a
+particle begins are one contiguous run); `rod_order` maps them back to the model's numbering on
+the way in and out.
 The caller picks the Taichi backend (`ti.init`); nothing here initialises Taichi.
 """
 
@@ -28,7 +29,7 @@ import taichi as ti
 from .effects import infer_effects, passes_for
 from .integrators import INTEGRATORS
 from .kernels import contacts, forces
-from .model import State, csr_adjacency
+from .model import State
 
 FUSED_MAX = 200_000     # particles + rods up to which the fused (serial, many-steps) layout runs
                         # (fpm bench: at 3e4 rods serial-fused ≈ 117 M rod-updates/s, parallel ≈ 20–40 M)
@@ -137,8 +138,10 @@ class Simulation:
         self.rod_eps_c = S(real, R)       # elastic strain range in compression Fy_c/EA [-]
         self.rod_EA = S(real, R)          # axial stiffness [N]
         self.rod_C = S(real, R)           # damping coefficient [N s/m]
-        self.adj_start = S(ti.i32, N + 1)  # CSR adjacency (rod-joined pairs, gather path)
-        self.adj_rod = S(ti.i32, 2 * R)   # r (first node) or ~r (second node): forces.adj_entry
+        # adjacency (rods sorted by first node): particle i begins rods rod_begin[i] .. [i + 1] − 1
+        # and ends rods adj_end[end_start[i] .. end_start[i + 1] − 1]
+        self.rod_begin, self.end_start = S(ti.i32, N + 1), S(ti.i32, N + 1)
+        self.adj_end = S(ti.i32, R)
         if self.gather2:
             self.rod_fvec = V(R)          # a rod's force on its first node [N] (gather pass 1)
             if self.has_loads:
@@ -249,10 +252,11 @@ class Simulation:
         self.rod_eps_c.from_numpy(_pad((model.yield_compression / model.EA)[o].astype(r), R, np.inf))
         self.rod_EA.from_numpy(_pad(model.EA[o].astype(r), R, 1))
         self.rod_C.from_numpy(_pad(model.damping[o].astype(r), R))
-        start, rods, sign = csr_adjacency(nodes[o], model.n_particles)
-        start = np.concatenate([start, np.full(N + 1 - len(start), start[-1], np.int32)])
-        self.adj_start.from_numpy(start.astype(np.int32))
-        self.adj_rod.from_numpy(_pad(np.where(sign > 0, rods, ~rods).astype(np.int32), 2 * R))
+        first, second = nodes[o, 0], nodes[o, 1]
+        csr = lambda ends: np.concatenate([[0], np.cumsum(np.bincount(ends, minlength=N))]).astype(np.int32)
+        self.rod_begin.from_numpy(csr(first))
+        self.end_start.from_numpy(csr(second))
+        self.adj_end.from_numpy(_pad(np.argsort(second, kind="stable").astype(np.int32), R))
         self.load_node.from_numpy(_pad(model.load_node, L))
         self.load_force.from_numpy(_pad(model.load_force.astype(r), L))
         self.load_ramp.from_numpy(_pad(model.load_ramp, L))

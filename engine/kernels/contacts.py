@@ -89,10 +89,11 @@ def build_grid(sim):
 def _joined(sim, i, j):
     """True when a rod joins particles i and j (such pairs do not collide)."""
     found = 0
-    for k in range(sim.adj_start[i], sim.adj_start[i + 1]):
-        code = sim.adj_rod[k]
-        r = ti.select(code >= 0, code, ~code)       # forces.adj_entry
-        if sim.rod_i[r] + sim.rod_j[r] - i == j:
+    for r in range(sim.rod_begin[i], sim.rod_begin[i + 1]):
+        if sim.rod_j[r] == j:
+            found = 1
+    for k in range(sim.end_start[i], sim.end_start[i + 1]):
+        if sim.rod_i[sim.adj_end[k]] == j:
             found = 1
     return found
 

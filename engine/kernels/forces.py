@@ -5,8 +5,9 @@ residual measures); `sim.fd` [N] holds the damping forces. The integrators use f
 
 The gather layout's step is two parallel passes without atomics (`eval_rods_store`, then
 `gather_particles`): every rod once, storing its end force, then every particle summing its
-rods' stored forces over the fixed CSR adjacency, with the supports and the kick in the same
-pass. Its refresh (and steps that track the equilibrium residual, which needs the damping part
+rods' stored forces over a fixed adjacency, with the supports and the kick in the same pass.
+Rods are held sorted by their first node, so the rods a particle begins are one contiguous run
+(`rod_begin`); the rods it ends are listed in `adj_end` (CSR, `end_start`). Its refresh (and steps that track the equilibrium residual, which needs the damping part
 apart) use `eval_particle_forces_gather`, which evaluates each rod from both ends.
 """
 import taichi as ti
@@ -178,14 +179,6 @@ def eval_rod_forces(sim, dt, write: ti.template()):
 
 
 @ti.func
-def adj_entry(sim, k):
-    """Rod and sign of adjacency entry k: the code is r where the particle is the rod's first
-    node (sign +1), ~r = −r−1 where it is the second (sign −1)."""
-    code = sim.adj_rod[k]
-    return ti.select(code >= 0, code, ~code), ti.select(code >= 0, 1.0, -1.0)
-
-
-@ti.func
 def eval_rods_store(sim, dt):
     """Gather layout, pass 1 of 2: every rod once, in parallel, no atomics: its force on its
     first node, (F + F_d)·e, into rod_fvec (the second node gets the opposite)."""
@@ -212,9 +205,10 @@ def gather_particles(sim, dt, kick: ti.template(), drift_next):
         if ti.static(sim.has_loads):
             ftot += sim.fext[i]
         if ti.static(sim.has_rods):
-            for k in range(sim.adj_start[i], sim.adj_start[i + 1]):
-                r, s = adj_entry(sim, k)
-                ftot += ti.cast(s, sim.real) * sim.rod_fvec[r]
+            for r in range(sim.rod_begin[i], sim.rod_begin[i + 1]):    # the rods i begins: +
+                ftot += sim.rod_fvec[r]
+            for k in range(sim.end_start[i], sim.end_start[i + 1]):    # the rods i ends: −
+                ftot -= sim.rod_fvec[sim.adj_end[k]]
         a = ti.Vector([0.0, 0.0], sim.real)
         v = sim.v[i]
         for c in ti.static(range(2)):
@@ -234,9 +228,9 @@ def gather_particles(sim, dt, kick: ti.template(), drift_next):
 
 @ti.func
 def eval_particle_forces_gather(sim, dt, write: ti.template()):
-    """Gather layout, one fused pass: each particle sums gravity and its rods' forces over a
-    fixed CSR adjacency (each rod is evaluated from both ends, bit-identically; the first end
-    owns its state). Assigns f and fd: no separate clear or scatter, no atomics,
+    """Gather layout, one fused pass: each particle sums gravity and its rods' forces over the
+    fixed adjacency (each rod is evaluated from both ends, bit-identically; the first end owns
+    its state). Assigns f and fd: no separate clear or scatter, no atomics,
     deterministic summation order."""
     for i in range(sim.n_particles[None]):
         acc = ti.Vector([0.0, 0.0], sim.real)
@@ -247,14 +241,17 @@ def eval_particle_forces_gather(sim, dt, write: ti.template()):
             if ti.static(sim.static):
                 acc *= ti.cast(sim.load_level[None], sim.real)
         if ti.static(sim.has_rods):
-            for k in range(sim.adj_start[i], sim.adj_start[i + 1]):
-                r, sgn = adj_entry(sim, k)
-                q = rod_axial(sim, r, dt, write, sgn > 0)
-                s = ti.cast(sgn, sim.real)
+            for r in range(sim.rod_begin[i], sim.rod_begin[i + 1]):    # i begins r: owns its state
+                q = rod_axial(sim, r, dt, write, True)
                 e = ti.Vector([q[2], q[3]])
-                acc += s * q[0] * e
-                accd += s * q[1] * e
+                acc += q[0] * e
+                accd += q[1] * e
                 power += q[4]
+            for k in range(sim.end_start[i], sim.end_start[i + 1]):
+                q = rod_axial(sim, sim.adj_end[k], dt, write, False)
+                e = ti.Vector([q[2], q[3]])
+                acc -= q[0] * e
+                accd -= q[1] * e
         sim.f[i] = acc
         sim.fd[i] = accd
         if ti.static(sim.has_damping):
