@@ -38,6 +38,8 @@ def verlet_kick_drift(sim, dt):
 
 @ti.func
 def verlet_kick(sim, dt):
+    """The closing half kick as its own pass. The engine runs it inside the supports (or gather)
+    loop instead (`Simulation.kick_in_forces`); this is the reference form."""
     for i in range(sim.n_particles[None]):
         sim.v[i] += 0.5 * dt * sim.a[i]
 
