@@ -83,6 +83,23 @@ def build_grid(sim):
         sim.cs_cell[q] = c
         sim.cs_x[q] = sim.x[i]
         sim.cs_r[q] = sim.radius[i]
+    if ti.static(not sim.fused):
+        # in parallel the slots within a cell come in thread order: sort each cell (a few
+        # items) by particle index, so the pair and sweep order is reproducible run to run
+        for c in range(ncell):
+            s0 = sim.cell_start[c]
+            for a in range(s0 + 1, sim.cell_start[c + 1]):
+                q = a
+                while q > s0 and sim.cs_id[q - 1] > sim.cs_id[q]:
+                    _swap_slots(sim, q - 1, q)
+                    q -= 1
+
+
+@ti.func
+def _swap_slots(sim, p, q):
+    sim.cs_id[p], sim.cs_id[q] = sim.cs_id[q], sim.cs_id[p]
+    sim.cs_x[p], sim.cs_x[q] = sim.cs_x[q], sim.cs_x[p]
+    sim.cs_r[p], sim.cs_r[q] = sim.cs_r[q], sim.cs_r[p]     # same cell: cs_cell stays
 
 
 @ti.func
