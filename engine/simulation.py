@@ -194,7 +194,8 @@ class Simulation:
             self.cs_id, self.cs_cell = S(ti.i32, N), S(ti.i32, N)   # slots in cell order:
             self.cs_r, self.cs_x = S(real, N), V(N)                  # particle, cell, radius, position
             self.touched = S(ti.i32, N)      # the sweep that last moved a particle
-            self.pair_start = S(ti.i32, N)   # parallel layouts: each slot's first pair
+            if not self.fused:
+                self.pair_start = S(ti.i32, N)   # parallel layouts: each slot's first pair
             self.sweeps_done = S(ti.i32, ())   # Gauss–Seidel sweeps run (all steps): the stamp clock
             self.pair_i, self.pair_j = S(ti.i32, self.pair_capacity), S(ti.i32, self.pair_capacity)
             self.n_pairs, self.pair_overflow = S(ti.i32, ()), S(ti.i32, ())
