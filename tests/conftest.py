@@ -11,7 +11,10 @@ SHARED = os.path.join(os.path.dirname(ROOT), "shared")
 
 from tools.backend import init  # noqa: E402
 
-init("cpu")
+# The design card's test machine has 2 CPU cores: pin Taichi to 2 threads here, in one place, and
+# pass the same cap to every `fpm` subprocess a test starts (tools/backend.py reads it).
+os.environ["FPM_CPU_THREADS"] = "2"
+init("cpu", threads=2)
 
 
 def scene_path(name):

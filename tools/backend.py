@@ -11,8 +11,9 @@ def quiet_taichi():
     os.environ.setdefault("TI_LOG_LEVEL", "warn")
 
 
-def init(arch="cpu"):
-    """Initialise Taichi once (later calls with the same arch are no-ops)."""
+def init(arch="cpu", threads=None):
+    """Initialise Taichi once (later calls with the same arch are no-ops). `threads` caps the CPU
+    backend's worker threads (default: the environment's FPM_CPU_THREADS, else all cores)."""
     global _ARCH
     quiet_taichi()
     import taichi as ti
@@ -21,8 +22,10 @@ def init(arch="cpu"):
                   "metal": ti.metal, "opengl": ti.opengl}[arch]
         # ti.init prints "[Taichi] Starting on arch=…" on stdout unconditionally; keep stdout clean
         # for `fpm run` (the result JSON goes there)
+        threads = threads or int(os.environ.get("FPM_CPU_THREADS", "0") or 0)
+        extra = {"cpu_max_num_threads": threads} if threads else {}
         with contextlib.redirect_stdout(io.StringIO()):
-            ti.init(arch=target, offline_cache=True)
+            ti.init(arch=target, offline_cache=True, **extra)
         _ARCH = arch
     return ti
 
