@@ -70,8 +70,37 @@ def format_force(f, unit="kN"):
 
 
 @dataclass
+class Layout:
+    """Reserved regions of a frame [px, (x0, y0, x1, y1)], so nothing overlaps: the title band on
+    top (title centred, time at its left), the legend band at the bottom, the colour bar on the
+    right, the drawing in the rest. Text sizes follow the frame size (`text_px`)."""
+    width: int
+    height: int
+    text_px: int
+    title: tuple
+    legend: tuple
+    colourbar: tuple | None
+    drawing: tuple
+
+    @classmethod
+    def of(cls, width, height, colourbar=True, legend_lines=1):
+        s = text_size(width, height)
+        top = int(round(s * 2.4))
+        bottom = int(round(s * 1.45 * max(legend_lines, 0) + (s * 0.5 if legend_lines else 0)))
+        bar_w = int(round(s * 7.0)) if colourbar else 0
+        return cls(width, height, s, (0, 0, width, top), (0, height - bottom, width, height),
+                   (width - bar_w, top, width, height - bottom) if colourbar else None,
+                   (0, top, width - bar_w, height - bottom))
+
+
+def text_size(width, height):
+    """Label text height [px] for a frame of this size."""
+    return max(11, int(round(min(width, height) / 36)))
+
+
+@dataclass
 class Camera:
-    """World [m] → pixels. `fit` keeps the aspect ratio and leaves room for the colour bar."""
+    """World [m] → pixels. `fit` keeps the aspect ratio inside a drawing rectangle."""
     scale: float        # pixels per metre
     ox: float           # pixel x of world x = 0
     oy: float           # pixel y of world y = 0
@@ -79,8 +108,11 @@ class Camera:
     height: int
 
     @classmethod
-    def fit(cls, lo, hi, width, height, margins=(50, 60, 120, 60)):
-        """margins: left, top, right, bottom [px]."""
+    def fit(cls, lo, hi, width, height, margins=(50, 60, 120, 60), rect=None, pad_px=0.0):
+        """margins: left, top, right, bottom [px]; or rect (x0, y0, x1, y1) with pad_px inside it."""
+        if rect is not None:
+            x0, y0, x1, y1 = rect
+            margins = (x0 + pad_px, y0 + pad_px, width - x1 + pad_px, height - y1 + pad_px)
         left, top, right, bottom = margins
         span = np.maximum(np.asarray(hi, float) - np.asarray(lo, float), 1e-9)
         aw, ah = max(width - left - right, 10), max(height - top - bottom, 10)
@@ -93,6 +125,45 @@ class Camera:
         return np.stack([self.ox + self.scale * p[..., 0], self.oy - self.scale * p[..., 1]], axis=-1)
 
 
+ARROW_ROOM = 80.0   # px kept free around the structure inside the drawing for arrows and their values
+
+
+def fit_camera(model, view, drawn=(), layout=None, arrows=True):
+    """The camera for a whole animation: the undeformed structure, the walls, and every drawn
+    configuration in `drawn` (arrays (N, 2) already magnified by the display scale), inside the
+    layout's drawing region with room for the arrows."""
+    layout = layout or Layout.of(view.width, view.height, colourbar=model.n_rods > 0,
+                                 legend_lines=legend_lines(view.width, view.height))
+    lo, hi = view_bounds(model, drawn)
+    pad = ARROW_ROOM if arrows and (model.n_loads or model.support.any() or model.v0.any()) else 12.0
+    x0, y0, x1, y1 = layout.drawing
+    pad = min(pad, 0.2 * (x1 - x0), 0.2 * (y1 - y0))
+    return Camera.fit(lo, hi, view.width, view.height, rect=layout.drawing, pad_px=pad)
+
+
+def collapse_scale(model, scale, displacements, limit=3.0):
+    """The display-scale policy when the magnified motion would leave the frame (a collapse, a large
+    deformation): the largest of scale, scale/2, scale/5, scale/10, … (never below 1, true scale)
+    for which no drawn displacement exceeds `limit` × the structure's size. The camera then fits
+    every frame; the legend states the scale used. displacements: (K, N, 2) over the animation."""
+    if scale <= 1.0 or not len(displacements):
+        return scale
+    size = float(max(np.ptp(model.x0, axis=0).max(), 1e-9))
+    umax = float(np.abs(np.asarray(displacements)).max())
+    for d in range(0, 12):
+        for f in (1.0, 0.5, 0.2):
+            c = scale * f / 10 ** d
+            if c <= 1.0:
+                return 1.0
+            if c * umax <= limit * size:
+                return c
+    return 1.0
+
+
+def legend_lines(width, height):
+    return 2 if width < 1000 else 1
+
+
 @dataclass
 class Frame:
     width: int
@@ -103,12 +174,17 @@ class Frame:
     nodes: list = field(default_factory=list)     # (centre, radius_px)
     supports: list = field(default_factory=list)  # (polygon points, rollers: [(centre, r)])
     arrows: list = field(default_factory=list)    # (tail, head, rgb, label, label at head?)
-    labels: list = field(default_factory=list)    # (centre, text)
+    labels: list = field(default_factory=list)    # placed rod labels (centre, text), filled by the overlay
+    rod_labels: list = field(default_factory=list)   # requests: (p0, p1, text, priority)
+    node_labels: list = field(default_factory=list)  # requests: (centre, text, marker radius, rod directions)
+    boxes: list = field(default_factory=list)     # every placed text box (x0, y0, x1, y1, kind), by the overlay
     title: str = ""
     subtitle: str = ""
     legend: str = ""
     colourbar: tuple | None = None                # (fmax [N], unit)
     arrays: dict | None = None                    # vector=True: rods/nodes/ghost as NumPy arrays
+    layout: Layout | None = None
+    n_rods: int = 0                               # rods in the model (for the "labels on k of n" note)
 
 
 @dataclass
@@ -121,10 +197,14 @@ class View:
     title: str = ""
     width: int = 800
     height: int = 500
+    node_ids: bool | None = None     # None: drawn when the scene names its nodes and has ≤ 40
+    velocities: bool = True          # velocity arrows on moving discs
+    selected_rods: tuple = ()        # rod indices whose labels are always tried first
+    scale_note: str = ""             # e.g. "reduced from ×100 to keep the collapse in the frame"
 
 
 def view_bounds(model, extra=()):
-    """World box to frame: the structure, walls, and room for arrows."""
+    """World box to frame: the structure, walls, and every configuration in `extra`."""
     pts = [model.x0]
     if model.walls and model.walls.get("box"):
         b = model.walls["box"]
@@ -135,40 +215,48 @@ def view_bounds(model, extra=()):
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     r = float(model.radius.max()) if model.n_particles else 0.0
     size = float(max((hi - lo).max(), 1e-3))
-    pad = 0.08 * size + r
+    pad = 0.03 * size + r
     return lo - pad, hi + pad
 
 
 def colour_scale(model, statics_forces=None):
-    """F_max for the colour scale: yield forces when every rod has them, else the linear
-    solution under the full loads, else (a mechanism, e.g. pendulums) twice the largest load."""
-    if model.n_rods == 0:
-        return 1.0
-    fy = np.maximum(np.where(np.isfinite(model.yield_tension), model.yield_tension, 0),
-                    np.where(np.isfinite(model.yield_compression), model.yield_compression, 0))
-    cands = [float(fy.max())] if np.all(fy > 0) else []
-    if statics_forces is not None and np.abs(statics_forces).max() > 0:
-        cands.append(float(np.abs(statics_forces).max()))
-    if not cands:
-        cands.append(2.0 * model.load_scale())
-    return max(max(cands), 1e-9)
+    """Kept for callers of the old name: the one rule, `render.scale.colour_scale_for`."""
+    from .scale import colour_scale_for
+    return colour_scale_for(model)
+
+
+def colour_scale_for(model, seen=None, explain=False):
+    """F_max [N] for every picture of this model (see render/scale.py for the rule)."""
+    from .scale import colour_scale_for as rule
+    return rule(model, seen=seen, explain=explain)
+
+
+def show_node_ids(model, view):
+    if view.node_ids is not None:
+        return bool(view.node_ids)
+    named = not all(pid == f"p{k}" for k, pid in enumerate(model.particle_ids))
+    return named and model.n_particles <= 40
 
 
 def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, t: float,
-                effects=(), yielded=None, vector=False) -> Frame:
+                effects=(), yielded=None, vector=False, layout=None) -> Frame:
     """vector=True (large scenes): rods, nodes and the ghost as arrays in `fr.arrays`, no per-rod
-    Python objects and no rod labels; supports, arrows and text as usual."""
+    Python objects; supports, arrows and text as usual. Rod labels are requests (`rod_labels`);
+    the overlay places those that fit (render/labels.py)."""
     W, H = camera.width, camera.height
-    fr = Frame(W, H, title=view.title or model.name)
+    fr = Frame(W, H, title=view.title or model.name, n_rods=model.n_rods)
+    fr.layout = layout or Layout.of(W, H, colourbar=model.n_rods > 0, legend_lines=legend_lines(W, H))
     x0 = model.x0
     xd = x0 + view.scale * (state.x - x0)        # drawn positions: displacements magnified
     P = camera.px(xd)
     rod_px = max(2, int(round(min(W, H) / 110)))
     tri = max(9.0, rod_px * 3.5)
+    F = derived["rod_force"] if model.n_rods else np.zeros(0)
+    yl = np.zeros(model.n_rods, bool) if yielded is None else np.asarray(yielded, bool)
+    med = float(np.median(np.hypot(*(P[model.rod_nodes[:, 1]] - P[model.rod_nodes[:, 0]]).T))) \
+        if model.n_rods else 10.0
     if vector:
         # dense scenes: line width, dots and supports shrink with the rod length on screen
-        med = float(np.median(np.hypot(*(P[model.rod_nodes[:, 1]] - P[model.rod_nodes[:, 0]]).T))) \
-            if model.n_rods else 10.0
         rod_px = int(np.clip(round(0.35 * med), 1, rod_px))
         tri = float(np.clip(0.4 * med, 2.0, tri))
         _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med)
@@ -177,28 +265,36 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         if view.ghost and view.scale != 1.0:
             G = camera.px(x0)
             fr.ghost = [(G[i], G[j]) for i, j in ends]
-        F = derived["rod_force"]
-        yl = np.zeros(model.n_rods, bool) if yielded is None else yielded
         halo = np.where(yl, 2, np.where(state.eps_p != 0, 1, 0))
-        placed = []
         cols = [tuple(c) for c in force_colours(F, fmax).tolist()]
         for r, (i, j) in enumerate(ends):
             fr.rods.append((P[i], P[j], cols[r], rod_px * (2 if yl[r] else 1), int(halo[r])))
-            if view.labels:
-                fr.labels.append((_label_spot(P[i], P[j], placed), format_force(F[r], view.force_unit)))
+    if model.n_rods and view.labels:
+        _label_requests(fr, model, P, F, yl, view)
     structural = np.zeros(model.n_particles, bool)
     if model.n_rods:
         structural[model.rod_nodes.ravel()] = True
-    if model.n_rods:
         fr.colourbar = (fmax, view.force_unit)
+    node_r = max(3.0, rod_px * 1.2)
     for i in range(0 if vector else model.n_particles):
         r_px = model.radius[i] * camera.scale
         if model.radius[i] > 0 and r_px >= 1.5:
             fr.discs.append((P[i], r_px, DISC_FILL))
         elif structural[i] or model.radius[i] <= 0:
-            fr.nodes.append((P[i], max(3.0, rod_px * 1.2)))
+            fr.nodes.append((P[i], node_r))
         else:
             fr.discs.append((P[i], 1.5, DISC_FILL))
+    if show_node_ids(model, view):
+        dirs = [[] for _ in range(model.n_particles)]     # screen directions of the rods at a node
+        for i, j in model.rod_nodes:
+            d = P[j] - P[i]
+            n = float(np.hypot(*d))
+            if n > 0:
+                dirs[i].append(d / n)
+                dirs[j].append(-d / n)
+        for i in range(model.n_particles):
+            r_px = model.radius[i] * camera.scale if model.radius[i] > 0 else node_r
+            fr.node_labels.append((P[i], str(model.particle_ids[i]), max(r_px, node_r), dirs[i]))
     # supports: pin (x and y) triangle below; roller (one component) triangle + wheels
     for i in np.flatnonzero(model.support.any(axis=1)):
         c = P[i]
@@ -212,25 +308,55 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
             wheels = [((c[0] - 1.6 * tri - tri * 0.3, c[1] - tri * 0.55), tri * 0.28),
                       ((c[0] - 1.6 * tri - tri * 0.3, c[1] + tri * 0.55), tri * 0.28)]
         fr.supports.append((pts, wheels))
-    # loads (tail at the node) and reactions (head at the node), lengths ∝ magnitude
+    # loads and reactions: lengths ∝ magnitude; each drawn on the side of its node that crosses
+    # the fewest rods (a reaction pointing along a rod is drawn pulling, not lying on the rod)
+    segs = (P[model.rod_nodes[:, 0]], P[model.rod_nodes[:, 1]]) if model.n_rods else None
     if "loads" in effects and model.n_loads:
         Fext = model.external_force(t, with_gravity=False)
-        _arrows(fr, P, Fext, np.flatnonzero(np.hypot(*Fext.T) > 0), LOAD, view, tail_at_node=True)
+        _arrows(fr, P, Fext, np.flatnonzero(np.hypot(*Fext.T) > 0), LOAD, view, segs, tri)
     if model.support.any() and model.n_rods:
         R = np.where(model.support, derived["reaction"], 0.0)
         mag = np.hypot(*R.T)
         # round-off reactions (a self-equilibrated load) are not drawn
         scale = max(mag.max(), model.load_scale(t) if model.n_loads else 0.0, 1e-300)
-        _arrows(fr, P, R, np.flatnonzero(mag > 1e-3 * scale), REACTION, view, tail_at_node=False)
+        _arrows(fr, P, R, np.flatnonzero(mag > 1e-3 * scale), REACTION, view, segs, tri)
+    if view.velocities and model.n_particles and (model.radius > 0).any():
+        _velocity_arrows(fr, model, state, P, camera)
     fr.subtitle = f"t = {t:.3f} s"
     parts = []
     if model.n_rods:
         parts.append("red = tension, blue = compression, orange halo = yielding (thin: has yielded)")
         parts.append("green = loads, purple = reactions")
+    if any(a[2] == VELOCITY for a in fr.arrows):
+        parts.append("black arrows = velocities")
     if view.scale != 1.0:
-        parts.append(f"displacements x {view.scale:g}")
+        parts.append(f"displacements × {view.scale:g}" + (f" ({view.scale_note})" if view.scale_note else ""))
     fr.legend = "; ".join(parts)
     return fr
+
+
+VELOCITY = (40, 40, 40)
+
+
+def _label_requests(fr, model, P, F, yl, view):
+    """Rod label requests, most important first: selected, yielded, then by |N| (O(R log R))."""
+    pr = np.abs(F) / max(float(np.abs(F).max()), 1e-300)
+    pr = pr + 2.0 * yl
+    if view.selected_rods:
+        sel = np.asarray(view.selected_rods, int)
+        pr[sel[(sel >= 0) & (sel < len(pr))]] += 4.0
+    order = np.argsort(-pr, kind="stable")
+    cap = max_labels(fr.layout)
+    a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
+    for r in order[: 3 * cap]:           # a few spares for labels that find no free spot
+        fr.rod_labels.append((P[a[r]], P[b[r]], format_force(F[r], view.force_unit), float(pr[r])))
+
+
+def max_labels(layout):
+    """Above this many labels a frame is unreadable: one label box per ~9 box areas of drawing."""
+    x0, y0, x1, y1 = layout.drawing
+    box = (3.6 * layout.text_px) * (1.5 * layout.text_px)
+    return max(4, int((x1 - x0) * (y1 - y0) / (9.0 * box)))
 
 
 def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med):
@@ -252,7 +378,31 @@ def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, y
                  "dots_c": P[dot_r > 0], "dots_r": dot_r[dot_r > 0], "dots_col": dot_col[dot_r > 0]}
 
 
-def _arrows(fr, P, F, idx, rgb, view, tail_at_node):
+def _crossings(tail, head, segs, node_at_head):
+    """How many rod segments the arrow crosses or runs along (within 4 px), its node end left out."""
+    if segs is None or not len(segs[0]):
+        return 0
+    a, b = segs
+    lo, hi = np.minimum(tail, head) - 3, np.maximum(tail, head) + 3
+    near = (np.maximum(a, b) >= lo).all(axis=1) & (np.minimum(a, b) <= hi).all(axis=1)
+    if not near.any():
+        return 0
+    a, b = a[near], b[near]
+    # sample the arrow (away from its node end) and measure the distance to each rod
+    L = max(float(np.hypot(*(head - tail))), 1e-9)
+    f = np.linspace(0.0, 1.0 - 10.0 / L, 8) if node_at_head else np.linspace(10.0 / L, 1.0, 8)
+    pts = tail[None] + f[:, None] * (head - tail)[None]
+    ab = b - a
+    L2 = np.maximum((ab ** 2).sum(axis=1), 1e-12)
+    t = np.clip(((pts[:, None, :] - a[None]) * ab[None]).sum(axis=2) / L2[None], 0, 1)
+    dist = np.hypot(*(pts[:, None, :] - (a[None] + t[..., None] * ab[None])).transpose(2, 0, 1))
+    return int((dist < 4.0).sum())
+
+
+def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0):
+    """Arrows of the forces F at the nodes idx. Two ways to draw the same force: pushing (head at
+    the node) or pulling (tail at the node, or just past a support's symbol); the one that covers
+    fewer rods wins, pushing on a tie for reactions, pulling for loads (the usual lecture picture)."""
     if not len(idx):
         return
     mag = np.hypot(*F[idx].T)
@@ -261,20 +411,25 @@ def _arrows(fr, P, F, idx, rgb, view, tail_at_node):
     for k, i in enumerate(idx):
         length = 28 + 42 * (mag[k] / big)
         d = np.array([F[i, 0], -F[i, 1]]) / mag[k]    # image y down
-        if tail_at_node:
-            tail, head = P[i], P[i] + d * length
-        else:
-            tail, head = P[i] - d * length, P[i]
+        gap = 2.3 * tri if rgb == REACTION else 0.0   # clear the support symbol
+        pull = (P[i] + d * gap, P[i] + d * (gap + length), True)
+        push = (P[i] - d * (length + gap), P[i] - d * gap, False)
+        cands = [pull, push] if rgb != REACTION else [push, pull]
+        best = min(cands, key=lambda c: _crossings(c[0], c[1], segs, not c[2]))
         val = mag[k] / UNITS[unit]
-        txt = f"{val:.3g} {unit}"
-        fr.arrows.append((tail, head, rgb, txt, tail_at_node))
+        fr.arrows.append((best[0], best[1], rgb, f"{val:.3g} {unit}", best[2]))
 
 
-def _label_spot(p0, p1, placed, box=(58.0, 22.0)):
-    """The rod's midpoint, or a point further along it when another label's box sits there."""
-    for f in (0.5, 0.32, 0.68, 0.22, 0.78):
-        c = p0 + f * (p1 - p0)
-        if all(abs(c[0] - q[0]) >= box[0] or abs(c[1] - q[1]) >= box[1] for q in placed):
-            break
-    placed.append(c)
-    return c
+def _velocity_arrows(fr, model, state, P, camera):
+    v = state.v
+    sp = np.hypot(v[:, 0], v[:, 1])
+    moving = np.flatnonzero((sp > 1e-6 * max(sp.max(), 1e-300)) & (model.radius > 0) & (sp > 0))
+    if not len(moving):
+        return
+    vref = float(max(sp.max(), np.hypot(*model.v0.T).max()))
+    for i in moving:
+        d = np.array([v[i, 0], -v[i, 1]]) / sp[i]
+        r_px = model.radius[i] * camera.scale
+        length = 12 + 48 * sp[i] / vref
+        tail = P[i] + d * r_px
+        fr.arrows.append((tail, tail + d * length, VELOCITY, f"{sp[i]:.2g} m/s", True))

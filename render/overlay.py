@@ -1,44 +1,97 @@
 """Text and annotations over a rendered frame (any backend): rod labels in the chosen unit,
-load and reaction arrows with values, colour bar, title, time and legend. Pillow's built-in
-font (`ImageFont.load_default(size=…)`) so no system fonts are needed."""
+load and reaction arrows with values, node ids, colour bar, title, time and legend, each in its
+reserved region of the frame's `Layout`. The font is DejaVu Sans from matplotlib's data folder
+(it has Δ, ε, ×, ≤ …), the same in frames, figures and the window; labels are placed by
+`render.labels.place` (no overlaps, O(n log n))."""
+import os
 from functools import lru_cache
 
 import numpy as np
 from PIL import ImageDraw, ImageFont
 
-from .frame import UNITS, colour_table
+from .frame import UNITS, Layout, colour_table, legend_lines
+from .labels import place
 
 
-@lru_cache(maxsize=8)
-def font(size):
-    return ImageFont.load_default(size=size)
+def font_path(bold=False):
+    """DejaVu Sans, bundled with matplotlib (a main dependency for exactly this)."""
+    import matplotlib
+    name = "DejaVuSans-Bold.ttf" if bold else "DejaVuSans.ttf"
+    return os.path.join(matplotlib.get_data_path(), "fonts", "ttf", name)
+
+
+@lru_cache(maxsize=32)
+def font(size, bold=False):
+    return ImageFont.truetype(font_path(bold), int(size))
 
 
 def draw_overlay(im, fr):
     d = ImageDraw.Draw(im)
     W, H = im.size
-    s = max(11, int(round(min(W, H) / 36)))
-    small, big = font(s), font(int(s * 1.35))
+    lay = fr.layout or Layout.of(W, H, colourbar=fr.colourbar is not None, legend_lines=legend_lines(W, H))
+    fr.layout = lay
+    s = lay.text_px
+    small, tiny, big = font(s), font(max(9, int(s * 0.9)), True), font(int(s * 1.35))
     for tail, head, rgb, txt, at_head in fr.arrows:
         _arrow(d, tail, head, rgb, width=max(2, s // 5))
-        u = (head - tail) / max(np.hypot(*(head - tail)), 1e-9)
-        box = d.textbbox((0, 0), txt, font=small)
-        reach = 0.5 * abs(u[0]) * (box[2] - box[0]) + 0.5 * abs(u[1]) * (box[3] - box[1]) + 5
-        spot = head + u * reach if at_head else tail - u * reach   # the end away from the node
-        _text(d, spot, txt, small, rgb)
-    for c, txt in fr.labels:
+    cache = {}
+
+    def measure(txt, is_small):
+        key = (txt, is_small)
+        if key not in cache:
+            b = d.textbbox((0, 0), txt, font=small if is_small else tiny)
+            cache[key] = (b[2] - b[0], b[3] - b[1])
+        return cache[key]
+
+    arrow_spots, node_spots, shown = place(fr, measure, s)
+    for (tail, head, rgb, txt, _), c in zip(fr.arrows, arrow_spots):
+        if c is not None:
+            _text(d, c, txt, small, rgb)
+    for (_, txt, _, _), c in zip(fr.node_labels, node_spots):
+        if c is not None:
+            _text(d, c, txt, tiny, (60, 60, 60))
+    for c, txt in shown:
         _boxed(d, c, txt, small)
+    x0, y0, x1, y1 = lay.title
     if fr.title:
         tw = d.textlength(fr.title, font=big)
-        d.text(((W - tw) / 2, s * 0.6), fr.title, fill=(20, 20, 20), font=big)
+        d.text(((W - tw) / 2, y0 + (y1 - y0 - big.size) / 2), fr.title, fill=(20, 20, 20), font=big)
     if fr.subtitle:
-        d.text((s * 0.6, s * 0.6), fr.subtitle, fill=(60, 60, 60), font=small)
-    if fr.legend:
-        d.text((s * 0.6, H - s * 1.6), fr.legend, fill=(60, 60, 60), font=font(max(10, s - 2)))
-    if fr.colourbar:
-        bar, pos = _colourbar_image(fr.colourbar[0], fr.colourbar[1], W, H, s)
+        d.text((s * 0.6, y0 + (y1 - y0 - small.size) / 2), fr.subtitle, fill=(60, 60, 60), font=small)
+    legend = fr.legend
+    if fr.rod_labels and len(shown) < min(len(fr.rod_labels), fr.n_rods):
+        note = f"labels on {len(shown)} of {fr.n_rods} rods (largest |N|, yielded first)"
+        legend = f"{note}; {legend}" if legend else note
+    if legend:
+        _legend(d, legend, lay, font(max(9, s - 2)))
+    if fr.colourbar and lay.colourbar:
+        bar, pos = _colourbar_image(fr.colourbar[0], fr.colourbar[1], lay.colourbar, s)
         im.paste(bar, pos, bar)
     return im
+
+
+def _legend(d, text, lay, f):
+    """Word-wrapped into the legend band; what does not fit is cut with an ellipsis."""
+    x0, y0, x1, y1 = lay.legend
+    if y1 - y0 < f.size:
+        return
+    width = x1 - x0 - 1.2 * lay.text_px
+    lines, cur = [], ""
+    for word in text.split(" "):
+        t = f"{cur} {word}".strip()
+        if d.textlength(t, font=f) <= width or not cur:
+            cur = t
+        else:
+            lines.append(cur)
+            cur = word
+    lines.append(cur)
+    fit = max(1, int((y1 - y0) // (f.size * 1.3)))
+    if len(lines) > fit:
+        lines = lines[:fit]
+        lines[-1] = lines[-1][: max(0, len(lines[-1]) - 2)] + " …"
+    for k, line in enumerate(lines):
+        d.text((x0 + 0.6 * lay.text_px, y0 + 0.15 * lay.text_px + k * f.size * 1.3), line,
+               fill=(60, 60, 60), font=f)
 
 
 def _arrow(d, tail, head, rgb, width):
@@ -57,7 +110,7 @@ def _arrow(d, tail, head, rgb, width):
 def _text(d, c, txt, f, rgb):
     box = d.textbbox((0, 0), txt, font=f)
     w, h = box[2] - box[0], box[3] - box[1]
-    d.text((c[0] - w / 2, c[1] - h / 2 - box[1]), txt, fill=rgb, font=f)
+    d.text((c[0] - w / 2 - box[0], c[1] - h / 2 - box[1]), txt, fill=rgb, font=f)
 
 
 def _boxed(d, c, txt, f):
@@ -66,32 +119,33 @@ def _boxed(d, c, txt, f):
     x0, y0 = c[0] - w / 2 - 3, c[1] - h / 2 - 3
     d.rounded_rectangle([x0, y0, x0 + w + 6, y0 + h + 6], radius=3, fill=(255, 255, 255),
                         outline=(120, 120, 120))
-    d.text((x0 + 3, y0 + 3 - box[1]), txt, fill=(10, 10, 10), font=f)
+    d.text((x0 + 3 - box[0], y0 + 3 - box[1]), txt, fill=(10, 10, 10), font=f)
 
 
 @lru_cache(maxsize=16)
-def _colourbar_image(fmax, unit, W, H, s):
-    """The colour bar with its ticks, drawn once per (scale, unit, size) and pasted each frame."""
+def _colourbar_image(fmax, unit, rect, s):
+    """The colour bar with its ticks, drawn once per (scale, unit, region) and pasted each frame."""
     from PIL import Image
-    im = Image.new("RGBA", (W, H), (0, 0, 0, 0))
-    _colourbar(ImageDraw.Draw(im), (fmax, unit), W, H, font(s))
-    box = im.getbbox() or (0, 0, 1, 1)
-    return im.crop(box), box[:2]
+    x0, y0, x1, y1 = rect
+    im = Image.new("RGBA", (x1 - x0, y1 - y0), (0, 0, 0, 0))
+    _colourbar(ImageDraw.Draw(im), (fmax, unit), x1 - x0, y1 - y0, font(s))
+    return im, (x0, y0)
 
 
-def _colourbar(d, spec, W, H, f):
+def _colourbar(d, spec, w, h, f):
     fmax, unit = spec
-    x0, x1 = W - 80, W - 60
-    y0, y1 = int(H * 0.14), int(H * 0.80)
-    cols = colour_table(max(2, y1 - y0))
+    bx0 = int(w * 0.18)
+    bx1 = bx0 + max(12, int(w * 0.18))
+    by0, by1 = int(f.size * 2.2), int(h - f.size * 1.2)
+    cols = colour_table(max(2, by1 - by0))
     for k, c in enumerate(cols):             # bottom = −fmax, top = +fmax
-        y = y1 - k
-        d.line([(x0, y), (x1, y)], fill=c)
-    d.rectangle([x0, y0, x1, y1], outline=(60, 60, 60))
-    d.text((x0 - 6, y0 - f.size * 1.5), f"N [{unit}]", fill=(20, 20, 20), font=f)
+        y = by1 - k
+        d.line([(bx0, y), (bx1, y)], fill=c)
+    d.rectangle([bx0, by0, bx1, by1], outline=(60, 60, 60))
+    d.text((bx0 - 4, by0 - f.size * 1.7), f"N [{unit}]", fill=(20, 20, 20), font=f)
     for frac in (-1, -0.5, 0, 0.5, 1):
-        y = y1 - (frac + 1) / 2 * (y1 - y0)
+        y = by1 - (frac + 1) / 2 * (by1 - by0)
         v = frac * fmax / UNITS[unit]
         txt = "0" if frac == 0 else f"{v:+.3g}"
-        d.line([(x1, y), (x1 + 4, y)], fill=(60, 60, 60))
-        d.text((x1 + 6, y - f.size * 0.6), txt, fill=(20, 20, 20), font=f)
+        d.line([(bx1, y), (bx1 + 4, y)], fill=(60, 60, 60))
+        d.text((bx1 + 6, y - f.size * 0.6), txt, fill=(20, 20, 20), font=f)

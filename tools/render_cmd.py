@@ -33,36 +33,40 @@ def make_view(scene, model, args_scale=None, size=(800, 500), labels=True):
                 width=size[0], height=size[1])
 
 
-def camera_for(model, view):
-    """A fixed camera for the whole animation: the structure, its linear deformed shape at full
-    load (× the display scale, with room to spare), and the walls."""
-    from engine import statics
-    from render.frame import Camera, view_bounds
+def camera_for(model, view, drawn=None):
+    """A fixed camera for the whole animation: the structure, the walls and, when given, every
+    drawn configuration of the run (`drawn`, a first pass); otherwise the linear solution's
+    envelope over the load history (× the display scale, ×1.5 for room). No eigenvalue solve."""
+    from render.frame import fit_camera
+    from render.scale import linear_envelope
     extra = []
-    lin = None
-    try:
-        # the dense direct-stiffness solve is for lecture-size models only
-        if model.n_rods and model.n_particles <= statics.DENSE_MAX:
-            lin = statics.solve(model)
-            extra.append(model.x0 + 1.5 * view.scale * lin["u"])
-    except statics.Mechanism:
-        lin = None
-    lo, hi = view_bounds(model, extra)
-    return Camera.fit(lo, hi, view.width, view.height), lin
+    if drawn is not None:
+        extra = list(drawn)
+    else:
+        env = linear_envelope(model)
+        if env is not None:
+            extra = [model.x0 + 1.5 * view.scale * u for u in env["u"]]
+    return fit_camera(model, view, extra)
 
 
 RASTER_MIN_RODS = 5000
+BUFFER_MAX_BYTES = 600e6    # first pass kept in memory up to this; above, the camera uses the envelope
 
 
 class FrameRenderer:
-    """(model, state) → RGB image, with the chosen backend and the Pillow overlay."""
+    """(model, state) → RGB image, with the chosen backend and the Pillow overlay.
+
+    A whole animation: `collect(state, derived, t)` for every frame while running, then
+    `images()` — the camera then fits every frame, the colour scale knows every force (render/
+    scale.py), and a collapse that would leave the frame lowers the display scale (frame.collapse_scale)."""
 
     def __init__(self, model, view, effects, backend="auto"):
-        from render.frame import colour_scale
+        from render.frame import colour_scale_for
         from render import ggui
         self.model, self.view, self.effects = model, view, effects
-        self.camera, lin = camera_for(model, view)
-        self.fmax = colour_scale(model, lin["N"] if lin is not None else None)
+        self.camera = camera_for(model, view)
+        self.fmax = colour_scale_for(model)
+        self.frames = []
         if backend == "auto":      # measured in fpm bench: Pillow wins on small scenes, raster on large
             backend = "raster" if model.n_rods > RASTER_MIN_RODS else "software"
         if backend == "ggui" and not ggui.vulkan_available():
@@ -74,7 +78,43 @@ class FrameRenderer:
         if backend == "raster":
             from render.raster import Raster
             self.raster = Raster(view.width, view.height, max(model.n_rods, model.n_particles, 1))
-            view.labels = False     # 5,000+ labels would be unreadable
+
+    def can_buffer(self, n_frames):
+        """Whether n_frames of this model fit the first-pass memory bound."""
+        per = 8 * (6 * self.model.n_particles + 2 * self.model.n_rods)
+        return n_frames * per <= BUFFER_MAX_BYTES
+
+    def collect(self, state, derived, t):
+        """Keep one frame of the first pass (positions, velocities, plastic strains, forces)."""
+        import numpy as np
+        from engine.model import State
+        st = State(state.x.copy(), state.v.copy(), state.eps_p.copy(), t)
+        d = {"rod_force": np.array(derived["rod_force"], copy=True),
+             "reaction": np.array(derived["reaction"], copy=True)}
+        self.frames.append((st, d, t))
+
+    def fit_to_frames(self):
+        """Camera, display scale and colour scale from the collected frames."""
+        import numpy as np
+        from render.frame import collapse_scale, colour_scale_for
+        m = self.model
+        if not self.frames:
+            return
+        U = np.array([st.x - m.x0 for st, _, _ in self.frames])
+        s = collapse_scale(m, self.view.scale, U)
+        if s != self.view.scale:
+            self.view.scale_note = f"reduced from × {self.view.scale:g} to keep the motion in the frame"
+            self.view.scale = s
+        self.camera = camera_for(m, self.view, [m.x0 + s * u for u in U])
+        seen = max((float(np.abs(d["rod_force"]).max()) for _, d, _ in self.frames if len(d["rod_force"])),
+                   default=0.0)
+        self.fmax = colour_scale_for(m, seen=seen)
+
+    def images(self):
+        """The collected frames, drawn with the fitted camera and scale."""
+        self.fit_to_frames()
+        for st, d, t in self.frames:
+            yield self.image(st, d, t)
 
     def image(self, state, derived, t):
         from engine.result import yielded
@@ -94,6 +134,7 @@ class FrameRenderer:
             im = self.canvas.capture()
         else:
             im = draw_geometry(fr)
+        self.last_frame = fr
         return draw_overlay(im, fr)
 
 
@@ -134,14 +175,23 @@ def cmd_render(args):
         writers.append(PngWriter(args.frames_dir))
     sim = make_simulation(model, st)
 
+    buffered = renderer.can_buffer(n_frames)
+
     def on_frame(s):
         s.refresh()
-        im = renderer.image(s.get_state(), s.derived(), s.t)
-        for w in writers:
-            w.add(im)
+        if buffered:
+            renderer.collect(s.get_state(), s.derived(), s.t)
+        else:          # too large to keep: draw at once with the envelope camera
+            im = renderer.image(s.get_state(), s.derived(), s.t)
+            for w in writers:
+                w.add(im)
 
     out = run(sim, st, frame_every=every, on_frame=on_frame,
               progress=progress_printer(f"fpm render {os.path.basename(args.scene)}"))
+    if buffered:      # the first pass is in memory: camera and scale fit every frame
+        for im in renderer.images():
+            for w in writers:
+                w.add(im)
     for w in writers:
         w.close()
     n = len(writers[0].frames) if args.output else writers[0].count

@@ -1,0 +1,130 @@
+"""The colour scale of every picture (render, window, force method, lesson): one rule, one place.
+
+    F_max = the largest yield force of any rod, if a rod has one;
+            else the largest |N| of the linear (small-displacement) solution over the whole load
+                 history: every ramp end and schedule point (the solution is linear in the loads and
+                 the loads piecewise linear in time, so its extremes sit on those points);
+            else (a mechanism, or a model too large for the dense solve) the largest |N| seen;
+    never below a floor of a quarter of the largest nodal load over the history (1 N without loads).
+
+`colour_scale_for(model, seen=None)` returns F_max [N]; `linear_envelope(model)` the linear
+solutions at the history's key times (also used by the camera). No eigenvalue solve: a Cholesky
+factorisation both solves and detects a mechanism (it fails on a singular K_ff).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+ENVELOPE_MAX_PARTICLES = 1500   # dense Cholesky of a 3000² matrix ≈ 0.3 s here; above: no linear solution
+_cache = {"model": None, "value": None}
+
+
+def history_times(model):
+    """Times at which the load factors have their corners: 0, ramp ends, schedule points, the end."""
+    ts = {0.0}
+    for k in range(model.n_loads):
+        if model.load_ramp[k] > 0:
+            ts.add(float(model.load_ramp[k]))
+        elif model.load_sched_start[k] >= 0:
+            s0, n = model.load_sched_start[k], model.load_sched_len[k]
+            ts.update(float(t) for t in model.sched_t[s0:s0 + n])
+    ts.add(float(model.settle_time) + 1.0)     # after the last corner: held
+    return sorted(ts)
+
+
+def history_loads(model):
+    """(K, N, 2) nodal load vectors (gravity included) at the history's key times.
+    Moving loads (SPEC §2): add one vector per position where the load sits on a path particle
+    here (the linear solution is piecewise linear between them), e.g.
+    `for F in model.moving_load_positions(): out.append(F)`."""
+    out = [model.external_force(t) for t in history_times(model)]
+    moving = getattr(model, "moving_load_vectors", None)      # hook for the moving-load helper
+    if callable(moving):
+        out += [np.asarray(F, float) + model.mass[:, None] * model.gravity[None, :] for F in moving()]
+    return np.array(out).reshape(-1, model.n_particles, 2)
+
+
+def load_peak(model):
+    """Largest |nodal load| on any particle over the load history [N] (gravity included)."""
+    if not model.n_particles:
+        return 0.0
+    F = history_loads(model)
+    return float(np.sqrt((F ** 2).sum(axis=2)).max()) if F.size else 0.0
+
+
+def linear_envelope(model):
+    """Linear solutions at the history's key times: {"u": (K, N, 2), "N": (K, R)}, or None for a
+    mechanism, a model without rods, or one above ENVELOPE_MAX_PARTICLES. Cached for the last model."""
+    if _cache["model"] is model:
+        return _cache["value"]
+    val = None
+    if model.n_rods and 0 < model.n_particles <= ENVELOPE_MAX_PARTICLES:
+        val = _solve_many(model, history_loads(model))
+    _cache["model"], _cache["value"] = model, val
+    return val
+
+
+def _solve_many(model, loads):
+    n = model.n_particles
+    a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
+    d = model.x0[b] - model.x0[a]
+    L = np.hypot(d[:, 0], d[:, 1])
+    e = d / L[:, None]
+    k = model.EA / model.rest_length
+    kee = k[:, None, None] * e[:, :, None] * e[:, None, :]              # (R, 2, 2)
+    K = np.zeros((n, 2, n, 2))
+    for i_, j_, s in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
+        np.add.at(K, (i_, slice(None), j_), s * kee)
+    K = K.reshape(2 * n, 2 * n)
+    N0 = model.EA * (L - model.rest_length) / model.rest_length          # pre-strain forces
+    f0 = np.zeros((n, 2))
+    np.add.at(f0, a, N0[:, None] * e)
+    np.add.at(f0, b, -N0[:, None] * e)
+    free = ~model.support.reshape(-1)
+    U = np.zeros((len(loads), 2 * n))
+    if free.any():
+        Kff = K[np.ix_(free, free)]
+        scale = max(float(np.abs(np.diag(Kff)).max()), 1e-300)
+        try:
+            C = np.linalg.cholesky(Kff + 0.0)
+        except np.linalg.LinAlgError:
+            return None
+        if np.diag(C).min() ** 2 <= 1e-10 * scale:
+            return None
+        rhs = (loads + f0[None]).reshape(len(loads), -1)[:, free].T
+        y = np.linalg.solve(C, rhs)
+        U[:, free] = np.linalg.solve(C.T, y).T
+    U = U.reshape(len(loads), n, 2)
+    du = U[:, b] - U[:, a]
+    N = N0[None] + k[None] * (du * e[None]).sum(axis=2)
+    return {"u": U, "N": N}
+
+
+def yield_force(model):
+    """Largest finite yield force of any rod [N], 0 if no rod yields."""
+    if not model.n_rods:
+        return 0.0
+    fy = np.concatenate([model.yield_tension, model.yield_compression])
+    fy = fy[np.isfinite(fy)]
+    return float(fy.max()) if len(fy) else 0.0
+
+
+def colour_scale_for(model, seen=None, explain=False):
+    """F_max [N] of the symmetric colour scale, by the module's rule. `seen`: the largest |N| seen
+    so far (a run's frames), used only when there is neither a yield force nor a linear solution.
+    explain=True returns (F_max, source) with source "yield", "linear", "seen" or "floor"."""
+    floor = 0.25 * load_peak(model) if model.n_particles else 0.0
+    floor = floor if floor > 0 else 1.0
+    fy = yield_force(model)
+    if fy > 0:
+        val, src = fy, "yield"
+    else:
+        env = linear_envelope(model)
+        nmax = float(np.abs(env["N"]).max()) if env is not None and env["N"].size else 0.0
+        if nmax > 0:
+            val, src = nmax, "linear"
+        else:
+            val, src = float(seen or 0.0), "seen"
+    if not val > floor:
+        val, src = floor, "floor"
+    return (val, src) if explain else val
