@@ -255,10 +255,10 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     yl = np.zeros(model.n_rods, bool) if yielded is None else np.asarray(yielded, bool)
     med = float(np.median(np.hypot(*(P[model.rod_nodes[:, 1]] - P[model.rod_nodes[:, 0]]).T))) \
         if model.n_rods else 10.0
+    # dense scenes: line width, dots and supports shrink with the rod length on screen
+    rod_px = int(np.clip(round(0.12 * med), 1, rod_px))
+    tri = float(np.clip(0.4 * med, 2.0, tri))
     if vector:
-        # dense scenes: line width, dots and supports shrink with the rod length on screen
-        rod_px = int(np.clip(round(0.35 * med), 1, rod_px))
-        tri = float(np.clip(0.4 * med, 2.0, tri))
         _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med)
     if model.n_rods and not vector:
         ends = model.rod_nodes
@@ -275,7 +275,7 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     if model.n_rods:
         structural[model.rod_nodes.ravel()] = True
         fr.colourbar = (fmax, view.force_unit)
-    node_r = max(3.0, rod_px * 1.2)
+    node_r = min(max(3.0, rod_px * 1.2), max(1.5, 0.15 * med))
     for i in range(0 if vector else model.n_particles):
         r_px = model.radius[i] * camera.scale
         if model.radius[i] > 0 and r_px >= 1.5:
@@ -325,10 +325,10 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     fr.subtitle = f"t = {t:.3f} s"
     parts = []
     if model.n_rods:
-        parts.append("red = tension, blue = compression, orange halo = yielding (thin: has yielded)")
-        parts.append("green = loads, purple = reactions")
+        parts.append("red tension, blue compression, orange halo yielding (thin: has yielded)")
+        parts.append("green loads, purple reactions")
     if any(a[2] == VELOCITY for a in fr.arrows):
-        parts.append("black arrows = velocities")
+        parts.append("black arrows velocities")
     if view.scale != 1.0:
         parts.append(f"displacements × {view.scale:g}" + (f" ({view.scale_note})" if view.scale_note else ""))
     fr.legend = "; ".join(parts)
@@ -367,7 +367,8 @@ def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, y
     halo = np.where(yl, 2, np.where(state.eps_p != 0, 1, 0)) if model.n_rods else np.zeros(0, int)
     r_px = model.radius * camera.scale
     disc = (model.radius > 0) & (r_px >= 1.5)
-    node_r = 0.0 if med < 6 else min(max(1.5, rod_px * 0.8), 0.25 * med)   # no node dots when dense
+    # no node dots when dense (below 30 px a rod's label could not sit between its nodes' dots)
+    node_r = 0.0 if med < 30 else min(max(1.5, rod_px * 0.8), 0.25 * med)
     dot_r = np.where(disc, r_px, node_r)
     dot_col = np.where(disc[:, None], np.array(DISC_FILL), np.array(NODE))
     fr.arrays = {"p0": P[ends[:, 0]], "p1": P[ends[:, 1]],

@@ -1,6 +1,6 @@
 """Label placement: text boxes that never overlap each other, an arrow, a node marker or a
-support, in O(n log n): a uniform grid of cells (about one text height wide) holds every placed
-box and obstacle; a candidate box is tested only against what lies in the cells it covers.
+support, in O(n log n) (the sort of the rod labels by importance; the rest is linear): a grid of 2-px
+cells marks every placed box and obstacle; a candidate box is free when none of its cells is taken.
 
 Order (most important first): arrow values, node ids, rod labels by priority (selected, yielded,
 largest |N| — `frame._label_requests` sorts them). A label with no free spot is left out; the
@@ -14,39 +14,49 @@ import numpy as np
 
 
 class Grid:
-    def __init__(self, width, height, cell):
-        self.cell = float(cell)
-        self.nx, self.ny = int(width // cell) + 1, int(height // cell) + 1
-        self.cells = {}
-        self.boxes = []
+    """Occupancy on a grid of small cells (2 px): a box is free when none of the cells it touches is
+    taken. Conservative (a box is rounded out to whole cells), so free boxes never overlap."""
 
-    def _keys(self, b):
-        c = self.cell
-        for gx in range(max(0, int(b[0] // c)), min(self.nx, int(b[2] // c) + 1)):
-            for gy in range(max(0, int(b[1] // c)), min(self.ny, int(b[3] // c) + 1)):
-                yield gx, gy
+    def __init__(self, width, height, cell=2.0):
+        self.cell = float(cell)
+        self.m = np.zeros((int(height // cell) + 2, int(width // cell) + 2), bool)
+
+    def _r(self, b):
+        c, (ny, nx) = self.cell, self.m.shape
+        x0, y0 = max(0, int(math.floor(b[0] / c))), max(0, int(math.floor(b[1] / c)))
+        x1, y1 = min(nx, int(math.ceil(b[2] / c))), min(ny, int(math.ceil(b[3] / c)))
+        return x0, y0, x1, y1
 
     def free(self, b):
-        for k in self._keys(b):
-            for j in self.cells.get(k, ()):
-                o = self.boxes[j]
-                if b[0] < o[2] and o[0] < b[2] and b[1] < o[3] and o[1] < b[3]:
-                    return False
-        return True
+        x0, y0, x1, y1 = self._r(b)
+        return not self.m[y0:y1, x0:x1].any()
 
     def add(self, b):
-        j = len(self.boxes)
-        self.boxes.append(tuple(b))
-        for k in self._keys(b):
-            self.cells.setdefault(k, []).append(j)
+        x0, y0, x1, y1 = self._r(b)
+        self.m[y0:y1, x0:x1] = True
+
+    def add_squares(self, centres, half):
+        """Many squares of half-width `half` [px] at once (node markers of a dense frame)."""
+        centres = np.asarray(centres, float).reshape(-1, 2)
+        if not len(centres):
+            return
+        c = self.cell
+        k = int(math.ceil(half / c))
+        g = np.arange(-k, k + 1)
+        oy, ox = [a.ravel() for a in np.meshgrid(g, g, indexing="ij")]
+        cx = np.floor(centres[:, 0] / c).astype(np.int64)
+        cy = np.floor(centres[:, 1] / c).astype(np.int64)
+        x, y = (cx[:, None] + ox[None]).ravel(), (cy[:, None] + oy[None]).ravel()
+        ny, nx = self.m.shape
+        ok = (x >= 0) & (x < nx) & (y >= 0) & (y < ny)
+        self.m[y[ok], x[ok]] = True
 
     def add_segment(self, p, q, half_width):
-        """An arrow shaft: small boxes along it."""
+        """An arrow shaft: small squares along it."""
         L = float(math.hypot(q[0] - p[0], q[1] - p[1]))
         n = max(1, int(L // self.cell) + 1)
-        for k in range(n + 1):
-            c = p + (q - p) * (k / n)
-            self.add((c[0] - half_width, c[1] - half_width, c[0] + half_width, c[1] + half_width))
+        pts = p[None] + (q - p)[None] * (np.arange(n + 1) / n)[:, None]
+        self.add_squares(pts, half_width)
 
 
 def inside(b, rect):
@@ -59,11 +69,14 @@ def place(fr, measure, text_px):
     Returns (arrow label centres (None where dropped), node label centres, shown rod labels)."""
     W, H = fr.width, fr.height
     rect = fr.layout.drawing if fr.layout else (0, 0, W, H)
-    g = Grid(W, H, max(8, text_px))
+    g = Grid(W, H)
     pad = 3.0
     # obstacles: node markers, discs, supports, arrow shafts and heads
-    for c, r in fr.nodes:
-        g.add((c[0] - r - 1, c[1] - r - 1, c[0] + r + 1, c[1] + r + 1))
+    if fr.nodes:
+        r = max(r for _, r in fr.nodes)
+        g.add_squares([c for c, _ in fr.nodes], r + 1)
+    if fr.arrays is not None and len(fr.arrays["dots_c"]):
+        g.add_squares(fr.arrays["dots_c"], float(np.max(fr.arrays["dots_r"])) + 1)
     for c, r, _ in fr.discs:
         if r < 40:
             g.add((c[0] - r, c[1] - r, c[0] + r, c[1] + r))

@@ -59,9 +59,15 @@ def draw_overlay(im, fr):
     if fr.subtitle:
         d.text((s * 0.6, y0 + (y1 - y0 - small.size) / 2), fr.subtitle, fill=(60, 60, 60), font=small)
     legend = fr.legend
-    if fr.rod_labels and len(shown) < min(len(fr.rod_labels), fr.n_rods):
+    if fr.rod_labels and len(shown) < fr.n_rods:
         note = f"labels on {len(shown)} of {fr.n_rods} rods (largest |N|, yielded first)"
-        legend = f"{note}; {legend}" if legend else note
+        nf = font(max(9, s - 2))
+        tw = d.textlength(fr.title, font=big) if fr.title else 0
+        if d.textlength(note, font=nf) < (W - tw) / 2 - s:     # the right of the title band
+            d.text((W - d.textlength(note, font=nf) - s * 0.6, y0 + (y1 - y0 - nf.size) / 2), note,
+                   fill=(60, 60, 60), font=nf)
+        else:
+            legend = f"{note}; {legend}" if legend else note
     if legend:
         _legend(d, legend, lay, font(max(9, s - 2)))
     if fr.colourbar and lay.colourbar:

@@ -9,13 +9,17 @@
 
 `colour_scale_for(model, seen=None)` returns F_max [N]; `linear_envelope(model)` the linear
 solutions at the history's key times (also used by the camera). No eigenvalue solve: a Cholesky
-factorisation both solves and detects a mechanism (it fails on a singular K_ff).
+factorisation (small models) or conjugate gradients (larger ones) both solve and detect a mechanism
+(the factorisation fails on a singular K_ff; CG does not converge).
 """
 from __future__ import annotations
 
 import numpy as np
 
-ENVELOPE_MAX_PARTICLES = 1500   # dense Cholesky of a 3000² matrix ≈ 0.3 s here; above: no linear solution
+ENVELOPE_MAX_PARTICLES = 2000   # above: no linear solution (the colour scale falls back to what is seen)
+DENSE_MAX_PARTICLES = 60        # up to here a dense Cholesky; above, conjugate gradients with the rods'
+                                # stiffness applied rod by rod (a dense LAPACK call of 800² took seconds
+                                # on a loaded 2-core host while OpenBLAS threads fought for the cores)
 _cache = {"model": None, "value": None}
 
 
@@ -71,33 +75,92 @@ def _solve_many(model, loads):
     L = np.hypot(d[:, 0], d[:, 1])
     e = d / L[:, None]
     k = model.EA / model.rest_length
-    kee = k[:, None, None] * e[:, :, None] * e[:, None, :]              # (R, 2, 2)
-    K = np.zeros((n, 2, n, 2))
-    for i_, j_, s in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
-        np.add.at(K, (i_, slice(None), j_), s * kee)
-    K = K.reshape(2 * n, 2 * n)
     N0 = model.EA * (L - model.rest_length) / model.rest_length          # pre-strain forces
     f0 = np.zeros((n, 2))
     np.add.at(f0, a, N0[:, None] * e)
     np.add.at(f0, b, -N0[:, None] * e)
-    free = ~model.support.reshape(-1)
-    U = np.zeros((len(loads), 2 * n))
-    if free.any():
-        Kff = K[np.ix_(free, free)]
-        scale = max(float(np.abs(np.diag(Kff)).max()), 1e-300)
-        try:
-            C = np.linalg.cholesky(Kff + 0.0)
-        except np.linalg.LinAlgError:
-            return None
-        if np.diag(C).min() ** 2 <= 1e-10 * scale:
-            return None
-        rhs = (loads + f0[None]).reshape(len(loads), -1)[:, free].T
-        y = np.linalg.solve(C, rhs)
-        U[:, free] = np.linalg.solve(C.T, y).T
-    U = U.reshape(len(loads), n, 2)
+    free = ~model.support
+    rhs = (loads + f0[None]) * free[None]
+    if not free.any():
+        U = np.zeros_like(rhs)
+    elif n <= DENSE_MAX_PARTICLES:
+        U = _dense(n, a, b, e, k, free, rhs)
+    else:
+        U = _cg(n, a, b, e, k, free, rhs)
+    if U is None:
+        return None
     du = U[:, b] - U[:, a]
     N = N0[None] + k[None] * (du * e[None]).sum(axis=2)
     return {"u": U, "N": N}
+
+
+def _dense(n, a, b, e, k, free, rhs):
+    kee = k[:, None, None] * e[:, :, None] * e[:, None, :]              # (R, 2, 2)
+    K = np.zeros((n, 2, n, 2))
+    for i_, j_, s in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
+        np.add.at(K, (i_, slice(None), j_), s * kee)
+    fr = free.reshape(-1)
+    Kff = K.reshape(2 * n, 2 * n)[np.ix_(fr, fr)]
+    scale = max(float(np.abs(np.diag(Kff)).max()), 1e-300)
+    try:
+        C = np.linalg.cholesky(Kff)
+    except np.linalg.LinAlgError:
+        return None
+    if np.diag(C).min() ** 2 <= 1e-10 * scale:
+        return None
+    U = np.zeros((len(rhs), 2 * n))
+    y = np.linalg.solve(C, rhs.reshape(len(rhs), -1)[:, fr].T)
+    U[:, fr] = np.linalg.solve(C.T, y).T
+    return U.reshape(len(rhs), n, 2)
+
+
+def _cg(n, a, b, e, k, free, rhs, tol=1e-9, max_iter=None):
+    """Jacobi-preconditioned conjugate gradients on all right-hand sides at once; None when it
+    does not converge (a mechanism, or too ill-conditioned to trust)."""
+    mask = free[None].astype(float)
+
+    def K(u):
+        ext = k * ((u[:, b] - u[:, a]) * e[None]).sum(axis=2)            # (K, R)
+        out = np.zeros_like(u)
+        for c in (0, 1):
+            w = ext * e[None, :, c]
+            for q in range(len(u)):
+                out[q, :, c] = np.bincount(a, -w[q], n) + np.bincount(b, w[q], n)
+        return out * mask
+
+    diag = np.zeros((n, 2))
+    for c in (0, 1):
+        kc = k * e[:, c] ** 2
+        diag[:, c] = np.bincount(a, kc, n) + np.bincount(b, kc, n)
+    if np.any(diag[free] <= 0):
+        return None                      # a free component no rod restrains
+    Minv = np.where(free, 1.0 / np.where(diag > 0, diag, 1.0), 0.0)[None]
+    x = np.zeros_like(rhs)
+    r = rhs.copy()
+    z = Minv * r
+    p = z.copy()
+    rz = (r * z).sum(axis=(1, 2))
+    bnorm = np.sqrt((rhs ** 2).sum(axis=(1, 2)))
+    done = bnorm == 0
+    max_iter = max_iter or int(min(4000, 20 * np.sqrt(2 * n) + 10 * np.sqrt(n) * 8))
+    for _ in range(max_iter):
+        Kp = K(p)
+        pKp = (p * Kp).sum(axis=(1, 2))
+        if np.any(pKp[~done] <= 0):
+            return None
+        alpha = np.where(done, 0.0, rz / np.where(pKp > 0, pKp, 1.0))
+        x += alpha[:, None, None] * p
+        r -= alpha[:, None, None] * Kp
+        rn = np.sqrt((r ** 2).sum(axis=(1, 2)))
+        done = done | (rn <= tol * np.maximum(bnorm, 1e-300))
+        if done.all():
+            return x
+        z = Minv * r
+        rz_new = (r * z).sum(axis=(1, 2))
+        beta = np.where(done, 0.0, rz_new / np.where(rz > 0, rz, 1.0))
+        p = z + beta[:, None, None] * p
+        rz = rz_new
+    return None
 
 
 def yield_force(model):

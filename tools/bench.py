@@ -270,7 +270,7 @@ def bench_render(repeats, tmp, log):
     from tools.render_cmd import FrameRenderer
     rows = []
     ggui = GguiCanvas(1280, 720) if vulkan_available() else None
-    for nx, ny in ((6, 5), (18, 18), (58, 57), (182, 182)):
+    for nx, ny in ((6, 5), (18, 18), (41, 40), (58, 57), (182, 182)):     # 1e2, 1e3, 5e3, 1e4, 1e5 rods
         scene, model, _ = lattice_model(nx, ny, tmp)
         state = model.state()
         rng = np.random.default_rng(0)
@@ -279,7 +279,8 @@ def bench_render(repeats, tmp, log):
                          ((1280, 720), "raster"), ((1280, 720), "ggui")):
             if be == "ggui" and ggui is None:
                 continue
-            view = View(scale=1.0, labels=model.n_rods <= 200, width=size[0], height=size[1])
+            # labels on: the frame shows the labels that fit (render/labels.py), at any size
+            view = View(scale=1.0, labels=True, width=size[0], height=size[1])
             r = FrameRenderer(model, view, infer_effects(model), "raster" if be == "raster" else "software")
             if be == "ggui":
                 r.canvas, r.backend = ggui, "ggui"

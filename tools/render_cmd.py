@@ -50,6 +50,7 @@ def camera_for(model, view, drawn=None):
 
 
 RASTER_MIN_RODS = 5000
+VECTOR_MIN_RODS = 200     # software backend: above this the frame is drawn from arrays (render/software.py)
 BUFFER_MAX_BYTES = 600e6    # first pass kept in memory up to this; above, the camera uses the envelope
 
 
@@ -121,10 +122,16 @@ class FrameRenderer:
         from render.frame import build_frame
         from render.overlay import draw_overlay
         from render.software import draw_geometry
+        vector = self.raster is not None or (self.canvas is None and self.model.n_rods > VECTOR_MIN_RODS)
         fr = build_frame(self.model, state, derived, self.view, self.camera, self.fmax, t,
                          effects=self.effects, yielded=yielded(self.model, derived["rod_force"]),
-                         vector=self.raster is not None)
-        if self.raster is not None:
+                         vector=vector)
+        if vector and self.raster is None:      # NumPy rasteriser: no per-rod Python call
+            from render.software import draw_arrays
+            im = draw_arrays(fr)
+            fr.ghost, fr.rods, fr.discs, fr.nodes = [], [], [], []
+            im = draw_geometry(fr, im)           # supports on top (few)
+        elif self.raster is not None:
             im = self.raster.draw(fr)
             from render.software import draw_geometry as _draw
             fr.ghost, fr.rods, fr.discs, fr.nodes = [], [], [], []
