@@ -183,3 +183,21 @@ def _loads(model):
 def public(result: dict) -> dict:
     """The JSON-serialisable part (SPEC §5)."""
     return {k: v for k, v in result.items() if not k.startswith("_")}
+
+
+def stages(model, result: dict) -> list:
+    """The three stages as drawn (figures, the window): per stage the rods present, the supports,
+    the nodal loads acting (stage 2: the unit action × X), the positions, rod forces and reactions
+    at that loading, and the released redundant. Stage 2 is scaled by X, so N0 = N1 + N2 holds."""
+    s0, s1, s2 = result["_stages"]
+    kind, which, X = result["_kind"], result["_which"], result["X"]
+    all_rods = np.arange(model.n_rods)
+    out = []
+    for k, (s, rods, sup, F, f) in enumerate((
+            (s0, all_rods, model.support, _loads(model), 1.0),
+            (s1, result["_base_rods"], result["_base_support"], _loads(model), 1.0),
+            (s2, result["_base_rods"], result["_base_support"], _unit_action(model, kind, which) * X, X))):
+        out.append({"stage": k, "rods": np.asarray(rods, int), "support": sup, "loads": F,
+                    "x": model.x0 + (s["x"] - model.x0) * f, "N": s["N"] * f, "R": s["R"] * f,
+                    "kind": kind, "which": which, "delta": result["delta"][str(k)]})
+    return out

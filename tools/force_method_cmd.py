@@ -48,47 +48,75 @@ def cmd_force_method(args):
     return 0
 
 
-def three_panels(scene, model, res, path, scale=None, panel=(520, 420)):
+def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
+    """The paper's figure for §3.2: the original structure, the base structure under the load, and
+    the base structure under the unit action × X, side by side at the scene's display scale, with
+    node letters, the released redundant dashed, Δ0, Δ1, Δ2 with units and the check
+    Δ0 = Δ1 + X·Δ2. Returns where the check line was drawn (for tests): {"text", "xy", "font_px"}."""
     from PIL import Image, ImageDraw
-    from engine.force_method import _stage_model, _unit_action, _loads
+    from engine.force_method import _stage_model, stages
     from engine.model import State
-    from render.frame import Camera, build_frame, view_bounds
-    from render.overlay import draw_overlay, font
+    from render.frame import Layout, build_frame, colour_scale_for, fit_camera, format_force
+    from render.overlay import _colourbar_image, draw_overlay, font
     from render.software import draw_geometry
     from tools.render_cmd import make_view
-    s0, s1, s2 = res["_stages"]
+    st = stages(model, res)
     kind, which, X = res["_kind"], res["_which"], res["X"]
-    base_rods, base_sup = res["_base_rods"], res["_base_support"]
     view = make_view(scene, model, scale, panel)
-    all_rods = np.arange(model.n_rods)
-    u_max = max(np.abs(s["x"] - model.x0).max() for s in (s0, s1))
-    if scale is None:
-        span = float(np.ptp(model.x0, axis=0).max())
-        view.scale = float(10 ** np.floor(np.log10(0.08 * span / max(u_max, 1e-300))))
-    fmax = float(np.abs(s0["N"]).max())
+    view.node_ids = True
+    unit = view.force_unit
     label = model.rod_ids[which] if kind == "rod" else f"{model.particle_ids[which[0]]}.{'xy'[which[1]]}"
-    panels = [("(0) original structure", all_rods, model.support, _loads(model), s0, 1.0),
-              ("(1) base structure, load", base_rods, base_sup, _loads(model), s1, 1.0),
-              (f"(2) base structure, X = {X / 1e3:.4g} kN", base_rods, base_sup,
-               _unit_action(model, kind, which) * X, s2, X)]
-    extra = [model.x0 + view.scale * (s["x"] - model.x0) * f for *_, s, f in panels]
-    lo, hi = view_bounds(model, extra)
-    cam = Camera.fit(lo, hi, panel[0], panel[1], margins=(40, 70, 40, 50))
-    out = Image.new("RGB", (panel[0] * 3, panel[1] + 40), (255, 255, 255))
-    for k, (title, rods, sup, F, s, f) in enumerate(panels):
-        sm = _stage_model(model, rods, sup, F)
-        x = model.x0 + (s["x"] - model.x0) * f
-        derived = {"rod_force": s["N"][rods] * f, "reaction": s["R"] * f}
-        view.title = title
-        fr = build_frame(sm, State(x, np.zeros_like(x), np.zeros(len(rods)), 0.0), derived, view, cam,
-                         fmax, 0.0, effects=("loads",))
-        fr.colourbar, fr.subtitle, fr.legend = None, "", ""
-        im = draw_overlay(draw_geometry(fr), fr)
+    fmax = colour_scale_for(model)
+    lay = Layout.of(panel[0], panel[1], colourbar=False, legend_lines=2)
+    drawn = [model.x0 + view.scale * (s["x"] - model.x0) for s in st]
+    cam = fit_camera(model, view, drawn, layout=lay)
+    bar_w = 110
+    out = Image.new("RGB", (panel[0] * 3 + bar_w, panel[1] + 96), (255, 255, 255))
+    dunit = ("m", "m", "m/N")          # Δ2: the response to a unit action, per newton
+    what = f"elongation of {label}" if kind == "rod" else f"displacement of {label}"
+    titles = ["(0) original structure", f"(1) base structure: {label} released, the load",
+              f"(2) base structure: unit action × X"]
+    for k, s in enumerate(st):
+        sm = _stage_model(model, s["rods"], s["support"], s["loads"])
+        derived = {"rod_force": s["N"][s["rods"]], "reaction": s["R"]}
+        view.title = titles[k]
+        fr = build_frame(sm, State(s["x"], np.zeros_like(s["x"]), np.zeros(len(s["rods"])), 0.0), derived,
+                         view, cam, fmax, 0.0, effects=("loads",), layout=lay)
+        fr.colourbar, fr.subtitle = None, ""
+        fr.legend = f"Δ{k} = {s['delta']:.4g} {dunit[k]}  ({what}" + (", per newton of X)" if k == 2 else ")")
+        im = draw_geometry(fr)
+        if k > 0 and kind == "rod":             # the released rod, dashed
+            i, j = model.rod_nodes[which]
+            P = cam.px(model.x0 + view.scale * (s["x"] - model.x0))
+            _dashed(ImageDraw.Draw(im), P[i], P[j], (120, 120, 120), 3)
+        im = draw_overlay(im, fr)
+        ImageDraw.Draw(im).line([(panel[0] - 1, 10), (panel[0] - 1, panel[1] - 10)], fill=(225, 225, 225))
         out.paste(im, (k * panel[0], 0))
+    bar, _ = _colourbar_image(fmax, unit, (0, 0, bar_w, panel[1] - 40), lay.text_px)
+    out.paste(bar, (panel[0] * 3, 40), bar)
     d = ImageDraw.Draw(out)
-    f = font(15)
-    d.text((12, panel[1] + 8), f"Adapted force method, redundant {label}: D0 = D1 + X D2 gives X = {X / 1e3:.5g} kN "
-           f"(direct stiffness {res['X_exact'] / 1e3:.5g} kN); N0 = N1 + X N2, residual "
-           f"{res['superposition_residual']:.1e}; red = tension, blue = compression; displacements x {view.scale:g}",
-           fill=(30, 30, 30), font=f)
+    fpx = 17
+    f = font(fpx)
+    d0, d1, d2 = (res["delta"][k] for k in ("0", "1", "2"))
+    check = "Δ0 = Δ1 + X·Δ2"
+    line1 = (f"{check}:  {d0:.4g} m = {d1:.4g} m + X × ({d2:.4g} m/N)   →   X = {X / 1e3:.5g} kN"
+             f"   (direct stiffness {res['X_exact'] / 1e3:.5g} kN, error {res['relative_error']:.1e})")
+    line2 = (f"superposition N0 = N1 + X·N2: residual {res['superposition_residual']:.1e};  red = tension, "
+             f"blue = compression;  displacements × {view.scale:g};  redundant {label}")
+    xy = (14, panel[1] + 14)
+    d.text(xy, line1, fill=(20, 20, 20), font=f)
+    d.text((14, panel[1] + 14 + int(fpx * 1.7)), line2, fill=(60, 60, 60), font=font(15))
     out.save(path)
+    return {"text": check, "xy": xy, "font_px": fpx}
+
+
+def _dashed(d, p, q, rgb, width, dash=10, gap=7):
+    L = float(np.hypot(*(q - p)))
+    if L <= 0:
+        return
+    u = (q - p) / L
+    t = 0.0
+    while t < L:
+        a, b = p + u * t, p + u * min(t + dash, L)
+        d.line([tuple(a), tuple(b)], fill=rgb, width=width)
+        t += dash + gap
