@@ -125,7 +125,7 @@ class Camera:
         return np.stack([self.ox + self.scale * p[..., 0], self.oy - self.scale * p[..., 1]], axis=-1)
 
 
-ARROW_ROOM = 80.0   # px kept free around the structure inside the drawing for arrows and their values
+ARROW_ROOM = 100.0  # px kept free around the structure inside the drawing for arrows and their values
 
 
 def fit_camera(model, view, drawn=(), layout=None, arrows=True):
@@ -313,13 +313,13 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     segs = (P[model.rod_nodes[:, 0]], P[model.rod_nodes[:, 1]]) if model.n_rods else None
     if "loads" in effects and model.n_loads:
         Fext = model.external_force(t, with_gravity=False)
-        _arrows(fr, P, Fext, np.flatnonzero(np.hypot(*Fext.T) > 0), LOAD, view, segs, tri)
+        _arrows(fr, P, Fext, np.flatnonzero(np.hypot(*Fext.T) > 0), LOAD, view, segs, tri, fr.layout.drawing)
     if model.support.any() and model.n_rods:
         R = np.where(model.support, derived["reaction"], 0.0)
         mag = np.hypot(*R.T)
         # round-off reactions (a self-equilibrated load) are not drawn
         scale = max(mag.max(), model.load_scale(t) if model.n_loads else 0.0, 1e-300)
-        _arrows(fr, P, R, np.flatnonzero(mag > 1e-3 * scale), REACTION, view, segs, tri)
+        _arrows(fr, P, R, np.flatnonzero(mag > 1e-3 * scale), REACTION, view, segs, tri, fr.layout.drawing)
     if view.velocities and model.n_particles and (model.radius > 0).any():
         _velocity_arrows(fr, model, state, P, camera)
     fr.subtitle = f"t = {t:.3f} s"
@@ -379,28 +379,32 @@ def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, y
                  "dots_c": P[dot_r > 0], "dots_r": dot_r[dot_r > 0], "dots_col": dot_col[dot_r > 0]}
 
 
-def _crossings(tail, head, segs, node_at_head):
-    """How many rod segments the arrow crosses or runs along (within 4 px), its node end left out."""
-    if segs is None or not len(segs[0]):
-        return 0
-    a, b = segs
-    lo, hi = np.minimum(tail, head) - 3, np.maximum(tail, head) + 3
-    near = (np.maximum(a, b) >= lo).all(axis=1) & (np.minimum(a, b) <= hi).all(axis=1)
-    if not near.any():
-        return 0
-    a, b = a[near], b[near]
-    # sample the arrow (away from its node end) and measure the distance to each rod
+def _crossings(tail, head, segs, node_at_head, rect=None):
+    """How badly an arrow sits on the drawing: rod segments within 12 px of it (closer costs more),
+    its node end left out, and much more for any part outside the drawing region."""
     L = max(float(np.hypot(*(head - tail))), 1e-9)
     f = np.linspace(0.0, 1.0 - 10.0 / L, 8) if node_at_head else np.linspace(10.0 / L, 1.0, 8)
     pts = tail[None] + f[:, None] * (head - tail)[None]
+    cost = 0.0
+    if rect is not None:
+        out = (pts[:, 0] < rect[0]) | (pts[:, 0] > rect[2]) | (pts[:, 1] < rect[1]) | (pts[:, 1] > rect[3])
+        cost += 100.0 * float(out.sum())
+    if segs is None or not len(segs[0]):
+        return cost
+    a, b = segs
+    lo, hi = np.minimum(tail, head) - 12, np.maximum(tail, head) + 12
+    near = (np.maximum(a, b) >= lo).all(axis=1) & (np.minimum(a, b) <= hi).all(axis=1)
+    if not near.any():
+        return cost
+    a, b = a[near], b[near]
     ab = b - a
     L2 = np.maximum((ab ** 2).sum(axis=1), 1e-12)
     t = np.clip(((pts[:, None, :] - a[None]) * ab[None]).sum(axis=2) / L2[None], 0, 1)
     dist = np.hypot(*(pts[:, None, :] - (a[None] + t[..., None] * ab[None])).transpose(2, 0, 1))
-    return int((dist < 4.0).sum())
+    return cost + float(np.clip(12.0 - dist, 0, None).sum() / 12.0)
 
 
-def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0):
+def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0, rect=None):
     """Arrows of the forces F at the nodes idx. Two ways to draw the same force: pushing (head at
     the node) or pulling (tail at the node, or just past a support's symbol); the one that covers
     fewer rods wins, pushing on a tie for reactions, pulling for loads (the usual lecture picture)."""
@@ -416,7 +420,7 @@ def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0):
         pull = (P[i] + d * gap, P[i] + d * (gap + length), True)
         push = (P[i] - d * (length + gap), P[i] - d * gap, False)
         cands = [pull, push] if rgb != REACTION else [push, pull]
-        best = min(cands, key=lambda c: _crossings(c[0], c[1], segs, not c[2]))
+        best = min(cands, key=lambda c: _crossings(c[0], c[1], segs, not c[2], rect))
         val = mag[k] / UNITS[unit]
         fr.arrows.append((best[0], best[1], rgb, f"{val:.3g} {unit}", best[2]))
 

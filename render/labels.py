@@ -96,9 +96,11 @@ def place(fr, measure, text_px):
         end, sgn = (head, 1.0) if at_head else (tail, -1.0)
         n = np.array([-u[1], u[0]])
         reach = 0.5 * abs(u[0]) * w + 0.5 * abs(u[1]) * h + 5
-        cands = [end + sgn * u * reach, end - sgn * u * (0.5 * np.hypot(*(head - tail))) + n * (0.5 * h + 6),
-                 end - sgn * u * (0.5 * np.hypot(*(head - tail))) - n * (0.5 * h + 6),
-                 end + n * (0.5 * h + 6) + sgn * u * 0.5 * w, end - n * (0.5 * h + 6) + sgn * u * 0.5 * w]
+        L = float(np.hypot(*(head - tail)))
+        cands = [end + sgn * u * reach]
+        for along in (0.5 * w, 0.0, -0.5 * L, -0.5 * w, -L):
+            for side in (0.5 * h + 6, -(0.5 * h + 6), 0.5 * h + 16, -(0.5 * h + 16)):
+                cands.append(end + sgn * u * along + n * side)
         arrow_spots.append(_first_free(g, cands, w, h, pad * 0.3, rect, fr.boxes, "arrow"))
     # node ids: small, beside the marker, in the quadrant with room
     node_spots = []

@@ -29,7 +29,15 @@ def cmd_lesson(args):
     from engine.runner import make_simulation, run, settings_for
     model = build_model(scene)
     st = settings_for(scene, model)
-    out = run(make_simulation(model, st), st, probes=scene.probes, history_every=scene.history_every)
+    renderer = figure_renderer(scene, model, st)
+    every = max(1, (max(1, int(st.duration / st.dt)) // 120))
+
+    def on_frame(sim):                   # a first pass for the mechanism figure's camera
+        sim.refresh()
+        renderer.collect(sim.get_state(), sim.derived(), sim.t)
+
+    out = run(make_simulation(model, st), st, probes=scene.probes, history_every=scene.history_every,
+              frame_every=every, on_frame=on_frame)
     e2e = event_to_event(model)
     probe = node_probes[0]
     # history columns: time, then two per node probe (x, y) and one per rod probe
@@ -65,11 +73,28 @@ def cmd_lesson(args):
     png = os.path.join(args.output, "load_displacement.png")
     fig.savefig(png, dpi=100)
     plt.close(fig)
+    mech = os.path.join(args.output, "mechanism.png")
+    mechanism_figure(renderer, out, mech)
     summary = {"scene": scene.name, "status": out.status, "message": out.message,
                "exact": {"order": e2e["order"], "loads_N": Pe[1:], "collapse_N":
                          e2e["collapse_lambda"] * float(np.hypot(*F[k_main])) if np.isfinite(e2e["collapse_lambda"]) else None}}
     with open(os.path.join(args.output, "lesson.json"), "w") as fh:
         json.dump(summary, fh, indent=1)
     print(f"fpm lesson: exact yield order {e2e['order']} at "
-          + ", ".join(f"{p / 1e3:.1f} kN" for p in Pe[1:]) + f"; dynamic run: {out.status} → {png}", file=sys.stderr)
+          + ", ".join(f"{p / 1e3:.1f} kN" for p in Pe[1:]) + f"; dynamic run: {out.status} → {png}, {mech}", file=sys.stderr)
     return 0
+
+
+def figure_renderer(scene, model, st, size=(800, 500)):
+    """The renderer of the lesson's mechanism figure: the scene's view, the one colour scale."""
+    from tools.render_cmd import FrameRenderer, make_view
+    return FrameRenderer(model, make_view(scene, model, None, size), st.effects, "software")
+
+
+def mechanism_figure(renderer, out, path):
+    """The last state of the run (the mechanism, or the final yielded state), with the camera and
+    display scale fitted over the whole run, so the collapse stays in the frame."""
+    renderer.collect(out.state, out.derived, out.time)
+    renderer.fit_to_frames()
+    renderer.view.title = f"{renderer.view.title or renderer.model.name}: {out.status} at t = {out.time:.3g} s"
+    renderer.image(out.state, out.derived, out.time).save(path)
