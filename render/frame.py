@@ -201,6 +201,7 @@ class View:
     velocities: bool = True          # velocity arrows on moving discs
     selected_rods: tuple = ()        # rod indices whose labels are always tried first
     scale_note: str = ""             # e.g. "reduced from ×100 to keep the collapse in the frame"
+    note: str = ""                   # one more legend line (e.g. velocities before and after a collision)
 
 
 def view_bounds(model, extra=()):
@@ -320,7 +321,7 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         # round-off reactions (a self-equilibrated load) are not drawn
         scale = max(mag.max(), model.load_scale(t) if model.n_loads else 0.0, 1e-300)
         _arrows(fr, P, R, np.flatnonzero(mag > 1e-3 * scale), REACTION, view, segs, tri, fr.layout.drawing)
-    if view.velocities and model.n_particles and (model.radius > 0).any():
+    if view.velocities and model.n_particles and 0 < (model.radius > 0).sum() <= VELOCITY_MAX_DISCS:
         _velocity_arrows(fr, model, state, P, camera)
     fr.subtitle = f"t = {t:.3f} s"
     parts = []
@@ -331,11 +332,14 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         parts.append("black arrows velocities")
     if view.scale != 1.0:
         parts.append(f"displacements × {view.scale:g}" + (f" ({view.scale_note})" if view.scale_note else ""))
+    if view.note:
+        parts.insert(0, view.note)
     fr.legend = "; ".join(parts)
     return fr
 
 
 VELOCITY = (40, 40, 40)
+VELOCITY_MAX_DISCS = 30     # above: no velocity arrows (a gas of discs would be a hedgehog)
 
 
 def _label_requests(fr, model, P, F, yl, view):
@@ -428,10 +432,10 @@ def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0, rect=None):
 def _velocity_arrows(fr, model, state, P, camera):
     v = state.v
     sp = np.hypot(v[:, 0], v[:, 1])
-    moving = np.flatnonzero((sp > 1e-6 * max(sp.max(), 1e-300)) & (model.radius > 0) & (sp > 0))
+    vref = float(max(sp.max(), np.hypot(*model.v0.T).max()))
+    moving = np.flatnonzero((sp > 0.02 * vref) & (model.radius > 0))
     if not len(moving):
         return
-    vref = float(max(sp.max(), np.hypot(*model.v0.T).max()))
     for i in moving:
         d = np.array([v[i, 0], -v[i, 1]]) / sp[i]
         r_px = model.radius[i] * camera.scale

@@ -78,8 +78,7 @@ def place(fr, measure, text_px):
     if fr.arrays is not None and len(fr.arrays["dots_c"]):
         g.add_squares(fr.arrays["dots_c"], float(np.max(fr.arrays["dots_r"])) + 1)
     for c, r, _ in fr.discs:
-        if r < 40:
-            g.add((c[0] - r, c[1] - r, c[0] + r, c[1] + r))
+        g.add((c[0] - r, c[1] - r, c[0] + r, c[1] + r))
     for pts, wheels in fr.supports:
         P = np.asarray(pts, float)
         g.add((*P.min(axis=0), *P.max(axis=0)))

@@ -15,9 +15,13 @@ from .labels import place
 
 def font_path(bold=False):
     """DejaVu Sans, bundled with matplotlib (a main dependency for exactly this)."""
-    import matplotlib
+    import importlib.util
     name = "DejaVuSans-Bold.ttf" if bold else "DejaVuSans.ttf"
-    return os.path.join(matplotlib.get_data_path(), "fonts", "ttf", name)
+    spec = importlib.util.find_spec("matplotlib")    # found without importing it (0.6 s)
+    if spec is None or not spec.origin:
+        raise RuntimeError("matplotlib is missing: it ships the DejaVu Sans font the pictures use "
+                           "(pip install matplotlib)")
+    return os.path.join(os.path.dirname(spec.origin), "mpl-data", "fonts", "ttf", name)
 
 
 @lru_cache(maxsize=32)

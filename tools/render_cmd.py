@@ -107,6 +107,12 @@ class FrameRenderer:
             self.view.scale_note = f"reduced from × {self.view.scale:g} to keep the motion in the frame"
             self.view.scale = s
         self.camera = camera_for(m, self.view, [m.x0 + s * u for u in U])
+        discs = np.flatnonzero(m.radius > 0)
+        if 0 < len(discs) <= 6 and "collisions" in self.effects:     # before and after, in words
+            def speeds(st):
+                return ", ".join(f"{m.particle_ids[i]} {np.hypot(*st.v[i]):.3g}" for i in discs)
+            self.view.note = (f"speeds [m/s] before: {speeds(self.frames[0][0])}; "
+                              f"after: {speeds(self.frames[-1][0])}")
         seen = max((float(np.abs(d["rod_force"]).max()) for _, d, _ in self.frames if len(d["rod_force"])),
                    default=0.0)
         self.fmax = colour_scale_for(m, seen=seen)
@@ -169,6 +175,10 @@ def cmd_render(args):
     fps = args.fps or int(scene.view.get("fps", 20))
     total = max(1, math.ceil(st.duration / st.dt * (1 - 1e-12)))
     n_frames = args.frames or int(scene.view.get("frames", min(150, max(2, round(st.duration * fps) + 1))))
+    if not args.frames and "frames" not in scene.view and "collisions" in st.effects:
+        # a collision lasts an instant: at least 60 frames over the run (slow motion), so the
+        # approach, the impact and the rebound each span several frames
+        n_frames = max(n_frames, 60)
     every = max(1, math.ceil(total / (n_frames - 1)))
     from tools.backend import init
     init(args.arch)

@@ -1,0 +1,258 @@
+"""Pictures that read right for any valid scene: one colour scale everywhere, labels that never
+overlap, a camera that holds every frame, the Δ glyph in the force-method figure."""
+import glob
+import os
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from engine import statics
+from engine.effects import infer_effects
+from engine.model import build_model
+from engine.scene import load_scene
+from render.frame import NEUTRAL, colour_scale_for
+from tests.conftest import SCENES, load
+from tools.render_cmd import FrameRenderer, make_view
+
+
+def warren_schedule(folder):
+    """A Warren bridge whose deck loads start at zero, pass one after another and vanish."""
+    n, L, h = 6, 3.0, 2.5
+    ps = [f"  - {{id: B{i}, pos: [{i * L}, 0.0]{', support: [x, y]' if i == 0 else ', support: [y]' if i == n else ''}}}"
+          for i in range(n + 1)] + [f"  - {{id: T{i}, pos: [{i * L + L / 2}, {h}]}}" for i in range(n)]
+    rods = []
+    for i in range(n):
+        rods += [f"  - {{id: B{i}B{i + 1}, nodes: [B{i}, B{i + 1}], material: steel}}",
+                 f"  - {{id: B{i}T{i}, nodes: [B{i}, T{i}], material: steel}}",
+                 f"  - {{id: T{i}B{i + 1}, nodes: [T{i}, B{i + 1}], material: steel}}"]
+        if i < n - 1:
+            rods.append(f"  - {{id: T{i}T{i + 1}, nodes: [T{i}, T{i + 1}], material: steel}}")
+    loads = [f"  - {{node: B{i}, force: [0, -40.0e3], schedule: [[0, 0], [{0.5 * i}, 0], [{0.5 * i + 1}, 1], [{0.5 * i + 2}, 0]]}}"
+             for i in range(1, n)]
+    path = os.path.join(folder, "warren.yaml")
+    with open(path, "w") as fh:
+        fh.write("format: fpm-scene/1\nname: Warren bridge, loads passing\n"
+                 "simulation: {dt: auto, integrator: verlet, duration: 6.0}\n"
+                 "materials:\n  steel: {EA: 1.0e9, damping: 5.0e4, mass_per_length: 60.0}\n"
+                 "particles:\n" + "\n".join(ps) + "\nrods:\n" + "\n".join(rods) +
+                 "\nloads:\n" + "\n".join(loads) + "\nview: {scale: 100, force_unit: kN}\n")
+    return path
+
+
+def test_schedule_from_zero_keeps_a_sane_scale(tmp_path):
+    scene = load_scene(warren_schedule(tmp_path))
+    model = build_model(scene)
+    # the independent solver at every schedule corner: the peak |N| over the load history
+    times = sorted(set(model.sched_t.tolist()))
+    peak = max(np.abs(statics.solve(model, F=model.external_force(t))["N"]).max() for t in times)
+    assert peak > 1e4                                  # 40 kN loads: tens of kN in the chords
+    fmax, src = colour_scale_for(model, explain=True)
+    assert src == "linear" and fmax == pytest.approx(peak, rel=1e-6)
+    # at t = 0 every rod carries nothing: its pixels are grey, not saturated red or blue
+    view = make_view(scene, model, size=(800, 500), labels=False)
+    r = FrameRenderer(model, view, infer_effects(model), "software")
+    assert r.fmax == pytest.approx(peak, rel=1e-6)
+    zero = {"rod_force": np.zeros(model.n_rods), "reaction": np.zeros((model.n_particles, 2))}
+    im = r.image(model.state(), zero, 0.0)
+    for k in range(model.n_rods):
+        i, j = model.rod_nodes[k]
+        p = r.camera.px(0.5 * (model.x0[i] + model.x0[j]))
+        got = np.array(im.getpixel((int(round(p[0])), int(round(p[1])))))
+        assert np.abs(got - np.array(NEUTRAL)).max() <= 12, (model.rod_ids[k], got)
+
+
+@pytest.mark.parametrize("name", ["hyperstatic_lesson.yaml", "pratt_bridge.yaml"])
+def test_render_window_lesson_force_method_share_one_scale(name):
+    from engine.commands import Session
+    from engine.runner import settings_for
+    from render.window import ViewerApp
+    from tools.lesson_cmd import figure_renderer
+    scene = load(name)
+    model = build_model(scene)
+    st = settings_for(scene, model)
+    render = FrameRenderer(model, make_view(scene, model, size=(800, 500)), st.effects, "software").fmax
+    window = ViewerApp(Session(model), make_view(scene, model, None, (600, 500)), scene.name, size=(880, 500)).fmax
+    lesson = figure_renderer(scene, model, st).fmax
+    assert render == window == lesson == colour_scale_for(model)
+    if model.has_yield:
+        assert render == pytest.approx(2.15e5)        # the yield force, not the elastic 403 kN
+
+
+def _label_check(fr):
+    """Independent of render/labels.py: no two boxes intersect; no box covers a node marker or
+    an arrow (its shaft sampled every 2 px)."""
+    B = np.array([b[:4] for b in fr.boxes], float).reshape(-1, 4)
+    for k in range(len(B)):
+        o = B[k + 1:]
+        hit = (B[k, 0] < o[:, 2]) & (o[:, 0] < B[k, 2]) & (B[k, 1] < o[:, 3]) & (o[:, 1] < B[k, 3])
+        assert not hit.any(), (fr.boxes[k], [fr.boxes[k + 1 + j] for j in np.flatnonzero(hit)])
+    for c, r in list(fr.nodes) + [(c, r) for c, r, _ in fr.discs]:
+        hit = (B[:, 0] < c[0] + r) & (c[0] - r < B[:, 2]) & (B[:, 1] < c[1] + r) & (c[1] - r < B[:, 3])
+        assert not hit.any(), ("node", c, B[hit])
+    for tail, head, *_ in fr.arrows:
+        L = float(np.hypot(*(head - tail)))
+        for t in np.linspace(0, 1, max(2, int(L / 2))):
+            p = tail + t * (head - tail)
+            inside = (B[:, 0] < p[0]) & (p[0] < B[:, 2]) & (B[:, 1] < p[1]) & (p[1] < B[:, 3])
+            assert not inside.any(), ("arrow", p, B[inside])
+    x0, y0, x1, y1 = fr.layout.drawing
+    assert (B[:, 0] >= x0).all() and (B[:, 2] <= x1).all() and (B[:, 1] >= y0).all() and (B[:, 3] <= y1).all()
+
+
+SHIPPED = sorted(os.path.basename(p) for p in glob.glob(os.path.join(SCENES, "*.yaml")))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_no_two_labels_overlap_on_the_shipped_scenes(name):
+    scene = load(name)
+    model = build_model(scene)
+    try:
+        if not model.n_rods or model.n_particles > 300:
+            raise ValueError("no linear solution drawn")
+        lin = statics.solve(model)
+        x, N, R = model.x0 + lin["u"], lin["N"], lin["reaction"]
+    except (statics.Mechanism, ValueError):
+        x, N, R = model.x0, np.zeros(model.n_rods), np.zeros((model.n_particles, 2))
+    view = make_view(scene, model, size=(800, 500))
+    r = FrameRenderer(model, view, infer_effects(model), "software")
+    st = model.state()
+    st.x = x
+    r.image(st, {"rod_force": N, "reaction": R}, 100.0)
+    fr = r.last_frame
+    if model.n_rods and view.labels:
+        assert fr.labels, "no rod label shown"
+    _label_check(fr)
+
+
+def test_no_two_labels_overlap_on_a_dense_random_truss(tmp_path):
+    rng = np.random.default_rng(3)
+    n = 160
+    pts = rng.uniform([0, 0], [12, 7], (n, 2))
+    d = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
+    np.fill_diagonal(d, np.inf)
+    pairs = {tuple(sorted((i, int(j)))) for i in range(n) for j in np.argsort(d[i])[:4]}
+    lines = ["format: fpm-scene/1", "name: random truss", "materials:", "  m: {EA: 1.0e7, mass_per_length: 1.0}",
+             "particles:"]
+    lines += [f"  - {{id: N{i}, pos: [{p[0]:.4f}, {p[1]:.4f}]{', support: [x, y]' if p[1] < 0.8 else ''}}}"
+              for i, p in enumerate(pts)]
+    lines += ["rods:"] + [f"  - {{id: R{k}, nodes: [N{i}, N{j}], material: m}}" for k, (i, j) in enumerate(sorted(pairs))]
+    lines += ["loads:"] + [f"  - {{node: N{i}, force: [{rng.normal() * 1e3:.1f}, {-abs(rng.normal()) * 1e3:.1f}]}}"
+                           for i in rng.choice(n, 12, replace=False)]
+    path = tmp_path / "rand.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    scene = load_scene(str(path))
+    model = build_model(scene)
+    for size in ((800, 500), (1280, 720)):
+        view = make_view(scene, model, size=size)
+        view.node_ids = True
+        r = FrameRenderer(model, view, infer_effects(model), "software")
+        st = model.state()
+        F = rng.normal(0, 1e3, model.n_rods)
+        R = np.where(model.support, rng.normal(0, 1e3, (model.n_particles, 2)), 0.0)
+        r.image(st, {"rod_force": F, "reaction": R}, 0.0)
+        fr = r.last_frame
+        assert len(fr.boxes) > 20
+        _label_check(fr)
+
+
+def test_camera_holds_every_node_of_every_frame_and_states_its_policy(tmp_path):
+    """A rod pendulum swinging through a large angle, drawn at the scene's × 50: the display
+    scale is lowered (and said so) and every frame's every node lies in the drawing."""
+    from engine.runner import make_simulation, run, settings_for
+    path = tmp_path / "pendulum.yaml"
+    path.write_text("""format: fpm-scene/1
+name: pendulum
+simulation: {dt: auto, duration: 1.2}
+gravity: [0, -9.81]
+materials:
+  m: {EA: 1.0e6, mass_per_length: 0.1}
+particles:
+  - {id: A, pos: [0, 0], support: [x, y]}
+  - {id: B, pos: [1.0, 0], mass: 1.0}
+rods:
+  - {id: AB, nodes: [A, B], material: m}
+view: {scale: 50}
+""")
+    scene = load_scene(str(path))
+    model = build_model(scene)
+    st = settings_for(scene, model)
+    r = FrameRenderer(model, make_view(scene, model, size=(640, 400)), st.effects, "software")
+    sim = make_simulation(model, st)
+
+    def on_frame(s):
+        s.refresh()
+        r.collect(s.get_state(), s.derived(), s.t)
+
+    run(sim, st, frame_every=200, on_frame=on_frame)
+    images = list(r.images())
+    assert len(images) >= 5
+    assert r.view.scale < 50 and "reduced" in r.view.scale_note
+    x0, y0, x1, y1 = r.last_frame.layout.drawing
+    for state, _, _ in r.frames:
+        P = r.camera.px(model.x0 + r.view.scale * (state.x - model.x0))
+        assert (P[:, 0] >= x0).all() and (P[:, 0] <= x1).all() and (P[:, 1] >= y0).all() and (P[:, 1] <= y1).all()
+    swing = max(np.abs(s.x[1, 1]) for s, _, _ in r.frames)
+    assert swing > 0.5                                 # it really swung far
+
+
+def test_force_method_png_has_the_delta_glyph(tmp_path):
+    from PIL import ImageDraw
+    from render.overlay import font
+    from tools.force_method_cmd import three_panels
+    path = tmp_path / "three_bar.yaml"      # one redundant, three rods: the stages settle fast
+    path.write_text("""format: fpm-scene/1
+name: three-bar
+materials:
+  s: {EA: 1.0e7, damping: 2.0e3, mass_per_length: 1.0}
+particles:
+  - {id: A, pos: [0, 0], support: [x, y]}
+  - {id: B, pos: [1, 0], support: [x, y]}
+  - {id: C, pos: [2, 0], support: [x, y]}
+  - {id: D, pos: [1, -1]}
+rods:
+  - {id: AD, nodes: [A, D], material: s}
+  - {id: BD, nodes: [B, D], material: s}
+  - {id: CD, nodes: [C, D], material: s}
+loads:
+  - {node: D, force: [2.0e3, -5.0e3]}
+view: {scale: 100}
+""")
+    scene = load_scene(str(path))
+    model = build_model(scene)
+    res = _linear_force_method(model, "BD")
+    png = tmp_path / "fm.png"
+    where = three_panels(scene, model, res, str(png))
+    im = Image.open(png).convert("L")
+    f = font(where["font_px"])
+    # the font really has Δ: its bitmap is not the missing-glyph box
+    assert np.asarray(f.getmask("Δ")).tolist() != np.asarray(f.getmask("\u0378")).tolist()
+    # the figure holds exactly the pixels of "Δ0" drawn alone with that font at that place
+    ref = Image.new("L", im.size, 255)
+    ImageDraw.Draw(ref).text(where["xy"], "Δ0", fill=20, font=f)
+    box = ImageDraw.Draw(ref).textbbox(where["xy"], "Δ", font=f)
+    a = np.asarray(im.crop(box), float)
+    b = np.asarray(ref.crop(box), float)
+    assert b.std() > 20 and np.abs(a - b).max() <= 2
+    box_glyph = Image.new("L", im.size, 255)
+    ImageDraw.Draw(box_glyph).text(where["xy"], "\u0378", fill=20, font=f)
+    assert np.abs(a - np.asarray(box_glyph.crop(box), float)).max() > 60
+
+
+def _linear_force_method(model, rod):
+    """The force method's result, its stages from the direct-stiffness solver (the figure test
+    needs the numbers, not the dynamic relaxation that `engine.force_method` runs)."""
+    from engine.force_method import _loads, _unit_action
+    w = model.rod_ids.index(rod)
+    base = np.array([r for r in range(model.n_rods) if r != w])
+    F = _loads(model)
+    sol = [statics.solve(model, F=F), statics.solve(model, F=F, rods=base),
+           statics.solve(model, F=_unit_action(model, "rod", w), rods=base)]
+    i, j = model.rod_nodes[w]
+    e = (model.x0[j] - model.x0[i]) / np.hypot(*(model.x0[j] - model.x0[i]))
+    delta = [float(e @ (s["u"][j] - s["u"][i])) for s in sol]
+    X = (delta[0] - delta[1]) / delta[2]
+    stages = [{"x": model.x0 + s["u"], "N": s["N"], "R": s["reaction"]} for s in sol]
+    return {"X": X, "X_exact": float(sol[0]["N"][w]), "relative_error": 0.0, "superposition_residual": 0.0,
+            "delta": {str(k): d for k, d in enumerate(delta)}, "_stages": tuple(stages), "_kind": "rod",
+            "_which": w, "_base_rods": base, "_base_support": model.support}
