@@ -19,6 +19,8 @@ def add_parser(sub):
                    help="software: Pillow; raster: a Taichi raster kernel (large scenes); ggui: Vulkan "
                         "offscreen canvas; auto: software up to 5,000 rods, raster above")
     r.add_argument("--no-labels", action="store_true", help="leave the rod force labels out")
+    r.add_argument("--node-ids", choices=("auto", "on", "off"), default="auto",
+                   help="draw the particle ids (auto: when the scene names its nodes and has at most 40)")
     r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
     r.set_defaults(func=cmd_render)
 
@@ -169,7 +171,11 @@ def cmd_render(args):
     from engine.runner import make_simulation, run, settings_for
     model = build_model(scene)
     st = settings_for(scene, model, duration=args.duration)
-    st.stop_equilibrium = False      # an animation shows the whole duration
+    # an animation shows the whole duration, except that a scene with `stop: equilibrium` stops
+    # once at rest (then holds its last frame for half a second) unless --frames/--duration say otherwise
+    stop_at_rest = st.stop_equilibrium and args.frames is None and args.duration is None \
+        and "frames" not in scene.view
+    st.stop_equilibrium = stop_at_rest
     for w in st.warnings:
         print(f"fpm: warning: {w}", file=sys.stderr)
     fps = args.fps or int(scene.view.get("fps", 20))
@@ -184,6 +190,7 @@ def cmd_render(args):
     init(args.arch)
     from render.writer import GifWriter, PngWriter
     view = make_view(scene, model, args.scale, size, labels=not args.no_labels)
+    view.node_ids = {"auto": None, "on": True, "off": False}[args.node_ids]
     renderer = FrameRenderer(model, view, st.effects, args.backend)
     writers = []
     if args.output:
@@ -205,10 +212,18 @@ def cmd_render(args):
 
     out = run(sim, st, frame_every=every, on_frame=on_frame,
               progress=progress_printer(f"fpm render {os.path.basename(args.scene)}"))
+    last = None
     if buffered:      # the first pass is in memory: camera and scale fit every frame
+        if renderer.frames and out.time > renderer.frames[-1][2] and out.status != "diverged":
+            renderer.collect(out.state, out.derived, out.time)       # the state it stopped in
         for im in renderer.images():
             for w in writers:
                 w.add(im)
+            last = im
+    if stop_at_rest and out.status == "equilibrium" and last is not None:
+        for _ in range(max(1, fps // 2)):
+            for w in writers:
+                w.add(last)
     for w in writers:
         w.close()
     n = len(writers[0].frames) if args.output else writers[0].count
