@@ -184,6 +184,7 @@ class Frame:
     colourbar: tuple | None = None                # (fmax [N], unit)
     arrays: dict | None = None                    # vector=True: rods/nodes/ghost as NumPy arrays
     layout: Layout | None = None
+    notes: list = field(default_factory=list)     # what the frame leaves out, said in the legend
     n_rods: int = 0                               # rods in the model (for the "labels on k of n" note)
 
 
@@ -334,11 +335,14 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         parts.append(f"displacements × {view.scale:g}" + (f" ({view.scale_note})" if view.scale_note else ""))
     if view.note:
         parts.insert(0, view.note)
+    parts[:0] = fr.notes
     fr.legend = "; ".join(parts)
     return fr
 
 
 VELOCITY = (40, 40, 40)
+ARROWS_MAX = 12     # more reactions than this: only the largest are drawn
+VALUES_MAX = 6      # more arrows of a kind than ARROWS_MAX: values on the largest few only
 VELOCITY_MAX_DISCS = 30     # above: no velocity arrows (a gas of discs would be a hedgehog)
 
 
@@ -415,6 +419,13 @@ def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0, rect=None):
     if not len(idx):
         return
     mag = np.hypot(*F[idx].T)
+    order = np.argsort(-mag, kind="stable")
+    if rgb == REACTION and len(idx) > ARROWS_MAX:        # a long row of supports: the largest only
+        fr.notes.append(f"reactions: the {ARROWS_MAX} largest of {len(idx)}")
+        keep = np.sort(order[:ARROWS_MAX])
+        idx, mag = idx[keep], mag[keep]
+        order = np.argsort(-mag, kind="stable")
+    valued = set(order[:VALUES_MAX].tolist()) if len(idx) > ARROWS_MAX else set(range(len(idx)))
     big = mag.max()
     unit = view.force_unit
     for k, i in enumerate(idx):
@@ -426,7 +437,7 @@ def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0, rect=None):
         cands = [pull, push] if rgb != REACTION else [push, pull]
         best = min(cands, key=lambda c: _crossings(c[0], c[1], segs, not c[2], rect))
         val = mag[k] / UNITS[unit]
-        fr.arrows.append((best[0], best[1], rgb, f"{val:.3g} {unit}", best[2]))
+        fr.arrows.append((best[0], best[1], rgb, f"{val:.3g} {unit}" if k in valued else "", best[2]))
 
 
 def _velocity_arrows(fr, model, state, P, camera):

@@ -90,6 +90,9 @@ def place(fr, measure, text_px):
     # arrow values: beyond the free end, else beside it
     arrow_spots = []
     for tail, head, rgb, txt, at_head in fr.arrows:
+        if not txt:
+            arrow_spots.append(None)
+            continue
         w, h = measure(txt, True)
         u = (head - tail) / max(float(np.hypot(*(head - tail))), 1e-9)
         end, sgn = (head, 1.0) if at_head else (tail, -1.0)
