@@ -113,7 +113,7 @@ def place(fr, measure, text_px):
         if len(dirs):
             R = np.asarray(dirs)
             D.sort(key=lambda u: float((R @ u).max()))
-        cands = [c + u * min((r + 3 + 0.5 * (w if k == 0 else h)) / abs(u[k]) for k in (0, 1) if abs(u[k]) > 0.1)
+        cands = [c + u * min((r + 6 + 0.5 * (w if k == 0 else h)) / abs(u[k]) for k in (0, 1) if abs(u[k]) > 0.1)
                  for u in D]
         node_spots.append(_first_free(g, cands, w, h, 1.0, rect, fr.boxes, "node"))
     # rod labels, most important first, up to the density cap

@@ -68,6 +68,12 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     label = model.rod_ids[which] if kind == "rod" else f"{model.particle_ids[which[0]]}.{'xy'[which[1]]}"
     fmax = colour_scale_for(model)
     lay = Layout.of(panel[0], panel[1], colourbar=False, legend_lines=2)
+    # the scene's display scale, lowered (and said so) where the base structure's larger
+    # displacements would swamp the drawing (frame.collapse_scale's policy, at 0.4 × the size)
+    from render.frame import collapse_scale
+    sc = collapse_scale(model, view.scale, [s["x"] - model.x0 for s in st], limit=0.4)
+    note = f" (reduced from × {view.scale:g}: the base structure moves far more)" if sc != view.scale else ""
+    view.scale = sc
     drawn = [model.x0 + view.scale * (s["x"] - model.x0) for s in st]
     cam = fit_camera(model, view, drawn, layout=lay)
     bar_w = 110
@@ -102,7 +108,7 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     line1 = (f"{check}:  {d0:.4g} m = {d1:.4g} m + X × ({d2:.4g} m/N)   →   X = {X / 1e3:.5g} kN"
              f"   (direct stiffness {res['X_exact'] / 1e3:.5g} kN, error {res['relative_error']:.1e})")
     line2 = (f"superposition N0 = N1 + X·N2: residual {res['superposition_residual']:.1e};  red = tension, "
-             f"blue = compression;  displacements × {view.scale:g};  redundant {label}")
+             f"blue = compression;  displacements × {view.scale:g}{note};  redundant {label}")
     xy = (14, panel[1] + 14)
     d.text(xy, line1, fill=(20, 20, 20), font=f)
     d.text((14, panel[1] + 14 + int(fpx * 1.7)), line2, fill=(60, 60, 60), font=font(15))
