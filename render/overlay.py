@@ -38,24 +38,20 @@ def draw_overlay(im, fr):
     small, tiny, big = font(s), font(max(9, int(s * 0.9)), True), font(int(s * 1.35))
     for tail, head, rgb, txt, at_head in fr.arrows:
         _arrow(d, tail, head, rgb, width=max(2, s // 5))
-    cache = {}
+    tiny_px = max(9, int(s * 0.9))
 
     def measure(txt, is_small):
-        key = (txt, is_small)
-        if key not in cache:
-            b = d.textbbox((0, 0), txt, font=small if is_small else tiny)
-            cache[key] = (b[2] - b[0], b[3] - b[1])
-        return cache[key]
+        return _measure(txt, s if is_small else tiny_px, not is_small)
 
     arrow_spots, node_spots, shown = place(fr, measure, s)
     for (tail, head, rgb, txt, _), c in zip(fr.arrows, arrow_spots):
         if c is not None:
-            _text(d, c, txt, small, rgb)
+            _paste(im, c, _sprite(txt, s, False, tuple(rgb), False))
     for (_, txt, _, _), c in zip(fr.node_labels, node_spots):
         if c is not None:
-            _text(d, c, txt, tiny, (60, 60, 60))
+            _paste(im, c, _sprite(txt, tiny_px, True, (60, 60, 60), False))
     for c, txt in shown:
-        _boxed(d, c, txt, small)
+        _paste(im, c, _sprite(txt, s, False, (10, 10, 10), True))
     x0, y0, x1, y1 = lay.title
     if fr.title:
         tw = d.textlength(fr.title, font=big)
@@ -78,6 +74,36 @@ def draw_overlay(im, fr):
         bar, pos = _colourbar_image(fr.colourbar[0], fr.colourbar[1], lay.colourbar, s)
         im.paste(bar, pos, bar)
     return im
+
+
+@lru_cache(maxsize=8192)
+def _measure(txt, size, bold):
+    b = font(size, bold).getbbox(txt)
+    return (b[2] - b[0], b[3] - b[1])
+
+
+@lru_cache(maxsize=8192)
+def _sprite(txt, size, bold, rgb, boxed):
+    """A text (boxed: on a white rounded box) drawn once into a small RGBA image and pasted
+    wherever it is placed: labels repeat from frame to frame, and a paste is ~20× cheaper than
+    drawing TrueType text."""
+    from PIL import Image
+    f = font(size, bold)
+    b = f.getbbox(txt)
+    w, h = b[2] - b[0], b[3] - b[1]
+    m = 3 if boxed else 0
+    im = Image.new("RGBA", (w + 2 * m, h + 2 * m), (255, 255, 255, 0))
+    d = ImageDraw.Draw(im)
+    if boxed:
+        d.rounded_rectangle([0, 0, w + 2 * m - 1, h + 2 * m - 1], radius=3, fill=(255, 255, 255, 255),
+                            outline=(120, 120, 120, 255))
+    d.text((m - b[0], m - b[1]), txt, fill=rgb + (255,), font=f)
+    return im
+
+
+def _paste(im, c, sprite):
+    w, h = sprite.size
+    im.paste(sprite, (int(round(c[0] - w / 2)), int(round(c[1] - h / 2))), sprite)
 
 
 def _legend(d, text, lay, f):

@@ -16,7 +16,10 @@ def draw_geometry(fr, image=None):
     for p0, p1, rgb, w, halo in fr.rods:
         d.line([tuple(p0), tuple(p1)], fill=rgb, width=w)
     for pts, wheels in fr.supports:
-        d.polygon([tuple(p) for p in pts], fill=(255, 255, 255), outline=NODE, width=2)
+        # fill, then the outline as a closed line (polygon(width=2) builds a frame-sized mask each call)
+        q = [tuple(p) for p in pts]
+        d.polygon(q, fill=(255, 255, 255))
+        d.line(q + [q[0]], fill=NODE, width=2, joint="curve")
         for c, r in wheels:
             d.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], outline=NODE, width=2)
     for c, r, rgb in fr.discs:
