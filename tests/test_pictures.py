@@ -256,3 +256,23 @@ def _linear_force_method(model, rod):
     return {"X": X, "X_exact": float(sol[0]["N"][w]), "relative_error": 0.0, "superposition_residual": 0.0,
             "delta": {str(k): d for k, d in enumerate(delta)}, "_stages": tuple(stages), "_kind": "rod",
             "_which": w, "_base_rods": base, "_base_support": model.support}
+
+
+def test_collision_frames_follow_the_event_with_velocities(tmp_path):
+    from tools import cli
+    from tests.conftest import scene_path
+    frames = tmp_path / "f"
+    assert cli.main(["render", scene_path("collision_iii.yaml"), "--frames-dir", str(frames), "--size", "400x250"]) == 0
+    import math
+    from engine.runner import settings_for
+    scene = load("collision_iii.yaml")
+    model = build_model(scene)
+    st = settings_for(scene, model)
+    steps = math.ceil(st.duration / st.dt * (1 - 1e-12))
+    # 0.2 s in slow motion: 60 frames, or every step where the run has fewer (it had 5 frames)
+    assert len(os.listdir(frames)) >= min(60, steps + 1) and len(os.listdir(frames)) > 40
+    r = FrameRenderer(model, make_view(scene, model, size=(400, 250)), ("collisions",), "software")
+    st = model.state()
+    r.image(st, {"rod_force": np.zeros(0), "reaction": np.zeros((2, 2))}, 0.0)
+    arrows = [a for a in r.last_frame.arrows if a[3].endswith("m/s")]
+    assert len(arrows) == 1 and arrows[0][3] == "5 m/s"   # P1 at 5 m/s, P2 at rest: no arrow

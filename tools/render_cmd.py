@@ -186,6 +186,8 @@ def cmd_render(args):
         # approach, the impact and the rebound each span several frames
         n_frames = max(n_frames, 60)
     every = max(1, math.ceil(total / (n_frames - 1)))
+    if not args.frames and "frames" not in scene.view and "collisions" in st.effects:
+        every = max(1, total // (n_frames - 1))      # at least n_frames, as far as the steps allow
     from tools.backend import init
     init(args.arch)
     from render.writer import GifWriter, PngWriter
