@@ -353,7 +353,10 @@ def _label_requests(fr, model, P, F, yl, view):
     if view.selected_rods:
         sel = np.asarray(view.selected_rods, int)
         pr[sel[(sel >= 0) & (sel < len(pr))]] += 4.0
-    order = np.argsort(-pr, kind="stable")
+    # ties (e.g. all zero at t = 0) broken by a fixed scramble of the index, so equal rods are
+    # picked across the whole structure rather than along the first row
+    scramble = (np.arange(len(pr), dtype=np.uint64) * np.uint64(2654435761)) % np.uint64(2 ** 32)
+    order = np.lexsort((scramble, -np.round(pr, 6)))
     cap = max_labels(fr.layout)
     a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
     for r in order[: 3 * cap]:           # a few spares for labels that find no free spot

@@ -84,17 +84,36 @@ class FrameRenderer:
 
     def can_buffer(self, n_frames):
         """Whether n_frames of this model fit the first-pass memory bound."""
-        per = 8 * (6 * self.model.n_particles + 2 * self.model.n_rods)
+        per = self._itemsize() * (6 * self.model.n_particles + 2 * self.model.n_rods)
         return n_frames * per <= BUFFER_MAX_BYTES
+
+    def _itemsize(self):
+        """Large models keep their frames in float32 (ample for drawing: a pixel is ~1e-3 of the frame)."""
+        return 4 if self.model.n_rods + self.model.n_particles > 20000 else 8
 
     def collect(self, state, derived, t):
         """Keep one frame of the first pass (positions, velocities, plastic strains, forces)."""
         import numpy as np
         from engine.model import State
-        st = State(state.x.copy(), state.v.copy(), state.eps_p.copy(), t)
-        d = {"rod_force": np.array(derived["rod_force"], copy=True),
-             "reaction": np.array(derived["reaction"], copy=True)}
+        if self._itemsize() == 4:    # float32 displacements (not positions: small motions survive)
+            dt = np.float32
+            st = State((state.x - self.model.x0).astype(dt), state.v.astype(dt), state.eps_p.astype(dt), t)
+        else:
+            dt = np.float64
+            st = State(state.x.copy(), state.v.copy(), state.eps_p.copy(), t)
+        d = {"rod_force": np.asarray(derived["rod_force"]).astype(dt),
+             "reaction": np.asarray(derived["reaction"]).astype(dt)}
         self.frames.append((st, d, t))
+
+    def _frames(self):
+        """The collected frames as (State with float64 positions, derived, t)."""
+        import numpy as np
+        from engine.model import State
+        for st, d, t in self.frames:
+            if st.x.dtype == np.float32:
+                st = State(self.model.x0 + st.x, st.v.astype(float), st.eps_p.astype(float), t)
+                d = {k: np.asarray(v, float) for k, v in d.items()}
+            yield st, d, t
 
     def fit_to_frames(self):
         """Camera, display scale and colour scale from the collected frames."""
@@ -103,7 +122,7 @@ class FrameRenderer:
         m = self.model
         if not self.frames:
             return
-        U = np.array([st.x - m.x0 for st, _, _ in self.frames])
+        U = np.array([st.x - m.x0 for st, _, _ in self._frames()])
         s = collapse_scale(m, self.view.scale, U)
         if s != self.view.scale:
             self.view.scale_note = f"reduced from × {self.view.scale:g} to keep the motion in the frame"
@@ -113,16 +132,16 @@ class FrameRenderer:
         if 0 < len(discs) <= 6 and "collisions" in self.effects:     # before and after, in words
             def speeds(st):
                 return ", ".join(f"{m.particle_ids[i]} {np.hypot(*st.v[i]):.3g}" for i in discs)
-            self.view.note = (f"speeds [m/s] before: {speeds(self.frames[0][0])}; "
-                              f"after: {speeds(self.frames[-1][0])}")
-        seen = max((float(np.abs(d["rod_force"]).max()) for _, d, _ in self.frames if len(d["rod_force"])),
+            self.view.note = (f"speeds [m/s] before: {speeds(next(self._frames())[0])}; "
+                              f"after: {speeds(list(self._frames())[-1][0])}")
+        seen = max((float(np.abs(d["rod_force"]).max()) for _, d, _ in self._frames() if len(d["rod_force"])),
                    default=0.0)
         self.fmax = colour_scale_for(m, seen=seen)
 
     def images(self):
         """The collected frames, drawn with the fitted camera and scale."""
         self.fit_to_frames()
-        for st, d, t in self.frames:
+        for st, d, t in self._frames():
             yield self.image(st, d, t)
 
     def image(self, state, derived, t):
