@@ -276,3 +276,22 @@ def test_collision_frames_follow_the_event_with_velocities(tmp_path):
     r.image(st, {"rod_force": np.zeros(0), "reaction": np.zeros((2, 2))}, 0.0)
     arrows = [a for a in r.last_frame.arrows if a[3].endswith("m/s")]
     assert len(arrows) == 1 and arrows[0][3] == "5 m/s"   # P1 at 5 m/s, P2 at rest: no arrow
+
+
+def test_linear_envelope_matches_the_direct_stiffness_solver(tmp_path):
+    """The envelope behind the colour scale and the camera: conjugate gradients above 60
+    particles, a Cholesky below; both against engine/statics.py (dense, eigenvalue-checked)."""
+    from render import scale
+    from tools.bench import lattice_model
+    _, model, _ = lattice_model(10, 8, str(tmp_path))          # 99 particles: the CG path
+    assert model.n_particles > scale.DENSE_MAX_PARTICLES
+    env = scale.linear_envelope(model)
+    ref = statics.solve(model)
+    assert np.abs(env["N"][-1] - ref["N"]).max() <= 1e-6 * np.abs(ref["N"]).max()
+    assert np.abs(env["u"][-1] - ref["u"]).max() <= 1e-6 * np.abs(ref["u"]).max()
+    # a mechanism has no linear solution: the colour scale falls back to what is seen
+    loose = model.with_changes(support=np.zeros_like(model.support))
+    assert scale.linear_envelope(loose) is None
+    assert colour_scale_for(loose.with_changes(yield_tension=np.full(model.n_rods, np.inf),
+                                               yield_compression=np.full(model.n_rods, np.inf)),
+                            seen=5.0e4, explain=True) == (5.0e4, "seen")
