@@ -440,7 +440,7 @@ def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0, rect=None):
         cands = [pull, push] if rgb != REACTION else [push, pull]
         placed = (np.array([a[0] for a in fr.arrows]), np.array([a[1] for a in fr.arrows])) if fr.arrows else None
         best = min(cands, key=lambda c: _crossings(c[0], c[1], segs, not c[2], rect)
-                   + 3.0 * _crossings(c[0], c[1], placed, not c[2]))       # nor on another arrow
+                   + 0.5 * _crossings(c[0], c[1], placed, not c[2]))       # nor, less, on another arrow
         val = mag[k] / UNITS[unit]
         fr.arrows.append((best[0], best[1], rgb, f"{val:.3g} {unit}" if k in valued else "", best[2]))
 

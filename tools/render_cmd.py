@@ -129,7 +129,7 @@ class FrameRenderer:
             self.view.scale = s
         self.camera = camera_for(m, self.view, [m.x0 + s * u for u in U])
         discs = np.flatnonzero(m.radius > 0)
-        if 0 < len(discs) <= 6 and "collisions" in self.effects:     # before and after, in words
+        if 0 < len(discs) <= 6 and not m.n_rods and "collisions" in self.effects:   # before and after, in words
             def speeds(st):
                 return ", ".join(f"{m.particle_ids[i]} {np.hypot(*st.v[i]):.3g}" for i in discs)
             self.view.note = (f"speeds [m/s] before: {speeds(next(self._frames())[0])}; "
