@@ -19,6 +19,8 @@ def add_parser(sub):
                    help="software: Pillow; raster: a Taichi raster kernel (large scenes); ggui: Vulkan "
                         "offscreen canvas; auto: software up to 5,000 rods, raster above")
     r.add_argument("--no-labels", action="store_true", help="leave the rod force labels out")
+    r.add_argument("--node-ids", choices=("auto", "on", "off"), default="auto",
+                   help="draw the particle ids (auto: when the scene names its nodes and has at most 40)")
     r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
     r.set_defaults(func=cmd_render)
 
@@ -33,36 +35,41 @@ def make_view(scene, model, args_scale=None, size=(800, 500), labels=True):
                 width=size[0], height=size[1])
 
 
-def camera_for(model, view):
-    """A fixed camera for the whole animation: the structure, its linear deformed shape at full
-    load (× the display scale, with room to spare), and the walls."""
-    from engine import statics
-    from render.frame import Camera, view_bounds
+def camera_for(model, view, drawn=None):
+    """A fixed camera for the whole animation: the structure, the walls and, when given, every
+    drawn configuration of the run (`drawn`, a first pass); otherwise the linear solution's
+    envelope over the load history (× the display scale, ×1.5 for room). No eigenvalue solve."""
+    from render.frame import fit_camera
+    from render.scale import linear_envelope
     extra = []
-    lin = None
-    try:
-        # the dense direct-stiffness solve is for lecture-size models only
-        if model.n_rods and model.n_particles <= statics.DENSE_MAX:
-            lin = statics.solve(model)
-            extra.append(model.x0 + 1.5 * view.scale * lin["u"])
-    except statics.Mechanism:
-        lin = None
-    lo, hi = view_bounds(model, extra)
-    return Camera.fit(lo, hi, view.width, view.height), lin
+    if drawn is not None:
+        extra = list(drawn)
+    else:
+        env = linear_envelope(model)
+        if env is not None:
+            extra = [model.x0 + 1.5 * view.scale * u for u in env["u"]]
+    return fit_camera(model, view, extra)
 
 
 RASTER_MIN_RODS = 5000
+VECTOR_MIN_RODS = 200     # software backend: above this the frame is drawn from arrays (render/software.py)
+BUFFER_MAX_BYTES = 600e6    # first pass kept in memory up to this; above, the camera uses the envelope
 
 
 class FrameRenderer:
-    """(model, state) → RGB image, with the chosen backend and the Pillow overlay."""
+    """(model, state) → RGB image, with the chosen backend and the Pillow overlay.
+
+    A whole animation: `collect(state, derived, t)` for every frame while running, then
+    `images()` — the camera then fits every frame, the colour scale knows every force (render/
+    scale.py), and a collapse that would leave the frame lowers the display scale (frame.collapse_scale)."""
 
     def __init__(self, model, view, effects, backend="auto"):
-        from render.frame import colour_scale
+        from render.frame import colour_scale_for
         from render import ggui
         self.model, self.view, self.effects = model, view, effects
-        self.camera, lin = camera_for(model, view)
-        self.fmax = colour_scale(model, lin["N"] if lin is not None else None)
+        self.camera = camera_for(model, view)
+        self.fmax = colour_scale_for(model)
+        self.frames = []
         if backend == "auto":      # measured in fpm bench: Pillow wins on small scenes, raster on large
             backend = "raster" if model.n_rods > RASTER_MIN_RODS else "software"
         if backend == "ggui" and not ggui.vulkan_available():
@@ -74,17 +81,84 @@ class FrameRenderer:
         if backend == "raster":
             from render.raster import Raster
             self.raster = Raster(view.width, view.height, max(model.n_rods, model.n_particles, 1))
-            view.labels = False     # 5,000+ labels would be unreadable
+
+    def can_buffer(self, n_frames):
+        """Whether n_frames of this model fit the first-pass memory bound."""
+        per = self._itemsize() * (6 * self.model.n_particles + 2 * self.model.n_rods)
+        return n_frames * per <= BUFFER_MAX_BYTES
+
+    def _itemsize(self):
+        """Large models keep their frames in float32 (ample for drawing: a pixel is ~1e-3 of the frame)."""
+        return 4 if self.model.n_rods + self.model.n_particles > 20000 else 8
+
+    def collect(self, state, derived, t):
+        """Keep one frame of the first pass (positions, velocities, plastic strains, forces)."""
+        import numpy as np
+        from engine.model import State
+        if self._itemsize() == 4:    # float32 displacements (not positions: small motions survive)
+            dt = np.float32
+            st = State((state.x - self.model.x0).astype(dt), state.v.astype(dt), state.eps_p.astype(dt), t)
+        else:
+            dt = np.float64
+            st = State(state.x.copy(), state.v.copy(), state.eps_p.copy(), t)
+        d = {"rod_force": np.asarray(derived["rod_force"]).astype(dt),
+             "reaction": np.asarray(derived["reaction"]).astype(dt)}
+        self.frames.append((st, d, t))
+
+    def _frames(self):
+        """The collected frames as (State with float64 positions, derived, t)."""
+        import numpy as np
+        from engine.model import State
+        for st, d, t in self.frames:
+            if st.x.dtype == np.float32:
+                st = State(self.model.x0 + st.x, st.v.astype(float), st.eps_p.astype(float), t)
+                d = {k: np.asarray(v, float) for k, v in d.items()}
+            yield st, d, t
+
+    def fit_to_frames(self):
+        """Camera, display scale and colour scale from the collected frames."""
+        import numpy as np
+        from render.frame import collapse_scale, colour_scale_for
+        m = self.model
+        if not self.frames:
+            return
+        U = np.array([st.x - m.x0 for st, _, _ in self._frames()])
+        s = collapse_scale(m, self.view.scale, U)
+        if s != self.view.scale:
+            self.view.scale_note = f"reduced from × {self.view.scale:g} to keep the motion in the frame"
+            self.view.scale = s
+        self.camera = camera_for(m, self.view, [m.x0 + s * u for u in U])
+        discs = np.flatnonzero(m.radius > 0)
+        if 0 < len(discs) <= 6 and not m.n_rods and "collisions" in self.effects:   # before and after, in words
+            def speeds(st):
+                return ", ".join(f"{m.particle_ids[i]} {np.hypot(*st.v[i]):.3g}" for i in discs)
+            self.view.note = (f"speeds [m/s] before: {speeds(next(self._frames())[0])}; "
+                              f"after: {speeds(list(self._frames())[-1][0])}")
+        seen = max((float(np.abs(d["rod_force"]).max()) for _, d, _ in self._frames() if len(d["rod_force"])),
+                   default=0.0)
+        self.fmax = colour_scale_for(m, seen=seen)
+
+    def images(self):
+        """The collected frames, drawn with the fitted camera and scale."""
+        self.fit_to_frames()
+        for st, d, t in self._frames():
+            yield self.image(st, d, t)
 
     def image(self, state, derived, t):
         from engine.result import yielded
         from render.frame import build_frame
         from render.overlay import draw_overlay
         from render.software import draw_geometry
+        vector = self.raster is not None or (self.canvas is None and self.model.n_rods > VECTOR_MIN_RODS)
         fr = build_frame(self.model, state, derived, self.view, self.camera, self.fmax, t,
                          effects=self.effects, yielded=yielded(self.model, derived["rod_force"]),
-                         vector=self.raster is not None)
-        if self.raster is not None:
+                         vector=vector)
+        if vector and self.raster is None:      # NumPy rasteriser: no per-rod Python call
+            from render.software import draw_arrays
+            im = draw_arrays(fr)
+            fr.ghost, fr.rods, fr.discs, fr.nodes = [], [], [], []
+            im = draw_geometry(fr, im)           # supports on top (few)
+        elif self.raster is not None:
             im = self.raster.draw(fr)
             from render.software import draw_geometry as _draw
             fr.ghost, fr.rods, fr.discs, fr.nodes = [], [], [], []
@@ -94,6 +168,7 @@ class FrameRenderer:
             im = self.canvas.capture()
         else:
             im = draw_geometry(fr)
+        self.last_frame = fr
         return draw_overlay(im, fr)
 
 
@@ -115,17 +190,28 @@ def cmd_render(args):
     from engine.runner import make_simulation, run, settings_for
     model = build_model(scene)
     st = settings_for(scene, model, duration=args.duration)
-    st.stop_equilibrium = False      # an animation shows the whole duration
+    # an animation shows the whole duration, except that a scene with `stop: equilibrium` stops
+    # once at rest (then holds its last frame for half a second) unless --frames/--duration say otherwise
+    stop_at_rest = st.stop_equilibrium and args.frames is None and args.duration is None \
+        and "frames" not in scene.view
+    st.stop_equilibrium = stop_at_rest
     for w in st.warnings:
         print(f"fpm: warning: {w}", file=sys.stderr)
     fps = args.fps or int(scene.view.get("fps", 20))
     total = max(1, math.ceil(st.duration / st.dt * (1 - 1e-12)))
     n_frames = args.frames or int(scene.view.get("frames", min(150, max(2, round(st.duration * fps) + 1))))
+    if not args.frames and "frames" not in scene.view and "collisions" in st.effects:
+        # a collision lasts an instant: at least 60 frames over the run (slow motion), so the
+        # approach, the impact and the rebound each span several frames
+        n_frames = max(n_frames, 60)
     every = max(1, math.ceil(total / (n_frames - 1)))
+    if not args.frames and "frames" not in scene.view and "collisions" in st.effects:
+        every = max(1, total // (n_frames - 1))      # at least n_frames, as far as the steps allow
     from tools.backend import init
     init(args.arch)
     from render.writer import GifWriter, PngWriter
     view = make_view(scene, model, args.scale, size, labels=not args.no_labels)
+    view.node_ids = {"auto": None, "on": True, "off": False}[args.node_ids]
     renderer = FrameRenderer(model, view, st.effects, args.backend)
     writers = []
     if args.output:
@@ -134,14 +220,31 @@ def cmd_render(args):
         writers.append(PngWriter(args.frames_dir))
     sim = make_simulation(model, st)
 
+    buffered = renderer.can_buffer(n_frames)
+
     def on_frame(s):
         s.refresh()
-        im = renderer.image(s.get_state(), s.derived(), s.t)
-        for w in writers:
-            w.add(im)
+        if buffered:
+            renderer.collect(s.get_state(), s.derived(), s.t)
+        else:          # too large to keep: draw at once with the envelope camera
+            im = renderer.image(s.get_state(), s.derived(), s.t)
+            for w in writers:
+                w.add(im)
 
     out = run(sim, st, frame_every=every, on_frame=on_frame,
               progress=progress_printer(f"fpm render {os.path.basename(args.scene)}"))
+    last = None
+    if buffered:      # the first pass is in memory: camera and scale fit every frame
+        if renderer.frames and out.time > renderer.frames[-1][2] and out.status != "diverged":
+            renderer.collect(out.state, out.derived, out.time)       # the state it stopped in
+        for im in renderer.images():
+            for w in writers:
+                w.add(im)
+            last = im
+    if stop_at_rest and out.status == "equilibrium" and last is not None:
+        for _ in range(max(1, fps // 2)):
+            for w in writers:
+                w.add(last)
     for w in writers:
         w.close()
     n = len(writers[0].frames) if args.output else writers[0].count
