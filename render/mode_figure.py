@@ -1,0 +1,136 @@
+"""The structure check as a picture: one panel per mechanism, the structure in grey, the mode as
+arrows at the joints that move and the displaced shape dashed (Pillow only, reads the model and
+the check, writes nothing)."""
+from __future__ import annotations
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+INK = (40, 40, 40)
+GREY = (150, 150, 150)
+MODE = (214, 90, 20)
+SUPPORT = (60, 110, 60)
+
+
+def _font(size):
+    return ImageFont.load_default(size=size)
+
+
+def _arrow(d, a, b, rgb, w=3):
+    d.line([tuple(a), tuple(b)], fill=rgb, width=w)
+    v = b - a
+    L = np.hypot(*v)
+    if L < 1e-9:
+        return
+    u = v / L
+    n = np.array([-u[1], u[0]])
+    h = min(14.0, 0.45 * L)
+    d.polygon([tuple(b), tuple(b - h * u + 0.5 * h * n), tuple(b - h * u - 0.5 * h * n)], fill=rgb)
+
+
+def _dashed(d, a, b, rgb, w=2, dash=8):
+    L = np.hypot(*(b - a))
+    k = max(1, int(L // dash))
+    for s in range(0, k, 2):
+        p, q = a + (b - a) * s / k, a + (b - a) * min(s + 1, k) / k
+        d.line([tuple(p), tuple(q)], fill=rgb, width=w)
+
+
+def _support(d, p, sup, s):
+    """A pin (both components) as a triangle, a roller as a triangle on a line (the free
+    direction along the line)."""
+    if sup.all():
+        d.polygon([tuple(p), (p[0] - s, p[1] + 1.6 * s), (p[0] + s, p[1] + 1.6 * s)], outline=SUPPORT, width=2)
+    elif sup[1]:        # y restrained: rolls along x
+        d.polygon([tuple(p), (p[0] - s, p[1] + 1.4 * s), (p[0] + s, p[1] + 1.4 * s)], outline=SUPPORT, width=2)
+        d.line([(p[0] - 1.4 * s, p[1] + 1.9 * s), (p[0] + 1.4 * s, p[1] + 1.9 * s)], fill=SUPPORT, width=2)
+    elif sup[0]:        # x restrained: rolls along y
+        d.polygon([tuple(p), (p[0] - 1.4 * s, p[1] - s), (p[0] - 1.4 * s, p[1] + s)], outline=SUPPORT, width=2)
+        d.line([(p[0] - 1.9 * s, p[1] - 1.4 * s), (p[0] - 1.9 * s, p[1] + 1.4 * s)], fill=SUPPORT, width=2)
+
+
+def panel_geometry(model, check, k, size, margins=(50, 70, 50, 50)):
+    """Pixel positions of the structure (P) and of its shape displaced along mode k (Q), both
+    (N, 2), and the joint indices. The largest mode arrow is a fifth of the structure's size."""
+    from engine.check import structure_joints
+    joints = np.flatnonzero(structure_joints(model))
+    x = model.x0[:, :2]
+    xj = x[joints] if len(joints) else x
+    span = float(np.ptp(xj, axis=0).max()) if len(xj) > 1 else 1.0
+    span = span or 1.0
+    shift = np.zeros_like(x)
+    if k is not None:
+        v = check.vectors[k][:, :2]
+        shift = 0.2 * span * v / max(np.abs(v).max(), 1e-300)
+    pts = np.vstack([xj, (x + shift)[joints]]) if len(joints) else x
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    lo, hi = lo - 0.05 * span, hi + 0.05 * span
+    W, H = size
+    left, top, right, bottom = margins
+    s = min((W - left - right) / max(hi[0] - lo[0], 1e-12), (H - top - bottom) / max(hi[1] - lo[1], 1e-12))
+    cx, cy = 0.5 * (lo + hi)
+    def px(p):
+        return np.stack([left + 0.5 * (W - left - right) + s * (p[:, 0] - cx),
+                         top + 0.5 * (H - top - bottom) - s * (p[:, 1] - cy)], axis=1)
+    return px(x), px(x + shift), joints
+
+
+def draw_panel(model, check, k, size=(480, 400), labels=True):
+    """The structure with mechanism k (or none: k = None) drawn on it."""
+    W, H = size
+    im = Image.new("RGB", size, (255, 255, 255))
+    d = ImageDraw.Draw(im)
+    P, Q, joints = panel_geometry(model, check, k, size)
+    for a, b in model.rod_nodes:
+        d.line([tuple(P[a]), tuple(P[b])], fill=GREY, width=3)
+    if k is not None:
+        for a, b in model.rod_nodes:
+            _dashed(d, Q[a], Q[b], MODE)
+    f = _font(max(12, W // 34))
+    for i in joints:
+        _support(d, P[i], model.support[i], 8)
+        d.ellipse([P[i][0] - 4, P[i][1] - 4, P[i][0] + 4, P[i][1] + 4], fill=INK)
+        if labels and len(joints) <= 40:
+            d.text((P[i][0] + 6, P[i][1] - 18), model.particle_ids[i], fill=INK, font=f)
+    if k is not None:
+        for i in joints:
+            if np.hypot(*(Q[i] - P[i])) > 2.0:
+                _arrow(d, P[i], Q[i], MODE)
+    title = check.mechanisms[k].description if k is not None else check.message
+    kind = f"{check.mechanisms[k].kind} mechanism {k + 1} of {check.count}" if k is not None else ""
+    d.text((10, 8), kind, fill=MODE, font=f)
+    _wrapped(d, (10, 8 + f.size + 4), title, f, W - 20)
+    return im
+
+
+def _wrapped(d, at, text, f, width):
+    words, line, y = text.split(), "", at[1]
+    for w in words:
+        trial = (line + " " + w).strip()
+        if d.textlength(trial, font=f) > width and line:
+            d.text((at[0], y), line, fill=INK, font=f)
+            y += f.size + 3
+            line = w
+        else:
+            line = trial
+    if line:
+        d.text((at[0], y), line, fill=INK, font=f)
+
+
+def mode_figure(model, check, path, per_row=3, panel=(480, 400)):
+    """Write a PNG: one panel per listed mechanism (the structure alone when it is stable) and the
+    check's message underneath."""
+    ks = list(range(len(check.mechanisms))) or [None]
+    cols = min(per_row, len(ks))
+    rows = (len(ks) + cols - 1) // cols
+    foot = 56
+    out = Image.new("RGB", (cols * panel[0], rows * panel[1] + foot), (255, 255, 255))
+    for n, k in enumerate(ks):
+        out.paste(draw_panel(model, check, k, panel), ((n % cols) * panel[0], (n // cols) * panel[1]))
+    d = ImageDraw.Draw(out)
+    f = _font(15)
+    counts = (f"structure check: j = {check.joints} joints, m = {check.rods} rods, r = {check.restraints} "
+              f"restraints: {check.message}")
+    _wrapped(d, (10, rows * panel[1] + 8), counts, f, out.size[0] - 20)
+    out.save(path)
+    return out

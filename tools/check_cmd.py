@@ -1,0 +1,44 @@
+"""`fpm check`: the structure check (SPEC §6) — degree of indeterminacy and mechanisms."""
+import json
+import sys
+
+
+def add_parser(sub):
+    r = sub.add_parser("check", help="structure check: degree of indeterminacy, mechanisms",
+                       epilog="example: fpm check scenes/pratt_bridge.yaml -o check.json --png modes.png")
+    r.add_argument("scene")
+    r.add_argument("-o", "--output", help="fpm-check/1 JSON file (default: the message on stdout)")
+    r.add_argument("--png", help="draw each mechanism mode as arrows on the structure")
+    r.set_defaults(func=cmd_check)
+
+
+def check_output_folder(path, error):
+    """An output path whose folder is missing is bad input, found before any work starts."""
+    import os
+    if path:
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder):
+            raise error(f"{path}: the folder {folder} does not exist")
+
+
+def cmd_check(args):
+    from tools.cli import InputError, load
+    if args.png and not args.png.lower().endswith(".png"):
+        raise InputError(f"--png: expected a .png file name, got '{args.png}'")
+    for p in (args.output, args.png):
+        check_output_folder(p, InputError)
+    scene = load(args.scene)
+    from engine.check import check_structure
+    from engine.model import build_model
+    from engine.result import write_atomic
+    model = build_model(scene)
+    c = check_structure(model)
+    if args.output:
+        write_atomic(args.output, json.dumps(c.to_json(scene.name), indent=1, allow_nan=False) + "\n")
+        print(f"fpm check: {c.message}", file=sys.stderr)
+    else:
+        print(c.message)
+    if args.png:
+        from render.mode_figure import mode_figure
+        mode_figure(model, c, args.png)
+    return 0
