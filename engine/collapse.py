@@ -93,3 +93,81 @@ def residual_forces(model, lam_max):
     N_max = ev[k]["N"] + (lam_max - ev[k]["lambda"]) * inc["N"]
     N_el = statics.solve(model, F=_loads(model))["N"]
     return N_max - lam_max * N_el
+
+
+# ---------------------------------------------------------------------------- collapse as a status
+COLLAPSE_DISPLACEMENT = 0.10   # SPEC §1: largest displacement above 10% of the structure's size
+
+
+class CollapseWatch:
+    """Decides status `collapsed` during a run (SPEC §1): the rods on their limits, removed,
+    leave a mechanism that the intact structure does not have, and the largest displacement
+    exceeds 10% of the structure's largest dimension. Records the order in which rods first
+    reach their limits (first plastic strain, looked at every chunk, at most ~5% of the run's
+    wall time). The structure check runs only once the displacement is large, once per set of
+    rods on their limits."""
+
+    def __init__(self, model, total_steps=0):
+        import time
+        from .check import check_structure, structure_joints
+        self.model, self._clock = model, time.perf_counter
+        self.active = model.has_yield and model.n_rods > 0
+        # looks at least 1000 times per run when rods can yield (the yield order and the
+        # collapse time resolved to 0.1% of the duration); no limit otherwise
+        self.chunk_limit = max(16, total_steps // 1000) if self.active else 1 << 62
+        self.order = []                       # groups of rod indices, in the order they yielded
+        self.seen = np.zeros(model.n_rods, bool)
+        self.collapse_time = None
+        self._cost, self._last = 0.0, -np.inf
+        if self.active:
+            self.joints = structure_joints(model)
+            x = model.x0[self.joints]
+            self.size = float(np.ptp(x, axis=0).max()) if len(x) > 1 else 0.0
+            self.base = check_structure(model, max_modes=1).count
+            self._cache = {}
+
+    def _look(self, state):
+        new = np.flatnonzero((state.eps_p != 0) & ~self.seen)
+        if len(new):
+            # rods first seen together: the larger plastic strain yielded first
+            new = new[np.argsort(-np.abs(state.eps_p[new]), kind="stable")]
+            self.order.append(list(new))
+            self.seen[new] = True
+
+    def update(self, sim, measured) -> bool:
+        """Call after each chunk with sim.measure()'s dict; True when the run has collapsed."""
+        if not self.active or self.size <= 0:
+            return False
+        big = measured["max_displacement"] > COLLAPSE_DISPLACEMENT * self.size
+        now = self._clock()
+        if not big and now - self._last < 20 * self._cost:
+            return False
+        t0 = now
+        self._look(sim.get_state())
+        self._last = self._clock()
+        self._cost = self._last - t0
+        if not big:
+            return False
+        from .check import check_structure
+        from .result import yielded
+        on_limit = yielded(self.model, sim.derived()["rod_force"])
+        if not on_limit.any():
+            return False                      # an elastic snap-through is not a collapse
+        key = tuple(np.flatnonzero(on_limit))
+        if key not in self._cache:
+            c = check_structure(self.model, max_modes=1, rods=~on_limit, joints=self.joints)
+            self._cache[key] = c.count > self.base
+        if self._cache[key]:
+            self.collapse_time = sim.t
+            self.on_limit = list(key)
+        return self._cache[key]
+
+    @property
+    def message(self) -> str:
+        ids = self.model.rod_ids
+        groups = [(", ".join(ids[r] for r in g[:-1]) + " and " + ids[g[-1]]) if len(g) > 1 else ids[g[0]]
+                  for g in self.order]
+        limit = ", ".join(ids[r] for r in self.on_limit)
+        return (f"collapse at t = {self.collapse_time:.4g} s: rods {', then '.join(groups)} reached their "
+                f"limits; without the rods on their limits ({limit}) the structure is a mechanism, and "
+                f"the largest displacement passed {COLLAPSE_DISPLACEMENT:.0%} of its size ({self.size:.3g} m)")

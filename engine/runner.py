@@ -39,7 +39,7 @@ class RunSettings:
 
 @dataclass
 class Outcome:
-    status: str                 # completed | equilibrium | diverged
+    status: str                 # completed | equilibrium | collapsed | diverged
     message: str
     steps: int
     time: float
@@ -64,7 +64,8 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
     effects = infer_effects(model, scene.effects)
     duration = float(duration if duration is not None else scene.duration)
     dt_req = dt if dt is not None else scene.dt
-    warnings = []
+    from .check import run_warnings
+    warnings = run_warnings(model)          # the structure check's mechanisms (SPEC §1, §4)
     if scene.mode == "static":
         return RunSettings(dt=1.0, integrator="verlet", precision=precision or scene.precision,
                            duration=duration, stop_equilibrium=True, tolerance=scene.tolerance,
@@ -167,9 +168,11 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
                        history_header=header, engine=engine_report(sim))
     done, chunk = 0, 16
     status, message = "completed", ""
+    from .collapse import CollapseWatch
+    watch = CollapseWatch(model, total)     # status `collapsed` (SPEC §1)
     last_report = 0.0
     while done < total:
-        n = min(chunk, total - done)
+        n = min(chunk, total - done, watch.chunk_limit)
         if probes:
             n = min(n, history_every - done % history_every)
         if on_frame:
@@ -195,6 +198,11 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
             message = stability.diagnose(model, st.effects, st.dt, st.integrator, sim.get_state(),
                                          f"mechanical energy {mech:.3g} J exceeds {ENERGY_FACTOR:g}× the "
                                          f"energy supplied ({supplied:.3g} J) at t = {sim.t:.4g} s")
+            break
+        if watch.update(sim, e):
+            status, message = "collapsed", watch.message
+            if on_frame:
+                on_frame(sim)
             break
         if e["max_strain"] > STRAIN_BOUND:
             status = "diverged"

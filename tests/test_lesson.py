@@ -37,8 +37,15 @@ def test_yield_order_and_loads_from_the_dynamic_run(lesson):
     assert k_cd < k_diag                                       # CD first, then the diagonals
     assert load_at(k_cd) == pytest.approx(e2e["first_yield_lambda"] * P, rel=1e-2)
     assert load_at(k_diag) == pytest.approx(e2e["collapse_lambda"] * P, rel=1e-2)
-    # and then it is a mechanism: the run stops with that diagnosis
-    assert out.status == "diverged" and "mechanism" in out.message
+    # and then it is a mechanism: the run ends `collapsed` (SPEC §1), naming CD, then the diagonal,
+    # once the displacement passes 10% of the 1.5 m square, after the collapse load (24.47 s)
+    assert out.status == "collapsed"
+    first_diag = min(("AC", "BD"), key=lambda n: first[n][0] if len(first[n]) else 1 << 30)
+    assert f"rods CD, then {first_diag}" in out.message
+    t_c = float(out.message.split("t = ")[1].split(" s")[0])
+    assert e2e["collapse_lambda"] * 30.0 < t_c < 26.0 and t_c == pytest.approx(out.time, abs=0.01)
+    disp = np.hypot(*(out.state.x - m.x0).T).max()
+    assert 0.15 < disp < 0.3
 
 
 def test_residual_forces_after_unloading():

@@ -71,5 +71,6 @@ def cmd_lesson(args):
     with open(os.path.join(args.output, "lesson.json"), "w") as fh:
         json.dump(summary, fh, indent=1)
     print(f"fpm lesson: exact yield order {e2e['order']} at "
-          + ", ".join(f"{p / 1e3:.1f} kN" for p in Pe[1:]) + f"; dynamic run: {out.status} → {png}", file=sys.stderr)
+          + ", ".join(f"{p / 1e3:.1f} kN" for p in Pe[1:]) + f"; dynamic run: {out.status}" + (f" ({out.message})" if out.status == "collapsed" else "")
+          + f" → {png}", file=sys.stderr)
     return 0

@@ -59,6 +59,9 @@ def cmd_view(args):
     if scene is None:
         scene = parse_scene({"format": "fpm-scene/1", "name": "New structure"}, "new.yaml")
     model = build_model(scene)
+    from engine.check import run_warnings
+    for w in run_warnings(model):
+        print(f"fpm: warning: {w}", file=sys.stderr)
     session = Session(model, integrator=scene.integrator, precision=scene.precision,
                       requested_effects=scene.effects)
     view = make_view(scene, model, None, (int(size[0] * 0.68), size[1]))
