@@ -2,7 +2,7 @@
 
 
 def add_parsers(sub):
-    from tools import accuracy, bench, check_cmd, force_method_cmd, lesson_cmd, render_cmd, view_cmd
+    from tools import accuracy, bench, check_cmd, force_method_cmd, influence_cmd, lesson_cmd, render_cmd, view_cmd
     render_cmd.add_parser(sub)
     force_method_cmd.add_parser(sub)
     accuracy.add_parser(sub)
@@ -10,3 +10,4 @@ def add_parsers(sub):
     view_cmd.add_parser(sub)
     lesson_cmd.add_parser(sub)
     check_cmd.add_parser(sub)
+    influence_cmd.add_parser(sub)

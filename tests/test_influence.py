@@ -1,0 +1,95 @@
+"""Influence lines (SPEC §7) of the Pratt bridge: engine runs against the direct-stiffness
+solution and the textbook closed forms."""
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from engine import statics
+from engine.influence import influence
+from engine.model import build_model
+from tests.conftest import SCENES, load
+
+PATH = ["L0", "L1", "L2", "L3", "L4"]
+
+
+@pytest.fixture(scope="module")
+def pratt():
+    m = build_model(load("pratt_bridge.yaml"))
+    # one set of engine runs gives every rod's line (9 positions, 7 runs: the ends load supports)
+    return m, influence(m, "U1L2", PATH, envelope=True)
+
+
+def closed_form(rod, x):
+    """Method of sections, span 16 m, depth 4 m, panels of 4 m; load 1 N down at x."""
+    RL = (16.0 - x) / 16.0          # left reaction
+    if rod == "U1L2":               # diagonal of panel 2: its vertical component carries the shear
+        if x <= 4:
+            return math.sqrt(2) * (RL - 1.0)
+        return math.sqrt(2) * RL if x >= 8 else None
+    if rod == "L1L2":               # moment about U1 (x = 4) over the depth
+        M = RL * 4.0 - max(0.0, 4.0 - x)
+        return M / 4.0
+    if rod == "L1U1":               # hanger: carries the load at L1 only
+        return max(0.0, 1.0 - abs(x - 4.0) / 4.0)
+
+
+@pytest.mark.parametrize("rod", ["L1L2", "U1L2", "L1U1", "U1U2"])
+def test_engine_lines_against_direct_stiffness(pratt, rod):
+    m, res = pratt
+    r = m.rod_ids.index(rod)
+    eng, ex = res["_engine_all"][:, r], res["_exact_all"][:, r]
+    peak = np.abs(ex).max()
+    assert peak > 0.2
+    assert np.abs(eng - ex).max() <= 5e-3 * peak
+    # the sparse exact line against the dense direct-stiffness solver, position by position
+    for p, (x, F) in enumerate(zip(res["positions"], _loads(m, res))):
+        assert statics.solve(m, F=F)["N"][r] == pytest.approx(ex[p], abs=1e-9)
+
+
+def _loads(m, res):
+    from engine.influence import sample, unit_loads
+    path = [m.particle_ids.index(n) for n in PATH]
+    _, seg, frac = sample(m, path)
+    return unit_loads(m, path, seg, frac)
+
+
+def test_textbook_shapes(pratt):
+    m, res = pratt
+    x = np.array(res["positions"])
+    assert list(x) == [0, 2, 4, 6, 8, 10, 12, 14, 16]      # path particles and midpoints
+    for rod in ("L1L2", "L1U1"):
+        got = res["_exact_all"][:, m.rod_ids.index(rod)]
+        assert got == pytest.approx([closed_form(rod, v) for v in x], abs=1e-9)
+    d = res["_engine_all"][:, m.rod_ids.index("U1L2")]
+    # diagonal: −x√2/16 left of L1, (16 − x)√2/16 right of L2, and the sign change inside the
+    # panel L1–L2 (straight between its panel points: zero at x = 4 + 4·0.3536/(0.3536+0.7071))
+    for k in (0, 1, 2, 4, 5, 6, 7, 8):
+        assert d[k] == pytest.approx(closed_form("U1L2", x[k]), abs=5e-3 * 0.7071)
+    assert d[2] < 0 < d[4] and d[3] > 0
+    signs = np.sign(np.round(d, 6))
+    changes = [k for k in range(len(d) - 1) if signs[k] * signs[k + 1] < 0]
+    assert changes == [2]          # between x = 4 and x = 6: inside panel L1-L2, nowhere else
+    assert res["values"] == pytest.approx(list(d))
+
+
+def test_envelope(pratt):
+    m, res = pratt
+    env = res["envelope"]
+    assert set(env) == set(m.rod_ids)
+    assert env["U1L2"]["max_exact"] == pytest.approx(math.sqrt(2) / 2, rel=1e-9)
+    assert env["U1L2"]["min_exact"] == pytest.approx(-math.sqrt(2) / 4, rel=1e-9)
+    assert env["U1U2"]["max"] <= 1e-6 and env["U1U2"]["min"] == pytest.approx(-1.0, rel=5e-3)
+
+
+def test_fpm_influence_bad_input_and_exact_output(tmp_path, capsys):
+    from tools import cli
+    scene = os.path.join(SCENES, "pratt_bridge.yaml")
+    assert cli.main(["influence", scene, "--rod", "XX", "--path", "L0,L1"]) == 2
+    assert "no rod 'XX'" in capsys.readouterr().err
+    assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,Q"]) == 2
+    assert "no particle 'Q'" in capsys.readouterr().err
+    assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,L1", "-o",
+                     str(tmp_path / "missing" / "i.json")]) == 2

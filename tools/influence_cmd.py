@@ -1,0 +1,103 @@
+"""`fpm influence`: the influence line of a rod force for a unit downward load travelling along
+a path (SPEC §7): engine runs beside the direct-stiffness line, JSON and a plot."""
+import json
+import sys
+
+import numpy as np
+
+
+def add_parser(sub):
+    r = sub.add_parser("influence", help="influence line of a rod force for a unit moving load",
+                       epilog="example: fpm influence scenes/pratt_bridge.yaml --rod U1L2 --path L0,L1,L2,L3,L4 "
+                              "--png inf.png --envelope")
+    r.add_argument("scene")
+    r.add_argument("--rod", required=True, help="the rod whose force is plotted")
+    r.add_argument("--path", required=True, help="particle ids the unit load travels along, e.g. L0,L1,L2")
+    r.add_argument("-o", "--output", help="fpm-influence/1 JSON file (default: stdout)")
+    r.add_argument("--png", help="plot both lines with the truss drawn above the axis")
+    r.add_argument("--envelope", action="store_true",
+                   help="add the extreme force of every rod under the unit moving load")
+    r.add_argument("--samples", type=int, default=2,
+                   help="sampled positions per segment (2: the path particles and the midpoints)")
+    r.set_defaults(func=cmd_influence)
+
+
+def cmd_influence(args):
+    from tools.check_cmd import check_output_folder
+    from tools.cli import InputError, load
+    if args.png and not args.png.lower().endswith(".png"):
+        raise InputError(f"--png: expected a .png file name, got '{args.png}'")
+    if not 1 <= args.samples <= 50:
+        raise InputError(f"--samples: expected 1..50, got {args.samples}")
+    for p in (args.output, args.png):
+        check_output_folder(p, InputError)
+    scene = load(args.scene)
+    from engine.influence import InfluenceError, influence, public
+    from engine.model import build_model
+    model = build_model(scene)
+    path = [s.strip() for s in args.path.split(",") if s.strip()]
+    from tools.backend import init
+    init("cpu")
+    try:
+        res = influence(model, args.rod, path, per_segment=args.samples, envelope=args.envelope)
+    except InfluenceError as e:
+        raise InputError(str(e))
+    from engine.result import write_atomic
+    text = json.dumps(public(res), indent=1, allow_nan=False)
+    if args.output:
+        write_atomic(args.output, text + "\n")
+    else:
+        sys.stdout.write(text + "\n")
+    if args.png:
+        plot(model, res, args.png)
+    print(f"fpm influence: {args.rod}, {len(res['positions'])} positions; engine vs direct stiffness: "
+          f"largest difference {res['max_error_of_peak']:.2e} of the peak", file=sys.stderr)
+    return 0
+
+
+def plot(model, res, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ids = model.particle_ids
+    nodes = [ids.index(n) for n in res["path"]]
+    pos = np.array(res["positions"])
+    # along x when the path runs left to right (the truss above lines up with the axis)
+    xs = model.x0[nodes, 0]
+    along_x = bool(np.all(np.diff(xs) > 0))
+    seg_len = np.hypot(*np.diff(model.x0[nodes], axis=0).T)
+    start = np.concatenate([[0.0], np.cumsum(seg_len)])
+    if along_x:
+        horiz = np.interp(pos, start, xs)
+        label = "x of the unit load [m]"
+    else:
+        horiz = pos
+        label = "distance of the unit load along the path [m]"
+    fig, (top, ax) = plt.subplots(2, 1, figsize=(8, 6.2), sharex=along_x,
+                                  gridspec_kw={"height_ratios": [1, 1.6]})
+    r = model.rod_ids.index(res["rod"])
+    for k, (a, b) in enumerate(model.rod_nodes):
+        hot = k == r
+        top.plot(model.x0[[a, b], 0], model.x0[[a, b], 1], color="C3" if hot else "0.55",
+                 lw=3.5 if hot else 1.6, zorder=3 if hot else 2)
+    top.plot(model.x0[nodes, 0], model.x0[nodes, 1], "o", color="k", ms=4, zorder=4)
+    for i in np.flatnonzero(model.support.any(axis=1)):
+        top.plot(*model.x0[i], marker="^", color="g", ms=11, zorder=1)
+    for i in nodes:
+        top.annotate(ids[i], model.x0[i], textcoords="offset points", xytext=(0, -13), ha="center", fontsize=8)
+    top.set_aspect("equal", adjustable="datalim")
+    top.axis("off")
+    top.set_title(f"{res['scene']}: influence line of {res['rod']} (red) for a unit downward load on "
+                  + "-".join(res["path"]), fontsize=10)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.plot(horiz, res["exact"], "-", color="C0", lw=2, label="direct stiffness (exact, linear)")
+    if "values" in res:
+        ax.plot(horiz, res["values"], "o", color="C1", ms=7, mfc="none", mew=2,
+                label=f"FPM engine runs to equilibrium (max diff {res['max_error_of_peak']:.1e} of peak)")
+    ax.set_xlabel(label)
+    ax.set_ylabel(f"force in {res['rod']} per newton [N/N]\n(tension +)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
