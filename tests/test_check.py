@@ -160,3 +160,41 @@ def test_lattice_1e5_rods_in_seconds():
     assert not c2.stable and c2.count == 1
     assert c2.mechanisms[0].description == f"node p{top} can move without stretching a rod"
     assert took < 10.0, f"{took:.1f} s"
+
+
+def test_run_carries_the_check_warnings(tmp_path, capsys):
+    """A structure with no supports used to complete silently: now the result and stderr say it."""
+    from tools import cli
+    scene = tmp_path / "free.yaml"
+    scene.write_text("""format: fpm-scene/1
+name: No supports
+simulation: {dt: auto, duration: 0.001}
+materials: {s: {EA: 1.0e6, mass_per_length: 1.0}}
+particles:
+  - {id: A, pos: [0, 0]}
+  - {id: B, pos: [1, 0]}
+  - {id: C, pos: [0.5, 1]}
+rods:
+  - {id: AB, nodes: [A, B], material: s}
+  - {id: BC, nodes: [B, C], material: s}
+  - {id: CA, nodes: [C, A], material: s}
+""")
+    out = tmp_path / "r.json"
+    assert cli.main(["run", str(scene), "-o", str(out)]) == 0
+    res = json.loads(out.read_text())
+    want = ["structure check: free to translate along x (rigid-body mechanism)",
+            "structure check: free to translate along y (rigid-body mechanism)",
+            "structure check: free to rotate about A (rigid-body mechanism)"]
+    assert res["warnings"] == want
+    err = capsys.readouterr().err
+    assert all(f"warning: {w}" in err for w in want)
+    assert cli.main(["run", os.path.join(SCENES, "two_bar.yaml"), "-o", str(out)]) == 0
+    assert not json.loads(out.read_text()).get("warnings")
+
+
+def test_run_warnings_on_large_models_only_look_for_rigid_body_motions(monkeypatch):
+    monkeypatch.setattr(check, "RUN_CHECK_MAX_DOF", 0)
+    m = truss([("A", 0, 0, ""), ("B", 1, 0, ""), ("C", 0.3, 1, "")], ["AB", "BC", "CA"])
+    assert len(check.run_warnings(m)) == 3
+    m = truss(SQUARE, ["AB", "BC", "CD", "DA"])        # racks: an internal mechanism, not searched
+    assert check.run_warnings(m) == []

@@ -14,6 +14,8 @@ EXAMPLES = """examples:
   fpm render scenes/hyperstatic_lesson.yaml -o lesson.gif --frames-dir frames/
   fpm view scenes/pratt_bridge.yaml
   fpm force-method scenes/hyperstatic_square.yaml --redundant rod:CD --png stages.png
+  fpm check scenes/pratt_bridge.yaml -o check.json --png modes.png
+  fpm influence scenes/pratt_bridge.yaml --rod U1L2 --path L0,L1,L2,L3,L4 --png inf.png
   fpm accuracy -o out/accuracy
   fpm bench -o out/bench
 """
@@ -23,8 +25,9 @@ class InputError(Exception):
     """Bad command-line input: one line, exit 2."""
 
 
-def progress_printer(label, stream=sys.stderr):
+def progress_printer(label, stream=None):
     """A one-line progress bar on a terminal; nothing when the output is piped."""
+    stream = stream or sys.stderr     # looked up now: a default bound at import outlives a closed stream
     if not stream.isatty():
         return None
 
