@@ -51,7 +51,7 @@ def _support(d, p, sup, s):
 
 def panel_geometry(model, check, k, size, margins=(50, 70, 50, 50)):
     """Pixel positions of the structure (P) and of its shape displaced along mode k (Q), both
-    (N, 2), and the joint indices. The largest mode arrow is a fifth of the structure's size."""
+    (N, 2), and the joint indices. The largest mode arrow is 12% of the structure's size."""
     from engine.check import structure_joints
     joints = np.flatnonzero(structure_joints(model))
     x = model.x0[:, :2]
@@ -61,7 +61,7 @@ def panel_geometry(model, check, k, size, margins=(50, 70, 50, 50)):
     shift = np.zeros_like(x)
     if k is not None:
         v = check.vectors[k][:, :2]
-        shift = 0.2 * span * v / max(np.abs(v).max(), 1e-300)
+        shift = 0.12 * span * v / max(np.abs(v).max(), 1e-300)
     pts = np.vstack([xj, (x + shift)[joints]]) if len(joints) else x
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     lo, hi = lo - 0.05 * span, hi + 0.05 * span
@@ -86,7 +86,7 @@ def draw_panel(model, check, k, size=(480, 400), labels=True):
     if k is not None:
         for a, b in model.rod_nodes:
             _dashed(d, Q[a], Q[b], MODE)
-    f = _font(max(12, W // 34))
+    f = _font(max(12, min(W, H) // 26))
     for i in joints:
         _support(d, P[i], model.support[i], 8)
         d.ellipse([P[i][0] - 4, P[i][1] - 4, P[i][0] + 4, P[i][1] + 4], fill=INK)
@@ -117,9 +117,12 @@ def _wrapped(d, at, text, f, width):
         d.text((at[0], y), line, fill=INK, font=f)
 
 
-def mode_figure(model, check, path, per_row=3, panel=(480, 400)):
+def mode_figure(model, check, path, per_row=3, panel=None):
     """Write a PNG: one panel per listed mechanism (the structure alone when it is stable) and the
-    check's message underneath."""
+    check's message underneath. Panels are wide for a wide structure."""
+    if panel is None:
+        ext = np.ptp(model.x0[:, :2], axis=0) if model.n_particles > 1 else np.ones(2)
+        panel = (720, 380) if ext[0] > 2 * ext[1] else (480, 400)
     ks = list(range(len(check.mechanisms))) or [None]
     cols = min(per_row, len(ks))
     rows = (len(ks) + cols - 1) // cols
