@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 
-DENSE_MAX = 3000   # particles: the dense solver's limit (a 6000² matrix is 288 MB)
+DENSE_MAX = 3000   # particles: the dense solver's limit (a 6000² matrix is 288 MB); above it
+                   # `solve` uses stiffness_sparse.solve
 
 
 class Mechanism(ValueError):
@@ -47,6 +48,9 @@ def solve(model, F=None, rods=None, support=None, EA=None):
     support = model.support if support is None else support
     EA = model.EA if EA is None else EA
     F = model.external_force(np.inf) if F is None else np.asarray(F, float)
+    if n > DENSE_MAX:                      # beyond the dense limit: the same solve on sparse matrices
+        from .stiffness_sparse import solve as solve_sparse
+        return solve_sparse(model, F, rods, support, EA)
     K = stiffness(model, rods, EA)
     # initial (pre-strain) forces of rods whose rest length differs from the initial distance
     N0 = np.zeros(model.n_rods)

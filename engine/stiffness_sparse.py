@@ -75,3 +75,41 @@ def solve_many(model, loads, rods=None, support=None):
     N = np.zeros((len(loads), model.n_rods))
     N[:, rods] = (B @ U.T).T * (model.EA[rods] / model.rest_length[rods])
     return N, U.reshape(len(loads), n, d)
+
+
+def solve(model, F, rods=None, support=None, EA=None):
+    """`statics.solve` on sparse matrices (models beyond statics.DENSE_MAX): the same linear
+    solution with pre-strain forces of rods whose rest length differs from the initial distance.
+    Returns dict u (N, d) [m], N (R,) [N], reaction (N, d) [N]."""
+    from . import statics
+    n, d = model.x0.shape
+    rods = np.arange(model.n_rods) if rods is None else np.asarray(rods, int)
+    support = model.support if support is None else support
+    EA = model.EA if EA is None else EA
+    e, L = unit_vectors(model, rods)
+    N0 = np.zeros(model.n_rods)
+    N0[rods] = EA[rods] * (L - model.rest_length[rods]) / model.rest_length[rods]
+    f0 = np.zeros((n, d))
+    np.add.at(f0, model.rod_nodes[rods, 0], N0[rods, None] * e)
+    np.add.at(f0, model.rod_nodes[rods, 1], -N0[rods, None] * e)
+    rhs = (np.asarray(F, float) + f0).reshape(-1)
+    K = stiffness(model, rods, EA)
+    free = np.flatnonzero(~support.reshape(-1))
+    u = np.zeros(n * d)
+    if len(free):
+        Kff = K[free][:, free].tocsc()
+        try:
+            lu = spla.splu(Kff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options=dict(SymmetricMode=True))
+        except RuntimeError:
+            raise statics.Mechanism("the structure is a mechanism (it can move without straining a rod)")
+        piv = np.abs(lu.U.diagonal())
+        if piv.min() <= 1e-10 * max(piv.max(), 1e-300):
+            raise statics.Mechanism("the structure is a mechanism (it can move without straining a rod)")
+        u[free] = lu.solve(rhs[free])
+    reaction = (K @ u - rhs).reshape(n, d)
+    reaction[~support] = 0.0
+    B = compatibility(model, rods)
+    N = N0.copy()
+    N[rods] += (B @ u) * (EA[rods] / model.rest_length[rods])
+    return {"u": u.reshape(n, d), "N": N, "reaction": reaction}

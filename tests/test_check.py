@@ -198,3 +198,18 @@ def test_run_warnings_on_large_models_only_look_for_rigid_body_motions(monkeypat
     assert len(check.run_warnings(m)) == 3
     m = truss(SQUARE, ["AB", "BC", "CD", "DA"])        # racks: an internal mechanism, not searched
     assert check.run_warnings(m) == []
+
+
+def test_sparse_direct_stiffness_equals_dense(monkeypatch):
+    """statics.solve above DENSE_MAX takes the sparse path: the same answer on the hyperstatic
+    square with a pre-strained rod (rest length ≠ initial distance), and the same mechanism error."""
+    from engine import statics
+    m = build_model(load("hyperstatic_square.yaml"))
+    m = m.with_changes(rest_length=m.rest_length * np.array([1, 1, 1, 1, 0.999, 1]))
+    dense = statics.solve(m)
+    monkeypatch.setattr(statics, "DENSE_MAX", 0)
+    sparse = statics.solve(m)
+    for k in ("u", "N", "reaction"):
+        assert np.allclose(sparse[k], dense[k], rtol=1e-9, atol=1e-9 * np.abs(dense[k]).max())
+    with pytest.raises(statics.Mechanism):
+        statics.solve(m, rods=np.array([0, 1, 2, 3]))
