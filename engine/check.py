@@ -261,6 +261,12 @@ def _rigid_modes(model, jid, sup, parts, max_modes):
                 Tc[:nt] = T
                 coefs = coefs - Tc @ (Tc.T @ coefs)
             coefs = sla.orth(coefs)[:, :n_rot]
+            # rotation axes along the coordinate axes where they can be (pivoted QR on the
+            # rotation parts: each mode turns about one pivot axis and not the others)
+            W = coefs[nt:, :]
+            piv = sla.qr(W.T, pivoting=True, mode="economic")[2]
+            coefs = coefs @ np.linalg.inv(W[piv[:n_rot], :])
+            coefs = coefs[:, np.argsort(np.argmax(np.abs(coefs[nt:, :]), axis=0), kind="stable")]
             for c in coefs.T:
                 found.append(_rotation(model, jid, J, x, R, c, T, d, size, prefix))
         for v, w in found:
@@ -316,7 +322,8 @@ def _rotation(model, jid, J, x, R, c, T, d, size, prefix):
     amp = np.linalg.norm(v.reshape(-1, d), axis=1)
     q = int(np.argmin(amp))
     name = model.particle_ids[jid[J[q]]]
-    return v, f"{prefix}free to rotate about an axis along {_axis_words(w)} near {name}"
+    where = "through" if amp[q] <= 1e-6 * amp.max() else "near"
+    return v, f"{prefix}free to rotate about an axis along {_axis_words(w)} {where} {name}"
 
 
 # ---------------------------------------------------------------------------- internal modes
@@ -406,3 +413,25 @@ def _to_particles(model, jid, vec):
     full = np.zeros((model.n_particles, d))
     full[jid] = _normalised(vec, d)
     return full
+
+
+RUN_CHECK_MAX_DOF = 60_000   # a run's check searches internal mechanisms up to this many free components
+
+
+def run_warnings(model) -> list:
+    """The check's warnings for `fpm run`/`render`/`view`: the full check up to RUN_CHECK_MAX_DOF
+    free components (about 1.5 s at that size); above it only the rigid-body motions the supports
+    leave free (linear in the model size; `fpm check` does the full search at any size)."""
+    jmask = structure_joints(model)
+    n_free = int((~model.support[jmask]).sum())
+    if n_free <= RUN_CHECK_MAX_DOF:
+        return check_structure(model).warnings()
+    jid = np.flatnonzero(jmask)
+    index = np.full(model.n_particles, -1)
+    index[jid] = np.arange(len(jid))
+    rods = np.arange(model.n_rods)
+    parts = _parts(model, rods, index, len(jid))
+    _, words = _rigid_modes(model, jid, model.support[jid], parts, MAX_MODES)
+    c = StructureCheck(model.x0.shape[1], len(jid), len(rods), 0, 0, not words,
+                       [Mechanism("rigid-body", w, {}) for w in words[:MAX_MODES]], "", count=len(words))
+    return c.warnings()

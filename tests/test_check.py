@@ -213,3 +213,25 @@ def test_sparse_direct_stiffness_equals_dense(monkeypatch):
         assert np.allclose(sparse[k], dense[k], rtol=1e-9, atol=1e-9 * np.abs(dense[k]).max())
     with pytest.raises(statics.Mechanism):
         statics.solve(m, rods=np.array([0, 1, 2, 3]))
+
+
+def test_3d_tetrahedron(path):
+    """dimension 3 (m + r − 3j): a free tetrahedron has six rigid-body motions; pinned at one
+    joint it turns about three axes through it; on 3 + 2 + 1 restraints it is determinate."""
+    base = truss([("A", 0, 0, ""), ("B", 1, 0, "")], ["AB"])
+    x = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+    rods = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]], np.int32)
+    tet = base.with_changes(particle_ids=list("ABCD"), rod_ids=[f"r{k}" for k in range(6)], x0=x,
+                            v0=np.zeros((4, 3)), support=np.zeros((4, 3), bool), rod_nodes=rods,
+                            rest_length=np.ones(6), EA=np.ones(6), mass=np.ones(4), radius=np.zeros(4))
+    c = check_structure(tet)
+    assert (c.dimension, c.indeterminacy, c.count) == (3, -6, 6)
+    assert [m.description for m in c.mechanisms[:3]] == [f"free to translate along {a}" for a in "xyz"]
+    pinned = np.zeros((4, 3), bool)
+    pinned[0] = True
+    c = check_structure(tet.with_changes(support=pinned))
+    assert [m.description for m in c.mechanisms] == [
+        f"free to rotate about an axis along {a} through A" for a in "xyz"]
+    sup = np.array([[1, 1, 1], [0, 1, 1], [0, 0, 1], [0, 0, 0]], bool)
+    c = check_structure(tet.with_changes(support=sup))
+    assert (c.indeterminacy, c.stable) == (0, True)
