@@ -238,6 +238,11 @@ def _rigid_modes(model, jid, sup, parts, max_modes):
         R = _rigid_basis(x, d)
         restrained = sup[J].reshape(-1)
         allowed = _nullvec(R[restrained], R.shape[1])
+        if allowed.shape[1]:
+            # drop combinations that move nothing (a lone joint's rotation about itself, a bar's
+            # spin about its own axis in 3D)
+            _, sv, Vt = np.linalg.svd(R @ allowed, full_matrices=False)
+            allowed = allowed @ Vt[sv > 1e-9 * max(sv.max(), 1e-300)].T
         if allowed.shape[1] == 0:
             continue
         ids = [model.particle_ids[i] for i in jid[J]]

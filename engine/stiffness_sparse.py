@@ -17,7 +17,8 @@ def unit_vectors(model, rods):
     i, j = model.rod_nodes[rods, 0], model.rod_nodes[rods, 1]
     d = model.x0[j] - model.x0[i]
     L = np.sqrt((d ** 2).sum(axis=1))
-    return d / L[:, None], L
+    # a rod of zero length (possible mid-edit in the window) restrains nothing at first order
+    return d / np.where(L > 0, L, 1.0)[:, None], L
 
 
 def compatibility(model, rods=None, node_index=None, n_nodes=None):

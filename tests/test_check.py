@@ -235,3 +235,14 @@ def test_3d_tetrahedron(path):
     sup = np.array([[1, 1, 1], [0, 1, 1], [0, 0, 1], [0, 0, 0]], bool)
     c = check_structure(tet.with_changes(support=sup))
     assert (c.indeterminacy, c.stable) == (0, True)
+
+
+def test_supported_particles_without_rods(path):
+    """A pinned particle with no rod is a joint that cannot move; a roller lets its particle
+    slide, and nothing turns about a single point."""
+    sc = {"format": "fpm-scene/1", "name": "n", "particles": [
+        {"id": "A", "pos": [0, 0], "support": ["x", "y"]},
+        {"id": "B", "pos": [1, 0], "support": ["y"], "mass": 1.0}]}
+    c = check_structure(build_model(parse_scene(sc, "n.yaml")))
+    assert (c.joints, c.restraints, c.indeterminacy, c.count) == (2, 3, -1, 1)
+    assert [m.description for m in c.mechanisms] == ["node B is free to translate along x"]
