@@ -420,12 +420,12 @@ def _to_particles(model, jid, vec):
     return full
 
 
-RUN_CHECK_MAX_DOF = 60_000   # a run's check searches internal mechanisms up to this many free components
+RUN_CHECK_MAX_DOF = 20_000   # a run's check searches internal mechanisms up to this many free components
 
 
 def run_warnings(model) -> list:
     """The check's warnings for `fpm run`/`render`/`view`: the full check up to RUN_CHECK_MAX_DOF
-    free components (about 1.5 s at that size); above it only the rigid-body motions the supports
+    free components (0.1 s at that size, measured); above it only the rigid-body motions the supports
     leave free (linear in the model size; `fpm check` does the full search at any size)."""
     jmask = structure_joints(model)
     n_free = int((~model.support[jmask]).sum())
