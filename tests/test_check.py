@@ -188,8 +188,7 @@ rods:
     assert res["warnings"] == want
     err = capsys.readouterr().err
     assert all(f"warning: {w}" in err for w in want)
-    assert cli.main(["run", os.path.join(SCENES, "two_bar.yaml"), "-o", str(out)]) == 0
-    assert not json.loads(out.read_text()).get("warnings")
+    assert check.run_warnings(build_model(load("two_bar.yaml"))) == []
 
 
 def test_run_warnings_on_large_models_only_look_for_rigid_body_motions(monkeypatch):

@@ -72,8 +72,10 @@ def test_von_mises_arch_with_unreached_yield_snaps_through_without_collapse():
     from tests.conftest import simulate
     scene = load("hard/von_mises_arch.yaml")
     m = build_model(scene)
-    m = m.with_changes(yield_tension=np.full(2, 1e5), yield_compression=np.full(2, 1e5))
-    m2, st, out = simulate(scene, model=m, duration=40.0)
+    # the ramp to 600 N in 20 s instead of 60 s: the limit load 381 N is passed at 12.7 s
+    m = m.with_changes(yield_tension=np.full(2, 1e5), yield_compression=np.full(2, 1e5),
+                       load_ramp=np.full(1, 20.0))
+    m2, st, out = simulate(scene, model=m, duration=16.0)
     assert out.status == "completed" and out.state.x[2, 1] < -0.09
 
 
