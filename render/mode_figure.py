@@ -84,8 +84,10 @@ def draw_panel(model, check, k, size=(480, 400), labels=True):
     for a, b in model.rod_nodes:
         d.line([tuple(P[a]), tuple(P[b])], fill=GREY, width=3)
     if k is not None:
+        moved = np.hypot(*(Q - P).T) > 1.0
         for a, b in model.rod_nodes:
-            _dashed(d, Q[a], Q[b], MODE)
+            if moved[a] or moved[b]:          # the rods the mode moves, displaced, dashed
+                _dashed(d, Q[a], Q[b], MODE)
     f = _font(max(12, min(W, H) // 26))
     for i in joints:
         _support(d, P[i], model.support[i], 8)
