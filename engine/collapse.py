@@ -103,22 +103,27 @@ class CollapseWatch:
     """Decides status `collapsed` during a run (SPEC §1): the rods on their limits, removed,
     leave a mechanism that the intact structure does not have, and the largest displacement
     exceeds 10% of the structure's largest dimension. Records the order in which rods first
-    reach their limits (first plastic strain, looked at every chunk, at most ~5% of the run's
-    wall time). The structure check runs only once the displacement is large, once per set of
-    rods on their limits."""
+    reach their limits (first plastic strain, looked at on a grid of 1000 points per run; every
+    10th of them above 1e5 rods). The structure check runs only once the displacement is large,
+    once per set of rods on their limits."""
 
-    def __init__(self, model, total_steps=0):
-        import time
+    def __init__(self, model, total_steps=0, start_steps=0):
         from .check import check_structure, structure_joints
-        self.model, self._clock = model, time.perf_counter
+        self.model = model
         self.active = model.has_yield and model.n_rods > 0
-        # looks at least 1000 times per run when rods can yield (the yield order and the
-        # collapse time resolved to 0.1% of the duration); no limit otherwise
-        self.chunk_limit = max(16, total_steps // 1000) if self.active else 1 << 62
+        # looks on a fixed grid of steps, 1000 per run, when rods can yield: the yield order and
+        # the collapse time are resolved to 0.1% of the duration and do not depend on how the
+        # runner chunks the steps by wall time (reproducible, SPEC §1)
+        self.grid = max(16, total_steps // 1000) if self.active else 1 << 62
+        self.start_steps = start_steps
         self.order = []                       # groups of rod indices, in the order they yielded
         self.seen = np.zeros(model.n_rods, bool)
+        self._eps_prev = np.zeros(model.n_rods)
+        self.flowing = np.zeros(model.n_rods, bool)
         self.collapse_time = None
-        self._cost, self._last = 0.0, -np.inf
+        # a look copies the state: at every grid point up to 1e5 rods, every 10th above
+        self.look_every = 1 if model.n_rods <= 100_000 else 10
+        self._calls = 0
         if self.active:
             self.joints = structure_joints(model)
             x = model.x0[self.joints]
@@ -127,6 +132,10 @@ class CollapseWatch:
             self._cache = {}
 
     def _look(self, state):
+        # flowing since the last look: on a limit whatever sets it (yield, or a buckling limit
+        # carried by the same plastic law)
+        self.flowing = state.eps_p != self._eps_prev
+        self._eps_prev = state.eps_p.copy()
         new = np.flatnonzero((state.eps_p != 0) & ~self.seen)
         if len(new):
             # rods first seen together: the larger plastic strain yielded first
@@ -134,23 +143,25 @@ class CollapseWatch:
             self.order.append(list(new))
             self.seen[new] = True
 
+    def steps_to_next(self, done) -> int:
+        """Steps to the next grid point (the runner ends its chunk there)."""
+        return self.grid - done % self.grid
+
     def update(self, sim, measured) -> bool:
-        """Call after each chunk with sim.measure()'s dict; True when the run has collapsed."""
-        if not self.active or self.size <= 0:
+        """Call after each chunk with sim.measure()'s dict; True when the run has collapsed.
+        Decides only on the grid of steps."""
+        if not self.active or self.size <= 0 or (sim.steps_taken - self.start_steps) % self.grid:
             return False
         big = measured["max_displacement"] > COLLAPSE_DISPLACEMENT * self.size
-        now = self._clock()
-        if not big and now - self._last < 20 * self._cost:
+        self._calls += 1
+        if not big and self._calls % self.look_every:
             return False
-        t0 = now
         self._look(sim.get_state())
-        self._last = self._clock()
-        self._cost = self._last - t0
         if not big:
             return False
         from .check import check_structure
         from .result import yielded
-        on_limit = yielded(self.model, sim.derived()["rod_force"])
+        on_limit = yielded(self.model, sim.derived()["rod_force"]) | self.flowing
         if not on_limit.any():
             return False                      # an elastic snap-through is not a collapse
         key = tuple(np.flatnonzero(on_limit))

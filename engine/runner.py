@@ -169,10 +169,10 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     done, chunk = 0, 16
     status, message = "completed", ""
     from .collapse import CollapseWatch
-    watch = CollapseWatch(model, total)     # status `collapsed` (SPEC §1)
+    watch = CollapseWatch(model, total, sim.steps_taken)     # status `collapsed` (SPEC §1)
     last_report = 0.0
     while done < total:
-        n = min(chunk, total - done, watch.chunk_limit)
+        n = min(chunk, total - done, watch.steps_to_next(done))
         if probes:
             n = min(n, history_every - done % history_every)
         if on_frame:

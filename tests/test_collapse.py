@@ -12,7 +12,7 @@ class FakeSim:
     """What the watch reads from a simulation: the state, the rod forces, the time."""
 
     def __init__(self, model, x, eps_p, force, t=1.0):
-        self.model, self.t = model, t
+        self.model, self.t, self.steps_taken = model, t, 0     # on the watch's grid
         self._state = State(x, np.zeros_like(x), eps_p, t)
         self._force = force
 
