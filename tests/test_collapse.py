@@ -1,5 +1,4 @@
 """Collapse as a status (SPEC §1): the watch's decision on hand-made states, and the CLI."""
-import json
 
 import numpy as np
 

@@ -1,6 +1,5 @@
 """Influence lines (SPEC §7) of the Pratt bridge: engine runs against the direct-stiffness
 solution and the textbook closed forms."""
-import json
 import math
 import os
 
