@@ -93,3 +93,92 @@ def residual_forces(model, lam_max):
     N_max = ev[k]["N"] + (lam_max - ev[k]["lambda"]) * inc["N"]
     N_el = statics.solve(model, F=_loads(model))["N"]
     return N_max - lam_max * N_el
+
+
+# ---------------------------------------------------------------------------- collapse as a status
+COLLAPSE_DISPLACEMENT = 0.10   # SPEC §1: largest displacement above 10% of the structure's size
+
+
+class CollapseWatch:
+    """Decides status `collapsed` during a run (SPEC §1): the rods on their limits, removed,
+    leave a mechanism that the intact structure does not have, and the largest displacement
+    exceeds 10% of the structure's largest dimension. Records the order in which rods first
+    reach their limits (first plastic strain, looked at on a grid of 1000 points per run; every
+    10th of them above 1e5 rods). The structure check runs only once the displacement is large,
+    once per set of rods on their limits."""
+
+    def __init__(self, model, total_steps=0, start_steps=0):
+        from .check import check_structure, structure_joints
+        self.model = model
+        self.active = model.has_yield and model.n_rods > 0
+        # looks on a fixed grid of steps, 1000 per run, when rods can yield: the yield order and
+        # the collapse time are resolved to 0.1% of the duration and do not depend on how the
+        # runner chunks the steps by wall time (reproducible, SPEC §1)
+        self.grid = max(16, total_steps // 1000) if self.active else 1 << 62
+        self.start_steps = start_steps
+        self.order = []                       # groups of rod indices, in the order they yielded
+        self.seen = np.zeros(model.n_rods, bool)
+        self._eps_prev = np.zeros(model.n_rods)
+        self.flowing = np.zeros(model.n_rods, bool)
+        self.collapse_time = None
+        # a look copies the state: at every grid point up to 1e5 rods, every 10th above
+        self.look_every = 1 if model.n_rods <= 100_000 else 10
+        self._calls = 0
+        if self.active:
+            self.joints = structure_joints(model)
+            x = model.x0[self.joints]
+            self.size = float(np.ptp(x, axis=0).max()) if len(x) > 1 else 0.0
+            self.base = check_structure(model, max_modes=1).count
+            self._cache = {}
+
+    def _look(self, state):
+        # flowing since the last look: on a limit whatever sets it (yield, or a buckling limit
+        # carried by the same plastic law)
+        self.flowing = state.eps_p != self._eps_prev
+        self._eps_prev = state.eps_p.copy()
+        new = np.flatnonzero((state.eps_p != 0) & ~self.seen)
+        if len(new):
+            # rods first seen together: the larger plastic strain yielded first
+            new = new[np.argsort(-np.abs(state.eps_p[new]), kind="stable")]
+            self.order.append(list(new))
+            self.seen[new] = True
+
+    def steps_to_next(self, done) -> int:
+        """Steps to the next grid point (the runner ends its chunk there)."""
+        return self.grid - done % self.grid
+
+    def update(self, sim, measured) -> bool:
+        """Call after each chunk with sim.measure()'s dict; True when the run has collapsed.
+        Decides only on the grid of steps."""
+        if not self.active or self.size <= 0 or (sim.steps_taken - self.start_steps) % self.grid:
+            return False
+        big = measured["max_displacement"] > COLLAPSE_DISPLACEMENT * self.size
+        self._calls += 1
+        if not big and self._calls % self.look_every:
+            return False
+        self._look(sim.get_state())
+        if not big:
+            return False
+        from .check import check_structure
+        from .result import yielded
+        on_limit = yielded(self.model, sim.derived()["rod_force"]) | self.flowing
+        if not on_limit.any():
+            return False                      # an elastic snap-through is not a collapse
+        key = tuple(np.flatnonzero(on_limit))
+        if key not in self._cache:
+            c = check_structure(self.model, max_modes=1, rods=~on_limit, joints=self.joints)
+            self._cache[key] = c.count > self.base
+        if self._cache[key]:
+            self.collapse_time = sim.t
+            self.on_limit = list(key)
+        return self._cache[key]
+
+    @property
+    def message(self) -> str:
+        ids = self.model.rod_ids
+        groups = [(", ".join(ids[r] for r in g[:-1]) + " and " + ids[g[-1]]) if len(g) > 1 else ids[g[0]]
+                  for g in self.order]
+        limit = ", ".join(ids[r] for r in self.on_limit)
+        return (f"collapse at t = {self.collapse_time:.4g} s: rods {', then '.join(groups)} reached their "
+                f"limits; without the rods on their limits ({limit}) the structure is a mechanism, and "
+                f"the largest displacement passed {COLLAPSE_DISPLACEMENT:.0%} of its size ({self.size:.3g} m)")
