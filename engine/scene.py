@@ -14,7 +14,8 @@ import re
 from dataclasses import dataclass, field
 
 import numpy as np
-import yaml
+
+from . import limits
 
 FORMAT = "fpm-scene/1"
 INTEGRATORS = ("taylor2", "verlet", "euler")
@@ -114,7 +115,10 @@ class _Ctx:
             v = float(v)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.fail(place, f"expected a number, got {_kind(v)}")
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:
+            self.fail(place, "must be a finite number, got an integer too large for a float")
         if not math.isfinite(v):
             self.fail(place, f"must be a finite number, got {v}")
         if positive and v <= 0:
@@ -124,6 +128,8 @@ class _Ctx:
         return v
 
     def integer(self, v, place, minimum=None):
+        if isinstance(v, str) and _FLOAT12.match(v.strip()):
+            v = float(v)            # YAML 1.2: 1e3 is a number, integral here
         if isinstance(v, bool) or not isinstance(v, int):
             if isinstance(v, float) and v.is_integer():
                 v = int(v)
@@ -205,25 +211,18 @@ def load_scene(path, text=None) -> Scene:
     """Read and validate a scene file. Raises SceneError (one line) on any problem."""
     ctx = _Ctx(path)
     if text is None:
-        try:
-            with open(path, "rb") as fh:
-                data = fh.read()
-        except OSError as e:
-            ctx.fail("", f"cannot read the file ({e.strerror})")
+        data = limits.read_scene_text(ctx, path)
         if b"\0" in data:
             ctx.fail("", "not a text file (binary data); expected a YAML scene")
         try:
             text = data.decode("utf-8")
         except UnicodeDecodeError:
             ctx.fail("", "not UTF-8 text; expected a YAML scene")
+    doc = limits.parse_yaml(ctx, text)     # YAML 1.2 core schema, aliases bounded
     try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
-        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        ctx.fail(where, f"not valid YAML: {problem}")
-    return parse_scene(doc, path, ctx)
+        return parse_scene(doc, path, ctx)
+    except RecursionError:
+        ctx.fail("", "not a usable scene: nested too deeply")
 
 
 def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
@@ -304,6 +303,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
             rad[i] = ctx.number(p["radius"], f"{place}.radius", nonneg=True)
         if "support" in p:
             sup[i] = _support(ctx, p["support"], f"{place}.support")
+    limits.check_positions(ctx, pos, n0)
     pindex = {pid: i for i, pid in enumerate(ids)}
 
     # -- rods ---------------------------------------------------------------------------------
@@ -354,6 +354,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
 
     # Defaults and per-rod checks (vectorised for large models).
     geo = np.linalg.norm(pos[nodes[:, 1]] - pos[nodes[:, 0]], axis=1) if nr else np.zeros(0)
+    limits.check_rods(ctx, rod_ids, nodes, pos, geo, r0, ids)
     rest = np.where(np.isnan(props["rest_length"]), geo, props["rest_length"])
     for j in np.flatnonzero(~(rest > 0)):
         ctx.fail(f"rods[{j - r0}]" if j >= r0 else f"arrays.rod_nodes[{j}]",
@@ -447,10 +448,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
             probes.append({"kind": "rod", "index": rindex[rid], "id": rid, "quantity": q})
     view = ctx.mapping(doc.get("view") or {}, "view")
     ctx.keys(view, "view", VIEW_KEYS)
-    if "scale" in view:
-        view = dict(view, scale=ctx.number(view["scale"], "view.scale", positive=True))
-    if "force_unit" in view:
-        ctx.string(view["force_unit"], "view.force_unit", ("N", "kN", "MN"))
+    view = limits.validate_view(ctx, view)
 
     # -- physical consistency -----------------------------------------------------------------
     total = mass.copy()
@@ -461,6 +459,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
         place = f"particles[{i - n0}]" if i >= n0 else "arrays.particle_mass"
         ctx.fail(place, f"particle '{ids[i]}' has no mass (give it 'mass' or its rods "
                  "'mass_per_length') and is not fully supported")
+    _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravity, pos)
 
     return Scene(path=path, name=name, description=description, dt=dt, integrator=integrator,
                  precision=precision, duration=duration, stop=stop, tolerance=tolerance, mode=mode,
@@ -482,10 +481,28 @@ def _rod_prop(ctx, key, v, place):
     return ctx.number(v, place, nonneg=True)
 
 
+def _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravity, pos):
+    """The start's masses, strains and energies must be finite numbers (huge values overflow)."""
+    part = lambda i: f"particles[{i - n0}]" if i >= n0 else f"arrays (particle 'p{i}')"
+    rod = lambda j: f"rods[{j - r0}]" if j >= r0 else f"arrays (rod 'r{j}')"
+    with np.errstate(all="ignore"):
+        strain = (geo - rest) / rest
+        g = np.asarray(gravity if gravity is not None else (0.0, 0.0))
+        limits.check_finite_totals(ctx, [
+            (rod, "the rod's length", geo),
+            (rod, "the rod's mass", rod_mass),
+            (part, "the particle's total mass", total),
+            (rod, "the rod's initial strain energy", 0.5 * ea * rest * strain ** 2),
+            (part, "the particle's kinetic energy", 0.5 * total * (vel ** 2).sum(axis=1)),
+            (part, "the particle's weight times its height", total * (pos @ g))])
+
+
 def _support(ctx, v, place):
-    if v in (None, False, [], "none"):
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        ctx.fail(place, f"expected a list of restrained components like [x, y], got {_kind(v)}")
+    if v is None or v is False or v == [] or v == "none":
         return (False, False)
-    if v in ("pin", "xy", True):
+    if v is True or v in ("pin", "xy"):
         return (True, True)
     if isinstance(v, str):
         v = [v]
@@ -503,56 +520,40 @@ def _load_arrays(ctx, spec, path, material_names):
     if spec is None:
         return empty
     name = ctx.string(spec, "arrays")
-    full = os.path.join(os.path.dirname(os.path.abspath(path)), name) if path else name
-    try:
-        z = np.load(full, allow_pickle=False)
-    except (OSError, ValueError) as e:
-        ctx.fail("arrays", f"cannot read '{name}' as a NumPy .npz file ({str(e).splitlines()[0]})")
-    allowed = ("particle_pos", "particle_vel", "particle_mass", "particle_radius",
-               "particle_support", "rod_nodes", "rod_material")
-    for k in z.files:
-        if k not in allowed:
-            ctx.fail(f"arrays.{k}", f"unknown array '{k}'; allowed: {', '.join(allowed)}")
-    if "particle_pos" not in z.files:
+    full = limits.arrays_path(ctx, name, path)          # inside the scene's folder
+    z = limits.read_npz(ctx, full, name)                # sizes and dtypes from the npy headers first
+    if "particle_pos" not in z:
         ctx.fail("arrays", f"'{name}' has no 'particle_pos' (N, 2) array")
 
-    def get(key, shape, dtype, default):
-        if key not in z.files:
+    def get(key, shape, default):
+        if key not in z:
             return default
         a = z[key]
         if a.shape != shape:
             ctx.fail(f"arrays.{key}", f"expected shape {shape}, got {a.shape}")
-        if dtype is bool:
-            return a.astype(bool)
-        if not np.issubdtype(a.dtype, np.number):
-            ctx.fail(f"arrays.{key}", f"expected numbers, got dtype {a.dtype}")
-        a = a.astype(dtype)
-        if dtype is float and not np.isfinite(a).all():
-            ctx.fail(f"arrays.{key}[{int(np.flatnonzero(~np.isfinite(a.reshape(len(a), -1)).all(1))[0])}]",
-                     "must be finite")
-        return a
+        return limits.npz_array(ctx, key, a)
 
     pos = z["particle_pos"]
     if pos.ndim != 2 or pos.shape[1] != 2:
         ctx.fail("arrays.particle_pos", f"expected shape (N, 2), got {pos.shape}")
     n = len(pos)
-    pos = get("particle_pos", (n, 2), float, None)
+    pos = get("particle_pos", (n, 2), None)
     out = {"pos": pos,
-           "vel": get("particle_vel", (n, 2), float, np.zeros((n, 2))),
-           "mass": get("particle_mass", (n,), float, np.zeros(n)),
-           "radius": get("particle_radius", (n,), float, np.zeros(n)),
-           "support": get("particle_support", (n, 2), bool, np.zeros((n, 2), bool))}
+           "vel": get("particle_vel", (n, 2), np.zeros((n, 2))),
+           "mass": get("particle_mass", (n,), np.zeros(n)),
+           "radius": get("particle_radius", (n,), np.zeros(n)),
+           "support": get("particle_support", (n, 2), np.zeros((n, 2), bool))}
     if (out["mass"] < 0).any() or (out["radius"] < 0).any():
         ctx.fail("arrays", "particle_mass and particle_radius must not be negative")
-    rn = z["rod_nodes"] if "rod_nodes" in z.files else np.zeros((0, 2), np.int64)
-    if rn.ndim != 2 or rn.shape[1] != 2 or not np.issubdtype(rn.dtype, np.integer):
-        ctx.fail("arrays.rod_nodes", f"expected (R, 2) integers, got {rn.shape} {rn.dtype}")
-    rn = rn.astype(np.int64)
+    rn = z["rod_nodes"] if "rod_nodes" in z else np.zeros((0, 2), np.int64)
+    if rn.ndim != 2 or rn.shape[1] != 2:
+        ctx.fail("arrays.rod_nodes", f"expected (R, 2) integers, got shape {rn.shape}")
+    rn = limits.npz_array(ctx, "rod_nodes", rn)
     bad = np.flatnonzero(((rn < 0) | (rn >= n)).any(axis=1))
     if len(bad):
         ctx.fail(f"arrays.rod_nodes[{bad[0]}]", f"particle index out of range 0..{n - 1}")
     out["rod_nodes"] = rn
-    rm = get("rod_material", (len(rn),), np.int64, np.zeros(len(rn), np.int64))
+    rm = get("rod_material", (len(rn),), np.zeros(len(rn), np.int64))
     if len(rn) and (not material_names or rm.min() < 0 or rm.max() >= len(material_names)):
         ctx.fail("arrays.rod_material", f"material index out of range (materials defined: {len(material_names)})")
     out["rod_material"] = rm
