@@ -14,6 +14,7 @@ The limits and how to raise them:
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -388,8 +389,20 @@ def check_run_length(fail, dt, duration, max_steps=None):
         fail("simulation.dt", f"the time step must be a positive finite number, got {dt!r}")
     steps = run_steps(dt, duration)
     if steps > bound:
-        shown = f"{steps:.3g}" if steps < 1e300 else "more than 1e300"
+        shown = f"{steps:,}" if steps < 1e15 else f"{steps:.3g}" if steps < 1e300 else "more than 1e300"
         fail("simulation", f"dt = {dt:.3g} s and duration = {duration:.6g} s take {shown} steps, more "
-             f"than the {bound:.3g} allowed; give a larger dt or a shorter duration, or raise the "
+             f"than the {bound:,} allowed; give a larger dt or a shorter duration, or raise the "
              "bound with --max-steps N")
     return steps
+
+
+def run_length_guard(settings_for):
+    """Wrap `runner.settings_for`: every caller (run, render, lesson, check, influence, tests) gets
+    the run-length guard, and a `max_steps=None` keyword to raise its bound."""
+    @functools.wraps(settings_for)
+    def guarded(scene, *args, max_steps=None, **kwargs):
+        st = settings_for(scene, *args, **kwargs)
+        from .scene import _Ctx
+        check_run_length(_Ctx(getattr(scene, "path", None)).fail, st.dt, st.duration, max_steps)
+        return st
+    return guarded

@@ -4,7 +4,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import tempfile
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -69,21 +71,117 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
     return res
 
 
-def write_atomic(path, text):
-    """Write via a temporary file in the same folder and rename: never a half-written file."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".fpm-", suffix=".tmp")
+class WriteError(OSError):
+    """An output file that could not be written; str() names the user's path."""
+
+
+_TEMPS = set()      # temporary files and folders of this process, removed on any exit path
+
+
+def temp_paths():
+    return set(_TEMPS)
+
+
+def remove_temps():
+    """Remove every temporary file/folder this process still holds (a signal handler's cleanup)."""
+    for tmp in list(_TEMPS):
+        try:
+            if os.path.isdir(tmp):
+                shutil.rmtree(tmp, ignore_errors=True)
+            elif os.path.exists(tmp):
+                os.unlink(tmp)
+        except OSError:
+            pass
+        _TEMPS.discard(tmp)
+
+
+def _remove_orphans(folder):
+    """Temporary files left by an fpm process that was killed (SIGKILL gives no chance to clean
+    up): `.fpm-<pid>-…` whose process no longer exists."""
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        names = [n for n in os.listdir(folder) if n.startswith(".fpm-")]
+    except OSError:
+        return
+    for n in names:
+        pid = n.split("-")[1]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue                    # still running: not ours to touch
+        except ProcessLookupError:
+            pass
+        except OSError:
+            continue
+        full = os.path.join(folder, n)
+        shutil.rmtree(full, ignore_errors=True) if os.path.isdir(full) else _unlink(full)
+
+
+def _unlink(path):
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def new_temp(path, folder=False):
+    """A temporary sibling of `path` (file or folder), registered for cleanup."""
+    parent = os.path.dirname(os.path.abspath(path))
+    _remove_orphans(parent)
+    prefix = f".fpm-{os.getpid()}-{os.path.basename(path)[:40]}-"
+    try:
+        if folder:
+            tmp = tempfile.mkdtemp(dir=parent, prefix=prefix)
+        else:
+            fd, tmp = tempfile.mkstemp(dir=parent, prefix=prefix, suffix=".tmp")
+            os.close(fd)
+    except OSError as e:
+        raise WriteError(f"cannot write '{path}': {e.strerror}") from None
+    _TEMPS.add(tmp)
+    return tmp
+
+
+def forget_temp(tmp):
+    _TEMPS.discard(tmp)
+
+
+def fsync_path(path):
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextmanager
+def atomic_path(path):
+    """Yield a temporary file name beside `path`; on success it is fsynced and renamed onto
+    `path` (never a half-written file); on any error or interrupt it is removed."""
+    tmp = new_temp(path)
+    try:
+        yield tmp
+        fsync_path(tmp)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)      # mkstemp makes 0600; a result file is an ordinary file
-        os.replace(tmp, path)
-    except BaseException:
+        try:
+            os.replace(tmp, path)
+        except OSError as e:
+            raise WriteError(f"cannot write '{path}': {e.strerror}") from None
+        fsync_path(os.path.dirname(os.path.abspath(path)))
+    finally:
         if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+            _unlink(tmp)
+        _TEMPS.discard(tmp)
+
+
+def write_atomic(path, text):
+    """Write via a temporary file in the same folder, fsync, rename: never a half-written file."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "w") as fh:
+            fh.write(text)
 
 
 def dumps(res) -> str:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import stability
+from . import limits, stability
 from .effects import infer_effects
 from .model import Model, State, build_model
 from .simulation import Simulation
@@ -57,6 +57,7 @@ def engine_report(sim) -> dict:
     return {"layout": sim.layout, "passes": list(sim.passes), "launches": dict(sim.launches)}
 
 
+@limits.run_length_guard       # refuses a run of more than 1e9 steps (max_steps= raises it)
 def settings_for(scene, model=None, dt=None, integrator=None, precision=None, duration=None,
                  layout="auto") -> RunSettings:
     """The run's settings: the scene's, with command-line overrides (None = keep)."""

@@ -2,9 +2,12 @@
 per-frame quantising is ~8× slower). Files are written to a temporary name and renamed, so an
 error never leaves half a file."""
 import os
-import tempfile
+import re
+import shutil
 
 from PIL import Image
+
+from engine.result import atomic_path, forget_temp, fsync_path, new_temp
 
 from .frame import (COMPRESSION, DISC_FILL, GHOST, LOAD, NEUTRAL, NODE, REACTION, TENSION,
                     YIELD_HALO, colour_table)
@@ -34,32 +37,44 @@ class GifWriter:
     def close(self):
         if not self.frames:
             raise ValueError("no frames to write")
-        folder = os.path.dirname(os.path.abspath(self.path))
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".gif")
-        os.close(fd)
-        try:
+        with atomic_path(self.path) as tmp:
             self.frames[0].save(tmp, format="GIF", save_all=True, append_images=self.frames[1:],
                                 duration=int(round(1000 / self.fps)), loop=0, optimize=False)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, self.path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+
+    def abort(self):
+        self.frames = []
+
+
+FRAME_NAME = re.compile(r"^frame_\d{4,}\.png$")
 
 
 class PngWriter:
+    """Numbered PNGs, written into a temporary sibling folder and moved into `folder` at close:
+    an interrupted render leaves no partial frame set. Frames of an earlier run in `folder`
+    (frame_NNNN.png, nothing else) are removed when the writer starts; `stale` says how many."""
+
     def __init__(self, folder, prefix="frame_"):
-        os.makedirs(folder, exist_ok=True)
         self.folder, self.prefix, self.count = folder, prefix, 0
+        self.stale = 0
+        if os.path.isdir(folder):
+            for name in os.listdir(folder):
+                if FRAME_NAME.match(name):
+                    os.unlink(os.path.join(folder, name))
+                    self.stale += 1
+        self.tmp = new_temp(folder.rstrip("/\\") or folder, folder=True)
 
     def add(self, image):
-        path = os.path.join(self.folder, f"{self.prefix}{self.count:04d}.png")
-        tmp = path + ".tmp"
-        image.save(tmp, format="PNG")
-        os.replace(tmp, path)
+        image.save(os.path.join(self.tmp, f"{self.prefix}{self.count:04d}.png"), format="PNG")
         self.count += 1
 
     def close(self):
-        pass
+        os.makedirs(self.folder, exist_ok=True)
+        for k in range(self.count):
+            name = f"{self.prefix}{k:04d}.png"
+            os.replace(os.path.join(self.tmp, name), os.path.join(self.folder, name))
+        fsync_path(self.folder)
+        self.abort()
+
+    def abort(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        forget_temp(self.tmp)

@@ -3,7 +3,9 @@ is callable from tests. Exit codes: 0 ok, 2 bad input, 3 diverged, 1 anything el
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import signal
 import sys
 
 from tools.backend import quiet_taichi
@@ -23,6 +25,95 @@ class InputError(Exception):
     """Bad command-line input: one line, exit 2."""
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that every `finally` cleans up (exit 143)."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors on one line (no usage block), exit 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def whole_number(text):
+    """An integer option in any YAML 1.2 form: 1000, 1e3, 1.0e3."""
+    try:
+        v = float(text)
+        if math.isfinite(v) and v == int(v):
+            return int(v)
+    except (ValueError, OverflowError):
+        pass
+    raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'")
+
+
+# Every command-line number, whatever the command, goes through these rules (SPEC §2–§3):
+# name → (option, integer?, lowest, highest).
+NUMBER_RULES = {
+    "dt": ("--dt", False, 0.0, math.inf),                 # > 0; tiny steps meet the run-length guard
+    "duration": ("--duration", False, 0.0, math.inf),     # > 0
+    "scale": ("--scale", False, 1e-12, 1e12),
+    "fps": ("--fps", True, 1, 100),
+    "frames": ("--frames", True, 2, 2000),
+    "max_steps": ("--max-steps", True, 1, 10 ** 18),
+    "exit_after": ("--exit-after", False, 0.0, 1e6),
+}
+# commands whose -o is a folder they create
+FOLDER_OUTPUT = {"lesson", "accuracy", "bench"}
+
+
+def validate_args(args):
+    """Check every number and output path of the parsed command line before any work starts."""
+    for name, (opt, integer, lo, hi) in NUMBER_RULES.items():
+        v = getattr(args, name, None)
+        if v is None or isinstance(v, bool):
+            continue
+        if not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise InputError(f"{opt}: must be a finite number, got {v}")
+        if integer and v != int(v):
+            raise InputError(f"{opt}: expected a whole number, got {v}")
+        if lo == 0.0 and not v > 0:
+            raise InputError(f"{opt}: must be positive, got {v:g}")
+        if not lo <= v <= hi:
+            raise InputError(f"{opt}: must be between {lo:g} and {hi:g}, got {v:g}")
+    if isinstance(getattr(args, "size", None), str):
+        parse_size(args.size)
+    cmd = getattr(args, "command", "")
+    for name, opt in (("output", "-o"), ("history", "--history"), ("png", "--png"),
+                      ("screenshot", "--screenshot"), ("log", "--log"), ("frames_dir", "--frames-dir")):
+        path = getattr(args, name, None)
+        if isinstance(path, str):
+            folder = name == "frames_dir" or (name == "output" and cmd in FOLDER_OUTPUT)
+            check_output_path(opt, path, folder=folder, create_parents=cmd in FOLDER_OUTPUT)
+
+
+def check_output_path(opt, path, folder=False, create_parents=False):
+    """An output path the command can write, or InputError naming the user's path (SPEC §3:
+    checked before any work starts)."""
+    if not path:
+        raise InputError(f"{opt}: empty path")
+    full = os.path.abspath(path)
+    if folder:
+        if os.path.exists(full) and not os.path.isdir(full):
+            raise InputError(f"{opt} {path}: exists and is not a folder")
+        if os.path.isdir(full):
+            if not os.access(full, os.W_OK):
+                raise InputError(f"{opt} {path}: the folder is not writable")
+            return
+    elif os.path.isdir(full):
+        raise InputError(f"{opt} {path}: is a folder; give a file name")
+    parent = os.path.dirname(full)
+    if create_parents:
+        while parent and not os.path.exists(parent):
+            parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        shown = os.path.dirname(path.rstrip("/")) or "."
+        raise InputError(f"{opt} {path}: the folder '{shown}' does not exist")
+    if not os.access(parent, os.W_OK):
+        shown = os.path.dirname(path.rstrip("/")) or "."
+        raise InputError(f"{opt} {path}: the folder '{shown}' is not writable")
+
+
 def progress_printer(label, stream=sys.stderr):
     """A one-line progress bar on a terminal; nothing when the output is piped."""
     if not stream.isatty():
@@ -38,18 +129,29 @@ def progress_printer(label, stream=sys.stderr):
 
 
 def parse_size(text):
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-        if w < 64 or h < 64 or w > 8192 or h > 8192:
-            raise ValueError
-        return w, h
-    except ValueError:
-        raise InputError(f"--size: expected WIDTHxHEIGHT between 64 and 8192, e.g. 800x500, got '{text}'")
+    from engine.limits import SIZE_RANGE, parse_size_text
+    wh = parse_size_text(text)
+    lo, hi = SIZE_RANGE
+    if wh is None or not all(lo <= c <= hi for c in wh):
+        raise InputError(f"--size: expected WIDTHxHEIGHT between {lo} and {hi}, e.g. 800x500, got '{text}'")
+    return wh
 
 
 def load(path):
     from engine.scene import load_scene
+    try:
+        size = os.path.getsize(path)
+    except OSError:
+        size = 0
+    if size > 1 << 20:
+        print(f"fpm: reading {os.path.basename(path)} ({size / (1 << 20):.1f} MB)…", file=sys.stderr)
     return load_scene(path)
+
+
+def add_max_steps(parser):
+    from engine.limits import MAX_STEPS
+    parser.add_argument("--max-steps", type=whole_number, default=None, metavar="N",
+                        help=f"refuse a run of more steps than N (default {MAX_STEPS:.0e})")
 
 
 def cmd_run(args) -> int:
@@ -65,7 +167,8 @@ def cmd_run(args) -> int:
                          "on Taichi's Vulkan backend); use auto, gather or atomic")
     model = build_model(scene)
     st = settings_for(scene, model, dt=args.dt, integrator=args.integrator,
-                      precision=args.precision, duration=args.duration, layout=args.layout)
+                      precision=args.precision, duration=args.duration, layout=args.layout,
+                      max_steps=args.max_steps)
     for w in st.warnings:
         print(f"fpm: warning: {w}", file=sys.stderr)
     from tools.backend import init
@@ -97,7 +200,7 @@ def cmd_run(args) -> int:
 
 
 def build_parser():
-    p = argparse.ArgumentParser(prog="fpm", description="FPM Studio: the finite particle method "
+    p = OneLineParser(prog="fpm", description="FPM Studio: the finite particle method "
                                 "for teaching structural mechanics.", epilog=EXAMPLES,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
@@ -117,6 +220,7 @@ def build_parser():
     r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
     r.add_argument("--layout", default="auto", choices=("auto", "fused", "atomic", "gather"),
                    help="kernel layout (auto: fused many-steps kernel for small scenes)")
+    add_max_steps(r)
     r.set_defaults(func=cmd_run)
 
     from tools import commands
@@ -128,15 +232,23 @@ def main(argv=None) -> int:
     quiet_taichi()
     parser = build_parser()
     args = parser.parse_args(argv)
+    from engine.result import remove_temps
     from engine.scene import SceneError
+    old_term = _catch_sigterm()
     try:
+        validate_args(args)
         return args.func(args)
     except (SceneError, InputError) as e:
         print(f"fpm: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        remove_temps()
         print("fpm: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        remove_temps()
+        print("fpm: terminated", file=sys.stderr)
+        return 143
     except BrokenPipeError:
         return 1
     except Exception as e:  # one line, never a traceback (FPM_DEBUG=1 shows it)
@@ -145,6 +257,20 @@ def main(argv=None) -> int:
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         print(f"fpm: error: {type(e).__name__}: {msg}", file=sys.stderr)
         return 1
+    finally:
+        remove_temps()
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _catch_sigterm():
+    """SIGTERM raises Terminated in the main thread (temp files are removed on the way out)."""
+    def on_term(signum, frame):
+        raise Terminated()
+    try:
+        return signal.signal(signal.SIGTERM, on_term)
+    except ValueError:          # not the main thread (a test harness): leave it alone
+        return None
 
 
 if __name__ == "__main__":

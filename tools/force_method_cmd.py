@@ -91,4 +91,6 @@ def three_panels(scene, model, res, path, scale=None, panel=(520, 420)):
            f"(direct stiffness {res['X_exact'] / 1e3:.5g} kN); N0 = N1 + X N2, residual "
            f"{res['superposition_residual']:.1e}; red = tension, blue = compression; displacements x {view.scale:g}",
            fill=(30, 30, 30), font=f)
-    out.save(path)
+    from engine.result import atomic_path
+    with atomic_path(path) as tmp:
+        out.save(tmp, format="PNG")

@@ -12,6 +12,8 @@ def add_parser(sub):
                        epilog="example: fpm lesson scenes/hyperstatic_lesson.yaml -o out/lesson")
     r.add_argument("scene")
     r.add_argument("-o", "--output", default="out/lesson", help="output folder")
+    from tools.cli import add_max_steps
+    add_max_steps(r)
     r.set_defaults(func=cmd_lesson)
 
 
@@ -28,7 +30,7 @@ def cmd_lesson(args):
     from engine.model import build_model
     from engine.runner import make_simulation, run, settings_for
     model = build_model(scene)
-    st = settings_for(scene, model)
+    st = settings_for(scene, model, max_steps=args.max_steps)
     out = run(make_simulation(model, st), st, probes=scene.probes, history_every=scene.history_every)
     e2e = event_to_event(model)
     probe = node_probes[0]
@@ -68,8 +70,8 @@ def cmd_lesson(args):
     summary = {"scene": scene.name, "status": out.status, "message": out.message,
                "exact": {"order": e2e["order"], "loads_N": Pe[1:], "collapse_N":
                          e2e["collapse_lambda"] * float(np.hypot(*F[k_main])) if np.isfinite(e2e["collapse_lambda"]) else None}}
-    with open(os.path.join(args.output, "lesson.json"), "w") as fh:
-        json.dump(summary, fh, indent=1)
+    from engine.result import write_atomic
+    write_atomic(os.path.join(args.output, "lesson.json"), json.dumps(summary, indent=1, allow_nan=False) + "\n")
     print(f"fpm lesson: exact yield order {e2e['order']} at "
           + ", ".join(f"{p / 1e3:.1f} kN" for p in Pe[1:]) + f"; dynamic run: {out.status} → {png}", file=sys.stderr)
     return 0

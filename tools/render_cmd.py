@@ -10,17 +10,24 @@ def add_parser(sub):
     r.add_argument("scene")
     r.add_argument("-o", "--output", help="GIF file to write")
     r.add_argument("--frames-dir", help="also write numbered PNG frames into this folder")
-    r.add_argument("--fps", type=int, help="frames per second of the GIF (default 20)")
+    r.add_argument("--fps", type=_whole, help="frames per second of the GIF (default 20)")
     r.add_argument("--size", help="WIDTHxHEIGHT in pixels (default 800x500)")
     r.add_argument("--scale", type=float, help="displacement magnification (default: the scene's view.scale)")
     r.add_argument("--duration", type=float, help="simulated seconds (default: the scene's)")
-    r.add_argument("--frames", type=int, default=None, help="number of frames (default: fps × duration, at most 150)")
+    r.add_argument("--frames", type=_whole, default=None, help="number of frames (default: fps × duration, at most 150)")
     r.add_argument("--backend", default="auto", choices=("auto", "ggui", "software", "raster"),
                    help="software: Pillow; raster: a Taichi raster kernel (large scenes); ggui: Vulkan "
                         "offscreen canvas; auto: software up to 5,000 rods, raster above")
     r.add_argument("--no-labels", action="store_true", help="leave the rod force labels out")
     r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
+    from tools.cli import add_max_steps
+    add_max_steps(r)
     r.set_defaults(func=cmd_render)
+
+
+def _whole(text):
+    from tools.cli import whole_number
+    return whole_number(text)
 
 
 def make_view(scene, model, args_scale=None, size=(800, 500), labels=True):
@@ -110,11 +117,11 @@ def cmd_render(args):
     if args.scale is not None and not args.scale > 0:
         raise InputError(f"--scale: must be positive, got {args.scale}")
     scene = load(args.scene)
-    size = parse_size(args.size) if args.size else tuple(int(v) for v in str(scene.view.get("size", "800x500")).split("x"))
+    size = parse_size(args.size) if args.size else parse_size(str(scene.view.get("size", "800x500")))
     from engine.model import build_model
     from engine.runner import make_simulation, run, settings_for
     model = build_model(scene)
-    st = settings_for(scene, model, duration=args.duration)
+    st = settings_for(scene, model, duration=args.duration, max_steps=args.max_steps)
     st.stop_equilibrium = False      # an animation shows the whole duration
     for w in st.warnings:
         print(f"fpm: warning: {w}", file=sys.stderr)
@@ -122,28 +129,41 @@ def cmd_render(args):
     total = max(1, math.ceil(st.duration / st.dt * (1 - 1e-12)))
     n_frames = args.frames or int(scene.view.get("frames", min(150, max(2, round(st.duration * fps) + 1))))
     every = max(1, math.ceil(total / (n_frames - 1)))
+    from engine.limits import check_frames_pixels
+
+    def too_many(place, msg):
+        raise InputError(f"{'--frames' if args.frames else place}: {msg}")
+    check_frames_pixels(too_many, "view.frames", min(n_frames, total + 1), size)
     from tools.backend import init
     init(args.arch)
     from render.writer import GifWriter, PngWriter
     view = make_view(scene, model, args.scale, size, labels=not args.no_labels)
     renderer = FrameRenderer(model, view, st.effects, args.backend)
     writers = []
-    if args.output:
-        writers.append(GifWriter(args.output, fps))
-    if args.frames_dir:
-        writers.append(PngWriter(args.frames_dir))
-    sim = make_simulation(model, st)
+    try:
+        if args.output:
+            writers.append(GifWriter(args.output, fps))
+        if args.frames_dir:
+            writers.append(PngWriter(args.frames_dir))
+            if writers[-1].stale:
+                print(f"fpm render: removed {writers[-1].stale} frames of an earlier run from "
+                      f"{args.frames_dir}", file=sys.stderr)
+        sim = make_simulation(model, st)
 
-    def on_frame(s):
-        s.refresh()
-        im = renderer.image(s.get_state(), s.derived(), s.t)
+        def on_frame(s):
+            s.refresh()
+            im = renderer.image(s.get_state(), s.derived(), s.t)
+            for w in writers:
+                w.add(im)
+
+        out = run(sim, st, frame_every=every, on_frame=on_frame,
+                  progress=progress_printer(f"fpm render {os.path.basename(args.scene)}"))
         for w in writers:
-            w.add(im)
-
-    out = run(sim, st, frame_every=every, on_frame=on_frame,
-              progress=progress_printer(f"fpm render {os.path.basename(args.scene)}"))
-    for w in writers:
-        w.close()
+            w.close()
+    except BaseException:           # an error or Ctrl-C: no partial frame set, no temp file left
+        for w in writers:
+            w.abort()
+        raise
     n = len(writers[0].frames) if args.output else writers[0].count
     print(f"fpm render: {n} frames ({renderer.backend} backend), t = 0 … {out.time:.3g} s"
           + (f" → {args.output}" if args.output else "") + (f" and {args.frames_dir}/" if args.frames_dir else ""),
