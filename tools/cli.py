@@ -148,6 +148,26 @@ def load(path):
     return load_scene(path)
 
 
+def interruptible(fn, *args, **kwargs):
+    """fn(*args) in a worker thread, the main thread waiting in short slices: Ctrl-C acts within
+    0.1 s even while NumPy/LAPACK holds the worker for many seconds (a dense solve)."""
+    import threading
+    box = {}
+
+    def work():
+        try:
+            box["value"] = fn(*args, **kwargs)
+        except BaseException as e:      # handed back to the caller below
+            box["error"] = e
+    t = threading.Thread(target=work, daemon=True)
+    t.start()
+    while t.is_alive():
+        t.join(0.1)
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
 def add_max_steps(parser):
     from engine.limits import MAX_STEPS
     parser.add_argument("--max-steps", type=whole_number, default=None, metavar="N",
@@ -242,13 +262,9 @@ def main(argv=None) -> int:
         print(f"fpm: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        remove_temps()
-        print("fpm: interrupted", file=sys.stderr)
-        return 130
+        return _stop(130, "interrupted", argv)
     except Terminated:
-        remove_temps()
-        print("fpm: terminated", file=sys.stderr)
-        return 143
+        return _stop(143, "terminated", argv)
     except BrokenPipeError:
         return 1
     except Exception as e:  # one line, never a traceback (FPM_DEBUG=1 shows it)
@@ -261,6 +277,19 @@ def main(argv=None) -> int:
         remove_temps()
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
+
+
+def _stop(code, what, argv):
+    """After Ctrl-C or SIGTERM: temp files removed, one line; from the console, leave at once
+    (interpreter and Taichi teardown, or a worker still in LAPACK, would take seconds)."""
+    from engine.result import remove_temps
+    remove_temps()
+    print(f"fpm: {what}", file=sys.stderr)
+    if argv is None:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 def _catch_sigterm():

@@ -50,7 +50,8 @@ def camera_for(model, view):
     try:
         # the dense direct-stiffness solve is for lecture-size models only
         if model.n_rods and model.n_particles <= statics.DENSE_MAX:
-            lin = statics.solve(model)
+            from tools.cli import interruptible
+            lin = interruptible(statics.solve, model)      # seconds of LAPACK: Ctrl-C stays live
             extra.append(model.x0 + 1.5 * view.scale * lin["u"])
     except statics.Mechanism:
         lin = None
