@@ -52,7 +52,7 @@ def limit_from_env(name, default_bytes):
 
 
 def _mb(n):
-    return f"{n / MB:.1f} MB" if n < 10 * 1024 * MB else f"{n / (1024 * MB):.3g} GiB"
+    return f"{n / MB:.1f} MB" if n < 1024 * MB else f"{n / (1024 * MB):.3g} GiB"
 
 
 # -- YAML 1.2 core schema ------------------------------------------------------------------------

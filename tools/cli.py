@@ -143,7 +143,8 @@ def load(path):
         size = os.path.getsize(path)
     except OSError:
         size = 0
-    if size > 1 << 20:
+    from engine.limits import MAX_SCENE_BYTES, limit_from_env
+    if 1 << 20 < size <= limit_from_env("FPM_MAX_SCENE_MB", MAX_SCENE_BYTES):     # seconds of parsing
         print(f"fpm: reading {os.path.basename(path)} ({size / (1 << 20):.1f} MB)…", file=sys.stderr)
     return load_scene(path)
 
@@ -251,7 +252,10 @@ def build_parser():
 def main(argv=None) -> int:
     quiet_taichi()
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:         # a usage error (one line, exit 2) or --help (exit 0)
+        return e.code if isinstance(e.code, int) else 2
     from engine.result import remove_temps
     from engine.scene import SceneError
     old_term = _catch_sigterm()
