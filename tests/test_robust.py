@@ -356,3 +356,64 @@ def test_ctrl_c_acts_during_a_long_numpy_call():
     with pytest.raises(KeyboardInterrupt):
         cli.interruptible(time.sleep, 10)
     assert time.perf_counter() - t0 < 1.0
+
+
+# -- property: mutated scenes RUN (not only parse) ------------------------------------------------
+import glob  # noqa: E402
+
+import yaml  # noqa: E402
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+SMALL = sorted(p for p in glob.glob(os.path.join(ROOT, "scenes", "*.yaml")) if "disc_box" not in p)
+EXTREME = st.one_of(st.sampled_from([0, -1, 2, 0.5, 1e-300, 1e-9, 1e9, 1e300, 1.0e308, "1:30", "on", "1e3",
+                                     [], None, True, "x", [0, 0], [1e200, 1], [0.0, -1e-12]]),
+                    st.floats(allow_nan=True, allow_infinity=True))
+
+
+def _paths(obj, prefix=()):
+    yield prefix
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj[:6]):
+            yield from _paths(v, prefix + (i,))
+
+
+@st.composite
+def mutated_scene(draw):
+    doc = yaml.safe_load(open(draw(st.sampled_from(SMALL))))
+    for _ in range(draw(st.integers(1, 2))):
+        target = draw(st.sampled_from([p for p in _paths(doc) if p]))
+        parent = doc
+        for k in target[:-1]:
+            parent = parent[k]
+        parent[target[-1]] = draw(EXTREME)
+    return doc
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                HealthCheck.function_scoped_fixture])
+@given(mutated_scene())
+def test_mutated_scenes_run_cleanly(tmp_path_factory, doc):
+    """A few steps of each mutated scene: exit 0, 2 or 3, never a traceback, and no NaN or
+    Infinity in any file written."""
+    import contextlib
+    import io
+    d = tmp_path_factory.mktemp("m")
+    path = d / "s.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = cli.main(["run", str(path), "-o", str(d / "r.json"), "--history", str(d / "h.csv"),
+                         "--duration", "2e-3", "--max-steps", "20000"])
+    assert code in (0, 2, 3), err.getvalue()
+    assert "Traceback" not in err.getvalue()
+    if code == 2:
+        assert len(err.getvalue().strip().splitlines()) == 1 and not os.path.exists(d / "r.json")
+    for name in os.listdir(d):
+        if name != "s.yaml":
+            text = (d / name).read_text()
+            assert "NaN" not in text and "Infinity" not in text and "nan" not in text.lower().split(",")
+            assert not name.startswith(".fpm-")
