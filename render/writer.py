@@ -1,6 +1,7 @@
 """Frame writers: numbered PNGs and a GIF with ONE shared palette (FACTS.md: fast and small;
-per-frame quantising is ~8× slower). Files are written to a temporary name and renamed, so an
-error never leaves half a file."""
+per-frame quantising is ~8× slower). Files are written to a temporary name, fsynced and renamed,
+so an error never leaves half a file, nor an interrupt a partial frame set (the temporaries are
+registered in engine/result.py and removed on SIGINT/SIGTERM)."""
 import os
 import re
 import shutil
