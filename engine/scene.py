@@ -459,7 +459,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
         place = f"particles[{i - n0}]" if i >= n0 else "arrays.particle_mass"
         ctx.fail(place, f"particle '{ids[i]}' has no mass (give it 'mass' or its rods "
                  "'mass_per_length') and is not fully supported")
-    _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravity, pos)
+    _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravity, pos, nodes)
 
     return Scene(path=path, name=name, description=description, dt=dt, integrator=integrator,
                  precision=precision, duration=duration, stop=stop, tolerance=tolerance, mode=mode,
@@ -481,7 +481,7 @@ def _rod_prop(ctx, key, v, place):
     return ctx.number(v, place, nonneg=True)
 
 
-def _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravity, pos):
+def _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravity, pos, nodes):
     """The start's masses, strains and energies must be finite numbers (huge values overflow)."""
     part = lambda i: f"particles[{i - n0}]" if i >= n0 else f"arrays (particle 'p{i}')"
     rod = lambda j: f"rods[{j - r0}]" if j >= r0 else f"arrays (rod 'r{j}')"
@@ -494,7 +494,10 @@ def _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravit
             (part, "the particle's total mass", total),
             (rod, "the rod's initial strain energy", 0.5 * ea * rest * strain ** 2),
             (part, "the particle's kinetic energy", 0.5 * total * (vel ** 2).sum(axis=1)),
-            (part, "the particle's weight times its height", total * (pos @ g))])
+            (part, "the particle's weight times its height", total * (pos @ g)),
+            # the stable step and the force method's damping take sqrt(EA/L0 · m)
+            (lambda j: rod(j) + ".EA", "EA/L0 times the end particles' mass",
+             ea / rest * np.maximum(total[nodes[:, 0]], total[nodes[:, 1]]) if len(nodes) else ea)])
 
 
 def _support(ctx, v, place):

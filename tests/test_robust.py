@@ -417,3 +417,14 @@ def test_mutated_scenes_run_cleanly(tmp_path_factory, doc):
             text = (d / name).read_text()
             assert "NaN" not in text and "Infinity" not in text and "nan" not in text.lower().split(",")
             assert not name.startswith(".fpm-")
+
+
+def test_force_method_with_overflowing_stiffness(capsys):
+    """EA 1e308 on the hyperstatic square: sqrt(EA/L0 · m) overflows (the force method's damping,
+    the stable step): refused by place before any stage runs, not a wrong 'diverged'."""
+    import yaml as _yaml
+    from engine.scene import parse_scene
+    doc = _yaml.safe_load(open(scene_path("hyperstatic_square.yaml")))
+    doc["materials"]["steel"]["EA"] = 1.0e308
+    with pytest.raises(SceneError, match=r"x\.yaml: rods\[0\]\.EA: EA/L0 times"):
+        parse_scene(doc, "x.yaml")
