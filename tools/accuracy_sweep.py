@@ -1,0 +1,178 @@
+"""Run a problem over integrators × precisions × a dt ladder and time the runs honestly.
+
+One engine (`Simulation`) is built per integrator × precision and reused for every problem and
+dt of the sweep (`upload_model`, `dt` set between runs), so kernels compile once per
+configuration. Before timing, a warm-up run on each problem compiles and primes every kernel
+the run uses; the time reported is the minimum over repeated runs of `engine.runner.run` (the
+steps and the engine's checks between chunks), start-up and compilation excluded.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from tools.accuracy_problems import rel_error
+
+INTEGRATORS = ("taylor2", "verlet", "euler")
+PRECISIONS = ("f64", "f32")
+MIN_TIMED = 0.03          # repeat a run until the repeats add up to this [s] ...
+MAX_REPEATS = 5           # ... at most this many times, at least MIN_REPEATS
+MIN_REPEATS = 2
+
+
+def _settings(problem, sim, dt, duration=None):
+    from engine.runner import RunSettings
+    return RunSettings(dt=dt, integrator=sim.integrator_name, precision=sim.precision,
+                       duration=problem.duration if duration is None else duration,
+                       stop_equilibrium=problem.stop_equilibrium, tolerance=problem.tolerance,
+                       effects=sim.effects)
+
+
+class Engines:
+    """One simulation per (integrator, precision), sized for every problem given."""
+
+    def __init__(self, problems, effects=None, layout="auto"):
+        self.problems = problems
+        self.effects = effects or frozenset().union(*(p.effects for p in problems))
+        self.layout = layout
+        m = [p.model for p in problems]
+        self.capacity = {"particles": max(x.n_particles for x in m), "rods": max(x.n_rods for x in m),
+                         "loads": max(x.n_loads for x in m), "schedule": max(len(x.sched_t) for x in m)}
+        self.stop = any(p.stop_equilibrium for p in problems)
+        self.sims = {}
+        self.loaded = {}
+
+    def get(self, integrator, precision, problem):
+        from engine.runner import RunSettings, make_simulation
+        key = (integrator, precision)
+        if key not in self.sims:
+            st = RunSettings(dt=problem.limit * 0.5, integrator=integrator, precision=precision,
+                             duration=problem.duration, stop_equilibrium=self.stop, tolerance=0.0,
+                             effects=self.effects, layout=self.layout)
+            self.sims[key] = make_simulation(problem.model, st, capacity=self.capacity)
+            self.loaded[key] = None
+        sim = self.sims[key]
+        if self.loaded[key] is not problem:
+            sim.upload_model(problem.model)
+            self.loaded[key] = problem
+            sim.set_equilibrium_threshold(threshold(problem, precision))
+            warm = _settings(problem, sim, problem.limit * 0.5, duration=20 * problem.limit * 0.5)
+            start(sim, problem, warm.dt)
+            _run(sim, warm)             # compile + prime every kernel a timed run uses
+        return sim
+
+    def drop(self):
+        self.sims.clear()
+
+
+def threshold(problem, precision):
+    """The equilibrium threshold `make_simulation` would set (tolerance × load, or the round-off
+    floor), or −1 (never) for a problem that runs its whole duration."""
+    from engine.runner import roundoff_force
+    if not problem.stop_equilibrium:
+        return -1.0
+    scale = problem.model.load_scale()
+    return max(problem.tolerance * (scale if scale > 0 else 1.0), roundoff_force(problem.model, precision))
+
+
+def start(sim, problem, dt):
+    sim.dt = float(dt)
+    sim.set_state(problem.start)
+    sim.reset_ledgers()
+
+
+def _run(sim, st):
+    from engine.runner import run
+    return run(sim, st)
+
+
+def timed(sim, problem, dt):
+    """(outcome, min wall time [s], repeats) of runs of `problem` at `dt`."""
+    st = _settings(problem, sim, dt)
+    walls, out = [], None
+    while len(walls) < MIN_REPEATS or (sum(walls) < MIN_TIMED and len(walls) < MAX_REPEATS):
+        start(sim, problem, dt)
+        t0 = time.perf_counter()
+        out = _run(sim, st)
+        walls.append(time.perf_counter() - t0)
+        if out.status == "diverged":
+            break
+    return out, min(walls), len(walls)
+
+
+def sweep(problems, integrators=INTEGRATORS, precisions=PRECISIONS, fracs=None, engines=None,
+          on_row=None, reference_runs=False):
+    """Rows (dicts) for every problem × integrator × precision × dt of the ladder. A row holds
+    the measured `value` and, where the problem has its reference already, the `error`.
+    `reference_runs`: also run (untimed) each problem without a reference at its `reference_dt`
+    (verlet f64 only) and return those outcomes' values as {problem key: value}."""
+    engines = engines or Engines(problems)
+    rows, refs = [], {}
+    for integ in integrators:
+        for prec in precisions:
+            for p in problems:
+                sim = engines.get(integ, prec, p)
+                for f, dt in p.dts(fracs):
+                    out, wall, reps = timed(sim, p, dt)
+                    diverged = out.status == "diverged"
+                    value = None if diverged else np.asarray(p.measure(out), float)
+                    row = {"problem": p.key, "integrator": integ, "precision": prec, "dt_fraction": f,
+                           "dt": dt, "steps": out.steps, "simulated_s": out.time, "status": out.status,
+                           "wall_s": wall, "wall_per_simulated_s": wall / out.time if out.time > 0 else math.nan,
+                           "repeats": reps, "value": value, "error": math.nan}
+                    if p.reference is not None and value is not None:
+                        row["error"] = rel_error(value, p.reference, p.scale)
+                    rows.append(row)
+                    if on_row:
+                        on_row(row)
+                if reference_runs and integ == "verlet" and prec == "f64" and p.reference is None:
+                    start(sim, p, p.reference_dt)
+                    out = _run(sim, _settings(p, sim, p.reference_dt))
+                    if out.status == "diverged":
+                        raise RuntimeError(f"the reference run at dt = {p.reference_dt:.3g} s diverged: {out.message}")
+                    refs[p.key] = np.asarray(p.measure(out), float)
+    return (rows, refs) if reference_runs else rows
+
+
+def fill_errors(rows, problems):
+    """Errors for rows measured before their problem's reference was known."""
+    by_key = {p.key: p for p in problems}
+    for r in rows:
+        p = by_key[r["problem"]]
+        if r["value"] is not None and p.reference is not None:
+            r["error"] = rel_error(r["value"], p.reference, p.scale)
+    return rows
+
+
+def observed_order(rows, problem, integ, prec="f64"):
+    """Slope of log(error) against log(dt) over the three smallest dt of a problem (the
+    asymptotic range), leaving out diverged runs and errors above 10%."""
+    pts = sorted((r["dt"], r["error"]) for r in rows if r["problem"] == problem and r["integrator"] == integ
+                 and r["precision"] == prec and math.isfinite(r["error"]) and 0 < r["error"] < 0.1)
+    if len(pts) < 2:
+        return float("nan")
+    pts = pts[:3]
+    x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def recommend(rows, target, problem=None):
+    """The cheapest row (least wall time) whose error is at most `target`, or None."""
+    ok = [r for r in rows if (problem is None or r["problem"] == problem)
+          and math.isfinite(r["error"]) and r["error"] <= target]
+    return min(ok, key=lambda r: r["wall_s"]) if ok else None
+
+
+def recommendation_line(row, target, label=""):
+    pre = f"{label}: " if label else ""
+    if row is None:
+        return f"{pre}no setting reached an error of {target:.2g}; try a smaller dt than the ladder's"
+    return (f"{pre}{row['integrator']} {row['precision']} at dt = {row['dt']:.2g} s: "
+            f"{_pct(row['error'])} error, {row['wall_s']:.2g} s for {row['simulated_s']:.3g} s simulated")
+
+
+def _pct(e):
+    p = 100 * e
+    return f"{p:.2g}%" if p >= 1e-3 else f"{e:.1e}"
