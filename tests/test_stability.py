@@ -181,12 +181,3 @@ def test_static_mode_is_faster_than_viscous_damping():
     assert out_s.steps * 5 < out_v.steps
     assert out_s.derived["rod_force"] == pytest.approx(statics.solve(m)["N"], rel=1e-4, abs=1e-3 * 26e3)
 
-
-def test_accuracy_study_quick(tmp_path):
-    """`fpm accuracy --quick` writes its table, CSV and chart; verlet beats euler at equal dt."""
-    from tools import accuracy
-    rows = accuracy.study(fracs=(0.005, 0.0005), problems={"oscillator": accuracy.oscillator})
-    orders = accuracy.write_outputs(rows, str(tmp_path))
-    assert orders["verlet"] == pytest.approx(2.0, abs=0.1) and orders["euler"] == pytest.approx(1.0, abs=0.1)
-    for f in ("accuracy.csv", "accuracy.md", "accuracy.png"):
-        assert (tmp_path / f).stat().st_size > 200

@@ -22,7 +22,7 @@ import time
 
 from tools.accuracy_sweep import INTEGRATORS, PRECISIONS
 
-QUICK = {"oscillator": (0.9, 0.1, 0.01, 0.001), "two_bar": (0.9, 0.1), "square": (0.9, 0.1),
+QUICK = {"oscillator": (0.9, 0.1, 0.003, 0.001, 0.0003), "two_bar": (0.9, 0.1), "square": (0.9, 0.1),
          "plastic": (0.9, 0.1)}
 
 
@@ -64,7 +64,7 @@ def _line(row, stream=sys.stderr):
     e = "diverged" if row["status"] == "diverged" else (f"error {err:.2g}" if math.isfinite(err) else "")
     stream.write(f"fpm accuracy: {row['problem']} {row['integrator']} {row['precision']} "
                  f"dt = {row['dt']:.3g} s ({row['dt_fraction']:g} × limit): {row['steps']} steps, "
-                 f"{row['wall_s'] * 1e3:.3g} ms (min of {row['repeats']}) {e}\n")
+                 f"{row['wall_s'] * 1e3:.3g} ms ({row['step_s'] * 1e9:.3g} ns/step) {e}\n")
     stream.flush()
 
 

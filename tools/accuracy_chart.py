@@ -11,6 +11,7 @@ import math
 
 from tools.accuracy_sweep import INTEGRATORS, recommend
 
+DPI = 90
 COLOURS = {"verlet": "#1f77b4", "euler": "#ff7f0e", "taylor2": "#d62728"}
 STYLE = {"f64": dict(ls="-", marker="o", mfc=None), "f32": dict(ls="--", marker="s", mfc="white")}
 
@@ -38,7 +39,7 @@ def chart(rows, problems, path, target):
     n = len(problems)
     cols = 1 if n == 1 else 2
     nrow = math.ceil(n / cols)
-    fig, axes = plt.subplots(nrow, cols, figsize=(7.2 * cols, 5.2 * nrow), squeeze=False)
+    fig, axes = plt.subplots(nrow, cols, figsize=(7.4 * cols, 5.6 * nrow + 0.6), squeeze=False, dpi=DPI)
     for ax in axes.flat[n:]:
         ax.axis("off")
     for ax, p in zip(axes.flat, problems):
@@ -47,6 +48,7 @@ def chart(rows, problems, path, target):
         lo = min(finite + [target]) / 3
         hi = min(max(finite + [target]) * 3, 10.0)
         top = hi
+        labels = []
         for integ in INTEGRATORS:
             for prec in ("f64", "f32"):
                 s = _series(rows, p.key, integ, prec)
@@ -59,10 +61,11 @@ def chart(rows, problems, path, target):
                     ax.plot([r["wall_s"] * 1e3 for r in bad], [top] * len(bad), "x", color=COLOURS[integ],
                             ms=9, mew=2, clip_on=False)
                 if prec == "f64":
-                    for r in ok:
-                        if r["error"] <= top:
-                            ax.annotate(f"{r['dt']:.1e}", (r["wall_s"] * 1e3, r["error"]), xytext=(4, 4),
-                                        textcoords="offset points", fontsize=7, color=COLOURS[integ])
+                    labels += [(r, integ) for r in ok if r["error"] <= top]
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_ylim(lo, top * 1.05)
+        _label_points(fig, ax, labels)
         near = [r for r in mine if r["dt_fraction"] == max(p.fracs) and math.isfinite(r["error"])
                 and r["error"] <= top]
         ax.plot([r["wall_s"] * 1e3 for r in near], [r["error"] for r in near], "o", ms=14, mfc="none",
@@ -71,13 +74,10 @@ def chart(rows, problems, path, target):
         if best is not None:
             ax.plot([best["wall_s"] * 1e3], [best["error"]], "*", ms=20, mfc="gold", mec="k", zorder=5)
         ax.axhline(target, color="0.4", ls=":", lw=1)
-        ax.text(0.99, target, f"target {target:g}", transform=ax.get_yaxis_transform(), ha="right",
+        ax.text(0.005, target, f"target {target:g}", transform=ax.get_yaxis_transform(), ha="left",
                 va="bottom", fontsize=8, color="0.3")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_ylim(lo, top * 1.05)
-        ax.set_xlabel("wall time of the run [ms]")
-        ax.set_ylabel(f"error ({p.quantity})" if len(p.quantity) < 45 else "relative error")
+        ax.set_xlabel("wall time of the steps [ms]")
+        ax.set_ylabel(p.quantity)
         ax.set_title(p.title, fontsize=11, fontweight="bold")
         ax.grid(True, which="major", alpha=0.35)
         ax.grid(True, which="minor", alpha=0.1)
@@ -86,17 +86,35 @@ def chart(rows, problems, path, target):
             notes.append("f32 (dashed): the error grows with more steps: each step's round-off "
                          "(7 digits) adds up")
         notes.append("reference: " + p.reference_kind)
-        ax.text(0.01, 0.01, "\n".join(notes), transform=ax.transAxes, fontsize=8, va="bottom", ha="left",
-                color="0.2", bbox=dict(fc="white", ec="0.8", alpha=0.85))
+        ax.text(0.0, -0.13, "\n".join(notes), transform=ax.transAxes, fontsize=8.5, va="top", ha="left",
+                color="0.15")
     handles = [Line2D([], [], color=COLOURS[i], lw=2.5, label=i) for i in INTEGRATORS]
     handles += [Line2D([], [], color="0.3", ls="-", marker="o", label="f64"),
                 Line2D([], [], color="0.3", ls="--", marker="s", mfc="white", label="f32"),
-                Line2D([], [], ls="", marker="o", ms=12, mfc="none", mec="0.3", label="dt near the stable limit"),
+                Line2D([], [], ls="", marker="o", ms=12, mfc="none", mec="0.3", label=f"dt = {max(problems[0].fracs):g} × stable limit"),
                 Line2D([], [], ls="", marker="*", ms=14, mfc="gold", mec="k", label="cheapest meeting the target"),
-                Line2D([], [], ls="", marker="x", ms=8, mew=2, color="0.3", label="blew up (diverged)")]
+                Line2D([], [], ls="", marker="x", ms=8, mew=2, color="0.3", label="blew up (drawn at the top)")]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False)
     fig.suptitle("What accuracy costs in time: lower is more accurate, left is faster "
-                 "(numbers at the points: dt in s)", fontsize=13)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.96))
-    fig.savefig(path, dpi=90)
+                 "(numbers at the points: dt in s)\n", fontsize=13)
+    fig.text(0.5, 0.955, "wall time = steps × time per step (the fastest of 3 timed blocks); start-up and "
+             "compilation not counted", ha="center", fontsize=9, color="0.3")
+    fig.tight_layout(rect=(0, 0.04, 1, 0.96), h_pad=4.0)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
+
+
+def _label_points(fig, ax, labels):
+    """Write dt beside each point, skipping a label that would overlap one already written
+    (points of the same dt for other integrators carry the same number)."""
+    fig.canvas.draw()
+    placed = []
+    for r, integ in labels:
+        x, y = ax.transData.transform((r["wall_s"] * 1e3, r["error"])) * 72.0 / fig.dpi   # points
+        for dx, dy in ((4, 4), (4, -11), (-40, 4), (-40, -11)):
+            box = (x + dx, y + dy, x + dx + 36, y + dy + 9)
+            if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in placed):
+                placed.append(box)
+                ax.annotate(f"{r['dt']:.1e}", (r["wall_s"] * 1e3, r["error"]), xytext=(dx, dy),
+                            textcoords="offset points", fontsize=7, color=COLOURS[integ])
+                break

@@ -64,8 +64,10 @@ def _critical(model, effects):
 
 
 def oscillator(periods=40.25):
-    """Rod–mass pair, undamped: x(t) = L + A cos ωt; the error of x after `periods` periods
-    (40.25: sin ωt = 1 at the end, so the error is the phase error), relative to A."""
+    """Rod–mass pair, undamped: x(t) = L + A cos ωt, v = −Aω sin ωt. The error after `periods`
+    periods is max(|Δx|, |Δv|/ω) / A: it sees a phase error (verlet; euler's positions lag half
+    a step, first order) and an amplitude error (taylor2 gains energy every step) alike. At
+    40.25 periods the mass passes through its rest position (x − L = 0, speed Aω)."""
     from engine.model import build_model
     from engine.scene import parse_scene
     k, m, L, A = 1.0e4, 1.0, 1.0, 1.0e-3
@@ -78,12 +80,12 @@ def oscillator(periods=40.25):
     start = model.state()
     start.x[1, 0] = L + A
     return Problem(
-        key="oscillator", title=f"rod–mass oscillator: position after {periods:g} periods",
-        quantity="position of the mass, error / amplitude", model=model, start=start, duration=T,
+        key="oscillator", title=f"rod–mass oscillator: error after {periods:g} periods (undamped)",
+        quantity="error of position and velocity / amplitude", model=model, start=start, duration=T,
         stop_equilibrium=False, tolerance=0.0, limit=_critical(model, EFFECTS),
-        fracs=(0.9, 0.3, 0.1, 0.03, 0.01, 0.003, 0.001),
-        measure=lambda out: np.array([(out.state.x[1, 0] - L) / A]),
-        reference=np.array([math.cos(w * T)]), reference_kind="closed form A cos ωt",
+        fracs=(0.9, 0.3, 0.1, 0.03, 0.01, 0.003, 0.001, 0.0003),
+        measure=lambda out: np.array([(out.state.x[1, 0] - L) / A, out.state.v[1, 0] / (w * A)]),
+        reference=np.array([math.cos(w * T), -math.sin(w * T)]), reference_kind="closed form A cos ωt",
         whole_steps=True, scale=1.0,
         note="taylor2 gains energy every step (no damping here): near the limit it blows up")
 
@@ -97,12 +99,13 @@ def _truss(name, factor, key, title):
     model = model.with_changes(load_force=model.load_force * factor)
     N = statics.solve(model)["N"]
     return Problem(
-        key=key, title=title, quantity="rod forces, largest error / largest force", model=model,
+        key=key, title=title, quantity="largest rod-force error / largest force", model=model,
         start=model.state(), duration=float(scene.duration), stop_equilibrium=True,
         tolerance=1e-9, limit=_critical(model, EFFECTS), fracs=(0.9, 0.3, 0.1, 0.03),
         measure=lambda out: out.derived["rod_force"], reference=N,
         reference_kind="linear solution (engine/statics.py)",
-        note="smaller steps only cost time: the answer at rest does not depend on dt")
+        note="smaller steps only cost time: at rest the answer does not depend on dt\n"
+             "(what is left in f64 is the linear solution's own small-strain error)")
 
 
 def two_bar():
@@ -118,25 +121,28 @@ def square():
 
 def plastic():
     """Rods 1 (elastic, EA1) and 2 (EA2, yield Fy) in parallel between A (pinned) and B; the load
-    at B rises to Pmax in 1 s and returns to 0. Exact: εp2 = (Pmax − Fy)/EA1 − Fy/EA2."""
+    at B rises to Pmax in RISE seconds and returns to 0. Exact (quasi-static):
+    εp2 = (Pmax − Fy)/EA1 − Fy/EA2. A faster rise leaves more of the dynamic and viscous response
+    in the answer (rise 1 s: 1.5e-3 whatever dt; 5 s: 3e-4; 10 s: 1.5e-4)."""
     from engine.model import build_model
     from engine.scene import parse_scene
-    EA1, EA2, Fy, Pmax = 1e6, 2e6, 1e3, 2e3
+    EA1, EA2, Fy, Pmax, RISE = 1e6, 2e6, 1e3, 2e3, 5.0
     doc = {"format": "fpm-scene/1", "particles": [
         {"id": "A", "pos": [0, 0], "support": ["x", "y"]}, {"id": "B", "pos": [1, 0], "mass": 1.0, "support": ["y"]}],
         "rods": [{"id": "R1", "nodes": ["A", "B"], "EA": EA1, "damping": 600.0},
                  {"id": "R2", "nodes": ["A", "B"], "EA": EA2, "yield_tension": Fy, "yield_compression": Fy,
                   "damping": 600.0}],
-        "loads": [{"node": "B", "force": [Pmax, 0], "schedule": [[0, 0], [1, 1], [2, 0], [3, 0]]}]}
+        "loads": [{"node": "B", "force": [Pmax, 0], "schedule": [[0, 0], [RISE, 1], [2 * RISE, 0], [2 * RISE + 1, 0]]}]}
     model = build_model(parse_scene(doc, "plastic.yaml"))
     exact = (Pmax - Fy) / EA1 - Fy / EA2
     return Problem(
         key="plastic", title="elastic + yielding rod: plastic strain left after unloading",
-        quantity="plastic strain of the yielding rod", model=model, start=model.state(), duration=3.0,
+        quantity="plastic-strain error / exact value", model=model, start=model.state(), duration=2 * RISE + 1,
         stop_equilibrium=False, tolerance=0.0, limit=_critical(model, EFFECTS),
         fracs=(0.9, 0.3, 0.1, 0.03), measure=lambda out: np.array([out.state.eps_p[1]]),
         reference=np.array([exact]), reference_kind="closed form (quasi-static)", whole_steps=True,
-        note="the flat part is not dt: loading in 1 s is not quite static (the mass overshoots)")
+        note=f"the flat part is not dt: a load rising in {RISE:g} s is not quite static "
+             "(damping and inertia)")
 
 
 BUILTIN = {"oscillator": oscillator, "two_bar": two_bar, "square": square, "plastic": plastic}

@@ -8,7 +8,7 @@ import os
 from tools.accuracy_sweep import INTEGRATORS, observed_order, recommend, recommendation_line
 
 COLUMNS = ("problem", "integrator", "precision", "dt_fraction", "dt", "steps", "simulated_s", "status",
-           "wall_s", "wall_per_simulated_s", "repeats", "error")
+           "wall_s", "wall_per_simulated_s", "step_s", "run_wall_s", "error")
 
 
 def recommendations(rows, problems, target):
@@ -34,8 +34,9 @@ def orders(rows, problems):
 def markdown(rows, problems, target, took, workers):
     lines = ["# What accuracy costs in time", "",
              f"{len(rows)} runs in {took:.1f} s ({workers} worker processes side by side). Wall time: the "
-             "minimum of repeated runs of the engine's run loop (the steps and its checks between chunks); "
-             "start-up, kernel compilation and a warm-up run per configuration are excluded. Error: "
+             "run's steps × the time per step, the minimum over 3 timed blocks (≥ 30 ms each) of the same "
+             "engine on the same problem; start-up, kernel compilation and a warm-up run per configuration "
+             "are excluded (`run_wall_s` in the CSV: one whole run, noisy). Error: "
              "largest |value − reference| / largest |reference|.", ""]
     for p in problems:
         lines.append(f"- **{p.key}** — {p.title}; reference: {p.reference_kind}; stable limit "

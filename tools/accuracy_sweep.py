@@ -1,10 +1,15 @@
-"""Run a problem over integrators × precisions × a dt ladder and time the runs honestly.
+"""Run a problem over integrators × precisions × a dt ladder and time the steps honestly.
 
 One engine (`Simulation`) is built per integrator × precision and reused for every problem and
 dt of the sweep (`upload_model`, `dt` set between runs), so kernels compile once per
-configuration. Before timing, a warm-up run on each problem compiles and primes every kernel
-the run uses; the time reported is the minimum over repeated runs of `engine.runner.run` (the
-steps and the engine's checks between chunks), start-up and compilation excluded.
+configuration; a warm-up run on each problem compiles and primes every kernel a run uses.
+
+Each row is one run of `engine.runner.run` (its steps, its status, the quantity at its end).
+Its wall time is steps × the time per step, and the time per step is the minimum over
+BLOCK_REPEATS blocks of at least BLOCK_SECONDS of the same engine on the same problem: a
+single short run on a shared machine is mostly noise, while the cost of a step does not depend
+on dt. The run's own wall time (one run, with the run loop's fixed cost of reading back the
+state) is kept as `run_wall_s`.
 """
 from __future__ import annotations
 
@@ -17,9 +22,8 @@ from tools.accuracy_problems import rel_error
 
 INTEGRATORS = ("taylor2", "verlet", "euler")
 PRECISIONS = ("f64", "f32")
-MIN_TIMED = 0.03          # repeat a run until the repeats add up to this [s] ...
-MAX_REPEATS = 5           # ... at most this many times, at least MIN_REPEATS
-MIN_REPEATS = 2
+BLOCK_SECONDS = 0.03      # a timed block of steps lasts at least this long [s] ...
+BLOCK_REPEATS = 3         # ... and the time per step is the minimum over this many blocks
 
 
 def _settings(problem, sim, dt, duration=None):
@@ -88,18 +92,41 @@ def _run(sim, st):
     return run(sim, st)
 
 
+def step_time(sim, problem):
+    """Seconds per step: the minimum over BLOCK_REPEATS timed blocks of sim.advance, at the
+    ladder's smallest dt (every ladder dt runs the same kernel), never stopping at rest."""
+    dt = min(dt for _, dt in problem.dts())
+    sim.set_equilibrium_threshold(-1.0)
+    n, best = 1000, math.inf
+    try:
+        for _ in range(12):
+            start(sim, problem, dt)
+            sim.advance(1)
+            t0 = time.perf_counter()
+            sim.advance(n)
+            took = time.perf_counter() - t0
+            if took >= BLOCK_SECONDS:
+                break
+            n = min(int(n * 2 * BLOCK_SECONDS / max(took, 1e-6)), 50_000_000)
+        best = took / n
+        for _ in range(BLOCK_REPEATS - 1):
+            start(sim, problem, dt)
+            sim.advance(1)
+            t0 = time.perf_counter()
+            sim.advance(n)
+            best = min(best, (time.perf_counter() - t0) / n)
+    finally:
+        sim.set_equilibrium_threshold(threshold(problem, sim.precision))
+    return best
+
+
 def timed(sim, problem, dt):
-    """(outcome, min wall time [s], repeats) of runs of `problem` at `dt`."""
+    """(outcome, wall time [s]) of one run of `problem` at `dt`."""
     st = _settings(problem, sim, dt)
-    walls, out = [], None
-    while len(walls) < MIN_REPEATS or (sum(walls) < MIN_TIMED and len(walls) < MAX_REPEATS):
-        start(sim, problem, dt)
-        t0 = time.perf_counter()
-        out = _run(sim, st)
-        walls.append(time.perf_counter() - t0)
-        if out.status == "diverged":
-            break
-    return out, min(walls), len(walls)
+    start(sim, problem, dt)
+    t0 = time.perf_counter()
+    out = _run(sim, st)
+    return out, time.perf_counter() - t0
 
 
 def sweep(problems, integrators=INTEGRATORS, precisions=PRECISIONS, fracs=None, engines=None,
@@ -114,14 +141,16 @@ def sweep(problems, integrators=INTEGRATORS, precisions=PRECISIONS, fracs=None, 
         for prec in precisions:
             for p in problems:
                 sim = engines.get(integ, prec, p)
+                per_step = step_time(sim, p)
                 for f, dt in p.dts(fracs):
-                    out, wall, reps = timed(sim, p, dt)
+                    out, run_wall = timed(sim, p, dt)
+                    wall = out.steps * per_step
                     diverged = out.status == "diverged"
                     value = None if diverged else np.asarray(p.measure(out), float)
                     row = {"problem": p.key, "integrator": integ, "precision": prec, "dt_fraction": f,
                            "dt": dt, "steps": out.steps, "simulated_s": out.time, "status": out.status,
                            "wall_s": wall, "wall_per_simulated_s": wall / out.time if out.time > 0 else math.nan,
-                           "repeats": reps, "value": value, "error": math.nan}
+                           "step_s": per_step, "run_wall_s": run_wall, "value": value, "error": math.nan}
                     if p.reference is not None and value is not None:
                         row["error"] = rel_error(value, p.reference, p.scale)
                     rows.append(row)
