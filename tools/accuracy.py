@@ -146,3 +146,34 @@ def cmd_accuracy(args):
             print(f"fpm accuracy: {p.key}: reference is {p.reference_kind}", file=sys.stderr)
     print("\n".join(lines))
     return 0
+
+
+def bench_row(log, quick=False):
+    """`fpm bench`'s accuracy row: the whole built-in study as a user runs it (a fresh process:
+    start-up, compilation and all), its wall and CPU time, and the machine's load meanwhile."""
+    import resource
+    import subprocess
+    import tempfile
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    load0 = os.getloadavg()[0]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "tools.cli", "accuracy", "-o", tmp] + (["--quick"] if quick else [])
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=1200)
+        wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    row = {"command": "fpm accuracy" + (" --quick" if quick else ""), "ok": p.returncode == 0,
+           "wall_s": wall, "cpu_s": cpu, "cores": os.cpu_count(), "load_before": load0,
+           "load_after": os.getloadavg()[0],
+           "recommendations": p.stdout.strip().splitlines()}
+    log(f"accuracy: {row['command']} {wall:.1f} s wall, {cpu:.1f} s CPU on {row['cores']} cores "
+        f"(load {load0:.1f} → {row['load_after']:.1f})" + ("" if row["ok"] else f"; FAILED: {p.stderr.strip()[-200:]}"))
+    return row
+
+
+def bench_markdown(row):
+    return [f"`{row['command']}` (the whole study, a fresh process): {row['wall_s']:.1f} s wall, "
+            f"{row['cpu_s']:.1f} s CPU on {row['cores']} cores (load average {row['load_before']:.1f} → "
+            f"{row['load_after']:.1f})" + ("" if row["ok"] else " — FAILED") + "."]

@@ -8,6 +8,7 @@ a cross at the top a run that blew up.
 from __future__ import annotations
 
 import math
+import textwrap
 
 from tools.accuracy_sweep import INTEGRATORS, recommend
 
@@ -39,7 +40,8 @@ def chart(rows, problems, path, target):
     n = len(problems)
     cols = 1 if n == 1 else 2
     nrow = math.ceil(n / cols)
-    fig, axes = plt.subplots(nrow, cols, figsize=(7.4 * cols, 5.6 * nrow + 0.6), squeeze=False, dpi=DPI)
+    size = (11.0, 7.4) if n == 1 else (7.4 * cols, 5.6 * nrow + 0.6)
+    fig, axes = plt.subplots(nrow, cols, figsize=size, squeeze=False, dpi=DPI)
     for ax in axes.flat[n:]:
         ax.axis("off")
     for ax, p in zip(axes.flat, problems):
@@ -86,7 +88,9 @@ def chart(rows, problems, path, target):
             notes.append("f32 (dashed): the error grows with more steps: each step's round-off "
                          "(7 digits) adds up")
         notes.append("reference: " + p.reference_kind)
-        ax.text(0.0, -0.13, "\n".join(notes), transform=ax.transAxes, fontsize=8.5, va="top", ha="left",
+        width = 130 if n == 1 else 95
+        notes = [textwrap.fill(t, width) if "\n" not in t else t for t in notes]
+        ax.text(0.0, -0.13 if n > 1 else -0.1, "\n".join(notes), transform=ax.transAxes, fontsize=8.5, va="top", ha="left",
                 color="0.15")
     handles = [Line2D([], [], color=COLOURS[i], lw=2.5, label=i) for i in INTEGRATORS]
     handles += [Line2D([], [], color="0.3", ls="-", marker="o", label="f64"),
@@ -94,12 +98,14 @@ def chart(rows, problems, path, target):
                 Line2D([], [], ls="", marker="o", ms=12, mfc="none", mec="0.3", label=f"dt = {max(problems[0].fracs):g} × stable limit"),
                 Line2D([], [], ls="", marker="*", ms=14, mfc="gold", mec="k", label="cheapest meeting the target"),
                 Line2D([], [], ls="", marker="x", ms=8, mew=2, color="0.3", label="blew up (drawn at the top)")]
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False)
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles) if n > 1 else 4, fontsize=9,
+               frameon=False)
+    h = size[1]
     fig.suptitle("What accuracy costs in time: lower is more accurate, left is faster "
-                 "(numbers at the points: dt in s)\n", fontsize=13)
-    fig.text(0.5, 0.955, "wall time = steps × time per step (the fastest of 3 timed blocks); start-up and "
-             "compilation not counted", ha="center", fontsize=9, color="0.3")
-    fig.tight_layout(rect=(0, 0.04, 1, 0.96), h_pad=4.0)
+                 "(numbers at the points: dt in s)", fontsize=13 if n > 1 else 12, y=1 - 0.08 / h, va="top")
+    fig.text(0.5, 1 - 0.36 / h, "wall time = steps × time per step (the fastest of 3 timed blocks); start-up and "
+             "compilation not counted", ha="center", va="top", fontsize=9, color="0.3")
+    fig.tight_layout(rect=(0, 0.04 if n > 1 else 0.09, 1, 1 - 0.6 / h), h_pad=4.0)
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 

@@ -107,7 +107,8 @@ def scene_problem(path, quantity="state", target=1e-3, fracs=None):
             stability.critical_dt(model, effects).dt) else "the collision bound (2 × dt: auto)"
     stop = scene.stop == "equilibrium"
     ref, why = (_linear(model, effects, kind, index, q, target) if stop else (None, "the run does not stop at rest"))
-    label = quantity if kind == "state" else quantity
+    label = ("largest displacement error / largest displacement" if kind == "state"
+             else f"{quantity}: error / |reference|")
     p = Problem(key=os.path.splitext(os.path.basename(path))[0],
                 title=f"{scene.name or os.path.basename(path)}: {_words(kind, q, stop)}",
                 quantity=label, model=model, start=model.state(), duration=float(scene.duration),

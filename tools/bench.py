@@ -354,6 +354,9 @@ def markdown(res):
         out += [f"| {r['rods']:,} | {r['size']} | {r['backend']} | {r['ms_per_frame']:.1f} |" for r in res["render"]]
         g = res["gif"]
         out += ["", f"GIF: 100 frames at 640×480 written in {g['gif_100_frames_s']:.2f} s ({g['gif_kib']:.0f} KiB)."]
+    if res.get("accuracy"):
+        from tools.accuracy import bench_markdown
+        out += [""] + bench_markdown(res["accuracy"])
     return "\n".join(out) + "\n"
 
 
@@ -379,6 +382,8 @@ def cmd_bench(args):
             res["effects_large"] = bench_effects(577, 577, rep, tmp, log)
         res["startup"] = bench_startup(log)
         res["realtime"] = bench_realtime(rep, log)
+        from tools import accuracy
+        res["accuracy"] = accuracy.bench_row(log, quick=args.quick)
         if not args.quick:
             res["render"], res["gif"] = bench_render(rep, tmp, log)
     with open(os.path.join(args.output, "bench.json"), "w") as fh:
