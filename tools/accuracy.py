@@ -27,7 +27,9 @@ QUICK = {"oscillator": (0.9, 0.1, 0.003, 0.001, 0.0003), "two_bar": (0.9, 0.1), 
 
 
 def add_parser(sub):
+    import argparse
     r = sub.add_parser("accuracy", help="what accuracy costs in time: table + chart",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="examples: fpm accuracy -o out/accuracy\n"
                               "  fpm accuracy scenes/hyperstatic_square.yaml --quantity rod:CD.force\n"
                               "  fpm accuracy scenes/two_bar.yaml --quantity node:C.displacement --target 1e-4")

@@ -113,7 +113,7 @@ def chart(rows, problems, path, target):
 def _label_points(fig, ax, labels):
     """Write dt beside each point, skipping a label that would overlap one already written
     (points of the same dt for other integrators carry the same number)."""
-    fig.canvas.draw()
+    ax.autoscale_view()       # final limits: data → points without drawing the figure
     placed = []
     for r, integ in labels:
         x, y = ax.transData.transform((r["wall_s"] * 1e3, r["error"])) * 72.0 / fig.dpi   # points

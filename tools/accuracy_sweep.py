@@ -22,7 +22,7 @@ from tools.accuracy_problems import rel_error
 
 INTEGRATORS = ("taylor2", "verlet", "euler")
 PRECISIONS = ("f64", "f32")
-BLOCK_SECONDS = 0.03      # a timed block of steps lasts at least this long [s] ...
+BLOCK_SECONDS = 0.02      # a timed block of steps lasts at least this long [s] ...
 BLOCK_REPEATS = 3         # ... and the time per step is the minimum over this many blocks
 
 
