@@ -38,7 +38,7 @@ def add_parser(sub):
                    help="rod:ID.force|strain|plastic_strain|length, node:ID.displacement|position|velocity|"
                         "reaction, or state (every displacement; the default)")
     r.add_argument("--target", type=float, default=1e-3, help="relative error to meet (default 1e-3)")
-    r.add_argument("-o", "--output", default="out/accuracy", help="output folder (default out/accuracy)")
+    r.add_argument("-o", "--output", help="output folder, made inside an existing folder (default: out/accuracy)")
     r.add_argument("--quick", action="store_true", help="fewer dt values")
     r.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                    help="processes timing configurations side by side (default: 2, or 1 on one core)")
@@ -123,9 +123,14 @@ def cmd_accuracy(args):
         raise InputError(f"--target: a relative error between 0 and 1, e.g. 1e-3, got {args.target}")
     if args.workers < 1:
         raise InputError(f"--workers: at least 1, got {args.workers}")
+    if args.output is None:
+        args.output = os.path.join("out", "accuracy")
+        os.makedirs("out", exist_ok=True)
     parent = os.path.dirname(os.path.abspath(args.output))
     if not os.path.isdir(parent):
         raise InputError(f"-o {args.output}: folder {parent} does not exist")
+    if os.path.exists(args.output) and not os.path.isdir(args.output):
+        raise InputError(f"-o {args.output}: exists and is not a folder")
     if args.scene:
         from tools.accuracy_scene import QUICK_FRACS, QuantityError, scene_problem
         try:
@@ -137,10 +142,10 @@ def cmd_accuracy(args):
         from tools.accuracy_problems import BUILTIN
         spec = ("builtin", tuple(BUILTIN))
     rows, problems, took = study(spec, args.quick, args.workers)
-    from tools.accuracy_report import recommendations, write_outputs
+    from tools.accuracy_report import recommendations, workers_text, write_outputs
     lines = recommendations(rows, problems, args.target)
     write_outputs(rows, problems, args.output, args.target, took, args.workers)
-    print(f"fpm accuracy: {len(rows)} runs in {took:.1f} s ({args.workers} worker processes; compile and "
+    print(f"fpm accuracy: {len(rows)} runs in {took:.1f} s ({workers_text(args.workers)}; compile and "
           f"warm-up excluded from the times) → {args.output}/accuracy.md, accuracy.csv, accuracy.png",
           file=sys.stderr)
     for p in problems:

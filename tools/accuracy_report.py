@@ -5,7 +5,8 @@ import csv
 import math
 import os
 
-from tools.accuracy_sweep import INTEGRATORS, observed_order, recommend, recommendation_line
+from tools.accuracy_sweep import (BLOCK_REPEATS, BLOCK_SECONDS, INTEGRATORS, observed_order, recommend,
+                                  recommendation_line)
 
 COLUMNS = ("problem", "integrator", "precision", "dt_fraction", "dt", "steps", "simulated_s", "status",
            "wall_s", "wall_per_simulated_s", "step_s", "run_wall_s", "error")
@@ -33,8 +34,9 @@ def orders(rows, problems):
 
 def markdown(rows, problems, target, took, workers):
     lines = ["# What accuracy costs in time", "",
-             f"{len(rows)} runs in {took:.1f} s ({workers} worker processes side by side). Wall time: the "
-             "run's steps × the time per step, the minimum over 3 timed blocks (≥ 30 ms each) of the same "
+             f"{len(rows)} runs in {took:.1f} s ({workers_text(workers)}). Wall time: the "
+             f"run's steps × the time per step, the minimum over {BLOCK_REPEATS} timed blocks (≥ {BLOCK_SECONDS * 1e3:.0f} ms "
+             "each) of the same "
              "engine on the same problem; start-up, kernel compilation and a warm-up run per configuration "
              "are excluded (`run_wall_s` in the CSV: one whole run, noisy). Error: "
              "largest |value − reference| / largest |reference|.", ""]
@@ -57,6 +59,10 @@ def markdown(rows, problems, target, took, workers):
                      f"{r['dt_fraction']:g} | {r['steps']} | {r['simulated_s']:.3g} | {r['wall_s'] * 1e3:.3g} | "
                      f"{r['wall_per_simulated_s']:.3g} | {err} | {r['status']} |")
     return "\n".join(lines) + "\n"
+
+
+def workers_text(workers):
+    return "in one process" if workers <= 1 else f"{workers} worker processes side by side"
 
 
 def write_outputs(rows, problems, folder, target, took, workers):
