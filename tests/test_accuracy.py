@@ -163,3 +163,27 @@ def test_bad_quantity_is_one_line_exit_2(tmp_path, capsys):
     code = cli.main(["accuracy", "--target", "0", "-o", str(out)])
     assert code == 2 and "--target" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_step_timing_never_runs_past_a_safe_run(study):
+    """taylor2 on the undamped oscillator blows up near the limit: the timing blocks replay at
+    most the steps of a run that stayed finite (a blow-up inside a block, unchecked, crashed a
+    worker on a contact scene), and when every run diverged fall back to the run's own time."""
+    osc = study["problems"][0]
+    sim = study["engines"].get("taylor2", "f64", osc)
+    rows = accuracy_sweep.sweep([osc], ("taylor2",), ("f64",), fracs=(0.9, 0.3), engines=study["engines"])
+    assert [r["status"] for r in rows] == ["diverged", "diverged"]
+    assert all(math.isfinite(r["step_s"]) and r["step_s"] > 0 for r in rows)
+    longest = max(rows, key=lambda r: r["steps"])
+    assert rows[0]["step_s"] == pytest.approx(longest["run_wall_s"] / longest["steps"])
+    calls = []
+    advance = sim.advance
+    sim.advance = lambda n: calls.append(n) or advance(n)
+    try:
+        runs = [(dt, *accuracy_sweep.timed(sim, osc, dt)) for _, dt in osc.dts((0.01, 0.003))]
+        safe = max(out.steps for _, out, _ in runs if out.status != "diverged")
+        calls.clear()
+        assert accuracy_sweep.step_time(sim, osc, runs) > 0
+    finally:
+        del sim.advance
+    assert calls and max(calls) < safe

@@ -97,8 +97,19 @@ def study(spec, quick=False, workers=2):
         results = [_job(j) for j in jobs]
     else:
         import multiprocessing as mp
-        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-            results = pool.map(_job, jobs, chunksize=1)
+        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures.process import BrokenProcessPool
+        # a worker that dies (a crash inside a kernel) breaks the pool at once instead of
+        # leaving the study waiting for it
+        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
+            futures = [ex.submit(_job, j) for j in jobs]
+            results = []
+            for j, fut in zip(jobs, futures):
+                try:
+                    results.append(fut.result())
+                except BrokenProcessPool:
+                    raise RuntimeError(f"a worker process died while timing {j[1]} {j[2]} (or beside it); "
+                                       "rerun with --workers 1 to see where") from None
     problems = build_problems(spec)
     for p in problems:
         if _fracs(spec, quick).get(p.key):

@@ -88,6 +88,8 @@ def chart(rows, problems, path, target):
             notes.append("f32 (dashed): the error grows with more steps: each step's round-off "
                          "(7 digits) adds up")
         notes.append("reference: " + p.reference_kind)
+        notes.append(f"{getattr(p, 'limit_kind', 'stable limit')}: dt = {p.limit:.2g} s "
+                     f"(ringed: {max(p.fracs):g} × that)")
         width = 130 if n == 1 else 95
         notes = [textwrap.fill(t, width) if "\n" not in t else t for t in notes]
         ax.text(0.0, -0.13 if n > 1 else -0.1, "\n".join(notes), transform=ax.transAxes, fontsize=8.5, va="top", ha="left",

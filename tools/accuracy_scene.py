@@ -99,12 +99,15 @@ def scene_problem(path, quantity="state", target=1e-3, fracs=None):
     kind, index, q = parse_quantity(quantity, scene)
     model = build_model(scene)
     effects = infer_effects(model, scene.effects)
-    limit = stability.critical_dt(model, effects).dt
-    limit_kind = "stable limit"
-    if not math.isfinite(limit) or "collisions" in effects:
-        limit = stability.auto_dt(model, effects, scene.duration) / stability.SAFETY
-        limit_kind = "2 × dt: auto (no rod stability limit)" if not math.isfinite(
-            stability.critical_dt(model, effects).dt) else "the collision bound (2 × dt: auto)"
+    limit, limit_kind = stability.critical_dt(model, effects).dt, "stable limit"
+    if effects & {"collisions", "walls"}:
+        bound = stability.collision_dt(model, scene.duration) / stability.SAFETY
+        if bound < limit:
+            limit, limit_kind = bound, (f"contacts: particles move at most "
+                                        f"{stability.TUNNEL_FRACTION / stability.SAFETY:g} radius a step")
+    if not math.isfinite(limit):
+        limit, limit_kind = stability.auto_dt(model, effects, scene.duration) / stability.SAFETY, \
+            "nothing limits dt: 2 × the auto dt"
     stop = scene.stop == "equilibrium"
     ref, why = (_linear(model, effects, kind, index, q, target) if stop else (None, "the run does not stop at rest"))
     label = ("largest displacement error / largest displacement" if kind == "state"

@@ -6,9 +6,9 @@ configuration; a warm-up run on each problem compiles and primes every kernel a 
 
 Each row is one run of `engine.runner.run` (its steps, its status, the quantity at its end).
 Its wall time is steps × the time per step, and the time per step is the minimum over
-BLOCK_REPEATS blocks of at least BLOCK_SECONDS of the same engine on the same problem: a
-single short run on a shared machine is mostly noise, while the cost of a step does not depend
-on dt. The run's own wall time (one run, with the run loop's fixed cost of reading back the
+BLOCK_REPEATS blocks of at least BLOCK_SECONDS of the same engine on the same problem
+(`step_time`): a single short run on a shared machine is mostly noise, while the cost of a
+step does not depend on dt. The run's own wall time (one run, with the run loop's fixed cost of reading back the
 state) is kept as `run_wall_s`.
 """
 from __future__ import annotations
@@ -24,6 +24,7 @@ INTEGRATORS = ("taylor2", "verlet", "euler")
 PRECISIONS = ("f64", "f32")
 BLOCK_SECONDS = 0.02      # a timed block of steps lasts at least this long [s] ...
 BLOCK_REPEATS = 3         # ... and the time per step is the minimum over this many blocks
+MAX_STRETCHES = 40        # stretches of steps per block (short ones when the runs were short)
 
 
 def _settings(problem, sim, dt, duration=None):
@@ -92,29 +93,35 @@ def _run(sim, st):
     return run(sim, st)
 
 
-def step_time(sim, problem):
-    """Seconds per step: the minimum over BLOCK_REPEATS timed blocks of sim.advance, at the
-    ladder's smallest dt (every ladder dt runs the same kernel), never stopping at rest."""
-    dt = min(dt for _, dt in problem.dts())
+def step_time(sim, problem, runs):
+    """Seconds per step: the minimum over BLOCK_REPEATS timed blocks of at least BLOCK_SECONDS.
+    A block is made of stretches of sim.advance from the start state at the dt of the longest
+    of `runs` [(dt, outcome)] that did not diverge, each stretch no longer than that run (the
+    same steps, so the state stays finite: a block never runs into a blow-up, which the run
+    loop's checks would have stopped), never stopping at rest. Every ladder dt runs the same
+    kernel. When every run diverged: the longest run's own wall time per step."""
+    ok = [(out.steps, dt) for dt, out, _ in runs if out.status != "diverged" and out.steps > 0]
+    if not ok:
+        steps, wall = max((out.steps, w) for _, out, w in runs)
+        return wall / max(steps, 1)
+    limit, dt = max(ok)
     sim.set_equilibrium_threshold(-1.0)
-    n, best = 1000, math.inf
+    best = math.inf
     try:
-        for _ in range(12):
-            start(sim, problem, dt)
-            sim.advance(1)
-            t0 = time.perf_counter()
-            sim.advance(n)
-            took = time.perf_counter() - t0
-            if took >= BLOCK_SECONDS:
-                break
-            n = min(int(n * 2 * BLOCK_SECONDS / max(took, 1e-6)), 50_000_000)
-        best = took / n
-        for _ in range(BLOCK_REPEATS - 1):
-            start(sim, problem, dt)
-            sim.advance(1)
-            t0 = time.perf_counter()
-            sim.advance(n)
-            best = min(best, (time.perf_counter() - t0) / n)
+        for _ in range(BLOCK_REPEATS):
+            took, done = 0.0, 0
+            for _ in range(MAX_STRETCHES):
+                if took >= BLOCK_SECONDS:
+                    break
+                n = 1000 if done == 0 else int(1.2 * (BLOCK_SECONDS - took) * done / max(took, 1e-9)) + 1
+                n = max(1, min(n, limit - 1))
+                start(sim, problem, dt)
+                sim.advance(1)                 # prime outside the timing
+                t0 = time.perf_counter()
+                sim.advance(n)
+                took += time.perf_counter() - t0
+                done += n
+            best = min(best, took / done)
     finally:
         sim.set_equilibrium_threshold(threshold(problem, sim.precision))
     return best
@@ -141,9 +148,12 @@ def sweep(problems, integrators=INTEGRATORS, precisions=PRECISIONS, fracs=None, 
         for prec in precisions:
             for p in problems:
                 sim = engines.get(integ, prec, p)
-                per_step = step_time(sim, p)
+                runs = []
                 for f, dt in p.dts(fracs):
                     out, run_wall = timed(sim, p, dt)
+                    runs.append((dt, out, run_wall))
+                per_step = step_time(sim, p, runs)
+                for (f, dt), (_, out, run_wall) in zip(p.dts(fracs), runs):
                     wall = out.steps * per_step
                     diverged = out.status == "diverged"
                     value = None if diverged else np.asarray(p.measure(out), float)
