@@ -158,8 +158,9 @@ def test_bad_quantity_is_one_line_exit_2(tmp_path, capsys):
         scene_problem(scene_path("two_bar.yaml"), "beam:AC.force")
     code = cli.main(["accuracy", scene_path("hard/near_mechanism.yaml"), "-o", str(out)])
     assert code == 2 and "static" in capsys.readouterr().err
-    code = cli.main(["accuracy", "-o", str(tmp_path / "missing" / "acc")])
-    assert code == 2 and "does not exist" in capsys.readouterr().err
+    (tmp_path / "file.txt").write_text("x")
+    code = cli.main(["accuracy", "-o", str(tmp_path / "file.txt" / "acc")])
+    assert code == 2 and "not a folder" in capsys.readouterr().err
     code = cli.main(["accuracy", "--target", "0", "-o", str(out)])
     assert code == 2 and "--target" in capsys.readouterr().err
     assert not out.exists()

@@ -38,7 +38,7 @@ def add_parser(sub):
                    help="rod:ID.force|strain|plastic_strain|length, node:ID.displacement|position|velocity|"
                         "reaction, or state (every displacement; the default)")
     r.add_argument("--target", type=float, default=1e-3, help="relative error to meet (default 1e-3)")
-    r.add_argument("-o", "--output", help="output folder, made inside an existing folder (default: out/accuracy)")
+    r.add_argument("-o", "--output", help="output folder, made if missing (default: out/accuracy)")
     r.add_argument("--quick", action="store_true", help="fewer dt values")
     r.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                    help="processes timing configurations side by side (default: 2, or 1 on one core)")
@@ -136,12 +136,13 @@ def cmd_accuracy(args):
         raise InputError(f"--workers: at least 1, got {args.workers}")
     if args.output is None:
         args.output = os.path.join("out", "accuracy")
-        os.makedirs("out", exist_ok=True)
-    parent = os.path.dirname(os.path.abspath(args.output))
-    if not os.path.isdir(parent):
-        raise InputError(f"-o {args.output}: folder {parent} does not exist")
-    if os.path.exists(args.output) and not os.path.isdir(args.output):
-        raise InputError(f"-o {args.output}: exists and is not a folder")
+    # the output folder is made (with its parents) when the study is done; check now that it can be
+    up = os.path.abspath(args.output)
+    while not os.path.exists(up):
+        up = os.path.dirname(up)
+    if not os.path.isdir(up) or not os.access(up, os.W_OK):
+        where = "is not a folder" if not os.path.isdir(up) else "is not writable"
+        raise InputError(f"-o {args.output}: {up} {where}")
     if args.scene:
         from tools.accuracy_scene import QUICK_FRACS, QuantityError, scene_problem
         try:
