@@ -4,8 +4,6 @@ claim when rerun through `fpm run`'s path, the energy balance of the oscillator,
 One set of engines (verlet, euler, taylor2 in f64, sized for every problem here) serves all
 the tests of this file, so kernels compile three times in all."""
 import math
-import os
-import re
 
 import numpy as np
 import pytest
@@ -188,3 +186,16 @@ def test_step_timing_never_runs_past_a_safe_run(study):
     finally:
         del sim.advance
     assert calls and max(calls) < safe
+
+
+def test_study_driver_fills_errors_from_the_fine_reference(study):
+    """`fpm accuracy SCENE`'s driver (one process, verlet f64 only): the verlet f64 job runs the
+    fine-dt reference, the errors are filled in after it, rows come out in ladder order."""
+    from tools import accuracy
+    spec = ("scene", study["path"], "node:B.displacement", TARGET, (0.3, 0.1))
+    rows, probs, took = accuracy.study(spec, workers=1, configs=(("verlet", "f64"),))
+    assert [r["dt_fraction"] for r in rows] == [0.3, 0.1]
+    assert probs[0].reference is not None and all(math.isfinite(r["error"]) for r in rows)
+    assert rows[0]["error"] > rows[1]["error"]
+    lines = accuracy_report.recommendations(rows, probs, 1.0)
+    assert lines[0].startswith("osc: verlet f64 at dt = ")

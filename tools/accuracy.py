@@ -55,13 +55,16 @@ def build_problems(spec):
     return [scene_problem(path, quantity, target, fracs)]
 
 
-def _fracs(spec, quick):
-    if spec[0] == "builtin":
-        return {k: (QUICK[k] if quick else None) for k in spec[1]}
-    return {}
+def _with_fracs(problems, spec, quick):
+    """The built-in problems' shorter ladders for --quick (a scene's come with its spec)."""
+    if spec[0] == "builtin" and quick:
+        for p in problems:
+            p.fracs = QUICK.get(p.key, p.fracs)
+    return problems
 
 
-def _line(row, stream=sys.stderr):
+def _line(row, stream=None):
+    stream = stream or sys.stderr
     err = row["error"]
     e = "diverged" if row["status"] == "diverged" else (f"error {err:.2g}" if math.isfinite(err) else "")
     stream.write(f"fpm accuracy: {row['problem']} {row['integrator']} {row['precision']} "
@@ -76,23 +79,21 @@ def _job(job):
     from tools.backend import init
     init("cpu")
     from tools.accuracy_sweep import Engines, sweep
-    problems = build_problems(spec)
-    fr = _fracs(spec, quick)
+    problems = _with_fracs(build_problems(spec), spec, quick)
     engines = Engines(problems)
-    rows, refs = [], {}
-    for p in problems:
-        if fr.get(p.key):
-            p.fracs = fr[p.key]
-    r, refs = sweep(problems, (integ,), (prec,), engines=engines, on_row=_line, reference_runs=True)
-    rows += r
+    result = sweep(problems, (integ,), (prec,), engines=engines, on_row=_line, reference_runs=True)
     engines.drop()
-    return rows, refs
+    return result
 
 
-def study(spec, quick=False, workers=2):
+CONFIGS = tuple((i, p) for p in PRECISIONS for i in ("verlet", "euler", "taylor2"))  # verlet f64 first: it
+# also runs the fine-dt reference
+
+
+def study(spec, quick=False, workers=2, configs=CONFIGS):
     """All rows of the study (errors filled in), the problems, the time it took [s]."""
     t0 = time.perf_counter()
-    jobs = [(spec, i, p, quick) for p in PRECISIONS for i in ("verlet", "euler", "taylor2")]
+    jobs = [(spec, i, p, quick) for i, p in configs]
     if workers <= 1:
         results = [_job(j) for j in jobs]
     else:
@@ -110,10 +111,7 @@ def study(spec, quick=False, workers=2):
                 except BrokenProcessPool:
                     raise RuntimeError(f"a worker process died while timing {j[1]} {j[2]} (or beside it); "
                                        "rerun with --workers 1 to see where") from None
-    problems = build_problems(spec)
-    for p in problems:
-        if _fracs(spec, quick).get(p.key):
-            p.fracs = _fracs(spec, quick)[p.key]
+    problems = _with_fracs(build_problems(spec), spec, quick)
     rows = []
     for r, refs in results:
         rows += r
