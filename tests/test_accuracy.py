@@ -159,6 +159,8 @@ def test_bad_quantity_is_one_line_exit_2(tmp_path, capsys):
     (tmp_path / "file.txt").write_text("x")
     code = cli.main(["accuracy", "-o", str(tmp_path / "file.txt" / "acc")])
     assert code == 2 and "not a folder" in capsys.readouterr().err
+    code = cli.main(["accuracy", "--quantity", "rod:CD.force", "-o", str(out)])
+    assert code == 2 and "SCENE" in capsys.readouterr().err
     code = cli.main(["accuracy", "--target", "0", "-o", str(out)])
     assert code == 2 and "--target" in capsys.readouterr().err
     assert not out.exists()

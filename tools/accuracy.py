@@ -34,7 +34,7 @@ def add_parser(sub):
                               "  fpm accuracy scenes/hyperstatic_square.yaml --quantity rod:CD.force\n"
                               "  fpm accuracy scenes/two_bar.yaml --quantity node:C.displacement --target 1e-4")
     r.add_argument("scene", nargs="?", help="a scene file (default: the built-in study)")
-    r.add_argument("--quantity", default="state",
+    r.add_argument("--quantity",
                    help="rod:ID.force|strain|plastic_strain|length, node:ID.displacement|position|velocity|"
                         "reaction, or state (every displacement; the default)")
     r.add_argument("--target", type=float, default=1e-3, help="relative error to meet (default 1e-3)")
@@ -130,6 +130,8 @@ def cmd_accuracy(args):
     from tools.cli import InputError
     if not args.target > 0 or not args.target < 1:
         raise InputError(f"--target: a relative error between 0 and 1, e.g. 1e-3, got {args.target}")
+    if args.quantity is not None and not args.scene:
+        raise InputError("--quantity: name a SCENE too (the built-in study has its own quantities)")
     if args.workers < 1:
         raise InputError(f"--workers: at least 1, got {args.workers}")
     if args.output is None:
@@ -144,6 +146,7 @@ def cmd_accuracy(args):
     if args.scene:
         from tools.accuracy_scene import QUICK_FRACS, QuantityError, scene_problem
         try:
+            args.quantity = args.quantity or "state"
             scene_problem(args.scene, args.quantity, args.target)     # bad input: exit 2 before any work
         except QuantityError as e:
             raise InputError(str(e))
