@@ -4,6 +4,7 @@ claim when rerun through `fpm run`'s path, the energy balance of the oscillator,
 One set of engines (verlet, euler, taylor2 in f64, sized for every problem here) serves all
 the tests of this file, so kernels compile three times in all."""
 import math
+import time
 
 import numpy as np
 import pytest
@@ -59,17 +60,27 @@ def test_orders_appear_in_the_table(study, tmp_path):
 
 def test_wall_times_monotone_and_honest(study):
     """Per problem and integrator the wall time grows as dt shrinks; and steps × the time per
-    step predicts what the longest run really took (it is a minimum, so a run does not beat it
-    by much; noise on a shared host can only make the run slower)."""
+    step is what the steps of the longest run take when timed directly (sim.advance, the same
+    engine, min of 2; the run loop's own checks between chunks are not counted)."""
+    by_key = {p.key: p for p in study["problems"]}
     for key in ("oscillator", "square"):
         for integ in ("verlet", "euler"):
             s = sorted((r for r in study["rows"] if r["problem"] == key and r["integrator"] == integ),
                        key=lambda r: -r["dt"])
             walls = [r["wall_s"] for r in s]
             assert all(b > a for a, b in zip(walls, walls[1:])), (key, integ, walls)
-            longest = s[-1]
-            assert longest["run_wall_s"] > 0.6 * longest["wall_s"]
-            assert longest["wall_s"] > 0.05 * longest["run_wall_s"]
+            longest, p = s[-1], by_key[key]
+            sim = study["engines"].get(integ, "f64", p)
+            sim.set_equilibrium_threshold(-1.0)
+            direct = []
+            for _ in range(2):
+                accuracy_sweep.start(sim, p, longest["dt"])
+                sim.advance(1)
+                t0 = time.perf_counter()
+                sim.advance(longest["steps"])
+                direct.append(time.perf_counter() - t0)
+            sim.set_equilibrium_threshold(accuracy_sweep.threshold(p, "f64"))
+            assert 0.5 * longest["wall_s"] < min(direct) < 5 * longest["wall_s"], (key, integ, direct, longest)
 
 
 def test_recommendation_meets_its_claim(study):
@@ -175,7 +186,7 @@ def test_step_timing_never_runs_past_a_safe_run(study):
     rows = accuracy_sweep.sweep([osc], ("taylor2",), ("f64",), fracs=(0.9, 0.3), engines=study["engines"])
     assert [r["status"] for r in rows] == ["diverged", "diverged"]
     assert all(math.isfinite(r["step_s"]) and r["step_s"] > 0 for r in rows)
-    longest = max(rows, key=lambda r: r["steps"])
+    longest = max(rows, key=lambda r: (r["steps"], r["run_wall_s"]))
     assert rows[0]["step_s"] == pytest.approx(longest["run_wall_s"] / longest["steps"])
     calls = []
     advance = sim.advance

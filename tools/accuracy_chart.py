@@ -105,7 +105,7 @@ def chart(rows, problems, path, target):
     h = size[1]
     fig.suptitle("What accuracy costs in time: lower is more accurate, left is faster "
                  "(numbers at the points: dt in s)", fontsize=13 if n > 1 else 12, y=1 - 0.08 / h, va="top")
-    fig.text(0.5, 1 - 0.36 / h, "wall time = steps × time per step (the fastest of 3 timed blocks); start-up and "
+    fig.text(0.5, 1 - 0.36 / h, "wall time = steps × time per step (the fastest of 7 short timed blocks); start-up and "
              "compilation not counted", ha="center", va="top", fontsize=9, color="0.3")
     fig.tight_layout(rect=(0, 0.04 if n > 1 else 0.09, 1, 1 - 0.6 / h), h_pad=4.0)
     fig.savefig(path, dpi=DPI)

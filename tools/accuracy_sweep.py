@@ -22,8 +22,9 @@ from tools.accuracy_problems import rel_error
 
 INTEGRATORS = ("taylor2", "verlet", "euler")
 PRECISIONS = ("f64", "f32")
-BLOCK_SECONDS = 0.02      # a timed block of steps lasts at least this long [s] ...
-BLOCK_REPEATS = 3         # ... and the time per step is the minimum over this many blocks
+BLOCK_SECONDS = 0.005     # a timed block of steps lasts at least this long [s] ...
+BLOCK_REPEATS = 7         # ... and the time per step is the minimum over this many blocks (short
+#                           blocks on a busy host: some run without being preempted)
 MAX_STRETCHES = 40        # stretches of steps per block (short ones when the runs were short)
 
 
