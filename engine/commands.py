@@ -56,7 +56,8 @@ class Session:
 
     def _capacity(self, model):
         return {"particles": model.n_particles + self.slack, "rods": model.n_rods + 2 * self.slack,
-                "loads": model.n_loads + 64, "schedule": len(model.sched_t) + 16}
+                "loads": model.n_loads + 64, "schedule": len(model.sched_t) + 16,
+                "moving": model.n_moving + 8, "path": len(model.path_node) + 256}
 
     def _make_sim(self, state):
         eff = self.effects
@@ -64,7 +65,8 @@ class Session:
         sim = self._sims.get(eff)
         cap = self._capacity(self.model)
         if sim is None or sim.cap_n < self.model.n_particles or sim.cap_r < self.model.n_rods \
-                or sim.cap_l < self.model.n_loads:
+                or sim.cap_l < self.model.n_loads or sim.cap_m < self.model.n_moving \
+                or sim.cap_p < len(self.model.path_node):
             sim = Simulation(self.model, effects=eff, integrator=self.integrator,
                              precision=self.precision, dt=dt, layout="fused", capacity=cap)
             self._sims[eff] = sim
@@ -152,6 +154,8 @@ class Session:
                   "damping": "damping"}
         arr = getattr(self.model, arrays[key]).copy()
         arr[r] = value if not (key.startswith("yield") and value == 0) else np.inf
+        if key == "yield_compression" and self.model.euler_load is not None:
+            arr[r] = min(arr[r], self.model.euler_load[r])     # buckling still limits it
         self._apply("set_rod", self.model.with_changes(**{arrays[key]: arr}),
                     rod=self.model.rod_ids[r], key=key, value=value)
 
@@ -203,6 +207,40 @@ class Session:
                              load_sched_len=np.append(m.load_sched_len, 0).astype(np.int32))
         self._apply("add_load", new, node=m.particle_ids[i], force=list(map(float, force)))
 
+    def drive_load(self, path, force, speed, start=None):
+        """Send a load `force` [N] (fx, fy) across the structure: it travels along `path`
+        (particle ids or indices, at least two, joined by straight segments between their
+        reference positions) at `speed` [m/s], starting now (or at time `start` [s]), shared
+        between the two end particles of the segment it is on (SPEC §2). Undo removes it."""
+        m = self.model
+        index = {pid: i for i, pid in enumerate(m.particle_ids)}
+        nodes = []
+        for p in path:
+            if isinstance(p, str):
+                if p not in index:
+                    raise CommandError(f"unknown particle '{p}'")
+                p = index[p]
+            p = int(p)
+            if not 0 <= p < m.n_particles:
+                raise CommandError(f"no particle {p}")
+            if nodes and (p == nodes[-1] or not np.any(m.x0[p] != m.x0[nodes[-1]])):
+                raise CommandError(f"the path's segment from '{m.particle_ids[nodes[-1]]}' to "
+                                   f"'{m.particle_ids[p]}' has zero length")
+            nodes.append(p)
+        if len(nodes) < 2:
+            raise CommandError("a moving load needs a path of at least two particles")
+        speed = float(speed)
+        if not (math.isfinite(speed) and speed > 0):
+            raise CommandError("the speed must be a positive number [m/s]")
+        force = np.asarray(force, float).reshape(2)
+        if not np.isfinite(force).all():
+            raise CommandError("the force must be finite")
+        t0 = self.sim.t if start is None else float(start)
+        new = m.with_moving_load(nodes, force, speed, start=t0)
+        self._apply("drive_load", new, path=[m.particle_ids[i] for i in nodes],
+                    force=[float(v) for v in force], speed=speed, start=t0)
+        return new.n_moving - 1
+
     def set_effect(self, name, on):
         eff = set(self.effects)
         (eff.add if on else eff.discard)(name)
@@ -244,6 +282,7 @@ class Session:
             yield_tension=np.append(m.yield_tension, props.get("yield_tension", np.inf)),
             yield_compression=np.append(m.yield_compression, props.get("yield_compression", np.inf)),
             damping=np.append(m.damping, props.get("damping", like["damping"])), rod_mass=rod_mass,
+            euler_load=None if m.euler_load is None else np.append(m.euler_load, np.inf),
             mass=lumped_mass(m.n_particles, m.own_mass, nodes, rod_mass))
         st2 = State(st.x, st.v, np.append(st.eps_p, 0.0), st.t)
         self._apply("add_rod", new, st2, id=rid, nodes=[m.particle_ids[i], m.particle_ids[j]])
@@ -259,7 +298,8 @@ class Session:
                 rod_ids=[r for q, r in enumerate(m.rod_ids) if q != k], rod_nodes=nodes,
                 rest_length=m.rest_length[keep], EA=m.EA[keep], yield_tension=m.yield_tension[keep],
                 yield_compression=m.yield_compression[keep], damping=m.damping[keep],
-                rod_mass=m.rod_mass[keep], mass=lumped_mass(m.n_particles, m.own_mass, nodes, m.rod_mass[keep]))
+                rod_mass=m.rod_mass[keep], mass=lumped_mass(m.n_particles, m.own_mass, nodes, m.rod_mass[keep]),
+                euler_load=None if m.euler_load is None else m.euler_load[keep])
             st2 = State(st.x, st.v, st.eps_p[keep], st.t)
             name = m.rod_ids[k]
         else:
@@ -278,7 +318,9 @@ class Session:
                 rod_mass=m.rod_mass[keep_r], mass=lumped_mass(int(keep_p.sum()), own, nodes, m.rod_mass[keep_r]),
                 load_node=remap[m.load_node[keep_l]].astype(np.int32), load_force=m.load_force[keep_l],
                 load_ramp=m.load_ramp[keep_l], load_sched_start=m.load_sched_start[keep_l],
-                load_sched_len=m.load_sched_len[keep_l])
+                load_sched_len=m.load_sched_len[keep_l],
+                euler_load=None if m.euler_load is None else m.euler_load[keep_r])
+            new = _moving_without(new, m, k, remap)
             self.base_load_force = self.base_load_force[keep_l]
             st2 = State(st.x[keep_p], st.v[keep_p], st.eps_p[keep_r], st.t)
             name = m.particle_ids[k]
@@ -378,6 +420,15 @@ class Session:
                 s0, n = m.load_sched_start[k], m.load_sched_len[k]
                 ld["schedule"] = [[float(m.sched_t[q]), float(m.sched_f[q])] for q in range(s0, s0 + n)]
             loads.append(ld)
+        for q, path in enumerate(m.moving_paths()):
+            loads.append({"moving": {"path": [m.particle_ids[i] for i in path], "speed": float(m.move_speed[q]),
+                                     "start": float(m.move_start[q])},
+                          "force": [float(v) for v in m.move_force[q]]})
+            if m.move_ramp[q] > 0:
+                loads[-1]["ramp"] = float(m.move_ramp[q])
+            elif m.move_sched_start[q] >= 0:
+                s0, n = m.move_sched_start[q], m.move_sched_len[q]
+                loads[-1]["schedule"] = [[float(m.sched_t[i]), float(m.sched_f[i])] for i in range(s0, s0 + n)]
         doc = {"format": "fpm-scene/1", "name": name or m.name,
                "simulation": {"dt": "auto", "integrator": self.integrator, "precision": self.precision},
                "particles": parts, "rods": rods, "loads": loads}
@@ -399,6 +450,24 @@ class Session:
     def save(self, path):
         write_atomic(path, yaml.safe_dump(self.scene_document(), sort_keys=False))
         self.log.append(("save", {"path": os.path.basename(path)}))
+
+
+def _moving_without(new, old, k, remap):
+    """`new` (particle k of `old` deleted) with the moving loads whose path uses k dropped and
+    the others' paths renumbered."""
+    out = new.with_changes(**{f: getattr(Model, "__dataclass_fields__")[f].default_factory()
+                              for f in ("move_force", "move_speed", "move_start", "move_ramp",
+                                        "move_sched_start", "move_sched_len", "move_path_start",
+                                        "move_path_len", "path_node", "path_s")})
+    for q, path in enumerate(old.moving_paths()):
+        if k in path:
+            continue
+        out = out.with_moving_load(remap[path], old.move_force[q], old.move_speed[q],
+                                   old.move_start[q], old.move_ramp[q])
+        if old.move_sched_start[q] >= 0:         # keep its schedule rows (they stay in sched_*)
+            out.move_sched_start[-1] = old.move_sched_start[q]
+            out.move_sched_len[-1] = old.move_sched_len[q]
+    return out
 
 
 def _fresh(ids, prefix):

@@ -19,7 +19,7 @@ def infer_effects(model, requested=None) -> frozenset:
         eff = set()
         if np.any(model.gravity != 0):
             eff.add("gravity")
-        if model.n_loads:
+        if model.n_loads or getattr(model, "n_moving", 0):    # a moving load is a load
             eff.add("loads")
         if model.n_rods:
             eff.add("rods")

@@ -45,6 +45,22 @@ class Model:
     restitution: float        # particle–particle Cr
     walls: dict | None        # {"box": (x0, y0, x1, y1) | None, "ground": y | None, "restitution": e}
     extra: dict = field(default_factory=dict)
+    # Buckling (SPEC §1): yield_compression above already holds min(Fy_c, P_E); this keeps P_E
+    # to tell a buckled rod from a yielded one. None or inf: no EI given.
+    euler_load: np.ndarray | None = None   # (R,) π²EI/(k·L0)² [N], inf = no buckling
+    # Moving loads (SPEC §2), M of them; each travels along its path of particles, P path
+    # entries in all (path_node/path_s rows move_path_start[m] .. + move_path_len[m] − 1).
+    move_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))   # (M, 2) [N]
+    move_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))        # (M,) [m/s]
+    move_start: np.ndarray = field(default_factory=lambda: np.zeros(0))        # (M,) start time [s]
+    move_ramp: np.ndarray = field(default_factory=lambda: np.zeros(0))         # (M,) [s], 0 = none
+    move_sched_start: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # (M,) row in sched_*, -1 none
+    move_sched_len: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))    # (M,)
+    move_path_start: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))   # (M,) first row in path_*
+    move_path_len: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))     # (M,) particles on the path (≥ 2)
+    path_node: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # (P,) particle index
+    path_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (P,) distance along the path
+                                                                     # from its first particle [m] (reference positions)
 
     @property
     def n_particles(self):
@@ -57,6 +73,17 @@ class Model:
     @property
     def n_loads(self):
         return len(self.load_node)
+
+    @property
+    def n_moving(self):
+        return len(self.move_speed)
+
+    @property
+    def buckling_governs(self) -> np.ndarray:
+        """(R,) bool: the compression limit is the Euler load (a rod with EI whose P_E ≤ Fy_c)."""
+        if self.euler_load is None or len(self.euler_load) != self.n_rods:
+            return np.zeros(self.n_rods, bool)
+        return np.isfinite(self.euler_load) & (self.euler_load <= self.yield_compression)
 
     @property
     def has_yield(self):
@@ -77,11 +104,45 @@ class Model:
                 f[k] = np.interp(t, self.sched_t[s0:s0 + n], self.sched_f[s0:s0 + n])
         return f
 
+    def moving_factor(self, t: float) -> np.ndarray:
+        """(M,) ramp/schedule factor of each moving load at time t (as `load_factor`)."""
+        f = np.ones(self.n_moving)
+        for m in range(self.n_moving):
+            if self.move_ramp[m] > 0:
+                f[m] = min(t / self.move_ramp[m], 1.0)
+            elif self.move_sched_start[m] >= 0:
+                s0, n = self.move_sched_start[m], self.move_sched_len[m]
+                f[m] = np.interp(t, self.sched_t[s0:s0 + n], self.sched_f[s0:s0 + n])
+        return f
+
+    def moving_position(self, m: int, t: float):
+        """Where moving load m is at time t: (a, b, w) — it sits on the segment from particle a
+        to particle b, a fraction w ∈ [0, 1] of the way, so a carries (1 − w) and b carries w of
+        it (a simply supported stringer). None before its start and after the end of its path."""
+        s = self.move_speed[m] * (t - self.move_start[m])
+        p0, n = int(self.move_path_start[m]), int(self.move_path_len[m])
+        return path_share(self.path_node[p0:p0 + n], self.path_s[p0:p0 + n], s)
+
+    def moving_force(self, t: float) -> np.ndarray:
+        """(N, 2) the moving loads' nodal forces at time t [N]."""
+        F = np.zeros((self.n_particles, 2))
+        fac = self.moving_factor(t)
+        for m in range(self.n_moving):
+            at = self.moving_position(m, t)
+            if at is not None:
+                a, b, w = at
+                P = self.move_force[m] * fac[m]
+                F[a] += (1.0 - w) * P
+                F[b] += w * P
+        return F
+
     def external_force(self, t: float, with_gravity=True) -> np.ndarray:
-        """(N, 2) nodal loads at time t [N] (plus gravity m·g)."""
+        """(N, 2) nodal loads at time t [N] (fixed and moving; plus gravity m·g)."""
         F = np.zeros((self.n_particles, 2))
         if self.n_loads:
             np.add.at(F, self.load_node, self.load_force * self.load_factor(t)[:, None])
+        if self.n_moving:
+            F += self.moving_force(t)
         if with_gravity:
             F += self.mass[:, None] * self.gravity[None, :]
         return F
@@ -96,16 +157,45 @@ class Model:
             elif self.load_sched_start[k] >= 0:
                 s0, n = self.load_sched_start[k], self.load_sched_len[k]
                 t = max(t, float(self.sched_t[s0 + n - 1]))
+        for m in range(self.n_moving):       # a moving load changes until it leaves its path
+            p0, n = self.move_path_start[m], self.move_path_len[m]     # (its factor after that
+            end = self.move_start[m] + self.path_s[p0 + n - 1] / self.move_speed[m]   # scales nothing)
+            t = max(t, float(end))
         return t
 
     def load_scale(self, t=None) -> float:
         """Largest |external force| on a particle, gravity included [N] (full loads if t is None)."""
         t = self.settle_time if t is None else t
         F = self.external_force(max(t, self.settle_time) if t is None else t)
-        return float(np.sqrt((F ** 2).sum(axis=1)).max()) if self.n_particles else 0.0
+        scale = float(np.sqrt((F ** 2).sum(axis=1)).max()) if self.n_particles else 0.0
+        if self.n_moving:                    # a moving load has left its path by the settle time
+            top = [max(1.0, float(self.sched_f[s0:s0 + n].max())) if s0 >= 0 else 1.0
+                   for s0, n in zip(self.move_sched_start, self.move_sched_len)]
+            scale = max(scale, float((np.hypot(*self.move_force.T) * top).max()))
+        return scale
 
     def with_changes(self, **kw) -> "Model":
         return replace(self, **kw)
+
+    def with_moving_load(self, path, force, speed, start=0.0, ramp=0.0) -> "Model":
+        """This model plus a load `force` [N] travelling along the particles `path` (indices) at
+        `speed` [m/s] from time `start` [s] (distances from the reference positions x0)."""
+        path = np.asarray(path, np.int32)
+        cat = lambda a, v, dtype=float: np.concatenate([a, np.asarray(v, dtype).reshape(-1)]).astype(dtype)
+        return self.with_changes(
+            move_force=np.vstack([self.move_force.reshape(-1, 2), np.asarray(force, float).reshape(1, 2)]),
+            move_speed=cat(self.move_speed, speed), move_start=cat(self.move_start, start),
+            move_ramp=cat(self.move_ramp, ramp),
+            move_sched_start=cat(self.move_sched_start, -1, np.int32),
+            move_sched_len=cat(self.move_sched_len, 0, np.int32),
+            move_path_start=cat(self.move_path_start, len(self.path_node), np.int32),
+            move_path_len=cat(self.move_path_len, len(path), np.int32),
+            path_node=cat(self.path_node, path, np.int32),
+            path_s=cat(self.path_s, path_distances(self.x0, path)))
+
+    def moving_paths(self) -> list:
+        """The moving loads' paths, each an (n,) array of particle indices."""
+        return [self.path_node[p0:p0 + n] for p0, n in zip(self.move_path_start, self.move_path_len)]
 
 
 @dataclass
@@ -118,6 +208,28 @@ class State:
 
     def copy(self):
         return State(self.x.copy(), self.v.copy(), self.eps_p.copy(), self.t)
+
+
+def path_share(nodes, s_nodes, s):
+    """A point at distance s along a path of particles `nodes` (cumulative distances `s_nodes`
+    [m], increasing): (a, b, w) with w the fraction of the way from a to b, or None when s lies
+    before the path's start or beyond its end. A point on an interior particle belongs to the
+    segment that ends there (w = 1). The kernels (`forces.moving_load_at`) do the same."""
+    n = len(nodes)
+    if not (0.0 <= s <= s_nodes[n - 1]):
+        return None
+    q = 0
+    for k in range(1, n - 1):
+        if s > s_nodes[k]:
+            q = k
+    w = (s - s_nodes[q]) / (s_nodes[q + 1] - s_nodes[q])
+    return int(nodes[q]), int(nodes[q + 1]), float(w)
+
+
+def path_distances(x0, nodes) -> np.ndarray:
+    """(P,) cumulative distance along a path of particles from its first one [m]."""
+    seg = np.hypot(*(x0[nodes[1:]] - x0[nodes[:-1]]).T) if len(nodes) > 1 else np.zeros(0)
+    return np.concatenate([[0.0], np.cumsum(seg)])
 
 
 def lumped_mass(n, own_mass, rod_nodes, rod_mass):
@@ -138,6 +250,8 @@ def build_model(scene: Scene) -> Model:
         else:
             starts.append(-1); lens.append(0)
     L = len(scene.loads)
+    mv = _moving_tables(scene, st, sf)
+    fyc, pe = _compression_limits(scene)
     return Model(
         name=scene.name, particle_ids=list(scene.particle_ids), rod_ids=list(scene.rod_ids),
         x0=scene.particle_pos.astype(float), v0=scene.particle_vel.astype(float),
@@ -146,7 +260,7 @@ def build_model(scene: Scene) -> Model:
         radius=scene.particle_radius.astype(float), support=scene.particle_support.astype(bool),
         rod_nodes=scene.rod_nodes.astype(np.int32), rest_length=scene.rod_rest_length.astype(float),
         EA=scene.rod_EA.astype(float), yield_tension=scene.rod_yield_tension.astype(float),
-        yield_compression=scene.rod_yield_compression.astype(float),
+        yield_compression=fyc, euler_load=pe,
         damping=scene.rod_damping.astype(float), rod_mass=scene.rod_mass.astype(float),
         load_node=np.array([ld["node"] for ld in scene.loads], np.int32).reshape(L),
         load_force=np.array([ld["force"] for ld in scene.loads], float).reshape(L, 2),
@@ -155,4 +269,48 @@ def build_model(scene: Scene) -> Model:
         load_sched_len=np.array(lens, np.int32).reshape(L),
         sched_t=np.array(st, float), sched_f=np.array(sf, float),
         gravity=np.array(scene.gravity if scene.gravity else (0.0, 0.0), float),
-        restitution=float(scene.restitution), walls=scene.walls)
+        restitution=float(scene.restitution), walls=scene.walls, **mv)
+
+
+def _compression_limits(scene):
+    """(R,) compression limit min(Fy_c, P_E) [N] and (R,) Euler load P_E = π²EI/(k·L0)² [N]
+    (inf where the rod has no EI): a pinned–pinned rod of effective length k·L0 buckles there,
+    and in this axial model it then carries P_E, elastic–perfectly plastic (SPEC §1)."""
+    EI = getattr(scene, "rod_EI", None)
+    fyc = scene.rod_yield_compression.astype(float)
+    if EI is None:
+        return fyc, None
+    k = scene.rod_buckling_k
+    L = scene.rod_rest_length
+    with np.errstate(invalid="ignore"):
+        pe = np.where(np.isfinite(EI), np.pi ** 2 * EI / (k * L) ** 2, np.inf)
+    return np.minimum(fyc, pe), pe
+
+
+def _moving_tables(scene, sched_t, sched_f):
+    """The moving loads as flat arrays (their schedules appended to sched_t/sched_f)."""
+    mov = getattr(scene, "moving_loads", None) or []
+    x0 = scene.particle_pos.astype(float)
+    t = {k: [] for k in ("force", "speed", "start", "ramp", "ss", "sl", "ps", "pl")}
+    nodes, dist = [], []
+    for ld in mov:
+        path = np.asarray(ld["path"], np.int32)
+        t["force"].append(ld["force"]); t["speed"].append(ld["speed"]); t["start"].append(ld["start"])
+        t["ramp"].append(ld.get("ramp") or 0.0)
+        if ld.get("schedule"):
+            t["ss"].append(len(sched_t)); t["sl"].append(len(ld["schedule"]))
+            sched_t += [p[0] for p in ld["schedule"]]; sched_f += [p[1] for p in ld["schedule"]]
+        else:
+            t["ss"].append(-1); t["sl"].append(0)
+        t["ps"].append(len(nodes)); t["pl"].append(len(path))
+        nodes += list(path); dist += list(path_distances(x0, path))
+    M = len(mov)
+    return dict(move_force=np.array(t["force"], float).reshape(M, 2),
+                move_speed=np.array(t["speed"], float).reshape(M),
+                move_start=np.array(t["start"], float).reshape(M),
+                move_ramp=np.array(t["ramp"], float).reshape(M),
+                move_sched_start=np.array(t["ss"], np.int32).reshape(M),
+                move_sched_len=np.array(t["sl"], np.int32).reshape(M),
+                move_path_start=np.array(t["ps"], np.int32).reshape(M),
+                move_path_len=np.array(t["pl"], np.int32).reshape(M),
+                path_node=np.array(nodes, np.int32), path_s=np.array(dist, float))

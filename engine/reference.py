@@ -17,6 +17,8 @@ def forces(model, x, v, eps_p, t, effects, write=True):
         f += model.mass[:, None] * model.gravity[None, :]
     if "loads" in effects and model.n_loads:
         np.add.at(f, model.load_node, model.load_force * model.load_factor(t)[:, None])
+    if "loads" in effects and model.n_moving:
+        f += model.moving_force(t)
     F = np.zeros(model.n_rods)
     new_p = eps_p.copy()
     if "rods" in effects and model.n_rods:

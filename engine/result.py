@@ -13,10 +13,20 @@ YIELD_TOL = 1e-6  # yielded while |F| ≥ (1 − 1e-6)·Fy on that side
 
 
 def yielded(model, rod_force):
-    """(R,) bool: the rod's force sits on a yield limit."""
+    """(R,) bool: the rod's force sits on a yield limit (not on its Euler load: see `buckled`)."""
     f = np.asarray(rod_force)
     return ((f >= (1 - YIELD_TOL) * model.yield_tension) & np.isfinite(model.yield_tension)) | \
-           ((-f >= (1 - YIELD_TOL) * model.yield_compression) & np.isfinite(model.yield_compression))
+           (_on_compression_limit(model, f) & ~model.buckling_governs)
+
+
+def buckled(model, rod_force):
+    """(R,) bool: the rod sits on its Euler load π²EI/(k·L0)² (a rod with EI whose Euler load is
+    its compression limit, SPEC §1)."""
+    return _on_compression_limit(model, np.asarray(rod_force)) & model.buckling_governs
+
+
+def _on_compression_limit(model, f):
+    return (-f >= (1 - YIELD_TOL) * model.yield_compression) & np.isfinite(model.yield_compression)
 
 
 def rod_geometry(model, x):
@@ -53,10 +63,10 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
             for i, pid in enumerate(model.particle_ids)}
         length, strain = rod_geometry(model, x)
         force = outcome.derived["rod_force"]
-        yl = yielded(model, force)
+        yl, bk = yielded(model, force), buckled(model, force)
         res["rods"] = {
             rid: {"force": _f(force[j]), "strain": _f(strain[j]), "plastic_strain": _f(st.eps_p[j]),
-                  "yielded": bool(yl[j]), "length": _f(length[j])}
+                  "yielded": bool(yl[j]), "buckled": bool(bk[j]), "length": _f(length[j])}
             for j, rid in enumerate(model.rod_ids)}
     else:
         res["particles"], res["rods"] = {}, {}

@@ -21,7 +21,7 @@ INTEGRATORS = ("taylor2", "verlet", "euler")
 PRECISIONS = ("f64", "f32")
 EFFECTS = ("gravity", "loads", "rods", "plasticity", "damping", "collisions", "walls")
 ROD_PROPS = ("EA", "yield_tension", "yield_compression", "damping", "mass_per_length", "mass",
-             "rest_length")
+             "rest_length", "EI", "buckling_k")
 NODE_QUANTITIES = ("displacement", "position", "velocity", "reaction")
 ROD_QUANTITIES = ("force", "strain", "plastic_strain", "length")
 
@@ -71,6 +71,9 @@ class Scene:
     view: dict = field(default_factory=dict)
     materials: dict = field(default_factory=dict)
     raw: dict = field(default_factory=dict)  # the parsed YAML (for saving edits back)
+    moving_loads: list = field(default_factory=list)  # dicts: path (indices), force, speed [m/s], start [s], ramp, schedule
+    rod_EI: np.ndarray | None = None        # (R,) bending stiffness [N m²], inf = not given (no buckling)
+    rod_buckling_k: np.ndarray | None = None  # (R,) effective-length factor k [-] (default 1)
 
     @property
     def particle_index(self):
@@ -197,7 +200,8 @@ SIM_KEYS = ("dt", "integrator", "precision", "duration", "stop", "tolerance", "m
 PARTICLE_KEYS = ("id", "pos", "vel", "mass", "radius", "support")
 ROD_KEYS = ("id", "nodes", "material") + ROD_PROPS
 MATERIAL_KEYS = tuple(k for k in ROD_PROPS if k != "rest_length")
-LOAD_KEYS = ("node", "force", "ramp", "schedule")
+LOAD_KEYS = ("node", "force", "ramp", "schedule", "moving")
+MOVING_KEYS = ("path", "speed", "start")
 VIEW_KEYS = ("scale", "force_unit", "labels", "ghost", "title", "size", "fps", "frames")
 
 
@@ -370,10 +374,13 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
     damping = np.nan_to_num(props["damping"], nan=0.0)
 
     # -- loads --------------------------------------------------------------------------------
-    loads = []
+    loads, moving = [], []
     for k, ld in enumerate(ctx.seq(doc.get("loads"), "loads")):
         place = f"loads[{k}]"
         ctx.mapping(ld, place)
+        if "moving" in ld:
+            moving.append(_moving_load(ctx, ld, place, ids, pindex, pos))
+            continue
         ctx.keys(ld, place, LOAD_KEYS, required=("node", "force"))
         nid = ctx.ident(ld["node"], f"{place}.node")
         if nid not in pindex:
@@ -469,10 +476,53 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
                  rod_ids=rod_ids, rod_nodes=nodes, rod_EA=ea, rod_yield_tension=fyt,
                  rod_yield_compression=fyc, rod_damping=damping, rod_mass=rod_mass,
                  rod_rest_length=rest, loads=loads, restitution=restitution, walls=walls,
-                 history_every=every, probes=probes, view=view, materials=mats, raw=doc)
+                 history_every=every, probes=probes, view=view, materials=mats, raw=doc,
+                 moving_loads=moving, rod_EI=np.where(np.isnan(props["EI"]), np.inf, props["EI"]),
+                 rod_buckling_k=np.where(np.isnan(props["buckling_k"]), 1.0, props["buckling_k"]))
+
+
+def _moving_load(ctx, ld, place, ids, pindex, pos):
+    """`{moving: {path: [A, B, …], speed, start}, force, ramp | schedule}` (SPEC §2): a load
+    travelling along particles joined by straight segments. Returns the loader's dict."""
+    ctx.keys(ld, place, ("moving", "force", "ramp", "schedule"), required=("force",))
+    mv = ctx.mapping(ld["moving"], f"{place}.moving")
+    ctx.keys(mv, f"{place}.moving", MOVING_KEYS, required=("path", "speed"))
+    path = mv["path"]
+    if not isinstance(path, list) or len(path) < 2:
+        ctx.fail(f"{place}.moving.path", f"expected a list of at least two particle ids, got {_kind(path)}")
+    nodes = []
+    for q, nid in enumerate(path):
+        nid = ctx.ident(nid, f"{place}.moving.path[{q}]")
+        if nid not in pindex:
+            ctx.fail(f"{place}.moving.path[{q}]", f"unknown particle '{nid}'")
+        i = pindex[nid]
+        if nodes and (i == nodes[-1] or not np.any(pos[i] != pos[nodes[-1]])):
+            ctx.fail(f"{place}.moving.path[{q}]", f"the segment from '{ids[nodes[-1]]}' to '{nid}' has zero "
+                     "length (consecutive path particles must be distinct and apart)")
+        nodes.append(i)
+    item = {"path": nodes, "force": ctx.vec2(ld["force"], f"{place}.force"),
+            "speed": ctx.number(mv["speed"], f"{place}.moving.speed", positive=True),
+            "start": ctx.number(mv.get("start", 0.0), f"{place}.moving.start", nonneg=True),
+            "ramp": None, "schedule": None}
+    if "ramp" in ld and "schedule" in ld:
+        ctx.fail(place, "give either 'ramp' or 'schedule', not both")
+    if "ramp" in ld:
+        item["ramp"] = ctx.number(ld["ramp"], f"{place}.ramp", positive=True)
+    if "schedule" in ld:
+        sch = ctx.seq(ld["schedule"], f"{place}.schedule")
+        if not sch:
+            ctx.fail(f"{place}.schedule", "needs at least one [time, factor] pair")
+        pts = [ctx.vec2(s, f"{place}.schedule[{q}]") for q, s in enumerate(sch)]
+        for q in range(1, len(pts)):
+            if pts[q][0] < pts[q - 1][0]:
+                ctx.fail(f"{place}.schedule[{q}]", "times must not decrease")
+        item["schedule"] = pts
+    return item
 
 
 def _rod_prop(ctx, key, v, place):
+    if key in ("EI", "buckling_k"):
+        return ctx.number(v, place, positive=True)
     if key in ("yield_tension", "yield_compression"):
         return ctx.number(v, place, positive=True)
     if key == "EA":

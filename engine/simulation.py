@@ -109,6 +109,8 @@ class Simulation:
         self.cap_r = max(1, cap.get("rods", model.n_rods))
         self.cap_l = max(1, cap.get("loads", model.n_loads))
         self.cap_s = max(1, cap.get("schedule", len(model.sched_t)))
+        self.cap_m = max(1, cap.get("moving", model.n_moving))
+        self.cap_p = max(2, cap.get("path", len(model.path_node)))
         self._allocate()
         self.upload_model(model)
         self.set_state(model.state())
@@ -151,6 +153,16 @@ class Simulation:
         self.load_ramp = S(ti.f64, L)     # [s], 0: not ramped
         self.load_sched_start, self.load_sched_len = S(ti.i32, L), S(ti.i32, L)
         self.sched_t, self.sched_f = S(ti.f64, self.cap_s), S(ti.f64, self.cap_s)
+        # moving loads (SPEC §2): each along its rows of path_node/path_s
+        M, P = self.cap_m, self.cap_p
+        self.n_moving, self.n_path = S(ti.i32, ()), S(ti.i32, ())
+        self.move_force = V(M)            # [N]
+        self.move_speed, self.move_start = S(ti.f64, M), S(ti.f64, M)   # [m/s], [s]
+        self.move_ramp = S(ti.f64, M)     # [s], 0: not ramped
+        self.move_sched_start, self.move_sched_len = S(ti.i32, M), S(ti.i32, M)
+        self.move_path_start, self.move_path_len = S(ti.i32, M), S(ti.i32, M)
+        self.path_node = S(ti.i32, P)     # particle index
+        self.path_s = S(ti.f64, P)        # distance along the path from its first particle [m]
         self.gravity = V(())  # [m/s²]
         # -- state: integrated
         self.x, self.v, self.a = V(N), V(N), V(N)  # [m], [m/s], [m/s²]
@@ -229,7 +241,8 @@ class Simulation:
     def upload_model(self, model):
         """(Re)load the constant data; used at start and by live edits (no recompilation)."""
         if model.n_particles > self.cap_n or model.n_rods > self.cap_r or model.n_loads > self.cap_l \
-                or len(model.sched_t) > self.cap_s:
+                or len(model.sched_t) > self.cap_s or model.n_moving > self.cap_m \
+                or len(model.path_node) > self.cap_p:
             raise ValueError("model exceeds the simulation's capacity")
         self.model = model
         r, N, R, L = self.np_real, self.cap_n, self.cap_r, self.cap_l
@@ -265,6 +278,7 @@ class Simulation:
         self.load_sched_len.from_numpy(_pad(model.load_sched_len, L))
         self.sched_t.from_numpy(_pad(model.sched_t, self.cap_s))
         self.sched_f.from_numpy(_pad(model.sched_f, self.cap_s))
+        self.upload_moving_loads(model)
         self.gravity[None] = model.gravity.astype(r) if self.has_gravity else np.zeros(2, r)
         self.settle_time[None] = model.settle_time
         if self.has_collisions or self.has_walls:
@@ -287,6 +301,41 @@ class Simulation:
             self.wall_box[None] = w["box"] if w.get("box") is not None else (-1e30, -1e30, 1e30, 1e30)
         self._primed = False
         self._rod_force_fresh = False
+
+    # Time: t = t0 + k·dt with k the steps since t was last set, so each step's time (and the
+    # loads at it) does not depend on how the steps were chunked into advance() calls.
+    @property
+    def t(self) -> float:
+        return self._t0 + self._k * self._dt
+
+    @t.setter
+    def t(self, value):
+        self._t0, self._k = float(value), 0
+
+    @property
+    def dt(self) -> float:
+        return self._dt
+
+    @dt.setter
+    def dt(self, value):
+        if hasattr(self, "_t0"):
+            self.t = self.t              # a new dt counts from now
+        self._dt = float(value)
+
+    def upload_moving_loads(self, model):
+        M, P = self.cap_m, self.cap_p
+        self.n_moving[None] = model.n_moving if self.has_loads else 0
+        self.n_path[None] = len(model.path_node) if self.has_loads else 0
+        self.move_force.from_numpy(_pad(model.move_force.astype(self.np_real), M))
+        self.move_speed.from_numpy(_pad(model.move_speed, M, 1.0))
+        self.move_start.from_numpy(_pad(model.move_start, M))
+        self.move_ramp.from_numpy(_pad(model.move_ramp, M))
+        self.move_sched_start.from_numpy(_pad(np.maximum(model.move_sched_start, 0).astype(np.int32), M))
+        self.move_sched_len.from_numpy(_pad(model.move_sched_len.astype(np.int32), M))
+        self.move_path_start.from_numpy(_pad(model.move_path_start.astype(np.int32), M))
+        self.move_path_len.from_numpy(_pad(model.move_path_len.astype(np.int32), M))
+        self.path_node.from_numpy(_pad(model.path_node.astype(np.int32), P))
+        self.path_s.from_numpy(_pad(model.path_s, P))
 
     def set_state(self, state):
         r, N, R = self.np_real, self.cap_n, self.cap_r
@@ -412,12 +461,12 @@ class Simulation:
             self._check_equilibrium(t)
 
     @ti.kernel
-    def _advance_fused(self, nsub: ti.i32, t0: ti.f64, dt: ti.f64):
+    def _advance_fused(self, nsub: ti.i32, t0: ti.f64, k0: ti.i64, dt: ti.f64):
         self.steps_done[None] = 0
         ti.loop_config(serialize=True)
         for s in range(nsub):
             if self.stop_flag[None] == 0:
-                self._step(t0 + s * dt, dt, False, 0)
+                self._step(t0 + ti.cast(k0 + s, ti.f64) * dt, dt, False, 0)   # the step's own time
                 self.steps_done[None] += 1
 
     @ti.kernel
@@ -501,19 +550,20 @@ class Simulation:
             return 0
         self.prime()
         if self.fused:
-            self._advance_fused(n, self.t, self.dt)
+            self._advance_fused(n, self._t0, self._k, self.dt)
             self.launches["advance_fused"] += 1
             done = int(self.steps_done[None])
         else:
             done = 0
             m = int(self.merge_drift)
             for k in range(n):
-                self._advance_one(self.t + done * self.dt, self.dt, bool(m and k > 0), m * (k < n - 1))
+                self._advance_one(self._t0 + (self._k + done) * self.dt, self.dt, bool(m and k > 0),
+                                  m * (k < n - 1))
                 done += 1
                 if self.track_residual and self.stop_flag[None]:
                     break
             self.launches["advance_one"] += done
-        self.t += done * self.dt
+        self._k += done
         self.steps_taken += done
         self._rod_force_fresh = False
         return done

@@ -42,12 +42,17 @@ def init_forces(sim, write: ti.template()):
 @ti.func
 def load_factor(sim, k, t):
     """Ramp: min(t/T, 1); schedule: piecewise linear in (time, factor), held outside; else 1."""
+    return scaling(sim, sim.load_ramp[k], sim.load_sched_start[k], sim.load_sched_len[k], t)
+
+
+@ti.func
+def scaling(sim, ramp, s0, n, t):
+    """The factor of a load with ramp time `ramp` [s] (0: none) or the schedule rows s0 .. s0+n−1
+    (n = 0: none) at time t."""
     fac = ti.cast(1.0, ti.f64)
-    if sim.load_ramp[k] > 0:
-        fac = ti.min(t / sim.load_ramp[k], 1.0)
-    elif sim.load_sched_len[k] > 0:
-        s0 = sim.load_sched_start[k]
-        n = sim.load_sched_len[k]
+    if ramp > 0:
+        fac = ti.min(t / ramp, 1.0)
+    elif n > 0:
         fac = sim.sched_f[s0]
         if t >= sim.sched_t[s0 + n - 1]:
             fac = sim.sched_f[s0 + n - 1]
@@ -71,10 +76,41 @@ def load_at(sim, k, t, dt):
 
 
 @ti.func
+def moving_load_at(sim, m, t, dt, buf: ti.template()):
+    """Moving load m at time t (SPEC §2), added into buf: at distance s = speed·(t − start)
+    along its path, on the segment a → b a fraction w of the way, a carries (1 − w)·P and b
+    carries w·P (a simply supported stringer); nothing before the start or beyond the path's
+    end. A point on an interior particle belongs to the segment ending there (as
+    `model.path_share`). External work W += (P_a·v_a + P_b·v_b)·dt."""
+    s = sim.move_speed[m] * (t - sim.move_start[m])
+    p0 = sim.move_path_start[m]
+    n = sim.move_path_len[m]
+    if s >= 0.0 and s <= sim.path_s[p0 + n - 1]:
+        q = 0
+        for k in range(1, n - 1):
+            if s > sim.path_s[p0 + k]:
+                q = k
+        w = (s - sim.path_s[p0 + q]) / (sim.path_s[p0 + q + 1] - sim.path_s[p0 + q])
+        fac = scaling(sim, sim.move_ramp[m], sim.move_sched_start[m], sim.move_sched_len[m], t)
+        if ti.static(sim.static):
+            fac *= sim.load_level[None]
+        P = sim.move_force[m] * ti.cast(fac, sim.real)
+        Pa = P * ti.cast(1.0 - w, sim.real)
+        Pb = P * ti.cast(w, sim.real)
+        a, b = sim.path_node[p0 + q], sim.path_node[p0 + q + 1]
+        buf[a] += Pa
+        buf[b] += Pb
+        sim.work_loads[None] += ti.cast(Pa.dot(sim.v[a]) + Pb.dot(sim.v[b]), ti.f64) * dt
+
+
+@ti.func
 def eval_loads(sim, t, dt):
-    """Nodal loads at time t, added to f."""
-    for k in range(sim.n_loads[None]):
-        sim.f[sim.load_node[k]] += load_at(sim, k, t, dt)
+    """Nodal loads at time t, added to f: the fixed ones, then the moving ones, in one loop."""
+    for k in range(sim.n_loads[None] + sim.n_moving[None]):
+        if k < sim.n_loads[None]:
+            sim.f[sim.load_node[k]] += load_at(sim, k, t, dt)
+        else:
+            moving_load_at(sim, k - sim.n_loads[None], t, dt, sim.f)
 
 
 @ti.func
@@ -85,8 +121,12 @@ def eval_loads_ext(sim, t, dt):
     for _ in range(1):
         for k in range(sim.n_loads[None]):
             sim.fext[sim.load_node[k]] = ti.Vector([0.0, 0.0], sim.real)
+        for k in range(sim.n_path[None]):
+            sim.fext[sim.path_node[k]] = ti.Vector([0.0, 0.0], sim.real)
         for k in range(sim.n_loads[None]):
             sim.fext[sim.load_node[k]] += load_at(sim, k, t, dt)
+        for m in range(sim.n_moving[None]):
+            moving_load_at(sim, m, t, dt, sim.fext)
 
 
 @ti.func
