@@ -6,7 +6,8 @@ geometry (rods, discs, nodes, supports) that any backend rasterises, and overlay
 labels, colour bar, title, legend) that `overlay.py` draws with Pillow for every backend.
 
 Colour convention: tension red, compression blue, near zero grey, on a symmetric scale ±F_max;
-a yielded rod (its force on a yield limit) is drawn wider with an orange halo.
+a yielded rod (its force on a yield limit) is drawn wider with an orange halo, a buckled one (on
+its Euler load) with a cyan halo.
 """
 from __future__ import annotations
 
@@ -18,12 +19,18 @@ TENSION = (214, 39, 40)
 COMPRESSION = (31, 75, 214)
 NEUTRAL = (190, 190, 190)
 YIELD_HALO = (255, 150, 0)
+BUCKLE_HALO = (0, 200, 230)
 LOAD = (20, 140, 20)
 REACTION = (150, 40, 170)
 NODE = (25, 25, 25)
 GHOST = (215, 215, 215)
 DISC_FILL = (120, 170, 220)
 UNITS = {"N": 1.0, "kN": 1e3, "MN": 1e6}
+
+
+def halo_colour(halo):
+    """A rod's halo colour by its halo code: 3 buckled (on its Euler load), else yield orange."""
+    return BUCKLE_HALO if halo == 3 else YIELD_HALO
 
 
 def force_colour(f, fmax):
@@ -98,7 +105,7 @@ class Frame:
     width: int
     height: int
     ghost: list = field(default_factory=list)     # (p0, p1)
-    rods: list = field(default_factory=list)      # (p0, p1, rgb, width_px, halo) halo: 0 none, 1 has yielded (εp ≠ 0), 2 yielding now
+    rods: list = field(default_factory=list)      # (p0, p1, rgb, width_px, halo) halo: 0 none, 1 has yielded (εp ≠ 0), 2 yielding now, 3 buckled now
     discs: list = field(default_factory=list)     # (centre, radius_px, fill_rgb)
     nodes: list = field(default_factory=list)     # (centre, radius_px)
     supports: list = field(default_factory=list)  # (polygon points, rollers: [(centre, r)])
@@ -155,7 +162,7 @@ def colour_scale(model, statics_forces=None):
 
 
 def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, t: float,
-                effects=(), yielded=None, vector=False) -> Frame:
+                effects=(), yielded=None, vector=False, buckled=None) -> Frame:
     """vector=True (large scenes): rods, nodes and the ghost as arrays in `fr.arrays`, no per-rod
     Python objects and no rod labels; supports, arrows and text as usual."""
     W, H = camera.width, camera.height
@@ -171,15 +178,16 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
             if model.n_rods else 10.0
         rod_px = int(np.clip(round(0.35 * med), 1, rod_px))
         tri = float(np.clip(0.4 * med, 2.0, tri))
-        _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med)
+        _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med, buckled)
     if model.n_rods and not vector:
         ends = model.rod_nodes
         if view.ghost and view.scale != 1.0:
             G = camera.px(x0)
             fr.ghost = [(G[i], G[j]) for i, j in ends]
         F = derived["rod_force"]
-        yl = np.zeros(model.n_rods, bool) if yielded is None else yielded
-        halo = np.where(yl, 2, np.where(state.eps_p != 0, 1, 0))
+        bk = np.zeros(model.n_rods, bool) if buckled is None else np.asarray(buckled)
+        yl = (np.zeros(model.n_rods, bool) if yielded is None else yielded) | bk
+        halo = np.where(bk, 3, np.where(yl, 2, np.where(state.eps_p != 0, 1, 0)))
         placed = []
         cols = [tuple(c) for c in force_colours(F, fmax).tolist()]
         for r, (i, j) in enumerate(ends):
@@ -213,19 +221,23 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
                       ((c[0] - 1.6 * tri - tri * 0.3, c[1] + tri * 0.55), tri * 0.28)]
         fr.supports.append((pts, wheels))
     # loads (tail at the node) and reactions (head at the node), lengths ∝ magnitude
-    if "loads" in effects and model.n_loads:
+    if "loads" in effects and (model.n_loads or model.n_moving):
         Fext = model.external_force(t, with_gravity=False)
+        if model.n_moving:                     # a moving load: one arrow where it is, not its shares
+            Fext = Fext - model.moving_force(t)
         _arrows(fr, P, Fext, np.flatnonzero(np.hypot(*Fext.T) > 0), LOAD, view, tail_at_node=True)
+        _moving_arrows(fr, model, P, t, view)
     if model.support.any() and model.n_rods:
         R = np.where(model.support, derived["reaction"], 0.0)
         mag = np.hypot(*R.T)
         # round-off reactions (a self-equilibrated load) are not drawn
-        scale = max(mag.max(), model.load_scale(t) if model.n_loads else 0.0, 1e-300)
+        scale = max(mag.max(), model.load_scale(t) if model.n_loads or model.n_moving else 0.0, 1e-300)
         _arrows(fr, P, R, np.flatnonzero(mag > 1e-3 * scale), REACTION, view, tail_at_node=False)
     fr.subtitle = f"t = {t:.3f} s"
     parts = []
     if model.n_rods:
-        parts.append("red = tension, blue = compression, orange halo = yielding (thin: has yielded)")
+        parts.append("red = tension, blue = compression, orange halo = yielding (thin: has yielded)"
+                     + (", cyan halo = buckled" if model.buckling_governs.any() else ""))
         parts.append("green = loads, purple = reactions")
     if view.scale != 1.0:
         parts.append(f"displacements x {view.scale:g}")
@@ -233,12 +245,13 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     return fr
 
 
-def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med):
+def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med, buckled=None):
     ends = model.rod_nodes
     ghost = view.ghost and view.scale != 1.0 and model.n_rods
     G = camera.px(model.x0) if ghost else None
-    yl = np.zeros(model.n_rods, bool) if yielded is None else np.asarray(yielded)
-    halo = np.where(yl, 2, np.where(state.eps_p != 0, 1, 0)) if model.n_rods else np.zeros(0, int)
+    bk = np.zeros(model.n_rods, bool) if buckled is None else np.asarray(buckled)
+    yl = (np.zeros(model.n_rods, bool) if yielded is None else np.asarray(yielded)) | bk
+    halo = np.where(bk, 3, np.where(yl, 2, np.where(state.eps_p != 0, 1, 0))) if model.n_rods else np.zeros(0, int)
     r_px = model.radius * camera.scale
     disc = (model.radius > 0) & (r_px >= 1.5)
     node_r = 0.0 if med < 6 else min(max(1.5, rod_px * 0.8), 0.25 * med)   # no node dots when dense
@@ -250,6 +263,18 @@ def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, y
                  "ghost0": G[ends[:, 0]] if ghost else np.zeros((0, 2)),
                  "ghost1": G[ends[:, 1]] if ghost else np.zeros((0, 2)),
                  "dots_c": P[dot_r > 0], "dots_r": dot_r[dot_r > 0], "dots_col": dot_col[dot_r > 0]}
+
+
+def _moving_arrows(fr, model, P, t, view):
+    """Each moving load on its path: an arrow from the point it has reached on the drawn
+    segment (a fraction w from a to b)."""
+    for m in range(model.n_moving):
+        at = model.moving_position(m, t)
+        if at is not None:
+            a, b, w = at
+            F = model.move_force[m] * model.moving_factor(t)[m]
+            if np.hypot(*F) > 0:
+                _arrows(fr, (P[a] + w * (P[b] - P[a]))[None, :], F[None, :], [0], LOAD, view, True)
 
 
 def _arrows(fr, P, F, idx, rgb, view, tail_at_node):

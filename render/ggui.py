@@ -5,7 +5,7 @@ frame; an offscreen window must never `show()`."""
 import numpy as np
 from PIL import Image
 
-from .frame import GHOST, NODE, YIELD_HALO
+from .frame import GHOST, NODE, halo_colour
 
 
 def vulkan_available():
@@ -64,10 +64,10 @@ class GguiCanvas:
         h = float(self.height)
         haloed = [r for r in fr.rods if r[4]]
         groups = [("ghost", [(a, b) for a, b in fr.ghost], [GHOST] * len(fr.ghost), 2),
-                  ("halo", [(a, b) for a, b, *_ in haloed], [YIELD_HALO] * len(haloed),
+                  ("halo", [(a, b) for a, b, *_ in haloed], [halo_colour(r[4]) for r in haloed],
                    max([r[3] for r in haloed], default=2) + 6)]
-        normal = [r for r in fr.rods if r[4] != 2]
-        wide = [r for r in fr.rods if r[4] == 2]
+        normal = [r for r in fr.rods if r[4] < 2]
+        wide = [r for r in fr.rods if r[4] >= 2]
         groups.append(("rod", [(a, b) for a, b, *_ in normal], [r[2] for r in normal],
                        max([r[3] for r in normal], default=2)))
         groups.append(("rod_wide", [(a, b) for a, b, *_ in wide], [r[2] for r in wide],

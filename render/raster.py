@@ -6,7 +6,7 @@ import numpy as np
 import taichi as ti
 from PIL import Image
 
-from .frame import GHOST, YIELD_HALO
+from .frame import BUCKLE_HALO, GHOST, YIELD_HALO
 
 
 @ti.data_oriented
@@ -79,8 +79,9 @@ class Raster:
             self._lines(n)
         halo = A["halo"] > 0
         if halo.any():
-            n = self._load(A["p0"][halo], A["p1"][halo], np.tile(YIELD_HALO, (int(halo.sum()), 1)),
-                           A["width"][halo] + np.where(A["halo"][halo] == 2, 8, 4))
+            code = A["halo"][halo]
+            cols = np.where((code == 3)[:, None], np.array(BUCKLE_HALO), np.array(YIELD_HALO))
+            n = self._load(A["p0"][halo], A["p1"][halo], cols, A["width"][halo] + np.where(code >= 2, 8, 4))
             self._lines(n)
         if len(A["p0"]):
             self._lines(self._load(A["p0"], A["p1"], A["colour"], A["width"]))

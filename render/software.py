@@ -1,7 +1,7 @@
 """Software backend: rasterises a Frame's geometry with Pillow (no GPU, no display, no Vulkan)."""
 from PIL import Image, ImageDraw
 
-from .frame import GHOST, NODE, YIELD_HALO
+from .frame import GHOST, NODE, halo_colour
 
 
 def draw_geometry(fr, image=None):
@@ -12,7 +12,7 @@ def draw_geometry(fr, image=None):
         d.line([tuple(p0), tuple(p1)], fill=GHOST, width=2)
     for p0, p1, rgb, w, halo in fr.rods:         # halos first, under every rod
         if halo:
-            d.line([tuple(p0), tuple(p1)], fill=YIELD_HALO, width=w + (8 if halo == 2 else 4))
+            d.line([tuple(p0), tuple(p1)], fill=halo_colour(halo), width=w + (4 if halo == 1 else 8))
     for p0, p1, rgb, w, halo in fr.rods:
         d.line([tuple(p0), tuple(p1)], fill=rgb, width=w)
     for pts, wheels in fr.supports:

@@ -90,3 +90,26 @@ def test_scene_keys_from_materials_and_rods():
         rod.update(bad)
         with pytest.raises(SceneError, match=msg.replace("[", r"\[").replace("]", r"\]")):
             scene(particles=[{"id": "A", "pos": [0, 0]}, {"id": "B", "pos": [1, 0]}], rods=[rod])
+
+
+def test_slender_diagonal_buckles_before_any_rod_yields():
+    """scenes/buckling_lesson.yaml, its load raised faster (0 → 300 kN in 0.6 s) and stopped at
+    0.3 s (150 kN): past AC's buckling load (141.3 kN, exact event-to-event) and below BD's
+    yield (237.3 kN). The result says AC buckled, not yielded, carrying its Euler load, and no
+    other rod is on a limit."""
+    from engine.collapse import event_to_event
+    from engine.result import build_result
+    from tests.conftest import load, simulate
+    sc = load("buckling_lesson.yaml")
+    m = build_model(sc)
+    e2e = event_to_event(m)
+    assert e2e["order"] == [["AC"], ["BD"]]
+    assert e2e["events"][1]["lambda"] * 300e3 == pytest.approx(141.3e3, rel=1e-3)
+    m = m.with_changes(load_ramp=np.array([0.6]))      # still ~300 periods of the square (2 ms)
+    m, st, out = simulate(sc, model=m, duration=0.3)
+    rods = build_result(m, st, out, sc.name)["rods"]
+    ac = m.rod_ids.index("AC")
+    assert rods["AC"]["buckled"] and not rods["AC"]["yielded"]
+    assert rods["AC"]["force"] == pytest.approx(-m.euler_load[ac], rel=5e-3)
+    assert m.euler_load[ac] < 0.6 * 215e3
+    assert not any(r["yielded"] or r["buckled"] for k, r in rods.items() if k != "AC")

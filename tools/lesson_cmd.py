@@ -52,8 +52,9 @@ def cmd_lesson(args):
     ax.plot(np.array(ue) * 1e3, np.array(Pe) / 1e3, "k--o", label="exact event-to-event (small displacements)")
     if np.isfinite(e2e["collapse_lambda"]):
         ax.axhline(e2e["collapse_lambda"] * np.hypot(*F[k_main]) / 1e3, color="grey", lw=0.8)
+    buckles = dict(zip(model.rod_ids, model.buckling_governs))   # on the Euler load, not yield
     for e, p_, uu in zip(e2e["events"][1:], Pe[1:], ue[1:]):
-        ax.annotate(" + ".join(e["yielded"]) + " yield", (uu * 1e3, p_ / 1e3), textcoords="offset points",
+        ax.annotate(_event_label(e["yielded"], buckles), (uu * 1e3, p_ / 1e3), textcoords="offset points",
                     xytext=(8, -14))
     ax.set_xlabel(f"displacement of {probe['id']} along the load [mm]")
     ax.set_ylabel("load [kN]")
@@ -66,10 +67,21 @@ def cmd_lesson(args):
     fig.savefig(png, dpi=100)
     plt.close(fig)
     summary = {"scene": scene.name, "status": out.status, "message": out.message,
-               "exact": {"order": e2e["order"], "loads_N": Pe[1:], "collapse_N":
+               "exact": {"order": e2e["order"], "loads_N": Pe[1:],
+                         "buckled": [r for r, b in buckles.items() if b and any(r in o for o in e2e["order"])],
+                         "collapse_N":
                          e2e["collapse_lambda"] * float(np.hypot(*F[k_main])) if np.isfinite(e2e["collapse_lambda"]) else None}}
     with open(os.path.join(args.output, "lesson.json"), "w") as fh:
         json.dump(summary, fh, indent=1)
-    print(f"fpm lesson: exact yield order {e2e['order']} at "
+    print(f"fpm lesson: exact order {e2e['order']} at "
           + ", ".join(f"{p / 1e3:.1f} kN" for p in Pe[1:]) + f"; dynamic run: {out.status} → {png}", file=sys.stderr)
     return 0
+
+
+def _event_label(rods, buckles):
+    """"CD yield", "AC + BD yield", "AC buckles", "AC buckles, BD yield"."""
+    bk = [r for r in rods if buckles.get(r)]
+    yl = [r for r in rods if not buckles.get(r)]
+    parts = ([" + ".join(bk) + (" buckle" if len(bk) > 1 else " buckles")] if bk else []) + \
+        ([" + ".join(yl) + " yield"] if yl else [])
+    return ", ".join(parts)

@@ -77,12 +77,13 @@ class FrameRenderer:
             view.labels = False     # 5,000+ labels would be unreadable
 
     def image(self, state, derived, t):
-        from engine.result import yielded
+        from engine.result import buckled, yielded
         from render.frame import build_frame
         from render.overlay import draw_overlay
         from render.software import draw_geometry
         fr = build_frame(self.model, state, derived, self.view, self.camera, self.fmax, t,
                          effects=self.effects, yielded=yielded(self.model, derived["rod_force"]),
+                         buckled=buckled(self.model, derived["rod_force"]),
                          vector=self.raster is not None)
         if self.raster is not None:
             im = self.raster.draw(fr)
