@@ -113,3 +113,24 @@ def test_slender_diagonal_buckles_before_any_rod_yields():
     assert rods["AC"]["force"] == pytest.approx(-m.euler_load[ac], rel=5e-3)
     assert m.euler_load[ac] < 0.6 * 215e3
     assert not any(r["yielded"] or r["buckled"] for k, r in rods.items() if k != "AC")
+
+
+def test_buckled_rod_is_drawn_with_its_own_halo():
+    """The frame marks a buckled rod (cyan halo, code 3) apart from a yielded one (orange), and
+    the legend says so. A state drawn with AC on its Euler load and CD on its yield force."""
+    from render.frame import BUCKLE_HALO, YIELD_HALO, Camera, View, build_frame, view_bounds
+    from render.software import draw_geometry
+    from tests.conftest import load
+    m = build_model(load("buckling_lesson.yaml"))
+    ac, cd = m.rod_ids.index("AC"), m.rod_ids.index("CD")
+    F = np.zeros(m.n_rods)
+    F[ac], F[cd] = -m.euler_load[ac], 215e3
+    lo, hi = view_bounds(m)
+    cam = Camera.fit(lo, hi, 400, 300)
+    fr = build_frame(m, m.state(), {"rod_force": F, "reaction": np.zeros((m.n_particles, 2))}, View(),
+                     cam, 256e3, 0.0, yielded=yielded(m, F), buckled=buckled(m, F))
+    assert [r[4] for r in fr.rods] == [3 if k == ac else 2 if k == cd else 0 for k in range(m.n_rods)]
+    assert "cyan halo = buckled" in fr.legend
+    im = np.asarray(draw_geometry(fr)).reshape(-1, 3).astype(int)
+    for colour in (BUCKLE_HALO, YIELD_HALO):
+        assert (np.abs(im - colour).max(axis=1) < 10).sum() > 50, colour
