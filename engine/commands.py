@@ -207,12 +207,26 @@ class Session:
                              load_sched_len=np.append(m.load_sched_len, 0).astype(np.int32))
         self._apply("add_load", new, node=m.particle_ids[i], force=list(map(float, force)))
 
-    def drive_load(self, path, force, speed, start=None):
-        """Send a load `force` [N] (fx, fy) across the structure: it travels along `path`
-        (particle ids or indices, at least two, joined by straight segments between their
-        reference positions) at `speed` [m/s], starting now (or at time `start` [s]), shared
-        between the two end particles of the segment it is on (SPEC §2). Undo removes it."""
+    def deck_path(self) -> list:
+        """A path for "drive a load across": the structure's lowest particles (within 1% of its
+        size of the lowest one), left to right, as ids; [] when fewer than two."""
         m = self.model
+        if m.n_particles < 2:
+            return []
+        x = m.x0
+        size = float(np.ptp(x, axis=0).max()) or 1.0
+        low = np.flatnonzero(x[:, 1] <= x[:, 1].min() + 0.01 * size)
+        low = low[np.argsort(x[low, 0], kind="stable")]
+        return [m.particle_ids[i] for i in low] if len(low) >= 2 else []
+
+    def drive_load(self, path=None, force=(0.0, -100e3), speed=2.0, start=None):
+        """Send a load `force` [N] (fx, fy; default 100 kN down) across the structure: it
+        travels along `path` (particle ids or indices, at least two, joined by straight segments
+        between their reference positions; default `deck_path()`) at `speed` [m/s], starting
+        now (or at time `start` [s]), shared between the two end particles of the segment it is
+        on (SPEC §2). Returns its index among the moving loads; undo removes it."""
+        m = self.model
+        path = self.deck_path() if path is None else path
         index = {pid: i for i, pid in enumerate(m.particle_ids)}
         nodes = []
         for p in path:
