@@ -420,6 +420,8 @@ class Session:
             for key in ("yield_tension", "yield_compression"):
                 if np.isfinite(getattr(m, key)[r]):
                     d[key] = float(getattr(m, key)[r])
+            if m.euler_load is not None and np.isfinite(m.euler_load[r]):   # as EI with k = 1
+                d["EI"] = float(m.euler_load[r] * m.rest_length[r] ** 2 / math.pi ** 2)
             if m.damping[r] > 0:
                 d["damping"] = float(m.damping[r])
             if m.rod_mass[r] > 0:

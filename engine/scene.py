@@ -379,7 +379,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
         place = f"loads[{k}]"
         ctx.mapping(ld, place)
         if "moving" in ld:
-            moving.append(_moving_load(ctx, ld, place, ids, pindex, pos))
+            moving.append(_moving_load(ctx, ld, place, ids, pindex, pos, mode))
             continue
         ctx.keys(ld, place, LOAD_KEYS, required=("node", "force"))
         nid = ctx.ident(ld["node"], f"{place}.node")
@@ -481,10 +481,13 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
                  rod_buckling_k=np.where(np.isnan(props["buckling_k"]), 1.0, props["buckling_k"]))
 
 
-def _moving_load(ctx, ld, place, ids, pindex, pos):
+def _moving_load(ctx, ld, place, ids, pindex, pos, mode="dynamic"):
     """`{moving: {path: [A, B, …], speed, start}, force, ramp | schedule}` (SPEC §2): a load
     travelling along particles joined by straight segments. Returns the loader's dict."""
     ctx.keys(ld, place, ("moving", "force", "ramp", "schedule"), required=("force",))
+    if mode == "static":
+        ctx.fail(f"{place}.moving", "a moving load needs simulation.mode: dynamic (static mode "
+                 "relaxes to the equilibrium under the final loads, when it has left its path)")
     mv = ctx.mapping(ld["moving"], f"{place}.moving")
     ctx.keys(mv, f"{place}.moving", MOVING_KEYS, required=("path", "speed"))
     path = mv["path"]

@@ -57,6 +57,9 @@ def test_ramp_and_schedule_scale_a_moving_load():
     ({"moving": {"path": ["A", "A"], "speed": 1.0}}, "loads[0].moving.path[1]: the segment from 'A' to 'A'"),
     ({"moving": {"path": ["A", "B"], "speed": 0}}, "loads[0].moving.speed: must be positive"),
     ({"moving": {"path": ["A", "B"], "speed": ".inf"}}, "loads[0].moving.speed: expected a number"),
+    ({"moving": {"path": ["A", "B"], "speed": float("inf")}}, "loads[0].moving.speed: must be a finite"),
+    ({"moving": {"path": ["A", "B"], "speed": 1.0}, "force": [0, float("nan")]}, "loads[0].force[1]: must be a finite"),
+    ({"moving": {"path": ["A", "B"], "speed": 1.0}, "ramp": 1.0, "schedule": [[0, 1]]}, "give either 'ramp'"),
     ({"moving": {"path": ["A", "B"], "speed": 1.0, "start": -1}}, "loads[0].moving.start: must not be negative"),
     ({"moving": {"path": ["A", "B"], "speed": 1.0, "speed2": 1}}, "loads[0].moving.speed2: unknown key"),
     ({"moving": {"path": ["A", "B"]}}, "loads[0].moving: missing required key 'speed'"),
@@ -71,12 +74,18 @@ def test_bad_moving_loads_are_one_line_errors(load, msg):
     assert msg in str(e.value) and "\n" not in str(e.value)
 
 
+def test_moving_load_in_static_mode_is_refused():
+    """Static mode relaxes to the equilibrium under the final loads: a moving load has left."""
+    with pytest.raises(SceneError, match=r"loads\[0\].moving: a moving load needs simulation.mode: dynamic"):
+        scene(simulation={"mode": "static"}, particles=[{"id": "A", "pos": [0, 0], "mass": 1}],
+              loads=[{"moving": {"path": ["A", "B"], "speed": 1}, "force": [0, 1]}])
+
+
 def moving_truss(seed=3, n=12):
     sc = random_truss(seed=seed, n=n)
     ids = sc.particle_ids
     path = [ids[2], ids[5], ids[3], ids[7], ids[5]]        # revisits a particle; 4 segments
-    sc2 = scene(**{k: v for k, v in sc.raw.items() if k not in ("format", "name")})
-    raw = dict(sc2.raw)
+    raw = dict(sc.raw)
     raw["loads"] = list(raw["loads"]) + [
         {"moving": {"path": path, "speed": 40.0, "start": 0.004}, "force": [3.0, -40.0]},
         {"moving": {"path": [ids[9], ids[4]], "speed": 25.0}, "force": [-20.0, 5.0], "ramp": 0.02}]
