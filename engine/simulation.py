@@ -323,6 +323,8 @@ class Simulation:
         self._dt = float(value)
 
     def upload_moving_loads(self, model):
+        """The moving loads' tables (SPEC §2); the loads stage loops over them after the fixed
+        loads (a run-time count: a live session adds one without recompiling)."""
         M, P = self.cap_m, self.cap_p
         self.n_moving[None] = model.n_moving if self.has_loads else 0
         self.n_path[None] = len(model.path_node) if self.has_loads else 0
