@@ -133,16 +133,34 @@ def test_chunking_does_not_change_the_result(layout):
 
 
 def test_external_work_ledger():
-    """The ledger's external work is ∫ Σ F·v dt: kinetic + strain + damping losses equal it
-    (a damped elastic truss, no gravity, velocity Verlet at small dt: balance to ~1e-4)."""
-    m = build_model(moving_truss(seed=6))
-    eff = frozenset({"loads", "rods", "damping"})
-    sim = Simulation(m, effects=eff, dt=5e-5)
-    sim.advance(2000)
-    e = sim.measure()
-    assert e["work_loads"] > 0
-    total = e["kinetic"] + e["strain"] + e["dissipated_damping"]
-    assert total == pytest.approx(e["work_loads"], rel=2e-3)
+    """The ledger's external work is Σ F·v·dt. Here the moving load is the only force from
+    outside (along the rods, 6 N, across A–B–C): at every instant kinetic + strain energy plus
+    the damping losses equal the work it has done, up to the ledger's quadrature (F at the end
+    of the step times the half-step velocity, first order in dt like the fixed loads' ledger):
+    ≈ 0.2% of the peak work at ω·dt ≈ 0.09, half that at dt/2."""
+    rods = [{"id": "AB", "nodes": ["A", "B"], "EA": 1e4, "damping": 5.0},
+            {"id": "BC", "nodes": ["B", "C"], "EA": 1e4, "damping": 5.0}]
+    sc = bridge(force=[6.0, 0.0])
+    sc = scene(**dict({k: v for k, v in sc.raw.items() if k not in ("format", "name")}, rods=rods))
+    m = build_model(sc)
+    sim = Simulation(m, dt=1e-3)
+    assert sim.effects == {"loads", "rods", "damping"}
+    errors = []
+    for dt in (1e-3, 5e-4):
+        sim.dt = dt
+        sim.set_state(m.state())
+        sim.reset_ledgers()
+        work, total = [], []
+        for _ in range(16):                  # the load crosses from t = 1 s to 3.5 s
+            sim.advance(int(round(0.25 / dt)))
+            e = sim.measure()
+            work.append(e["work_loads"])
+            total.append(e["kinetic"] + e["strain"] + e["dissipated_damping"])
+        work, total = np.array(work), np.array(total)
+        assert work.max() > 1e-3             # ≈ F²/2k with the load on B
+        errors.append(np.abs(total - work).max() / work.max())
+    assert errors[0] <= 3e-3
+    assert 0.4 <= errors[1] / errors[0] <= 0.6
 
 
 def test_session_drive_load_and_undo():
