@@ -123,13 +123,14 @@ def test_chunking_does_not_change_the_result(layout):
     in uneven chunks give the same bits."""
     m = build_model(moving_truss(seed=4))
     eff = frozenset({"loads", "rods", "damping"})
-    one = Simulation(m, effects=eff, dt=2e-4, layout=layout)
-    one.advance(300)
-    parts = Simulation(m, effects=eff, dt=2e-4, layout=layout)
+    sim = Simulation(m, effects=eff, dt=2e-4, layout=layout)
+    sim.advance(300)
+    t_one, h_one = sim.t, _hash(sim)
+    sim.set_state(m.state())                 # the same kernels, from the start again
     for n in (1, 7, 50, 13, 100, 129):
-        parts.advance(n)
-    assert parts.t == one.t
-    assert _hash(one) == _hash(parts)
+        sim.advance(n)
+    assert sim.t == t_one
+    assert _hash(sim) == h_one
 
 
 def test_external_work_ledger():
