@@ -152,14 +152,14 @@ class FrameRenderer:
             yield self.image(st, d, t)
 
     def image(self, state, derived, t):
-        from engine.result import yielded
+        from engine.result import buckled, yielded
         from render.frame import build_frame
         from render.overlay import draw_overlay
         from render.software import draw_geometry
         vector = self.raster is not None or (self.canvas is None and self.model.n_rods > VECTOR_MIN_RODS)
         fr = build_frame(self.model, state, derived, self.view, self.camera, self.fmax, t,
                          effects=self.effects, yielded=yielded(self.model, derived["rod_force"]),
-                         vector=vector)
+                         buckled=buckled(self.model, derived["rod_force"]), vector=vector)
         if vector and self.raster is None:      # NumPy rasteriser: no per-rod Python call
             from render.software import draw_arrays
             im = draw_arrays(fr)
