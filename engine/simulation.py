@@ -36,6 +36,24 @@ FUSED_MAX = 200_000     # particles + rods up to which the fused (serial, many-s
 GATHER_MIN_RODS = 50_000  # rods from which the deterministic gather beats atomics (FACTS.md)
 
 
+def reference_origin(x0):
+    """The origin of the engine's coordinates: the centre of the model's bounding box, rounded to
+    a multiple of the power of two at least its size, so that x0 − origin is exact and a model's
+    engine coordinates are at most about its size wherever it sits (at absolute positions of
+    1e4 m one ulp is 1.8e-12 m: the steps' updates round away and the equilibrium residual
+    freezes). A model whose centre lies within half that power of two of 0 (every shipped scene)
+    keeps the origin 0: bit for bit as before."""
+    x0 = np.asarray(x0, float)
+    if len(x0) == 0:
+        return np.zeros(2)
+    lo, hi = x0.min(axis=0), x0.max(axis=0)
+    size = float((hi - lo).max())
+    if not size > 0:
+        size = float(np.abs(x0).max()) or 1.0
+    grid = 2.0 ** np.ceil(np.log2(size))
+    return np.round(0.5 * (lo + hi) / grid) * grid + 0.0      # + 0.0: no −0
+
+
 def _pad(a, n, fill=0):
     a = np.asarray(a)
     out = np.full((n,) + a.shape[1:], fill, dtype=a.dtype)
@@ -109,6 +127,7 @@ class Simulation:
         self.cap_r = max(1, cap.get("rods", model.n_rods))
         self.cap_l = max(1, cap.get("loads", model.n_loads))
         self.cap_s = max(1, cap.get("schedule", len(model.sched_t)))
+        self.origin = np.zeros(2)    # x, x0 and the walls are held relative to it (upload_model)
         self._allocate()
         self.upload_model(model)
         self.set_state(model.state())
@@ -152,6 +171,8 @@ class Simulation:
         self.load_sched_start, self.load_sched_len = S(ti.i32, L), S(ti.i32, L)
         self.sched_t, self.sched_f = S(ti.f64, self.cap_s), S(ti.f64, self.cap_s)
         self.gravity = V(())  # [m/s²]
+        if self.static and self.has_gravity:
+            self.weight = V(N)            # m·g from the physical mass [N] (the relaxation's mass is fictitious)
         # -- state: integrated
         self.x, self.v, self.a = V(N), V(N), V(N)  # [m], [m/s], [m/s²]
         self.eps_p = S(real, R)           # plastic strain [-]
@@ -233,6 +254,7 @@ class Simulation:
             raise ValueError("model exceeds the simulation's capacity")
         self.model = model
         r, N, R, L = self.np_real, self.cap_n, self.cap_r, self.cap_l
+        self._rebase(reference_origin(model.x0))
         self.n_particles[None] = model.n_particles
         self.n_rods[None] = model.n_rods if self.has_rods else 0
         self.n_loads[None] = model.n_loads if self.has_loads else 0
@@ -242,7 +264,7 @@ class Simulation:
         self.inv_mass.from_numpy(_pad(inv.astype(r), N))
         self.fixed.from_numpy(_pad(model.support.astype(np.int32), N))
         self.reaction.fill(0)
-        self.x0.from_numpy(_pad(model.x0.astype(r), N))
+        self.x0.from_numpy(_pad(self._to_engine(model.x0).astype(r), N))
         nodes = model.rod_nodes
         o = self.rod_order = np.lexsort((nodes[:, 1], nodes[:, 0])) if model.n_rods else np.zeros(0, int)
         self.rod_i.from_numpy(_pad(nodes[o, 0].astype(np.int32), R))
@@ -266,6 +288,9 @@ class Simulation:
         self.sched_t.from_numpy(_pad(model.sched_t, self.cap_s))
         self.sched_f.from_numpy(_pad(model.sched_f, self.cap_s))
         self.gravity[None] = model.gravity.astype(r) if self.has_gravity else np.zeros(2, r)
+        if self.static and self.has_gravity:
+            body = model.extra.get("body_mass", model.mass)     # relaxation.relaxation_model
+            self.weight.from_numpy(_pad((body[:, None] * model.gravity[None, :]).astype(r), N))
         self.settle_time[None] = model.settle_time
         if self.has_collisions or self.has_walls:
             self.radius.from_numpy(_pad(model.radius.astype(r), N))
@@ -283,18 +308,34 @@ class Simulation:
         if self.has_walls:
             w = model.walls
             self.wall_e[None] = w["restitution"]
-            self.wall_ground[None] = w["ground"] if w.get("ground") is not None else -1e30
-            self.wall_box[None] = w["box"] if w.get("box") is not None else (-1e30, -1e30, 1e30, 1e30)
+            ox, oy = self.origin
+            self.wall_ground[None] = w["ground"] - oy if w.get("ground") is not None else -1e30
+            self.wall_box[None] = (np.subtract(w["box"], (ox, oy, ox, oy)) if w.get("box") is not None
+                                   else (-1e30, -1e30, 1e30, 1e30))
         self._primed = False
         self._rod_force_fresh = False
 
+    def _rebase(self, origin):
+        """Move the engine's frame to a new origin, carrying the positions held (live edits)."""
+        if np.array_equal(origin, self.origin):
+            return
+        shift = (self.origin - origin).astype(self.np_real)
+        for fld in (self.x, getattr(self, "x_prev", None)):
+            if fld is not None:
+                fld.from_numpy(fld.to_numpy() + shift)
+        self.origin = origin
+
+    def _to_engine(self, x):
+        return x - self.origin if self.origin.any() else x
+
     def set_state(self, state):
         r, N, R = self.np_real, self.cap_n, self.cap_r
-        self.x.from_numpy(_pad(state.x.astype(r), N))
+        xe = self._to_engine(state.x)
+        self.x.from_numpy(_pad(xe.astype(r), N))
         self.v.from_numpy(_pad(state.v.astype(r), N))
         self.eps_p.from_numpy(_pad(state.eps_p[self.rod_order].astype(r), R))
         if self.has_collisions:
-            self.x_prev.from_numpy(_pad(state.x.astype(r), N))
+            self.x_prev.from_numpy(_pad(xe.astype(r), N))
         self.t = float(state.t)
         self.a.fill(0)
         self._primed = False
@@ -304,7 +345,10 @@ class Simulation:
 
     def get_state(self):
         n, nr = self.model.n_particles, self.model.n_rods
-        return State(x=self.x.to_numpy()[:n].astype(float), v=self.v.to_numpy()[:n].astype(float),
+        x = self.x.to_numpy()[:n].astype(float)
+        if self.origin.any():
+            x += self.origin
+        return State(x=x, v=self.v.to_numpy()[:n].astype(float),
                      eps_p=self._model_order(self.eps_p.to_numpy()[:nr]), t=self.t)
 
     def _model_order(self, rod_values):
@@ -460,7 +504,10 @@ class Simulation:
             v = ti.cast(self.v[i], ti.f64)
             du = ti.cast(self.x[i] - self.x0[i], ti.f64)
             self.energy[0] += 0.5 * ti.cast(self.mass[i], ti.f64) * v.dot(v)
-            self.energy[2] -= ti.cast(self.mass[i], ti.f64) * ti.cast(self.gravity[None], ti.f64).dot(du)
+            if ti.static(self.static and self.has_gravity):
+                self.energy[2] -= ti.cast(self.weight[i], ti.f64).dot(du)
+            else:
+                self.energy[2] -= ti.cast(self.mass[i], ti.f64) * ti.cast(self.gravity[None], ti.f64).dot(du)
             ti.atomic_max(self.energy[3], ti.sqrt(du.dot(du)))
         for r in range(self.n_rods[None]):
             d = ti.cast(self.x[self.rod_j[r]] - self.x[self.rod_i[r]], ti.f64)

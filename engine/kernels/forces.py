@@ -21,13 +21,22 @@ def uses_fd(sim, write):
 
 
 @ti.func
+def body_force(sim, i):
+    """Gravity on particle i [N] (call under `ti.static(sim.has_gravity)`): m·g; in static mode
+    the weight from the PHYSICAL mass (`sim.weight`; the relaxation's masses are fictitious)
+    times the load factor."""
+    if ti.static(sim.static):
+        return sim.weight[i] * ti.cast(sim.load_level[None], sim.real)
+    else:
+        return sim.mass[i] * sim.gravity[None]
+
+
+@ti.func
 def init_particle_forces(sim, i, write: ti.template()):
     """The start of a force evaluation for particle i: f = m·g (or 0), fd = 0."""
     g = ti.Vector([0.0, 0.0], sim.real)
     if ti.static(sim.has_gravity):
-        g = sim.mass[i] * sim.gravity[None]
-        if ti.static(sim.static):
-            g *= ti.cast(sim.load_level[None], sim.real)
+        g = body_force(sim, i)
     sim.f[i] = g
     if ti.static(uses_fd(sim, write)):
         sim.fd[i] = ti.Vector([0.0, 0.0], sim.real)
@@ -201,7 +210,7 @@ def gather_particles(sim, dt, kick: ti.template(), drift_next):
     for i in range(sim.n_particles[None]):
         ftot = ti.Vector([0.0, 0.0], sim.real)
         if ti.static(sim.has_gravity):
-            ftot = sim.mass[i] * sim.gravity[None]
+            ftot = body_force(sim, i)
         if ti.static(sim.has_loads):
             ftot += sim.fext[i]
         if ti.static(sim.has_rods):
@@ -237,9 +246,7 @@ def eval_particle_forces_gather(sim, dt, write: ti.template()):
         accd = ti.Vector([0.0, 0.0], sim.real)
         power = ti.cast(0.0, sim.real)
         if ti.static(sim.has_gravity):
-            acc = sim.mass[i] * sim.gravity[None]
-            if ti.static(sim.static):
-                acc *= ti.cast(sim.load_level[None], sim.real)
+            acc = body_force(sim, i)
         if ti.static(sim.has_rods):
             for r in range(sim.rod_begin[i], sim.rod_begin[i + 1]):    # i begins r: owns its state
                 q = rod_axial(sim, r, dt, write, True)
