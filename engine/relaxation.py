@@ -3,40 +3,74 @@
 Fictitious masses from the stiffness make every node equally fast: with a pseudo time step of
 1, m_i = 2·S_i / OMEGA_DT² (S_i = Σ EA/L0 at node i) keeps the Gershgorin bound ω_i·dt ≤ 1.0
 (measured: 1.0 needs 6× fewer iterations than 1.8 on the Pratt bridge, 275 against 1708).
+Gravity acts on the PHYSICAL mass (the model keeps it as `extra["body_mass"]`; the engine's
+`weight` field holds m·g), whatever mass the integrator uses.
 Kinetic damping replaces viscous damping: at every peak of the total kinetic energy all
 velocities are set to zero. Elastic–perfectly-plastic answers depend on the load path, so a
-scene with yield limits is loaded in INCREMENTS equal steps of the load factor, each relaxed to
-equilibrium before the next. Loads act at their final value (ramps/schedules at their end);
-`time` in the result counts pseudo-seconds (one per iteration).
+scene with yield limits is loaded in INCREMENTS equal steps of the load factor λ, each relaxed
+to equilibrium before the next, each to its own threshold: tolerance × the load scale at λ
+(never below the round-off floor). Loads act at their final value (ramps/schedules at their
+end), so `time` stays at the time the last load change ends.
+
+A relaxation that stops short of its load (an increment that does not reach its threshold
+within MAX_STEPS iterations) raises `NotConverged`: there is no partial answer (`fpm run`: exit
+1, one line, no result file). One that runs away (non-finite, a rod strained beyond the runner's
+bound, or a particle moved over RUNAWAY × the structure's size: a mechanism) is `diverged`.
 """
 
 import numpy as np
 
 INCREMENTS = 100
 OMEGA_DT = 1.0
-MAX_STEPS = 2_000_000
+MAX_STEPS = 2_000_000     # relaxation iterations for the whole load path
+RUNAWAY = 10.0            # a displacement over 10× the structure's size: a mechanism (diverged)
+
+
+class NotConverged(RuntimeError):
+    """The relaxation did not reach equilibrium at some load increment: no answer to report."""
 
 
 def relaxation_model(model):
+    """The model the relaxation integrates: fictitious masses, no viscous damping, the physical
+    mass kept for gravity."""
     S = np.zeros(model.n_particles)
     k = model.EA / model.rest_length
     for e in (0, 1):
         np.add.at(S, model.rod_nodes[:, e], k)
     m = np.where(S > 0, 2.0 * S / OMEGA_DT ** 2, np.maximum(model.mass, 1.0))
-    return model.with_changes(mass=m, damping=np.zeros(model.n_rods))
+    return model.with_changes(mass=m, damping=np.zeros(model.n_rods),
+                              extra={**model.extra, "body_mass": model.extra.get("body_mass", model.mass)})
 
 
-def run_static(sim, st, progress=None):
-    """Relax each load increment to equilibrium. Returns (status, message, steps)."""
-    n_inc = INCREMENTS if "plasticity" in st.effects else 1
+def increments(st):
+    return INCREMENTS if "plasticity" in st.effects else 1
+
+
+def increment_thresholds(model, st, floor):
+    """Per increment k = 1..n: (λ_k, threshold_k) with threshold_k = max(tolerance × load scale at
+    λ_k, floor). `model` is the physical one (its load scale counts the physical weight)."""
+    n = increments(st)
+    scale = model.load_scale()
+    scale = scale if scale > 0 else 1.0
+    return [(k / n, max(st.tolerance * scale * k / n, floor)) for k in range(1, n + 1)]
+
+
+def run_static(sim, st, plan, strain_bound, progress=None, on_increment=None):
+    """Relax each load increment of `plan` [(λ, threshold)] to equilibrium. `on_increment(λ)`
+    is called after each (history rows). Returns (status, message, steps); raises NotConverged."""
     steps = 0
+    x0 = sim.model.x0
+    size = float(np.ptp(x0, axis=0).max()) if len(x0) > 1 else 1.0
     t_end = sim.model.settle_time
     sim.t = t_end                      # loads at their final factor
-    for k in range(1, n_inc + 1):
-        sim.load_level[None] = k / n_inc
+    for k, (lam, threshold) in enumerate(plan, 1):
+        sim.load_level[None] = lam
+        sim.set_equilibrium_threshold(threshold)
         sim.eq_count[None] = 0
         sim.stop_flag[None] = 0
         sim.ke_prev[None] = 0.0
+        sim.prime(again=True)          # Verlet's first kick takes the accelerations under λ
+        saved = sim.get_state()        # the last finite state, kept if this increment blows up
         chunk = 256
         while not sim.reached_equilibrium:
             took = sim.advance(chunk)
@@ -44,10 +78,25 @@ def run_static(sim, st, progress=None):
             sim.t = t_end              # pseudo-time does not move the load factors
             e = sim.measure()
             if not np.isfinite(e["kinetic"] + e["strain"]):
-                return "diverged", "the relaxation became non-finite (a mechanism?)", steps
+                sim.set_state(saved)
+                return ("diverged", f"the relaxation became non-finite at load factor {lam:.4g} "
+                        "(a mechanism?)", steps)
+            if e["max_strain"] > strain_bound:
+                return ("diverged", f"at load factor {lam:.4g} a rod's strain reached {e['max_strain']:.2g} "
+                        f"(bound {strain_bound:g}): the structure is a mechanism under this load, or far "
+                        "too soft", steps)
+            if e["max_displacement"] > RUNAWAY * size:
+                return ("diverged", f"at load factor {lam:.4g} a particle moved {e['max_displacement']:.3g} m, "
+                        f"over {RUNAWAY:g}× the structure's size: a mechanism under this load", steps)
             if steps > MAX_STEPS:
-                return "completed", f"no equilibrium after {MAX_STEPS} relaxation steps (a mechanism?)", steps
+                raise NotConverged(
+                    f"static relaxation did not converge: increment {k}/{len(plan)} (load factor {lam:.4g}) "
+                    f"did not stay below its threshold {threshold:.3g} N for 20 iterations (last residual "
+                    f"{sim.residual[None]:.3g} N) within {MAX_STEPS} iterations; no result (raise the "
+                    "tolerance, or run mode: dynamic)")
             chunk = min(chunk * 2, 65536)
+        if on_increment:
+            on_increment(lam)
         if progress:
-            progress(k / n_inc, sim.t)
+            progress(k / len(plan), sim.t)
     return "equilibrium", "", steps

@@ -83,31 +83,60 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
                        effects=effects, layout=layout, warnings=warnings)
 
 
-def make_simulation(model: Model, st: RunSettings, capacity=None) -> Simulation:
-    if st.mode == "static":
+def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) -> Simulation:
+    """The simulation of `model` under the settings, its equilibrium threshold set. `reuse`: a
+    simulation compiled for the same settings (effects, layout, precision, capacity) to upload
+    the model into instead of compiling a new one (tests of many small models)."""
+    static = st.mode == "static"
+    if static:
         from .relaxation import relaxation_model
-        model = relaxation_model(model)
-    sim = Simulation(model, effects=st.effects, integrator=st.integrator, precision=st.precision,
-                     dt=st.dt, stop_equilibrium=st.stop_equilibrium, layout=st.layout,
-                     capacity=capacity, static=st.mode == "static")
-    scale = model.load_scale()
+        engine_model = relaxation_model(model)
+    else:
+        engine_model = model
+    if reuse is not None:
+        sim = reuse
+        sim.dt = st.dt
+        sim.upload_model(engine_model)
+        sim.set_state(engine_model.state())
+        sim.reset_ledgers()
+    else:
+        sim = Simulation(engine_model, effects=st.effects, integrator=st.integrator,
+                         precision=st.precision, dt=st.dt, stop_equilibrium=st.stop_equilibrium,
+                         layout=st.layout, capacity=capacity, static=static)
+    scale = model.load_scale()         # the physical model's: its weight, not the relaxation's
     threshold = st.tolerance * (scale if scale > 0 else 1.0)
-    floor = roundoff_force(model, st.precision)
+    floor = roundoff_force(model, st.precision, sim.origin, static)
     if st.stop_equilibrium and floor > threshold:
         st.warnings.append(f"{st.precision}: the equilibrium residual cannot fall below its round-off "
                            f"floor {floor:.3g} N (tolerance × load = {threshold:.3g} N); using the floor")
         threshold = floor
     sim.set_equilibrium_threshold(threshold)
+    if static:
+        from .relaxation import increment_thresholds
+        sim.increment_plan = increment_thresholds(model, st, floor)
     return sim
 
 
-def roundoff_force(model, precision) -> float:
-    """Rod-force noise of one ulp of position: 1.5 · eps · max(EA · |x| / L0) [N]."""
+def roundoff_force(model, precision, origin=None, static=False) -> float:
+    """The residual [N] the equilibrium stop cannot count on going below, from one ulp of
+    position, eps·|x| (|x| the largest coordinate in the engine's frame, relative to `origin`,
+    Simulation.origin). Dynamic: 1.5·eps·|x|·max EA/L0 (the residual freezes there; measured
+    ≤ 0.75 of it on 12 random trusses). Static mode: its kinetic damping keeps a limit cycle of a
+    few ulps, measured up to 1.31·eps·|x|·max S_i (S_i = Σ EA/L0 at a node with a free
+    component) on 30 random trusses in f64 (0.9 in f32); the floor is twice that."""
     if model.n_rods == 0:
         return 0.0
     eps = float(np.finfo(np.float64 if precision == "f64" else np.float32).eps)
-    xmax = float(np.abs(model.x0).max()) or 1.0
-    return 1.5 * eps * float((model.EA * xmax / model.rest_length).max())
+    x = model.x0 if origin is None else model.x0 - origin
+    xmax = float(np.abs(x).max()) or 1.0
+    k = model.EA / model.rest_length
+    if not static:
+        return 1.5 * eps * float((k * xmax).max())
+    S = np.zeros(model.n_particles)
+    for e in (0, 1):
+        np.add.at(S, model.rod_nodes[:, e], k)
+    free = ~model.support.all(axis=1)
+    return 2.0 * eps * xmax * float(S[free].max() if free.any() else S.max())
 
 
 def probe_header(probes):
@@ -159,7 +188,14 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
         on_frame(sim)
     if st.mode == "static":
         from .relaxation import run_static
-        status, message, done = run_static(sim, st, progress)
+        if probes:
+            header[0] = "load_factor"  # static mode: one row per load increment, λ = 0 first
+
+            def on_increment(lam):
+                record()
+                history[-1][0] = lam
+        status, message, done = run_static(sim, st, sim.increment_plan, STRAIN_BOUND, progress,
+                                           on_increment if probes else None)
         sim.refresh()
         return Outcome(status=status, message=message, steps=done, time=sim.t,
                        wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
