@@ -42,6 +42,12 @@ def relaxation_model(model):
                               extra={**model.extra, "body_mass": model.extra.get("body_mass", model.mass)})
 
 
+def physical_model(model):
+    """The model with its physical masses back (of a relaxation model; else itself)."""
+    body = model.extra.get("body_mass")
+    return model if body is None else model.with_changes(mass=body)
+
+
 def increments(st):
     return INCREMENTS if "plasticity" in st.effects else 1
 

@@ -194,7 +194,12 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
             def on_increment(lam):
                 record()
                 history[-1][0] = lam
-        status, message, done = run_static(sim, st, sim.increment_plan, STRAIN_BOUND, progress,
+        plan = getattr(sim, "increment_plan", None)     # set by make_simulation
+        if plan is None:
+            from .relaxation import increment_thresholds, physical_model
+            plan = increment_thresholds(physical_model(model), st,
+                                        roundoff_force(model, st.precision, sim.origin, True))
+        status, message, done = run_static(sim, st, plan, STRAIN_BOUND, progress,
                                            on_increment if probes else None)
         sim.refresh()
         return Outcome(status=status, message=message, steps=done, time=sim.t,
