@@ -121,7 +121,7 @@ def roundoff_force(model, precision, origin=None, static=False) -> float:
     """The residual [N] the equilibrium stop cannot count on going below, from one ulp of
     position, eps·|x| (|x| the largest coordinate in the engine's frame, relative to `origin`,
     Simulation.origin). Dynamic: 1.5·eps·|x|·max EA/L0 (the residual freezes there; measured
-    ≤ 0.75 of it on 12 random trusses). Static mode: its kinetic damping keeps a limit cycle of a
+    ≤ 0.75 of it on the 10 of 12 random trusses that froze within 3e5 steps). Static mode: its kinetic damping keeps a limit cycle of a
     few ulps, measured up to 1.31·eps·|x|·max S_i (S_i = Σ EA/L0 at a node with a free
     component) on 30 random trusses in f64 (0.9 in f32); the floor is twice that."""
     if model.n_rods == 0:
@@ -129,9 +129,9 @@ def roundoff_force(model, precision, origin=None, static=False) -> float:
     eps = float(np.finfo(np.float64 if precision == "f64" else np.float32).eps)
     x = model.x0 if origin is None else model.x0 - origin
     xmax = float(np.abs(x).max()) or 1.0
-    k = model.EA / model.rest_length
     if not static:
-        return 1.5 * eps * float((k * xmax).max())
+        return 1.5 * eps * float((model.EA * xmax / model.rest_length).max())
+    k = model.EA / model.rest_length
     S = np.zeros(model.n_particles)
     for e in (0, 1):
         np.add.at(S, model.rod_nodes[:, e], k)
