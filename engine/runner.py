@@ -16,7 +16,7 @@ import numpy as np
 from . import stability
 from .effects import infer_effects
 from .model import Model, State, build_model
-from .simulation import Simulation
+from .simulation import Simulation, reference_origin
 
 ENERGY_FACTOR = 10.0     # SPEC: mechanical energy above ten times the energy supplied → diverged
 STRAIN_BOUND = 0.5       # a rod stretched or squashed by half its length: a mechanism or too soft
@@ -66,10 +66,10 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
     dt_req = dt if dt is not None else scene.dt
     warnings = []
     if scene.mode == "static":
-        return RunSettings(dt=1.0, integrator="verlet", precision=precision or scene.precision,
-                           duration=duration, stop_equilibrium=True, tolerance=scene.tolerance,
-                           effects=effects - {"damping"}, layout=layout, warnings=warnings,
-                           mode="static")
+        return _with_floor(model, RunSettings(
+            dt=1.0, integrator="verlet", precision=precision or scene.precision, duration=duration,
+            stop_equilibrium=True, tolerance=scene.tolerance, effects=effects - {"damping"},
+            layout=layout, warnings=warnings, mode="static"))
     if dt_req == "auto" or dt_req is None:
         dt_val = stability.auto_dt(model, effects, duration)
     else:
@@ -77,10 +77,32 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
         w = stability.dt_warning(model, effects, dt_val, duration)
         if w:
             warnings.append(w)
-    return RunSettings(dt=dt_val, integrator=integrator or scene.integrator,
+    return _with_floor(model, RunSettings(dt=dt_val, integrator=integrator or scene.integrator,
                        precision=precision or scene.precision, duration=duration,
                        stop_equilibrium=scene.stop == "equilibrium", tolerance=scene.tolerance,
-                       effects=effects, layout=layout, warnings=warnings)
+                       effects=effects, layout=layout, warnings=warnings))
+
+
+def _with_floor(model, st):
+    """The settings with the round-off floor's warning, if any, among their warnings from the
+    start (`fpm run` prints those before it runs)."""
+    equilibrium_threshold(model, st, reference_origin(model.x0))
+    return st
+
+
+def equilibrium_threshold(model, st, origin):
+    """(threshold, floor) [N] of the equilibrium stop: tolerance × the load scale of the physical
+    model, raised to the round-off floor with a warning naming it (once) when under it."""
+    scale = model.load_scale()         # the physical model's: its weight, not the relaxation's
+    threshold = st.tolerance * (scale if scale > 0 else 1.0)
+    floor = roundoff_force(model, st.precision, origin, st.mode == "static")
+    if st.stop_equilibrium and floor > threshold:
+        w = (f"{st.precision}: the equilibrium residual cannot fall below its round-off floor "
+             f"{floor:.3g} N (tolerance × load = {threshold:.3g} N); using the floor")
+        if w not in st.warnings:
+            st.warnings.append(w)
+        threshold = floor
+    return threshold, floor
 
 
 def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) -> Simulation:
@@ -103,13 +125,7 @@ def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) ->
         sim = Simulation(engine_model, effects=st.effects, integrator=st.integrator,
                          precision=st.precision, dt=st.dt, stop_equilibrium=st.stop_equilibrium,
                          layout=st.layout, capacity=capacity, static=static)
-    scale = model.load_scale()         # the physical model's: its weight, not the relaxation's
-    threshold = st.tolerance * (scale if scale > 0 else 1.0)
-    floor = roundoff_force(model, st.precision, sim.origin, static)
-    if st.stop_equilibrium and floor > threshold:
-        st.warnings.append(f"{st.precision}: the equilibrium residual cannot fall below its round-off "
-                           f"floor {floor:.3g} N (tolerance × load = {threshold:.3g} N); using the floor")
-        threshold = floor
+    threshold, floor = equilibrium_threshold(model, st, sim.origin)
     sim.set_equilibrium_threshold(threshold)
     if static:
         from .relaxation import increment_thresholds

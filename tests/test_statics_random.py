@@ -140,8 +140,11 @@ def test_translation_does_not_change_the_answer(mode):
 def test_tolerance_below_the_floor_is_warned_with_the_floor(mode):
     doc = json.loads(json.dumps(CASES[2][0]))
     doc["simulation"].update(mode=mode, tolerance=1e-15)
+    scene = parse_scene(doc)
+    early = settings_for(scene, build_model(scene)).warnings     # at the start: `fpm run` prints these
     model, st, out = solve(doc)
     w = [x for x in st.warnings if "round-off floor" in x]
+    assert early == st.warnings
     assert len(w) == 1 and "N" in w[0]
     floor = float(w[0].split("round-off floor ")[1].split(" N")[0])
     scale = model.load_scale()
