@@ -16,7 +16,7 @@ import numpy as np
 from . import limits, stability
 from .effects import infer_effects
 from .model import Model, State, build_model
-from .simulation import Simulation
+from .simulation import Simulation, reference_origin
 
 ENERGY_FACTOR = 10.0     # SPEC: mechanical energy above ten times the energy supplied → diverged
 STRAIN_BOUND = 0.5       # a rod stretched or squashed by half its length: a mechanism or too soft
@@ -68,10 +68,10 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
     from .check import run_warnings
     warnings = run_warnings(model)          # the structure check's mechanisms (SPEC §1, §4)
     if scene.mode == "static":
-        return RunSettings(dt=1.0, integrator="verlet", precision=precision or scene.precision,
-                           duration=duration, stop_equilibrium=True, tolerance=scene.tolerance,
-                           effects=effects - {"damping"}, layout=layout, warnings=warnings,
-                           mode="static")
+        return _with_floor(model, RunSettings(
+            dt=1.0, integrator="verlet", precision=precision or scene.precision, duration=duration,
+            stop_equilibrium=True, tolerance=scene.tolerance, effects=effects - {"damping"},
+            layout=layout, warnings=warnings, mode="static"))
     if dt_req == "auto" or dt_req is None:
         dt_val = stability.auto_dt(model, effects, duration)
     else:
@@ -79,37 +79,82 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
         w = stability.dt_warning(model, effects, dt_val, duration)
         if w:
             warnings.append(w)
-    return RunSettings(dt=dt_val, integrator=integrator or scene.integrator,
+    return _with_floor(model, RunSettings(dt=dt_val, integrator=integrator or scene.integrator,
                        precision=precision or scene.precision, duration=duration,
                        stop_equilibrium=scene.stop == "equilibrium", tolerance=scene.tolerance,
-                       effects=effects, layout=layout, warnings=warnings)
+                       effects=effects, layout=layout, warnings=warnings))
 
 
-def make_simulation(model: Model, st: RunSettings, capacity=None) -> Simulation:
-    if st.mode == "static":
-        from .relaxation import relaxation_model
-        model = relaxation_model(model)
-    sim = Simulation(model, effects=st.effects, integrator=st.integrator, precision=st.precision,
-                     dt=st.dt, stop_equilibrium=st.stop_equilibrium, layout=st.layout,
-                     capacity=capacity, static=st.mode == "static")
-    scale = model.load_scale()
+def _with_floor(model, st):
+    """The settings with the round-off floor's warning, if any, among their warnings from the
+    start (`fpm run` prints those before it runs)."""
+    equilibrium_threshold(model, st, reference_origin(model.x0))
+    return st
+
+
+def equilibrium_threshold(model, st, origin):
+    """(threshold, floor) [N] of the equilibrium stop: tolerance × the load scale of the physical
+    model, raised to the round-off floor with a warning naming it (once) when under it."""
+    scale = model.load_scale()         # the physical model's: its weight, not the relaxation's
     threshold = st.tolerance * (scale if scale > 0 else 1.0)
-    floor = roundoff_force(model, st.precision)
+    floor = roundoff_force(model, st.precision, origin, st.mode == "static")
     if st.stop_equilibrium and floor > threshold:
-        st.warnings.append(f"{st.precision}: the equilibrium residual cannot fall below its round-off "
-                           f"floor {floor:.3g} N (tolerance × load = {threshold:.3g} N); using the floor")
+        w = (f"{st.precision}: the equilibrium residual cannot fall below its round-off floor "
+             f"{floor:.3g} N (tolerance × load = {threshold:.3g} N); using the floor")
+        if w not in st.warnings:
+            st.warnings.append(w)
         threshold = floor
+    return threshold, floor
+
+
+def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) -> Simulation:
+    """The simulation of `model` under the settings, its equilibrium threshold set. `reuse`: a
+    simulation compiled for the same settings (effects, layout, precision, capacity) to upload
+    the model into instead of compiling a new one (tests of many small models)."""
+    static = st.mode == "static"
+    if static:
+        from .relaxation import relaxation_model
+        engine_model = relaxation_model(model)
+    else:
+        engine_model = model
+    if reuse is not None:
+        sim = reuse
+        sim.dt = st.dt
+        sim.upload_model(engine_model)
+        sim.set_state(engine_model.state())
+        sim.reset_ledgers()
+    else:
+        sim = Simulation(engine_model, effects=st.effects, integrator=st.integrator,
+                         precision=st.precision, dt=st.dt, stop_equilibrium=st.stop_equilibrium,
+                         layout=st.layout, capacity=capacity, static=static)
+    threshold, floor = equilibrium_threshold(model, st, sim.origin)
     sim.set_equilibrium_threshold(threshold)
+    if static:
+        from .relaxation import increment_thresholds
+        sim.increment_plan = increment_thresholds(model, st, floor)
     return sim
 
 
-def roundoff_force(model, precision) -> float:
-    """Rod-force noise of one ulp of position: 1.5 · eps · max(EA · |x| / L0) [N]."""
+def roundoff_force(model, precision, origin=None, static=False) -> float:
+    """The residual [N] the equilibrium stop cannot count on going below, from one ulp of
+    position, eps·|x| (|x| the largest coordinate in the engine's frame, relative to `origin`,
+    Simulation.origin). Dynamic: 1.5·eps·|x|·max EA/L0 (the residual freezes there; measured
+    ≤ 0.75 of it on the 10 of 12 random trusses that froze within 3e5 steps). Static mode: its kinetic damping keeps a limit cycle of a
+    few ulps, measured up to 1.31·eps·|x|·max S_i (S_i = Σ EA/L0 at a node with a free
+    component) on 30 random trusses in f64 (0.9 in f32); the floor is twice that."""
     if model.n_rods == 0:
         return 0.0
     eps = float(np.finfo(np.float64 if precision == "f64" else np.float32).eps)
-    xmax = float(np.abs(model.x0).max()) or 1.0
-    return 1.5 * eps * float((model.EA * xmax / model.rest_length).max())
+    x = model.x0 if origin is None else model.x0 - origin
+    xmax = float(np.abs(x).max()) or 1.0
+    if not static:
+        return 1.5 * eps * float((model.EA * xmax / model.rest_length).max())
+    k = model.EA / model.rest_length
+    S = np.zeros(model.n_particles)
+    for e in (0, 1):
+        np.add.at(S, model.rod_nodes[:, e], k)
+    free = ~model.support.all(axis=1)
+    return 2.0 * eps * xmax * float(S[free].max() if free.any() else S.max())
 
 
 def probe_header(probes):
@@ -161,7 +206,19 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
         on_frame(sim)
     if st.mode == "static":
         from .relaxation import run_static
-        status, message, done = run_static(sim, st, progress)
+        if probes:
+            header[0] = "load_factor"  # static mode: one row per load increment, λ = 0 first
+
+            def on_increment(lam):
+                record()
+                history[-1][0] = lam
+        plan = getattr(sim, "increment_plan", None)     # set by make_simulation
+        if plan is None:
+            from .relaxation import increment_thresholds, physical_model
+            plan = increment_thresholds(physical_model(model), st,
+                                        roundoff_force(model, st.precision, sim.origin, True))
+        status, message, done = run_static(sim, st, plan, STRAIN_BOUND, progress,
+                                           on_increment if probes else None)
         sim.refresh()
         return Outcome(status=status, message=message, steps=done, time=sim.t,
                        wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),

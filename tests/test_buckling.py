@@ -130,7 +130,7 @@ def test_buckled_rod_is_drawn_with_its_own_halo():
     fr = build_frame(m, m.state(), {"rod_force": F, "reaction": np.zeros((m.n_particles, 2))}, View(),
                      cam, 256e3, 0.0, yielded=yielded(m, F), buckled=buckled(m, F))
     assert [r[4] for r in fr.rods] == [3 if k == ac else 2 if k == cd else 0 for k in range(m.n_rods)]
-    assert "cyan halo = buckled" in fr.legend
+    assert "cyan halo buckled" in fr.legend
     im = np.asarray(draw_geometry(fr)).reshape(-1, 3).astype(int)
     for colour in (BUCKLE_HALO, YIELD_HALO):
         assert (np.abs(im - colour).max(axis=1) < 10).sum() > 50, colour
