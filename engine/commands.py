@@ -23,6 +23,8 @@ from .result import write_atomic
 from .simulation import Simulation
 
 ROD_KEYS = ("EA", "yield_tension", "yield_compression", "damping")
+DAMPING_RATIO = 0.25   # a first rod's damping: this fraction of the rod–mass pair's critical
+                       # damping 2√(k m), about what the lecture scenes use (hyperstatic square ≈ 0.25)
 PARTICLE_KEYS = ("mass", "radius", "support_x", "support_y")
 
 
@@ -41,6 +43,7 @@ class Session:
         self.slack = slack
         self.running = False
         self.substeps = 100
+        self.dt_fraction = stability.SAFETY   # dt as a fraction of the stable limit (auto: SAFETY)
         self.selection = None          # ("particle", i) | ("rod", r) | None
         self.grab = None               # (i, saved support row)
         self.undo_stack, self.redo_stack = [], []
@@ -60,7 +63,7 @@ class Session:
 
     def _make_sim(self, state):
         eff = self.effects
-        dt = stability.auto_dt(self.model, eff, 1.0)
+        dt = stability.auto_dt(self.model, eff, 1.0) * (self.dt_fraction / stability.SAFETY)
         sim = self._sims.get(eff)
         cap = self._capacity(self.model)
         if sim is None or sim.cap_n < self.model.n_particles or sim.cap_r < self.model.n_rods \
@@ -106,6 +109,13 @@ class Session:
         self._make_sim(st)
         self.sim.reset_ledgers()
         self.log.append(("reset", {}))
+
+    def set_dt_fraction(self, fraction):
+        """dt = fraction × the stable limit (above 1 the explicit step diverges: the paper's lesson)."""
+        self.dt_fraction = float(min(max(fraction, 0.01), 2.0))
+        st = self.state()
+        self._make_sim(st)
+        self.log.append(("dt_fraction", {"fraction": self.dt_fraction, "dt": self.sim.dt}))
 
     def set_substeps(self, n):
         self.substeps = int(max(1, min(100000, n)))
@@ -177,6 +187,18 @@ class Session:
         st.v[new.support] = 0.0
         self._apply("set_particle", new, st, particle=m.particle_ids[i], key=key, value=value)
 
+    def set_support(self, i, restrained):
+        """Restrain (True) or free each of x, y of particle i in one undoable step."""
+        m = self.model
+        sup = m.support.copy()
+        sup[i] = np.asarray(restrained, bool)
+        new = m.with_changes(support=sup)
+        if new.mass[i] <= 0 and not sup[i].all():
+            raise CommandError(f"particle '{m.particle_ids[i]}' has no mass: it must stay fully supported")
+        st = self.state()
+        st.v[new.support] = 0.0
+        self._apply("support", new, st, particle=m.particle_ids[i], support=[c for c, r in zip("xy", sup[i]) if r])
+
     def set_load_factor(self, factor):
         """One slider for the paper's lesson: every load × factor (raise it until CD yields)."""
         self.load_factor = float(factor)
@@ -225,25 +247,39 @@ class Session:
         self._apply("add_particle", new, st2, id=pid, pos=list(map(float, pos)))
         return new.n_particles - 1
 
+    def rod_between(self, i, j):
+        """Index of the rod joining particles i and j (either way round), else None."""
+        n = self.model.rod_nodes
+        hit = np.flatnonzero(((n[:, 0] == i) & (n[:, 1] == j)) | ((n[:, 0] == j) & (n[:, 1] == i)))
+        return int(hit[0]) if len(hit) else None
+
     def add_rod(self, i, j, EA=None, rid=None, **props):
         m, st = self.model, self.state()
         if i == j:
             raise CommandError("a rod needs two different particles")
+        dup = self.rod_between(i, j)
+        if dup is not None:
+            raise CommandError(f"no rod added: {m.rod_ids[dup]} already joins "
+                               f"{m.particle_ids[i]} and {m.particle_ids[j]}")
         L0 = float(np.hypot(*(st.x[j] - st.x[i])))
         if L0 <= 0:
             raise CommandError("the two particles are at the same place")
-        like = {k: (float(np.median(getattr(m, k))) if m.n_rods else d)
-                for k, d in (("EA", 1e7), ("damping", 0.0))}
+        EA_new = EA or (float(np.median(m.EA)) if m.n_rods else 1e7)
         mpl = float(np.median(m.rod_mass / m.rest_length)) if m.n_rods else 0.0
+        if m.n_rods:
+            damping = float(np.median(m.damping))
+        else:   # the first rod: damped like a lecture scene, so a first triangle settles
+            m_end = 0.5 * (m.mass[i] + m.mass[j]) + 0.5 * mpl * L0
+            damping = DAMPING_RATIO * 2.0 * math.sqrt(EA_new / L0 * max(m_end, 1e-9))
         rid = rid or _fresh(m.rod_ids, "R")
         rod_mass = np.append(m.rod_mass, mpl * L0)
         nodes = np.vstack([m.rod_nodes, [i, j]]).astype(np.int32)
         new = m.with_changes(
             rod_ids=m.rod_ids + [rid], rod_nodes=nodes, rest_length=np.append(m.rest_length, L0),
-            EA=np.append(m.EA, EA or like["EA"]),
+            EA=np.append(m.EA, EA_new),
             yield_tension=np.append(m.yield_tension, props.get("yield_tension", np.inf)),
             yield_compression=np.append(m.yield_compression, props.get("yield_compression", np.inf)),
-            damping=np.append(m.damping, props.get("damping", like["damping"])), rod_mass=rod_mass,
+            damping=np.append(m.damping, props.get("damping", damping)), rod_mass=rod_mass,
             mass=lumped_mass(m.n_particles, m.own_mass, nodes, rod_mass))
         st2 = State(st.x, st.v, np.append(st.eps_p, 0.0), st.t)
         self._apply("add_rod", new, st2, id=rid, nodes=[m.particle_ids[i], m.particle_ids[j]])

@@ -136,7 +136,7 @@ def test_window_force_method_mode_draws_three_stages():
     m = build_model(scene)
     app = ViewerApp(Session(m), make_view(scene, m, None, (600, 500)), scene.name, size=(880, 500))
     app.run_force_method("rod:CD")
-    assert "X = 233.1 kN" in app.fm
+    assert any("X = 233.08 kN" in line for line in app.fm)
     imgs = []
     for k in range(3):
         app.fm_stage = k

@@ -1,8 +1,9 @@
-"""The real window under Xvfb, driven by xdotool: click a rod, press keys, drag a node; the
-program's own event log shows each input's effect; the screenshot is not blank. Runs in a
-subprocess with a time limit, so a crash fails this test only."""
+"""The real window under Xvfb, driven by xdotool: the program's own event log and saved scenes
+show each input's effect. Each test runs the window in a subprocess with a time limit, so a crash
+fails that test only."""
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -10,11 +11,15 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 
 from tests.conftest import ROOT, scene_path
 
 pytestmark = pytest.mark.skipif(not (shutil.which("Xvfb") and shutil.which("xdotool")),
                                 reason="needs Xvfb and xdotool (apt-get install xvfb xdotool)")
+
+FPS_LINE = re.compile(r"^fpm view: (\d+) frames in ([\d.]+) s, ([\d.]+) fps \(median frame ([\d.]+) ms: "
+                      r"simulation ([\d.]+) ms, drawing ([\d.]+) ms\)$")
 
 
 def free_display():
@@ -42,69 +47,149 @@ def wait_for(pred, timeout):
         v = pred()
         if v:
             return v
-        time.sleep(0.2)
+        time.sleep(0.15)
     return None
 
 
-def test_window_takes_clicks_keys_and_drags(tmp_path):
-    from render.ggui import vulkan_available
-    if not vulkan_available():
-        pytest.skip("no Vulkan (apt-get install libvulkan1 mesa-vulkan-drivers)")
-    disp = free_display()
-    xvfb = subprocess.Popen(["Xvfb", disp, "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    env = dict(os.environ, DISPLAY=disp)
-    log, shot = tmp_path / "events.jsonl", tmp_path / "shot.png"
+class Window:
+    """One `fpm view` under its own Xvfb; `events(name)` reads the event log."""
+
+    def __init__(self, tmp_path, args):
+        from render.ggui import vulkan_available
+        if not vulkan_available():
+            pytest.skip("no Vulkan (apt-get install libvulkan1 mesa-vulkan-drivers)")
+        self.disp = free_display()
+        self.xvfb = subprocess.Popen(["Xvfb", self.disp, "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.env = dict(os.environ, DISPLAY=self.disp)
+        self.log, self.shot, self.dir = tmp_path / "events.jsonl", tmp_path / "shot.png", tmp_path
+        time.sleep(0.8)
+        self.app = subprocess.Popen([sys.executable, "-m", "tools.cli", "view", *args, "--log", str(self.log),
+                                     "--screenshot", str(self.shot)],
+                                    cwd=str(tmp_path), env=dict(self.env, PYTHONPATH=ROOT),
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.layout = wait_for(lambda: next((e for e in read_log(self.log) if e["event"] == "layout"), None), 90)
+        assert self.layout, "the window did not start: " + (self.app.stderr.read() if self.app.poll() is not None else "")
+        self.wid = subprocess.run(["xdotool", "search", "--sync", "--name", "FPM Studio"], env=self.env,
+                                  capture_output=True, text=True, timeout=30).stdout.split()[0]
+
+    def events(self, name=None):
+        return [e for e in read_log(self.log) if name is None or e["event"] == name]
+
+    def xdo(self, *args, pause=0.35):
+        subprocess.run(["xdotool", *args], env=self.env, check=True, timeout=30)
+        time.sleep(pause)
+
+    def click(self, x, y, button="1"):
+        """Move, let the window see the pointer there, click, and wait until the window has
+        handled the click (its log has one more 'click'), so clicks never overlap."""
+        n = len(self.events("click"))
+        self.xdo("mousemove", "--window", self.wid, str(int(x)), str(int(y)), pause=0.4)
+        self.xdo("click", button, pause=0.1)
+        if button == "1":
+            wait_for(lambda: len(self.events("click")) > n, 10)
+
+    def key(self, k):
+        self.xdo("key", "--window", self.wid, k)
+
+    def wait(self, name, count=1, timeout=15, where=lambda e: True):
+        return wait_for(lambda: len([e for e in self.events(name) if where(e)]) >= count, timeout)
+
+    def close(self):
+        if self.app.poll() is None:
+            self.app.kill()
+        self.xvfb.kill()
+
+
+def test_build_a_triangle_by_clicks(tmp_path):
+    """Empty canvas: three clicks make three particles, four particle clicks round the triangle
+    make exactly three rods, a fourth click on an existing rod's pair is refused, f pins N1; the
+    saved scene has 3 particles, 3 rods and one support; a drag moves a particle; clicks on the
+    panel never reach the canvas; undo returns to the empty canvas; Esc writes the screenshot
+    and the fps line of SPEC §3 is printed."""
+    w = Window(tmp_path, [])
     try:
-        time.sleep(1.0)
-        app = subprocess.Popen([sys.executable, "-m", "tools.cli", "view", scene_path("hyperstatic_square.yaml"),
-                                "--log", str(log), "--exit-after", "25", "--screenshot", str(shot)],
-                               cwd=str(tmp_path), env=dict(env, PYTHONPATH=ROOT),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        layout = wait_for(lambda: next((e for e in read_log(log) if e["event"] == "layout"), None), 90)
-        assert layout, "the window did not start: " + (app.stderr.read() if app.poll() is not None else "")
-        wid = subprocess.run(["xdotool", "search", "--sync", "--name", "FPM Studio"], env=env,
-                             capture_output=True, text=True, timeout=30).stdout.split()[0]
-
-        def xdo(*args):
-            subprocess.run(["xdotool", *args], env=env, check=True, timeout=30)
-            time.sleep(0.6)
-
-        cd = layout["rods"]["CD"]
-        # a point on CD away from its label box
-        x, y = int(cd[0] - 70), int(cd[1])
-        xdo("mousemove", "--window", wid, str(x), str(y), "click", "1")
-        assert wait_for(lambda: any(e["event"] == "select" and e["item"] == ["rod", "CD"] for e in read_log(log)), 15)
-        xdo("key", "--window", wid, "space")
-        assert wait_for(lambda: any(e["event"] == "run" for e in read_log(log)), 15)
-        xdo("key", "--window", wid, "Up")
-        assert wait_for(lambda: any(e["event"] == "load_factor" for e in read_log(log)), 15)
-        bx, by = (int(v) for v in layout["particles"]["B"])
-        xdo("mousemove", "--window", wid, str(bx), str(by))
-        xdo("mousedown", "1")
-        for k in range(1, 6):
-            xdo("mousemove", "--window", wid, str(bx + 12 * k), str(by - 6 * k))
-        xdo("mouseup", "1")
-        rel = wait_for(lambda: next((e for e in read_log(log) if e["event"] == "release"), None), 15)
-        assert rel and rel["particle"] == "B"
-        assert rel["pos"][0] > 1.5                  # B was dragged to the right (metres)
-        xdo("key", "--window", wid, "l")
-        assert wait_for(lambda: any(e["event"] == "labels" and e["on"] is False for e in read_log(log)), 15)
+        pts = [(200, 520), (520, 520), (360, 260)]       # window pixels, far from each other
+        for x, y in pts:
+            w.click(x, y)
+        assert w.wait("add_particle", 3)
+        for x, y in pts + [pts[0]]:                       # N1 → N2 → N3 → N1
+            w.click(x, y)
+        assert w.wait("add_rod", 3)
+        w.click(*pts[1])                                  # N1–N2 again: refused, with a message
+        assert w.wait("refused", 1, where=lambda e: "already joins" in e["message"])
+        w.click(*pts[1], button="3")                      # right click ends the chain
+        assert w.wait("chain_end")
+        w.click(*pts[0])                                  # selects N1 (and starts a chain)
+        assert w.wait("select", where=lambda e: e["item"] == ["particle", "N1"])
+        w.key("f")
+        assert w.wait("support", where=lambda e: e["particle"] == "N1" and e["support"] == ["x", "y"])
+        w.key("w")
+        assert w.wait("save")
+        doc = yaml.safe_load(open(tmp_path / "edited_scene.yaml"))
+        assert len(doc["particles"]) == 3 and len(doc["rods"]) == 3
+        pairs = {frozenset(r["nodes"]) for r in doc["rods"]}
+        assert pairs == {frozenset(p) for p in (("N1", "N2"), ("N2", "N3"), ("N3", "N1"))}
+        assert [p["id"] for p in doc["particles"] if p.get("support")] == ["N1"]
+        # leave build mode, drag N3 to the right (paused: the drag alone moves it)
+        w.key("b")
+        x3, y3 = pts[2]
+        w.xdo("mousemove", "--window", w.wid, str(x3), str(y3), pause=0.15)
+        w.xdo("mousedown", "1")
+        for k in range(1, 5):
+            w.xdo("mousemove", "--window", w.wid, str(x3 + 15 * k), str(y3), pause=0.3)
+        time.sleep(0.6)                                   # the window has seen the last position
+        w.xdo("mouseup", "1")
+        rel = wait_for(lambda: next(iter(w.events("release")), None), 15)
+        assert rel and rel["particle"] == "N3"
+        x_before = [p for p in doc["particles"] if p["id"] == "N3"][0]["pos"][0]
+        assert rel["pos"][0] > x_before + 0.3            # metres (60 px at ~70 px/m)
         # clicks on the panel never reach the canvas
-        before = len([e for e in read_log(log) if e["event"] == "select"])
-        px = int(layout["panel_x"] + 150)
-        xdo("mousemove", "--window", wid, str(px), "700", "click", "1")
-        time.sleep(1.0)
-        assert len([e for e in read_log(log) if e["event"] == "select"]) == before
-        out, err = app.communicate(timeout=120)
-        assert app.returncode == 0, err[-2000:]
-        ev = read_log(log)
-        end = [e for e in ev if e["event"] == "exit"][0]
-        assert end["t"] > 0 and end["frames"] > 20    # it ran: simulated time advanced
+        before = len(w.events("select"))
+        w.click(w.layout["panel_x"] + 150, 700)
+        time.sleep(0.5)
+        assert len(w.events("select")) == before
+        w.key("space")
+        assert w.wait("run")
+        w.key("space")
+        for _ in range(7):                                # 3 particles + 3 rods + 1 support
+            w.key("z")
+        assert w.wait("undo", 7)
+        w.key("w")
+        assert w.wait("save", 2)
+        doc = yaml.safe_load(open(tmp_path / "edited_scene.yaml"))
+        assert doc["particles"] == [] and doc["rods"] == []
+        w.key("Escape")
+        out, err = w.app.communicate(timeout=60)
+        assert w.app.returncode == 0, err[-2000:]
+        assert os.path.exists(w.shot)                    # Esc honours --screenshot
         from PIL import Image
-        im = np.asarray(Image.open(shot).convert("L"), float)
-        assert im.std() > 20                          # not blank
+        assert np.asarray(Image.open(w.shot).convert("L"), float).std() > 10
+        assert w.events("exit")[0]["frames"] > 5
     finally:
-        if "app" in locals() and app.poll() is None:
-            app.kill()
-        xvfb.kill()
+        w.close()
+
+
+def test_lecture_scene_select_and_fps_line(tmp_path):
+    """A lecture scene: a click on rod CD selects it, the window closes by itself after
+    --exit-after, writes the screenshot (not blank) and prints the SPEC §3 fps line."""
+    w = Window(tmp_path, [scene_path("hyperstatic_square.yaml"), "--exit-after", "6"])
+    try:
+        cd = w.layout["rods"]["CD"]
+        w.click(cd[0] - 70, cd[1])                        # on CD, away from its label
+        assert w.wait("select", where=lambda e: e["item"] == ["rod", "CD"])
+        w.key("l")
+        assert w.wait("labels", where=lambda e: e["on"] is False)
+        out, err = w.app.communicate(timeout=60)
+        assert w.app.returncode == 0, err[-2000:]
+        m = FPS_LINE.match(out.strip().splitlines()[-1])
+        assert m, out
+        assert int(m.group(1)) > 5 and float(m.group(3)) > 0
+        from PIL import Image
+        im = np.asarray(Image.open(w.shot).convert("RGB"), float)
+        assert im.std() > 20
+        # the selection is drawn in the highlight colour (cyan), which no legend entry uses
+        cyan = (np.abs(im - np.array([0, 190, 215])).sum(axis=2) < 40).sum()
+        assert cyan > 50
+    finally:
+        w.close()

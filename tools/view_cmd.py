@@ -10,10 +10,10 @@ def add_parser(sub):
     r = sub.add_parser("view", help="the interactive GGUI window (build, drag, edit, load)",
                        epilog="example: fpm view scenes/hyperstatic_square.yaml   (fpm view: an empty canvas)")
     r.add_argument("scene", nargs="?", help="scene file (none: an empty canvas to build on)")
-    r.add_argument("--size", default="1200x720", help="window size WIDTHxHEIGHT")
+    r.add_argument("--size", default="1280x720", help="window size WIDTHxHEIGHT")
     r.add_argument("--log", help="append the applied commands as JSON lines to this file")
     r.add_argument("--exit-after", type=float, help="close after this many seconds (demos, tests)")
-    r.add_argument("--screenshot", help="save the last frame to this PNG when closing")
+    r.add_argument("--screenshot", help="save the last frame (window and panel) to this PNG when closing (Esc or --exit-after)")
     r.set_defaults(func=cmd_view)
 
 
@@ -65,4 +65,7 @@ def cmd_view(args):
     app = ViewerApp(session, view, scene.name, size=size, log_path=args.log,
                     out_dir=os.path.dirname(os.path.abspath(args.screenshot)) if args.screenshot else ".")
     app.run(exit_after=args.exit_after, screenshot=args.screenshot)
+    if args.exit_after is not None:
+        print(app.summary)                 # SPEC §3: the fps line, for measuring from outside
+        print(app.detail, file=sys.stderr)
     return 0
