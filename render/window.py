@@ -63,6 +63,7 @@ class ViewerApp:
         self.cursor = None                           # last cursor position on the canvas [px]
         self.text_key, self.text_at, self.text_boxes = None, -1e9, np.zeros((0, 4))
         self.text_builds = 0
+        self.text_cost = 0.0                         # [s] the last text layer rebuild
         self.timings = []                            # per frame: sim, geometry, text, panel, present [ms]
         self.stage_image = None
         from render.window_state import RunMonitor
@@ -82,7 +83,19 @@ class ViewerApp:
         else:
             lo, hi = np.array([-1.0, -1.0]), np.array([11.0, 7.0])
         self.camera = Camera.fit(lo, hi, self.cw, self.H)
-        self.fmax = colour_scale(m, None)
+        self._scale_for = None
+        self._colour_scale()
+
+    def _colour_scale(self):
+        """F_max of the colour bar, recomputed when the structure or its loads change (a model
+        without loads or yield values gets 1 kN rather than a scale of nothing)."""
+        m = self.s.model
+        key = (m.n_rods, m.n_loads, m.load_force.tobytes(), m.yield_tension.tobytes(), m.gravity.tobytes())
+        if key != self._scale_for:
+            self._scale_for = key
+            f = colour_scale(m, None)
+            self.fmax = f if f > 1e-6 else 1e3
+        return self.fmax
 
     def to_world(self, cursor):
         """GGUI cursor (x, y in [0, 1], y up) → world metres."""
@@ -169,7 +182,11 @@ class ViewerApp:
         st, d = s.state(), s.sim.derived()
         yl = yielded(m, d["rod_force"]) if m.n_rods else None
         vector = m.n_rods > VECTOR_MIN
-        text_due = now - self.text_at >= (1.0 / live.TEXT_HZ) * (2.0 if s.running else 1.0)
+        self._colour_scale()
+        # text costs Pillow time: at most TEXT_HZ rebuilds a second (half that while running), and
+        # never more than a fifth of the wall time
+        text_due = now - self.text_at >= max((1.0 / live.TEXT_HZ) * (2.0 if s.running else 1.0),
+                                             5.0 * self.text_cost)
         labels = view.labels
         view.labels = labels and text_due and not vector
         try:
@@ -238,11 +255,17 @@ class ViewerApp:
                                                              self.H, self._font_size())
             prims.triangles("cbar", gt, gc)
             prims.lines("cbar_edge", e0, e1, (60, 60, 60), 1.5)
+        # the panel's backdrop: imgui's window is slightly transparent, rods flung past the canvas
+        # edge must not show through it
+        x0 = self.cw
+        prims.triangles("panel_bg", live.boxes_to_triangles([(x0, 0, self.W, self.H)]), (15, 15, 15))
         t1 = time.perf_counter()
         if text_due:
             key = self._text_key(fr)
             if key != self.text_key:
+                tb = time.perf_counter()
                 self.text_boxes = text.build(self._text_items(fr, P), [])
+                self.text_cost = time.perf_counter() - tb
                 self.text_key, self.text_at = key, now
                 self.text_builds += 1
         text.draw()
@@ -502,8 +525,8 @@ class ViewerApp:
         s, mon = self.s, self.mon
         gui.begin("Controls", *PANEL)
         gui.text(f"{self.name}")
-        gui.text(f"t = {s.sim.t:.4f} s   " + ("running" if s.running else "paused (space)"))
-        self._wrapped(gui, mon.real_time_text(), color=(1.0, 0.8, 0.3) if mon.ratio < 0.95 and s.running else None)
+        self._wrapped(gui, f"t = {s.sim.t:.4f} s   " + (mon.real_time_text() if s.running else "paused (space)"),
+                      color=(1.0, 0.8, 0.3) if mon.ratio < 0.95 and s.running else None)
         if gui.button("Run / pause"):
             s.toggle_run()
         if gui.button("Step"):
@@ -535,10 +558,9 @@ class ViewerApp:
             lf = gui.slider_float("load factor", s.load_factor, 0.0, 3.0)
             if _moved(lf, s.load_factor):
                 s.set_load_factor(lf)
-        gui.text("effects:")
         for name in ("gravity", "damping", "plasticity", "collisions"):
             on = name in s.effects
-            new = gui.checkbox(name, on)
+            new = gui.checkbox(f"effect: {name}", on)
             if new != on:
                 s.set_effect(name, new)
         msg, mechs, stable = mon.structure()
@@ -552,14 +574,11 @@ class ViewerApp:
             self.selection_panel(gui)
         if gui.button("Save scene (w)"):
             self.on_key("w")
-        if gui.button("Screenshot (p)"):
-            self.screenshot()
         if self.message:
             self._wrapped(gui, self.message, color=(1.0, 0.9, 0.5))
-        gui.text("red = tension, blue = compression, grey = ~0", color=(0.95, 0.55, 0.55))
-        gui.text("orange halo = yielding (thin: has yielded)", color=(1.0, 0.65, 0.2))
-        gui.text("green = loads, purple = reactions", color=(0.4, 0.8, 0.4))
-        gui.text("cyan = selected, magenta = named by a diagnosis", color=(0.3, 0.85, 0.95))
+        gui.text("red tension, blue compression, grey ~0,", color=(0.95, 0.55, 0.55))
+        gui.text("orange halo yielding (thin: has yielded), green loads,", color=(1.0, 0.65, 0.2))
+        gui.text("purple reactions, cyan selected, magenta diagnosis", color=(0.3, 0.85, 0.95))
         gui.end()
 
     def selection_panel(self, gui):
@@ -706,6 +725,11 @@ class ViewerApp:
                 self.on_drag(cur)
             t0 = time.perf_counter()
             self.mon.advance(frame_dt if frames else 0.0)
+            if self.mon.collapsed_now:           # magnified displacements of a mechanism leave the screen
+                self.mon.collapsed_now = False
+                if self.view.scale != 1.0:
+                    self.view.scale = 1.0
+                    self.message = "displacement scale set to 1 to show the collapse as it is"
             t1 = time.perf_counter()
             canvas.set_background_color((1.0, 1.0, 1.0))
             if self.fm_result is not None and self.fm_stage is not None:

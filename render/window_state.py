@@ -19,11 +19,15 @@ SIM_BUDGET = 0.018        # [s] of stepping per frame at most (keeps the window 
 ENERGY_FACTOR = 10.0      # SPEC §1: mechanical energy above 10× the energy supplied → diverged
 STRAIN_BOUND = 0.5        # a rod stretched by half its length: not a state the model means
 COLLAPSE_DISP = 0.10      # SPEC §1: collapse once the largest displacement exceeds 10% of the size
+CHECK_MAX = 400           # particles: above this the dense structure check would stall the window
 
 
 def structure_check(model):
     """(message, mechanisms) with mechanisms a list of (kind, description, mode {id: [ux, uy]}).
     Uses engine.check (SPEC §6) when present; else the null space of the stiffness matrix."""
+    if model.n_particles > CHECK_MAX:
+        return (f"structure check not run in the window ({model.n_particles} particles > {CHECK_MAX}; "
+                "use fpm check)"), [], True
     try:
         from engine.check import check_structure
     except ImportError:
@@ -72,6 +76,8 @@ class RunMonitor:
         self.check_key = None
         self.check = ("", [], True)
         self.balance = 0.0
+        self.collapsed_now = False
+        self.diag_t, self.diag_topo = math.inf, None
 
     # -- baselines ------------------------------------------------------------------------------
     def _key(self):
@@ -86,8 +92,16 @@ class RunMonitor:
         e = self.s.sim.measure()
         self.base = (e["kinetic"] + e["strain"], e["work_loads"], e["gravity_potential"], self._ledger(e))
         self._base_key = self._key()
-        self.status, self.message, self.marked = "", "", []
-        self.first_yield = {}
+        m = self.s.model
+        topo = (m.n_particles, m.n_rods)
+        # a diagnosis stays until time goes back (reset, undo) or the structure itself changes;
+        # a load or property edit after a collapse does not make it go away
+        # (a divergence goes with any edit: the user is changing what made it diverge)
+        if self.s.sim.t < self.diag_t - 1e-12 or topo != self.diag_topo or self.status == "diverged":
+            self.status, self.message, self.marked = "", "", []
+            self.first_yield = {}
+            self.diag_t = math.inf
+        self.diag_topo = topo
 
     def structure(self):
         """The structure check, recomputed after every edit (model changes)."""
@@ -159,6 +173,7 @@ class RunMonitor:
             cs = stability.critical_dt(m, s.effects)
             self.marked = [cs.rod] if cs.rod >= 0 else []
             s.running = False
+            self.diag_t = s.sim.t
             s.log.append(("diverged", {"message": self.message}))
             return
         scale = max(abs(e["work_loads"] - work0), mech, abs(mech0), 1e-12)
@@ -175,6 +190,8 @@ class RunMonitor:
         if not yl.any() or e["max_displacement"] <= COLLAPSE_DISP * size:
             return
         keep = np.flatnonzero(~yl)
+        if m.n_particles > CHECK_MAX:
+            return
         try:
             statics.solve(m, rods=keep)
             return                      # the rods left still carry the load: not a mechanism
@@ -185,6 +202,8 @@ class RunMonitor:
         self.message = (f"collapsed at t = {s.sim.t:.3f} s: rods {', '.join(order)} yielded (in this order) "
                         "and the rest is a mechanism under the loads")
         self.marked = [m.rod_ids.index(r) for r in order]
+        self.collapsed_now = True          # the window shows it at true scale
+        self.diag_t = s.sim.t
         s.running = False
         s.log.append(("collapsed", {"message": self.message, "rods": order}))
 
@@ -203,5 +222,4 @@ class RunMonitor:
         lim = f"{cs.dt:.3g} s" if math.isfinite(cs.dt) else "none (no rods)"
         rod = f" (rod {s.model.rod_ids[cs.rod]})" if cs.rod >= 0 else ""
         frac = f" = {s.sim.dt / cs.dt:.2f} × limit" if math.isfinite(cs.dt) else ""
-        return [f"dt = {s.sim.dt:.3g} s{frac}", f"stable limit {lim}{rod}",
-                f"energy balance error {100 * self.balance:+.3f} %"]
+        return [f"dt = {s.sim.dt:.3g} s{frac} {lim}{rod}", f"energy balance error {100 * self.balance:+.3f} %"]
