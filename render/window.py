@@ -79,7 +79,7 @@ class ViewerApp:
             lo, hi = view_bounds(m)
             span = np.maximum(hi - lo, 1.0)
             c = (lo + hi) / 2
-            lo, hi = c - 0.75 * span, c + 0.75 * span     # room to build and drag
+            lo, hi = c - 0.6 * span, c + 0.6 * span       # room to build and drag
         else:
             lo, hi = np.array([-1.0, -1.0]), np.array([11.0, 7.0])
         self.camera = Camera.fit(lo, hi, self.cw, self.H)
@@ -209,14 +209,14 @@ class ViewerApp:
             g0 = np.array([g[0] for g in fr.ghost]).reshape(-1, 2)
             g1 = np.array([g[1] for g in fr.ghost]).reshape(-1, 2)
         prims.lines("ghost", g0, g1, GHOST, 2) if len(g0) else prims.hide("ghost")
+        marked = [r for r in self.mon.marked if r < len(p0)]
+        if marked:
+            prims.lines("alarm", p0[marked], p1[marked], ALARM, float(wid.max(initial=2)) + 14)
         for h, extra in ((2, 8), (1, 4)):
             k = halo == h
             key = f"halo{h}"
             if k.any():
                 prims.lines(key, p0[k], p1[k], YIELD_HALO, float(wid[k].max()) + extra)
-        marked = [r for r in self.mon.marked if r < len(p0)]
-        if marked:
-            prims.lines("alarm", p0[marked], p1[marked], ALARM, float(wid.max(initial=2)) + 10)
         sel = s.selection
         if sel is not None and sel[0] == "rod" and sel[1] < len(p0):
             r = sel[1]
@@ -428,7 +428,7 @@ class ViewerApp:
         else:
             self.pending_rod = j            # the chain goes on from the clicked particle either way
             s.add_rod(pending, j)
-            self.message = f"added rod {s.model.rod_ids[-1]} ({s.model.particle_ids[pending]}–{s.model.particle_ids[j]})"
+            self.message = f"added rod {s.model.rod_ids[-1]} ({s.model.particle_ids[pending]}-{s.model.particle_ids[j]})"
 
     def end_chain(self):
         if self.pending_rod is not None:
@@ -588,7 +588,7 @@ class ViewerApp:
         unit = self.view.force_unit
         if kind == "rod" and k < m.n_rods:
             d = s.sim.derived()
-            ends = f"{m.particle_ids[m.rod_nodes[k, 0]]}–{m.particle_ids[m.rod_nodes[k, 1]]}"
+            ends = f"{m.particle_ids[m.rod_nodes[k, 0]]}-{m.particle_ids[m.rod_nodes[k, 1]]}"
             gui.text(f"rod {m.rod_ids[k]} ({ends}): N = {d['rod_force'][k] / 1e3:+.2f} kN")
             ea = float(m.EA[k])
             lg = gui.slider_float("EA (log scale)", math.log10(ea), 2.0, 12.0)
