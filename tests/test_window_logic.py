@@ -1,0 +1,104 @@
+"""The window's logic without a window: build-mode clicks, real-time pacing, divergence and
+collapse diagnosis (render/window.py, render/window_state.py on a live Session)."""
+import math
+
+import numpy as np
+import pytest
+
+from engine.commands import CommandError, Session
+from engine.model import build_model
+from engine.scene import parse_scene
+from tests.conftest import load
+
+
+def app_for(scene):
+    from render.window import ViewerApp
+    from tools.render_cmd import make_view
+    m = build_model(scene)
+    return ViewerApp(Session(m, requested_effects=scene.effects), make_view(scene, m, None, (870, 720)),
+                     scene.name, size=(1280, 720))
+
+
+def click(app, x, y):
+    app.on_click((x / app.W, 1 - y / app.H))
+
+
+def test_clicks_round_a_triangle_make_three_rods_and_undo_empties():
+    app = app_for(parse_scene({"format": "fpm-scene/1", "name": "New"}, "new.yaml"))
+    s = app.s
+    pts = [(200, 520), (520, 520), (360, 260)]
+    for p in pts:
+        assert app.status_line().startswith("click empty space: add particle")
+        click(app, *p)
+    assert s.model.particle_ids == ["N1", "N2", "N3"]
+    for p in pts + [pts[0]]:
+        click(app, *p)
+    assert s.model.n_rods == 3
+    assert {frozenset(s.model.rod_nodes[r]) for r in range(3)} == {frozenset(p) for p in ((0, 1), (1, 2), (2, 0))}
+    assert app.status_line().startswith("rod from N1")
+    click(app, *pts[1])                                   # N1–N2 exists: refused, said so
+    assert s.model.n_rods == 3 and "already joins" in app.message
+    with pytest.raises(CommandError):
+        s.add_rod(1, 0)
+    assert s.model.damping[0] > 0                         # a first rod is damped like a lecture scene
+    app.end_chain()
+    s.select(("particle", 0))
+    app.on_key("f")
+    assert s.model.support[0].all()
+    for _ in range(7):
+        app.on_key("z")
+    assert s.model.n_particles == 0 and s.model.n_rods == 0
+
+
+def test_real_time_pacing_follows_the_wall_clock_times_the_speed():
+    app = app_for(load("hyperstatic_square.yaml"))
+    s, mon = app.s, app.mon
+    s.running = True
+    mon.advance(0.01)                                     # compiles; the first advance is capped
+    mon.advance(0.01)
+    mon.speed = 0.5
+    t0 = s.sim.t
+    for _ in range(10):
+        mon.advance(0.04)
+    assert s.sim.t - t0 == pytest.approx(10 * 0.04 * 0.5, abs=1.01 * s.sim.dt)
+    assert "slow motion" in mon.real_time_text()
+
+
+def test_a_too_large_dt_is_diagnosed_with_the_rod_and_the_stable_dt():
+    app = app_for(load("hyperstatic_square.yaml"))
+    s, mon = app.s, app.mon
+    s.set_dt_fraction(1.6)                                # 1.6 × the stable limit
+    s.running = True
+    for _ in range(400):
+        mon.advance(0.05)
+        if mon.status:
+            break
+    assert mon.status == "diverged" and not s.running
+    assert "too large for rod" in mon.message and "stable dt" in mon.message
+    st = s.state()
+    assert np.isfinite(st.x).all()                        # the last finite state is kept
+
+
+def test_overload_collapse_is_diagnosed_with_the_yield_order():
+    app = app_for(load("hyperstatic_square.yaml"))
+    s, mon = app.s, app.mon
+    s.set_load_factor(2.6)                                # 676 kN: the diagonals yield too
+    s.running = True
+    for _ in range(400):
+        mon.advance(0.05)
+        if mon.status:
+            break
+    assert mon.status == "collapsed", mon.message
+    names = mon.message.split("rods ")[1].split(" yielded")[0].split(", ")
+    assert names[0] == "CD"                               # CD yields first (0.896·P in the linear solution)
+    assert math.isfinite(s.sim.t) and s.sim.t < 4.0
+
+
+def test_the_lecture_load_does_not_collapse():
+    app = app_for(load("hyperstatic_square.yaml"))
+    s, mon = app.s, app.mon
+    s.running = True
+    for _ in range(80):                                   # 4 s: past the 2 s ramp, CD on its limit
+        mon.advance(0.05)
+    assert mon.status == "" and s.sim.t > 3.9
+    assert abs(mon.balance) < 1e-3                        # energy balance closes
