@@ -76,7 +76,7 @@ class Window:
     def events(self, name=None):
         return [e for e in read_log(self.log) if name is None or e["event"] == name]
 
-    def xdo(self, *args, pause=0.35):
+    def xdo(self, *args, pause=0.15):
         subprocess.run(["xdotool", *args], env=self.env, check=True, timeout=30)
         time.sleep(pause)
 
@@ -84,7 +84,7 @@ class Window:
         """Move, let the window see the pointer there, click, and wait until the window has
         handled the click (its log has one more 'click'), so clicks never overlap."""
         n = len(self.events("click"))
-        self.xdo("mousemove", "--window", self.wid, str(int(x)), str(int(y)), pause=0.4)
+        self.xdo("mousemove", "--window", self.wid, str(int(x)), str(int(y)), pause=0.3)
         self.xdo("click", button, pause=0.1)
         if button == "1":
             wait_for(lambda: len(self.events("click")) > n, 10)
@@ -152,9 +152,9 @@ def test_build_a_triangle_by_clicks(tmp_path):
         w.key("space")
         assert w.wait("run")
         w.key("space")
-        for _ in range(7):                                # 3 particles + 3 rods + 1 support
+        for k in range(7):                                # 3 particles + 3 rods + 1 support
             w.key("z")
-        assert w.wait("undo", 7)
+            assert w.wait("undo", k + 1)
         w.key("w")
         assert w.wait("save", 2)
         doc = yaml.safe_load(open(tmp_path / "edited_scene.yaml"))
