@@ -297,7 +297,7 @@ class ViewerApp:
             items.append(("text", (sz * 0.6, sz * 3.9), self.status_line(), PREVIEW, sz - 4, "l"))
         if self.view.labels:
             items += [("boxed", c, t, (10, 10, 10), sz, "c") for c, t in fr.labels]
-        for tail, head, rgb, txt, at_head in fr.arrows:
+        for tail, head, rgb, txt, at_head in fr.arrows if len(fr.arrows) <= 24 else ():   # many: no values
             items.append(("text", live.arrow_text_spot(tail, head, txt, sz, at_head), txt, rgb, sz, "c"))
         if fr.colourbar:
             items += live.colourbar_geometry(fr.colourbar[0], fr.colourbar[1], self.cw, self.H, sz)[4]

@@ -102,3 +102,18 @@ def test_the_lecture_load_does_not_collapse():
         mon.advance(0.05)
     assert mon.status == "" and s.sim.t > 3.9
     assert abs(mon.balance) < 1e-3                        # energy balance closes
+
+
+def test_force_method_line_and_stage_picture():
+    app = app_for(load("hyperstatic_square.yaml"))
+    app.run_force_method("rod:CD")
+    assert any("X = 233.08 kN" in line for line in app.fm) and any("m/N" in line for line in app.fm)
+    assert all(len(line) <= 60 for line in app.fm)        # nothing cut in the panel
+
+    class Canvas:
+        def set_image(self, img):
+            self.img = img
+    cv = Canvas()
+    app._draw_stage(cv)                                   # the stage as one still picture
+    assert cv.img.shape == (app.W, app.H, 4) and cv.img.dtype == np.uint8
+    assert cv.img[: app.cw, :, :3].std() > 10
