@@ -2,7 +2,8 @@
 an event handler turns input into `engine.commands.Session` commands on the live simulation.
 
 Each frame draws the lecture frame's geometry with GGUI canvas primitives and its text as a
-layer rebuilt only when it changes (`render/live.py`); the panel is imgui. Clicks on the panel never
+layer rebuilt only when it changes (`render/window_draw.py`, `render/live.py`); the panel is imgui
+(`render/window_panel.py`). Clicks on the panel never
 reach the canvas (they are filtered by the panel rectangle). Simulated time follows the wall
 clock (× a speed factor) as far as the machine keeps up (`render/window_state.py`).
 
@@ -16,7 +17,6 @@ selected particle, x/Delete delete selection, z undo, y redo, Up / Down load fac
 p screenshot, w save scene, Esc quit (or end a rod chain).
 """
 import json
-import math
 import os
 import time
 
@@ -24,26 +24,16 @@ import numpy as np
 
 from engine.commands import CommandError
 from engine.result import yielded
-from render.frame import GHOST, LOAD, NODE, REACTION, YIELD_HALO, Camera, build_frame, colour_scale, view_bounds
+from render.frame import Camera, build_frame, colour_scale, view_bounds
 from render.overlay import draw_overlay
 from render.software import draw_geometry
 
-PANEL = (0.68, 0.0, 0.32, 1.0)   # imgui rectangle: x, y, width, height as window fractions
-HIGHLIGHT = (0, 190, 215)        # selection: cyan, which no legend entry uses
-ALARM = (225, 0, 225)            # rods a diagnosis names (magenta)
-MECHANISM = (30, 30, 30)         # mechanism mode arrows
-PREVIEW = (0, 150, 170)          # the rod being drawn
-SNAP_PX = 14                     # pick / snap radius [px]
-GRID = 0.25                      # build grid [m]
-VECTOR_MIN = 400                 # above this many rods: array geometry, no rod labels
+from render.window_draw import HIGHLIGHT, PANEL, SNAP_PX, LiveDrawing
+from render.window_panel import ControlPanel
 
 
-def _moved(slider, value):
-    """imgui sliders hand back float32: only a change beyond float32 resolution is an edit."""
-    return abs(slider - value) > 1e-6 * max(1.0, abs(value))
 
-
-class ViewerApp:
+class ViewerApp(LiveDrawing, ControlPanel):
     def __init__(self, session, view, scene_name, size=(1280, 720), log_path=None, out_dir="."):
         self.s = session
         self.view = view
@@ -167,206 +157,6 @@ class ViewerApp:
                       ("   BUILD" if self.build_mode else "")
         im = draw_overlay(draw_geometry(fr), fr)
         return im
-
-    # -- live drawing (GGUI primitives, render/live.py) -----------------------------------------
-    def _drawn_positions(self, st):
-        m = self.s.model
-        return m.x0 + self.view.scale * (st.x - m.x0)
-
-    def draw_live(self, prims, text, now):
-        """One frame on the GGUI canvas; returns (geometry ms, text ms)."""
-        from render import live
-        t0 = time.perf_counter()
-        s, m, view = self.s, self.s.model, self.view
-        s.sim.refresh()
-        st, d = s.state(), s.sim.derived()
-        yl = yielded(m, d["rod_force"]) if m.n_rods else None
-        vector = m.n_rods > VECTOR_MIN
-        self._colour_scale()
-        # text costs Pillow time: at most TEXT_HZ rebuilds a second (half that while running), and
-        # never more than a fifth of the wall time
-        text_due = now - self.text_at >= max((1.0 / live.TEXT_HZ) * (2.0 if s.running else 1.0),
-                                             5.0 * self.text_cost)
-        labels = view.labels
-        view.labels = labels and text_due and not vector
-        try:
-            fr = build_frame(m, st, d, view, self.camera, self.fmax, s.sim.t, effects=s.effects,
-                             yielded=yl, vector=vector)
-        finally:
-            view.labels = labels
-        P = self.camera.px(self._drawn_positions(st)) if m.n_particles else np.zeros((0, 2))
-        # rods: ghost, halos, selection, rods
-        if vector:
-            a = fr.arrays
-            p0, p1, col, wid, halo = a["p0"], a["p1"], a["colour"], a["width"], a["halo"]
-            g0, g1 = a["ghost0"], a["ghost1"]
-        else:
-            p0 = np.array([r[0] for r in fr.rods]).reshape(-1, 2)
-            p1 = np.array([r[1] for r in fr.rods]).reshape(-1, 2)
-            col = np.array([r[2] for r in fr.rods], float).reshape(-1, 3)
-            wid = np.array([r[3] for r in fr.rods], float)
-            halo = np.array([r[4] for r in fr.rods], int)
-            g0 = np.array([g[0] for g in fr.ghost]).reshape(-1, 2)
-            g1 = np.array([g[1] for g in fr.ghost]).reshape(-1, 2)
-        prims.lines("ghost", g0, g1, GHOST, 2) if len(g0) else prims.hide("ghost")
-        marked = [r for r in self.mon.marked if r < len(p0)]
-        if marked:
-            prims.lines("alarm", p0[marked], p1[marked], ALARM, float(wid.max(initial=2)) + 14)
-        for h, extra in ((2, 8), (1, 4)):
-            k = halo == h
-            key = f"halo{h}"
-            if k.any():
-                prims.lines(key, p0[k], p1[k], YIELD_HALO, float(wid[k].max()) + extra)
-        sel = s.selection
-        if sel is not None and sel[0] == "rod" and sel[1] < len(p0):
-            r = sel[1]
-            prims.lines("sel_rod", p0[[r]], p1[[r]], HIGHLIGHT, float(wid[r]) + 8)
-        for k, w in enumerate(np.unique(wid)) if len(wid) else ():
-            g = wid == w
-            prims.lines(f"rods{k}", p0[g], p1[g], col[g], float(w))
-        # supports, arrows, nodes
-        tri, s0, s1, wc, wr = live.support_geometry(fr.supports)
-        if len(tri):
-            prims.triangles("sup_fill", tri, (255, 255, 255))
-            prims.lines("sup_edge", s0, s1, NODE, 2)
-        ap0, ap1, acol, atri, atcol = live.arrow_geometry(fr.arrows, 3)
-        if len(ap0):
-            prims.lines("arrows", ap0, ap1, acol, 3)
-            prims.triangles("arrow_heads", atri, atcol)
-        self._draw_mechanism(prims, P)
-        if vector:
-            a = fr.arrays
-            if len(a["dots_c"]):
-                prims.circles("dots", a["dots_c"], a["dots_r"], a["dots_col"])
-        circ_c = [c for c, _, _ in fr.discs] + [c for c, _ in fr.nodes] + [c for c in wc]
-        circ_r = [r + 1.5 for _, r, _ in fr.discs] + [r for _, r in fr.nodes] + list(wr)
-        if sel is not None and sel[0] == "particle" and sel[1] < len(P):
-            prims.circles("sel_node", P[[sel[1]]], 10.0, HIGHLIGHT)
-        if circ_c:
-            prims.circles("nodes", np.array(circ_c), np.array(circ_r), NODE)
-        inner_c = [c for c, _, _ in fr.discs] + list(wc)
-        inner_r = [r for _, r, _ in fr.discs] + [max(r - 2.0, 0.5) for r in wr]
-        inner_col = [rgb for _, _, rgb in fr.discs] + [(255, 255, 255)] * len(wc)
-        if inner_c:
-            prims.circles("discs", np.array(inner_c), np.array(inner_r), np.array(inner_col, float))
-        self._draw_build_aids(prims, P)
-        if fr.colourbar:
-            gt, gc, e0, e1, _items = live.colourbar_geometry(fr.colourbar[0], fr.colourbar[1], self.cw,
-                                                             self.H, self._font_size())
-            prims.triangles("cbar", gt, gc)
-            prims.lines("cbar_edge", e0, e1, (60, 60, 60), 1.5)
-        # the panel's backdrop: imgui's window is slightly transparent, rods flung past the canvas
-        # edge must not show through it
-        x0 = self.cw
-        prims.triangles("panel_bg", live.boxes_to_triangles([(x0, 0, self.W, self.H)]), (15, 15, 15))
-        t1 = time.perf_counter()
-        if text_due:
-            key = self._text_key(fr)
-            if key != self.text_key:
-                tb = time.perf_counter()
-                self.text_boxes = text.build(self._text_items(fr, P), [])
-                self.text_cost = time.perf_counter() - tb
-                self.text_key, self.text_at = key, now
-                self.text_builds += 1
-        text.draw()
-        t2 = time.perf_counter()
-        return 1e3 * (t1 - t0), 1e3 * (t2 - t1)
-
-    def _font_size(self):
-        return max(11, int(round(min(self.cw, self.H) / 36)))
-
-    def _text_key(self, fr):
-        return (tuple((round(float(c[0])), round(float(c[1])), t) for c, t in fr.labels) if self.view.labels
-                else None, fr.title, self._subtitle(), self.node_ids and self.s.state().x.round(3).tobytes(),
-                tuple((round(float(a[1][0])), round(float(a[1][1])), a[3]) for a in fr.arrows),
-                fr.colourbar, self.mon.message, self.status_line(), len(self.mon.check[1]), fr.legend)
-
-    def _subtitle(self):
-        s = self.s
-        rt = self.mon.real_time_text().replace("×", "x")      # the canvas font may lack ×
-        return f"t = {s.sim.t:.3f} s   {rt}" + ("   BUILD" if self.build_mode else "")
-
-    def _text_items(self, fr, P):
-        from render import live
-        sz = self._font_size()
-        big = int(sz * 1.35)
-        dark = (20, 20, 20)
-        items = [("text", (self.cw / 2, sz * 0.6 + big * 0.5), fr.title, dark, big, "c"),
-                 ("text", (sz * 0.6, sz * 2.9), self._subtitle(), (60, 60, 60), sz - 4, "l")]
-        if self.build_mode:
-            items.append(("text", (sz * 0.6, sz * 3.9), self.status_line(), PREVIEW, sz - 4, "l"))
-        if self.view.labels:
-            items += [("boxed", c, t, (10, 10, 10), sz, "c") for c, t in fr.labels]
-        for tail, head, rgb, txt, at_head in fr.arrows if len(fr.arrows) <= 24 else ():   # many: no values
-            items.append(("text", live.arrow_text_spot(tail, head, txt, sz, at_head), txt, rgb, sz, "c"))
-        if fr.colourbar:
-            items += live.colourbar_geometry(fr.colourbar[0], fr.colourbar[1], self.cw, self.H, sz)[4]
-        if self.node_ids:
-            items += [("text", (p[0] + 9, p[1] - 12), pid, (70, 70, 70), sz - 3, "l")
-                      for pid, p in zip(self.s.model.particle_ids, P)]
-        y = self.H - sz * 1.0
-        if self.view.scale != 1.0:       # the colour legend is in the panel (text costs pixels here)
-            items.append(("text", (sz * 0.6, y), f"displacements x {self.view.scale:g}", (60, 60, 60), sz - 6, "l"))
-            y -= 1.2 * sz
-        msg = self.mon.message or (self.mon.check[0] if not self.mon.check[2] else "")
-        if msg:
-            import textwrap
-            for line in reversed(textwrap.wrap(msg, 95)):
-                items.append(("text", (sz * 0.6, y), line, (200, 0, 0), sz - 5, "l"))
-                y -= sz * 0.9
-        return items
-
-    def _draw_mechanism(self, prims, P):
-        """The first mechanism of the structure check as arrows (its mode, largest = 45 px)."""
-        mechs = self.mon.check[1]
-        if not mechs or self.s.running:
-            prims.hide("mech")
-            return
-        _, _, mode = mechs[0]
-        ids = self.s.model.particle_ids
-        tails, heads = [], []
-        for pid, (ux, uy) in mode.items():
-            if pid in ids and math.hypot(ux, uy) > 0.05:
-                c = P[ids.index(pid)]
-                tails.append(c)
-                heads.append(c + 45.0 * np.array([ux, -uy]))
-        if tails:
-            arrows = [(t, h, MECHANISM, "", True) for t, h in zip(tails, heads)]
-            from render import live
-            a0, a1, ac, at, atc = live.arrow_geometry(arrows, 2)
-            prims.lines("mech", a0, a1, ac, 2)
-            prims.triangles("mech_heads", at, atc)
-
-    def _draw_build_aids(self, prims, P):
-        """Build mode: the snap target under the cursor and the rod being drawn."""
-        if not self.build_mode or self.cursor is None:
-            return
-        cur = np.asarray(self.cursor, float)
-        tgt = self._snap_target(cur, P)
-        if self.pending_rod is not None and self.pending_rod < len(P):
-            end = P[tgt] if tgt is not None else self._snapped_px(cur)
-            prims.lines("preview", P[[self.pending_rod]], end[None], PREVIEW, 3)
-        if tgt is not None:
-            prims.circles("snap", P[[tgt]], float(SNAP_PX), (200, 235, 240))
-        else:
-            prims.circles("snap", self._snapped_px(cur)[None], 4.0, PREVIEW)
-
-    def _snap_target(self, cur_px, P):
-        if not len(P):
-            return None
-        dd = np.hypot(*(P - cur_px).T)
-        i = int(np.argmin(dd))
-        return i if dd[i] <= SNAP_PX else None
-
-    def _snap_world(self, p):
-        """A new particle's position: the nearest grid point when it lies within the snap radius."""
-        g = np.round(np.asarray(p) / GRID) * GRID
-        return g if np.hypot(*(g - p)) * self.camera.scale <= SNAP_PX else np.asarray(p)
-
-    def _snapped_px(self, cur_px):
-        c = self.camera
-        w = np.array([(cur_px[0] - c.ox) / c.scale, (c.oy - cur_px[1]) / c.scale])
-        return c.px(self._snap_world(w))
 
     # -- build mode: what the next click does -----------------------------------------------------
     def status_line(self):
@@ -515,154 +305,6 @@ class ViewerApp:
         self.message = f"screenshot {path}"
         return path
 
-    # -- panel --------------------------------------------------------------------------------
-    def _wrapped(self, gui, text, width=52, color=None):
-        import textwrap
-        for line in textwrap.wrap(text, width) or [""]:
-            gui.text(line, color=color) if color else gui.text(line)
-
-    def panel(self, gui):
-        s, mon = self.s, self.mon
-        gui.begin("Controls", *PANEL)
-        gui.text(f"{self.name}")
-        self._wrapped(gui, f"t = {s.sim.t:.4f} s   " + (mon.real_time_text() if s.running else "paused (space)"),
-                      color=(1.0, 0.8, 0.3) if mon.ratio < 0.95 and s.running else None)
-        if gui.button("Run / pause"):
-            s.toggle_run()
-        if gui.button("Step"):
-            s.step()
-        if gui.button("Reset"):
-            s.reset()
-        if gui.button("Undo (z)"):
-            self.on_key("z")
-        if gui.button("Redo (y)"):
-            self.on_key("y")
-        sp = gui.slider_float("speed x", mon.speed, 0.01, 1.0)
-        if _moved(sp, mon.speed):
-            mon.speed = float(sp)
-            s.log.append(("speed", {"speed": mon.speed}))
-        fr = gui.slider_float("dt / stable dt", s.dt_fraction, 0.05, 1.2)
-        if _moved(fr, s.dt_fraction):
-            s.set_dt_fraction(fr)
-        for line in mon.accuracy_text():
-            gui.text(line)
-        self.view.scale = gui.slider_float("disp. scale x", self.view.scale, 1.0, 500.0)
-        self.view.labels = gui.checkbox("labels (kN)", self.view.labels)
-        self.node_ids = gui.checkbox("node ids (i)", self.node_ids)
-        b = gui.checkbox("build mode (b)", self.build_mode)
-        if b != self.build_mode:
-            self.on_key("b")
-        if self.build_mode:
-            self._wrapped(gui, self.status_line(), color=(0.4, 0.85, 0.95))
-        if s.model.n_loads:
-            lf = gui.slider_float("load factor", s.load_factor, 0.0, 3.0)
-            if _moved(lf, s.load_factor):
-                s.set_load_factor(lf)
-        for name in ("gravity", "damping", "plasticity", "collisions"):
-            on = name in s.effects
-            new = gui.checkbox(f"effect: {name}", on)
-            if new != on:
-                s.set_effect(name, new)
-        msg, mechs, stable = mon.structure()
-        self._wrapped(gui, f"structure: {msg}", color=None if stable else (1.0, 0.55, 0.4))
-        for kind, desc, _mode in mechs[:3]:
-            self._wrapped(gui, f"  {kind}: {desc}" + ("  (arrows, when paused)" if _mode is mechs[0][2] else ""),
-                          color=(1.0, 0.55, 0.4))
-        if mon.message:
-            self._wrapped(gui, mon.message, color=(1.0, 0.35, 0.35))
-        if s.selection is not None:
-            self.selection_panel(gui)
-        if gui.button("Save scene (w)"):
-            self.on_key("w")
-        if self.message:
-            self._wrapped(gui, self.message, color=(1.0, 0.9, 0.5))
-        gui.text("red tension, blue compression, grey ~0,", color=(0.95, 0.55, 0.55))
-        gui.text("orange halo yielding (thin: has yielded), green loads,", color=(1.0, 0.65, 0.2))
-        gui.text("purple reactions, cyan selected, magenta diagnosis", color=(0.3, 0.85, 0.95))
-        gui.end()
-
-    def selection_panel(self, gui):
-        s = self.s
-        kind, k = s.selection
-        m = s.model
-        unit = self.view.force_unit
-        if kind == "rod" and k < m.n_rods:
-            d = s.sim.derived()
-            ends = f"{m.particle_ids[m.rod_nodes[k, 0]]}-{m.particle_ids[m.rod_nodes[k, 1]]}"
-            gui.text(f"rod {m.rod_ids[k]} ({ends}): N = {d['rod_force'][k] / 1e3:+.2f} kN")
-            ea = float(m.EA[k])
-            lg = gui.slider_float("EA (log scale)", math.log10(ea), 2.0, 12.0)
-            gui.text(f"EA = {_eng(ea)}N")
-            if _moved(lg, math.log10(ea)):
-                s.set_rod(k, "EA", 10 ** lg)
-            for key, label in (("yield_tension", "yield tension kN"), ("yield_compression", "yield compr. kN")):
-                cur = getattr(m, key)[k]
-                cur_kn = cur / 1e3 if np.isfinite(cur) else 0.0
-                new = gui.slider_float(label, cur_kn, 0.0, max(1000.0, 2 * cur_kn))
-                if _moved(new, cur_kn):
-                    s.set_rod(k, key, new * 1e3)
-            c = gui.slider_float("damping N s/m", float(m.damping[k]), 0.0, max(1e5, 2 * float(m.damping[k])))
-            if _moved(c, m.damping[k]):
-                s.set_rod(k, "damping", c)
-            if gui.button("Force method: this rod"):
-                self.run_force_method(f"rod:{m.rod_ids[k]}")
-        elif kind == "particle" and k < m.n_particles:
-            R = s.sim.derived()["reaction"][k]
-            gui.text(f"particle {m.particle_ids[k]}")
-            if m.support[k].any():
-                gui.text(f"R = ({R[0] / 1e3:+.2f}, {R[1] / 1e3:+.2f}) kN   |R| = {math.hypot(*R) / 1e3:.2f} kN")
-            mass = gui.slider_float("own mass kg", float(m.own_mass[k]), 0.0, max(100.0, 2 * float(m.own_mass[k])))
-            if _moved(mass, m.own_mass[k]):
-                s.set_particle(k, "mass", mass)
-            rad = gui.slider_float("radius m", float(m.radius[k]), 0.0, max(1.0, 2 * float(m.radius[k])))
-            if _moved(rad, m.radius[k]):
-                s.set_particle(k, "radius", rad)
-            for c, key in (("x", "support_x"), ("y", "support_y")):
-                on = bool(m.support[k, "xy".index(c)])
-                new = gui.checkbox(f"support {c}", on)
-                if new != on:
-                    s.set_particle(k, key, new)
-            loads = np.flatnonzero(m.load_node == k)
-            if len(loads):                      # the particle's first load: magnitude and direction
-                q = int(loads[0])
-                fx, fy = s.base_load_force[q]
-                mag, ang = math.hypot(fx, fy) / 1e3, math.degrees(math.atan2(fy, fx))
-                new_mag = gui.slider_float("load kN", mag, 0.0, max(500.0, 2 * mag))
-                new_ang = gui.slider_float("load angle deg", ang, -180.0, 180.0)
-                if _moved(new_mag, mag) or _moved(new_ang, ang):
-                    s.set_load(q, new_mag * 1e3, new_ang)
-            if gui.button("Add load 10 kN down"):
-                s.add_load(k, [0.0, -1e4])
-        if self.fm:
-            for line in self.fm:
-                gui.text(line)
-        if self.fm_result is not None:
-            show = gui.checkbox("show force-method stages", self.fm_stage is not None)
-            if show:
-                k = gui.slider_int("stage 0 / 1 / 2", self.fm_stage or 0, 0, 2)
-                if k != self.fm_stage:
-                    self.fm_stage = k
-                    self.stage_image = None
-                    self.s.log.append(("force_method_stage", {"stage": k}))
-            else:
-                self.fm_stage = None
-        _ = unit
-
-    def run_force_method(self, redundant):
-        from engine.force_method import ForceMethodError, force_method
-        try:
-            res = force_method(self.s.model, redundant)
-            self.fm_result, self.fm_stage, self.stage_image = res, 0, None
-            d = res["delta"]
-            self.fm = [f"force method, redundant {redundant}:",
-                       f"  D0 = {d['0']:.4g} m   D1 = {d['1']:.4g} m",
-                       f"  D2 = {d['2']:.4g} m/N",
-                       f"  X = {res['X'] / 1e3:.2f} kN (exact {res['X_exact'] / 1e3:.2f} kN)"]
-            self.s.log.append(("force_method", {"redundant": redundant, "X": res["X"], "X_exact": res["X_exact"]}))
-        except ForceMethodError as e:
-            import textwrap
-            self.fm = textwrap.wrap(str(e), 52)
-
     # -- loop ---------------------------------------------------------------------------------
     def write_log(self, extra=None):
         if not self.log_path:
@@ -778,11 +420,3 @@ def _next_id(ids, prefix):
     while f"{prefix}{k}" in taken:
         k += 1
     return f"{prefix}{k}"
-
-
-def _eng(v):
-    """1.6464e8 → '164.6 M' (engineering prefixes for a panel readout)."""
-    for p, f in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
-        if abs(v) >= f:
-            return f"{v / f:.4g} {p}"
-    return f"{v:.4g} "

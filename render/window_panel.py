@@ -1,0 +1,172 @@
+"""The imgui control panel of `fpm view` (a mixin of `render.window.ViewerApp`): run control,
+speed and dt, display toggles, effects, the structure check and diagnosis, the selection's
+properties (numbers with units) and the force method."""
+import math
+
+import numpy as np
+
+from render.window_draw import PANEL
+
+
+def _moved(slider, value):
+    """imgui sliders hand back float32: only a change beyond float32 resolution is an edit."""
+    return abs(slider - value) > 1e-6 * max(1.0, abs(value))
+
+
+
+class ControlPanel:
+    # -- panel --------------------------------------------------------------------------------
+    def _wrapped(self, gui, text, width=52, color=None):
+        import textwrap
+        for line in textwrap.wrap(text, width) or [""]:
+            gui.text(line, color=color) if color else gui.text(line)
+
+    def panel(self, gui):
+        s, mon = self.s, self.mon
+        gui.begin("Controls", *PANEL)
+        gui.text(f"{self.name}")
+        self._wrapped(gui, f"t = {s.sim.t:.4f} s   " + (mon.real_time_text() if s.running else "paused (space)"),
+                      color=(1.0, 0.8, 0.3) if mon.ratio < 0.95 and s.running else None)
+        if gui.button("Run / pause"):
+            s.toggle_run()
+        if gui.button("Step"):
+            s.step()
+        if gui.button("Reset"):
+            s.reset()
+        if gui.button("Undo (z)"):
+            self.on_key("z")
+        if gui.button("Redo (y)"):
+            self.on_key("y")
+        sp = gui.slider_float("speed x", mon.speed, 0.01, 1.0)
+        if _moved(sp, mon.speed):
+            mon.speed = float(sp)
+            s.log.append(("speed", {"speed": mon.speed}))
+        fr = gui.slider_float("dt / stable dt", s.dt_fraction, 0.05, 1.2)
+        if _moved(fr, s.dt_fraction):
+            s.set_dt_fraction(fr)
+        for line in mon.accuracy_text():
+            gui.text(line)
+        self.view.scale = gui.slider_float("disp. scale x", self.view.scale, 1.0, 500.0)
+        self.view.labels = gui.checkbox("labels (kN)", self.view.labels)
+        self.node_ids = gui.checkbox("node ids (i)", self.node_ids)
+        b = gui.checkbox("build mode (b)", self.build_mode)
+        if b != self.build_mode:
+            self.on_key("b")
+        if self.build_mode:
+            self._wrapped(gui, self.status_line(), color=(0.4, 0.85, 0.95))
+        if s.model.n_loads:
+            lf = gui.slider_float("load factor", s.load_factor, 0.0, 3.0)
+            if _moved(lf, s.load_factor):
+                s.set_load_factor(lf)
+        for name in ("gravity", "damping", "plasticity", "collisions"):
+            on = name in s.effects
+            new = gui.checkbox(f"effect: {name}", on)
+            if new != on:
+                s.set_effect(name, new)
+        msg, mechs, stable = mon.structure()
+        self._wrapped(gui, f"structure: {msg}", color=None if stable else (1.0, 0.55, 0.4))
+        for kind, desc, _mode in mechs[:3]:
+            self._wrapped(gui, f"  {kind}: {desc}" + ("  (arrows, when paused)" if _mode is mechs[0][2] else ""),
+                          color=(1.0, 0.55, 0.4))
+        if mon.message:
+            self._wrapped(gui, mon.message, color=(1.0, 0.35, 0.35))
+        if s.selection is not None:
+            self.selection_panel(gui)
+        if gui.button("Save scene (w)"):
+            self.on_key("w")
+        if self.message:
+            self._wrapped(gui, self.message, color=(1.0, 0.9, 0.5))
+        gui.text("red tension, blue compression, grey ~0,", color=(0.95, 0.55, 0.55))
+        gui.text("orange halo yielding (thin: has yielded), green loads,", color=(1.0, 0.65, 0.2))
+        gui.text("purple reactions, cyan selected, magenta diagnosis", color=(0.3, 0.85, 0.95))
+        gui.end()
+
+    def selection_panel(self, gui):
+        s = self.s
+        kind, k = s.selection
+        m = s.model
+        unit = self.view.force_unit
+        if kind == "rod" and k < m.n_rods:
+            d = s.sim.derived()
+            ends = f"{m.particle_ids[m.rod_nodes[k, 0]]}-{m.particle_ids[m.rod_nodes[k, 1]]}"
+            gui.text(f"rod {m.rod_ids[k]} ({ends}): N = {d['rod_force'][k] / 1e3:+.2f} kN")
+            ea = float(m.EA[k])
+            lg = gui.slider_float("EA (log scale)", math.log10(ea), 2.0, 12.0)
+            gui.text(f"EA = {_eng(ea)}N")
+            if _moved(lg, math.log10(ea)):
+                s.set_rod(k, "EA", 10 ** lg)
+            for key, label in (("yield_tension", "yield tension kN"), ("yield_compression", "yield compr. kN")):
+                cur = getattr(m, key)[k]
+                cur_kn = cur / 1e3 if np.isfinite(cur) else 0.0
+                new = gui.slider_float(label, cur_kn, 0.0, max(1000.0, 2 * cur_kn))
+                if _moved(new, cur_kn):
+                    s.set_rod(k, key, new * 1e3)
+            c = gui.slider_float("damping N s/m", float(m.damping[k]), 0.0, max(1e5, 2 * float(m.damping[k])))
+            if _moved(c, m.damping[k]):
+                s.set_rod(k, "damping", c)
+            if gui.button("Force method: this rod"):
+                self.run_force_method(f"rod:{m.rod_ids[k]}")
+        elif kind == "particle" and k < m.n_particles:
+            R = s.sim.derived()["reaction"][k]
+            gui.text(f"particle {m.particle_ids[k]}")
+            if m.support[k].any():
+                gui.text(f"R = ({R[0] / 1e3:+.2f}, {R[1] / 1e3:+.2f}) kN   |R| = {math.hypot(*R) / 1e3:.2f} kN")
+            mass = gui.slider_float("own mass kg", float(m.own_mass[k]), 0.0, max(100.0, 2 * float(m.own_mass[k])))
+            if _moved(mass, m.own_mass[k]):
+                s.set_particle(k, "mass", mass)
+            rad = gui.slider_float("radius m", float(m.radius[k]), 0.0, max(1.0, 2 * float(m.radius[k])))
+            if _moved(rad, m.radius[k]):
+                s.set_particle(k, "radius", rad)
+            for c, key in (("x", "support_x"), ("y", "support_y")):
+                on = bool(m.support[k, "xy".index(c)])
+                new = gui.checkbox(f"support {c}", on)
+                if new != on:
+                    s.set_particle(k, key, new)
+            loads = np.flatnonzero(m.load_node == k)
+            if len(loads):                      # the particle's first load: magnitude and direction
+                q = int(loads[0])
+                fx, fy = s.base_load_force[q]
+                mag, ang = math.hypot(fx, fy) / 1e3, math.degrees(math.atan2(fy, fx))
+                new_mag = gui.slider_float("load kN", mag, 0.0, max(500.0, 2 * mag))
+                new_ang = gui.slider_float("load angle deg", ang, -180.0, 180.0)
+                if _moved(new_mag, mag) or _moved(new_ang, ang):
+                    s.set_load(q, new_mag * 1e3, new_ang)
+            if gui.button("Add load 10 kN down"):
+                s.add_load(k, [0.0, -1e4])
+        if self.fm:
+            for line in self.fm:
+                gui.text(line)
+        if self.fm_result is not None:
+            show = gui.checkbox("show force-method stages", self.fm_stage is not None)
+            if show:
+                k = gui.slider_int("stage 0 / 1 / 2", self.fm_stage or 0, 0, 2)
+                if k != self.fm_stage:
+                    self.fm_stage = k
+                    self.stage_image = None
+                    self.s.log.append(("force_method_stage", {"stage": k}))
+            else:
+                self.fm_stage = None
+        _ = unit
+
+    def run_force_method(self, redundant):
+        from engine.force_method import ForceMethodError, force_method
+        try:
+            res = force_method(self.s.model, redundant)
+            self.fm_result, self.fm_stage, self.stage_image = res, 0, None
+            d = res["delta"]
+            self.fm = [f"force method, redundant {redundant}:",
+                       f"  D0 = {d['0']:.4g} m   D1 = {d['1']:.4g} m",
+                       f"  D2 = {d['2']:.4g} m/N",
+                       f"  X = {res['X'] / 1e3:.2f} kN (exact {res['X_exact'] / 1e3:.2f} kN)"]
+            self.s.log.append(("force_method", {"redundant": redundant, "X": res["X"], "X_exact": res["X_exact"]}))
+        except ForceMethodError as e:
+            import textwrap
+            self.fm = textwrap.wrap(str(e), 52)
+
+
+def _eng(v):
+    """1.6464e8 → '164.6 M' (engineering prefixes for a panel readout)."""
+    for p, f in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
+        if abs(v) >= f:
+            return f"{v / f:.4g} {p}"
+    return f"{v:.4g} "
