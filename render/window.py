@@ -165,7 +165,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
             return "click: select   drag a particle: move it   b: build mode"
         nxt = _next_id(m.particle_ids, "N")
         if self.pending_rod is None or self.pending_rod >= m.n_particles:
-            return f"click empty space: add particle {nxt}   click a particle: start a rod from it"
+            return f"click empty space: add particle {nxt}   a particle: start a rod from it   a rod: select it"
         a = m.particle_ids[self.pending_rod]
         return (f"rod from {a}: click a particle to join it, empty space: new particle {nxt} joined to {a}; "
                 "right click / c: stop")
