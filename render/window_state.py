@@ -218,7 +218,10 @@ class RunMonitor:
 
     def accuracy_text(self):
         s = self.s
-        cs = stability.critical_dt(s.model, s.effects)
+        key = (id(s.model), s.effects)
+        if getattr(self, "_cs_key", None) != key:        # numpy over every rod: once per edit
+            self._cs_key, self._cs = key, stability.critical_dt(s.model, s.effects)
+        cs = self._cs
         lim = f"{cs.dt:.3g} s" if math.isfinite(cs.dt) else "none (no rods)"
         rod = f" (rod {s.model.rod_ids[cs.rod]})" if cs.rod >= 0 else ""
         frac = f" = {s.sim.dt / cs.dt:.2f} × limit" if math.isfinite(cs.dt) else ""
