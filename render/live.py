@@ -51,6 +51,19 @@ class Prims:
         return have
 
     def _upload(self, f, pts, rgb, rad=None):
+        # every from_numpy is a kernel launch (≈ 0.3 ms here): data that did not change since the
+        # last frame (supports, colour bar, a paused structure) is not uploaded again
+        pts = np.asarray(pts, np.float32)
+        rgb32 = np.asarray(rgb, np.float32)
+        digest = hash((pts.tobytes(), rgb32.tobytes(), pts.shape, rgb32.shape,
+                       None if rad is None else np.asarray(rad, np.float32).tobytes()))
+        if len(f) > 5 and f[5] == digest:
+            f[4] = len(pts)
+            return
+        self._store(f, pts, rgb, rad)
+        f[5:] = [digest]
+
+    def _store(self, f, pts, rgb, rad=None):
         cap = f[0]
         v = np.full((cap, 2), -10.0, np.float32)
         c = np.zeros((cap, 3), np.float32)

@@ -2,6 +2,7 @@
 speed and dt, display toggles, effects, the structure check and diagnosis, the selection's
 properties (numbers with units) and the force method."""
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -14,11 +15,17 @@ def _moved(slider, value):
 
 
 
+@lru_cache(maxsize=256)
+def _wrap(text, width):
+    """Panel lines of at most `width` characters (cached: the panel is redrawn every frame)."""
+    import textwrap
+    return tuple(textwrap.wrap(text, width)) or ("",)
+
+
 class ControlPanel:
     # -- panel --------------------------------------------------------------------------------
     def _wrapped(self, gui, text, width=52, color=None):
-        import textwrap
-        for line in textwrap.wrap(text, width) or [""]:
+        for line in _wrap(text, width):
             gui.text(line, color=color) if color else gui.text(line)
 
     def panel(self, gui):

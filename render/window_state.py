@@ -178,7 +178,8 @@ class RunMonitor:
             return
         scale = max(abs(e["work_loads"] - work0), mech, abs(mech0), 1e-12)
         self.balance = (self._ledger(e) - self_led0) / scale
-        if m.n_rods and self.status != "collapsed":
+        has_limits = np.isfinite(m.yield_tension).any() or np.isfinite(m.yield_compression).any()
+        if m.n_rods and has_limits and self.status != "collapsed":    # elastic: no collapse to find
             self._collapse(e)
 
     def _collapse(self, e):
