@@ -1,7 +1,7 @@
 """Software backend: rasterises a Frame's geometry with Pillow (no GPU, no display, no Vulkan)."""
 from PIL import Image, ImageDraw
 
-from .frame import GHOST, NODE, halo_colour
+from .frame import BUCKLE_HALO, GHOST, NODE, YIELD_HALO, halo_colour
 
 
 def draw_geometry(fr, image=None):
@@ -42,7 +42,9 @@ def draw_arrays(fr, image=None):
         _lines(img, A["ghost0"], A["ghost1"], np.tile(GHOST, (len(A["ghost0"]), 1)), np.full(len(A["ghost0"]), 2))
     halo = A["halo"] > 0
     if halo.any():
-        _lines(img, A["p0"][halo], A["p1"][halo], np.tile(YIELD_HALO, (int(halo.sum()), 1)),
+        code = A["halo"][halo]
+        _lines(img, A["p0"][halo], A["p1"][halo],
+               np.where((code == 3)[:, None], np.array(BUCKLE_HALO), np.array(YIELD_HALO)),
                A["width"][halo] + np.where(A["halo"][halo] == 2, 8, 4))
     if len(A["p0"]):
         _lines(img, A["p0"], A["p1"], A["colour"], A["width"])

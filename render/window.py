@@ -1,24 +1,26 @@
 """The interactive GGUI window (`fpm view`): the lecture drawing plus an imgui control panel;
 an event handler turns input into `engine.commands.Session` commands on the live simulation.
 
-The frame is drawn by the same Pillow renderer as the lecture animations (labels, arrows and the
-colour bar need text, which the GGUI canvas lacks) and shown with `canvas.set_image`; the panel
-is imgui. Clicks on the panel never reach the canvas (they are filtered by the panel rectangle).
+Each frame draws the lecture frame's geometry with GGUI canvas primitives and its text as a
+layer rebuilt only when it changes (`render/window_draw.py`, `render/live.py`); the panel is imgui
+(`render/window_panel.py`). Clicks on the panel never
+reach the canvas (they are filtered by the panel rectangle). Simulated time follows the wall
+clock (× a speed factor) as far as the machine keeps up (`render/window_state.py`).
 
 Mouse: click a particle or rod to select it; drag a particle to move it (kinematic grab: it is
-held at the cursor and released with the drag velocity); in build mode click empty space to add
-a particle and click two particles one after the other to join them with a rod.
-Keys: space run/pause, s step, r reset, l labels, b build mode, x/Delete delete selection,
-z undo, y redo, Up / Down (or + / −) load factor × 1.1 / ÷ 1.1, p screenshot, w save scene,
-Esc quit.
+held at the cursor and released with the drag velocity). Build mode: click empty space to add a
+particle (snapped to a 0.25 m grid within SNAP_PX pixels); click a particle to start a rod, then
+particles one after the other to chain rods (empty space: a new particle joined to the chain);
+right click (or c) ends the chain. The status line says what the next click does.
+Keys: space run/pause, s step, r reset, l labels, i node ids, b build mode, f pin/unpin the
+selected particle, x/Delete delete selection, z undo, y redo, Up / Down load factor × 1.1 / ÷ 1.1,
+p screenshot, w save scene, Esc quit (or end a rod chain).
 """
 import json
-import math
 import os
 import time
 
 import numpy as np
-from PIL import Image
 
 from engine.commands import CommandError
 from engine.result import yielded
@@ -26,16 +28,13 @@ from render.frame import Camera, build_frame, colour_scale, view_bounds
 from render.overlay import draw_overlay
 from render.software import draw_geometry
 
-PANEL = (0.68, 0.0, 0.32, 1.0)   # imgui rectangle: x, y, width, height as window fractions
+from render.window_draw import HIGHLIGHT, PANEL, SNAP_PX, LiveDrawing
+from render.window_panel import ControlPanel
 
 
-def _moved(slider, value):
-    """imgui sliders hand back float32: only a change beyond float32 resolution is an edit."""
-    return abs(slider - value) > 1e-6 * max(1.0, abs(value))
 
-
-class ViewerApp:
-    def __init__(self, session, view, scene_name, size=(1200, 720), log_path=None, out_dir="."):
+class ViewerApp(LiveDrawing, ControlPanel):
+    def __init__(self, session, view, scene_name, size=(1280, 720), log_path=None, out_dir="."):
         self.s = session
         self.view = view
         self.name = scene_name
@@ -50,6 +49,15 @@ class ViewerApp:
         self.fm = None                               # force-method summary for the panel
         self.fm_result = None
         self.fm_stage = None                         # None: live simulation; 0, 1, 2: a stage
+        self.node_ids = False
+        self.cursor = None                           # last cursor position on the canvas [px]
+        self.text_key, self.text_at, self.text_boxes = None, -1e9, np.zeros((0, 4))
+        self.text_builds = 0
+        self.text_cost = 0.0                         # [s] the last text layer rebuild
+        self.timings = []                            # per frame: sim, geometry, text, panel, present [ms]
+        self.stage_image = None
+        from render.window_state import RunMonitor
+        self.mon = RunMonitor(session)
         self._fit_camera()
         if log_path:
             open(log_path, "w").close()
@@ -61,11 +69,23 @@ class ViewerApp:
             lo, hi = view_bounds(m)
             span = np.maximum(hi - lo, 1.0)
             c = (lo + hi) / 2
-            lo, hi = c - 0.75 * span, c + 0.75 * span     # room to build and drag
+            lo, hi = c - 0.6 * span, c + 0.6 * span       # room to build and drag
         else:
             lo, hi = np.array([-1.0, -1.0]), np.array([11.0, 7.0])
         self.camera = Camera.fit(lo, hi, self.cw, self.H)
-        self.fmax = colour_scale(m, None)
+        self._scale_for = None
+        self._colour_scale()
+
+    def _colour_scale(self):
+        """F_max of the colour bar, recomputed when the structure or its loads change (a model
+        without loads or yield values gets 1 kN rather than a scale of nothing)."""
+        m = self.s.model
+        key = (m.n_rods, m.n_loads, m.load_force.tobytes(), m.yield_tension.tobytes(), m.gravity.tobytes())
+        if key != self._scale_for:
+            self._scale_for = key
+            f = colour_scale(m, None)
+            self.fmax = f if f > 1e-6 else 1e3
+        return self.fmax
 
     def to_world(self, cursor):
         """GGUI cursor (x, y in [0, 1], y up) → world metres."""
@@ -128,53 +148,83 @@ class ViewerApp:
             if kind == "rod" and k < len(fr.rods):
                 p0, p1, rgb, w, halo = fr.rods[k]
                 fr.ghost.append((p0, p1))
-                fr.rods[k] = (p0, p1, (30, 200, 60), w + 3, halo)
+                fr.rods[k] = (p0, p1, HIGHLIGHT, w + 3, halo)
             elif kind == "particle" and k < s.model.n_particles:
                 xd = s.model.x0[k] + self.view.scale * (st.x[k] - s.model.x0[k])
                 c = self.camera.px(xd)
-                fr.discs.append((c, 9.0, (30, 200, 60)))
+                fr.discs.append((c, 9.0, HIGHLIGHT))
         fr.subtitle = f"t = {s.sim.t:.3f} s   {'running' if s.running else 'paused'}" + \
                       ("   BUILD" if self.build_mode else "")
         im = draw_overlay(draw_geometry(fr), fr)
         return im
 
-    def _show(self, canvas, im):
-        full = Image.new("RGB", (self.W, self.H), (40, 40, 40))
-        full.paste(im, (0, 0))
-        arr = np.asarray(full, np.float32) / 255.0          # (H, W, 3), top row first
-        canvas.set_image(np.ascontiguousarray(np.transpose(arr[::-1], (1, 0, 2))))
-        self.last_image = full
+    # -- build mode: what the next click does -----------------------------------------------------
+    def status_line(self):
+        s, m = self.s, self.s.model
+        if not self.build_mode:
+            return "click: select   drag a particle: move it   b: build mode"
+        nxt = _next_id(m.particle_ids, "N")
+        if self.pending_rod is None or self.pending_rod >= m.n_particles:
+            return f"click empty space: add particle {nxt}   a particle: start a rod from it   a rod: select it"
+        a = m.particle_ids[self.pending_rod]
+        return (f"rod from {a}: click a particle to join it, empty space: new particle {nxt} joined to {a}; "
+                "right click / c: stop")
 
     # -- input --------------------------------------------------------------------------------
     def on_click(self, cursor):
         if self.in_panel(cursor):
             return
         p = self.to_world(cursor)
-        tol = 12.0 / self.camera.scale
         s = self.s
-        # hit-test on the drawn (magnified) positions: convert the pick to model space
-        item = self._pick_drawn(p, tol)
+        s.log.append(("click", {"px": [round(cursor[0] * self.W, 1), round((1 - cursor[1]) * self.H, 1)]}))
+        self.message = ""
+        item = self._pick_drawn(p, SNAP_PX / self.camera.scale)
         try:
             if self.build_mode:
-                if item is None:
-                    i = s.add_particle(p)
-                    self.pending_rod = None
-                    s.select(("particle", i))
-                elif item[0] == "particle":
-                    if self.pending_rod is not None and self.pending_rod != item[1]:
-                        s.add_rod(self.pending_rod, item[1])
-                        self.pending_rod = None
-                    else:
-                        self.pending_rod = item[1]
-                    s.select(item)
-                else:
-                    s.select(item)
+                self._build_click(p, item)
             else:
                 s.select(item)
                 if item is not None and item[0] == "particle":
                     s.grab_start(item[1])
         except CommandError as e:
             self.message = str(e)
+            s.log.append(("refused", {"message": str(e)}))
+
+    def _build_click(self, p, item):
+        s = self.s
+        pending = self.pending_rod
+        if item is None or item[0] == "rod":
+            if item is not None and pending is None:
+                s.select(item)
+                return
+            i = s.add_particle(self._snap_world(p))
+            if pending is not None:
+                self.pending_rod = None
+                s.add_rod(pending, i)
+                self.pending_rod = i
+                self.message = f"added {s.model.particle_ids[i]} and rod {s.model.rod_ids[-1]}"
+            else:
+                self.message = f"added particle {s.model.particle_ids[i]}"
+            s.select(("particle", i))
+            return
+        j = item[1]
+        s.select(item)
+        if pending is None:
+            self.pending_rod = j
+            self.message = f"rod from {s.model.particle_ids[j]}: click the other end"
+        elif pending == j:
+            self.pending_rod = None
+            self.message = "rod chain ended"
+        else:
+            self.pending_rod = j            # the chain goes on from the clicked particle either way
+            s.add_rod(pending, j)
+            self.message = f"added rod {s.model.rod_ids[-1]} ({s.model.particle_ids[pending]}-{s.model.particle_ids[j]})"
+
+    def end_chain(self):
+        if self.pending_rod is not None:
+            self.pending_rod = None
+            self.message = "rod chain ended"
+            self.s.log.append(("chain_end", {}))
 
     def _pick_drawn(self, p, tol):
         """Hit-test on the drawn (magnified) positions."""
@@ -202,16 +252,29 @@ class ViewerApp:
             elif key == "l":
                 self.view.labels = not self.view.labels
                 s.log.append(("labels", {"on": self.view.labels}))
+            elif key == "i":
+                self.node_ids = not self.node_ids
+                s.log.append(("node_ids", {"on": self.node_ids}))
             elif key == "b":
                 self.build_mode = not self.build_mode
                 self.pending_rod = None
                 s.log.append(("build_mode", {"on": self.build_mode}))
+            elif key == "c":
+                self.end_chain()
+            elif key == "f" and s.selection is not None and s.selection[0] == "particle":
+                k = s.selection[1]
+                s.set_support(k, [not s.model.support[k].all()] * 2)
             elif key in ("x", "Delete", "BackSpace") and s.selection is not None:
+                self.pending_rod = None
                 s.delete(s.selection)
             elif key == "z":
+                self.pending_rod = None
                 s.undo()
+                self._clamp_selection()
             elif key == "y":
+                self.pending_rod = None
                 s.redo()
+                self._clamp_selection()
             elif key in ("+", "=", "equal", "plus"):
                 s.set_load_factor(s.load_factor * 1.1)
             elif key in ("-", "minus"):
@@ -226,6 +289,14 @@ class ViewerApp:
                 s.log.append(("key_ignored", {"key": str(key)}))
         except CommandError as e:
             self.message = str(e)
+            s.log.append(("refused", {"message": str(e)}))
+
+    def _clamp_selection(self):
+        s = self.s
+        if s.selection is not None:
+            kind, k = s.selection
+            if k >= (s.model.n_particles if kind == "particle" else s.model.n_rods):
+                s.selection = None
 
     def screenshot(self, path=None):
         path = path or os.path.join(self.out_dir, f"fpm_view_{int(time.time())}.png")
@@ -233,118 +304,6 @@ class ViewerApp:
         self.s.log.append(("screenshot", {"path": os.path.basename(path)}))
         self.message = f"screenshot {path}"
         return path
-
-    # -- panel --------------------------------------------------------------------------------
-    def panel(self, gui):
-        s = self.s
-        gui.begin("Controls", *PANEL)
-        gui.text(f"{self.name}")
-        gui.text(f"t = {s.sim.t:.4f} s   dt = {s.sim.dt:.3g} s")
-        gui.text("running" if s.running else "paused (space)")
-        if gui.button("Run / pause"):
-            s.toggle_run()
-        if gui.button("Step"):
-            s.step()
-        if gui.button("Reset"):
-            s.reset()
-        if gui.button("Undo"):
-            s.undo()
-        if gui.button("Redo"):
-            s.redo()
-        sub = gui.slider_int("substeps / frame", s.substeps, 1, 2000)
-        if sub != s.substeps:
-            s.set_substeps(sub)
-        self.view.scale = gui.slider_float("displacement scale", self.view.scale, 1.0, 500.0)
-        self.view.labels = gui.checkbox("labels (kN)", self.view.labels)
-        self.build_mode = gui.checkbox("build mode (click: add)", self.build_mode)
-        if s.model.n_loads:
-            lf = gui.slider_float("load factor", s.load_factor, 0.0, 3.0)
-            if _moved(lf, s.load_factor):
-                s.set_load_factor(lf)
-        gui.text("effects:")
-        for name in ("gravity", "damping", "plasticity", "collisions"):
-            on = name in s.effects
-            new = gui.checkbox(name, on)
-            if new != on:
-                s.set_effect(name, new)
-        if s.selection is not None:
-            self.selection_panel(gui)
-        if gui.button("Save scene (w)"):
-            self.on_key("w")
-        if gui.button("Screenshot (p)"):
-            self.screenshot()
-        if self.message:
-            gui.text(self.message[:60])
-        gui.end()
-
-    def selection_panel(self, gui):
-        s = self.s
-        kind, k = s.selection
-        m = s.model
-        if kind == "rod" and k < m.n_rods:
-            d = s.sim.derived()
-            gui.text(f"rod {m.rod_ids[k]}: N = {d['rod_force'][k] / 1e3:+.2f} kN")
-            lg = gui.slider_float("log10 EA [N]", math.log10(m.EA[k]), 2.0, 12.0)
-            if _moved(lg, math.log10(m.EA[k])):
-                s.set_rod(k, "EA", 10 ** lg)
-            for key, label in (("yield_tension", "yield tension kN"), ("yield_compression", "yield compr. kN")):
-                cur = getattr(m, key)[k]
-                cur_kn = cur / 1e3 if np.isfinite(cur) else 0.0
-                new = gui.slider_float(label, cur_kn, 0.0, max(1000.0, 2 * cur_kn))
-                if _moved(new, cur_kn):
-                    s.set_rod(k, key, new * 1e3)
-            c = gui.slider_float("damping N s/m", float(m.damping[k]), 0.0, max(1e5, 2 * float(m.damping[k])))
-            if _moved(c, m.damping[k]):
-                s.set_rod(k, "damping", c)
-            if gui.button("Force method: this rod"):
-                self.run_force_method(f"rod:{m.rod_ids[k]}")
-        elif kind == "particle" and k < m.n_particles:
-            gui.text(f"particle {m.particle_ids[k]}: R = {s.sim.derived()['reaction'][k] / 1e3} kN"[:60])
-            mass = gui.slider_float("own mass kg", float(m.own_mass[k]), 0.0, max(100.0, 2 * float(m.own_mass[k])))
-            if _moved(mass, m.own_mass[k]):
-                s.set_particle(k, "mass", mass)
-            rad = gui.slider_float("radius m", float(m.radius[k]), 0.0, max(1.0, 2 * float(m.radius[k])))
-            if _moved(rad, m.radius[k]):
-                s.set_particle(k, "radius", rad)
-            for c, key in (("x", "support_x"), ("y", "support_y")):
-                on = bool(m.support[k, "xy".index(c)])
-                new = gui.checkbox(f"support {c}", on)
-                if new != on:
-                    s.set_particle(k, key, new)
-            loads = np.flatnonzero(m.load_node == k)
-            if len(loads):                      # the particle's first load: magnitude and direction
-                q = int(loads[0])
-                fx, fy = s.base_load_force[q]
-                mag, ang = math.hypot(fx, fy) / 1e3, math.degrees(math.atan2(fy, fx))
-                new_mag = gui.slider_float("load kN", mag, 0.0, max(500.0, 2 * mag))
-                new_ang = gui.slider_float("load angle deg", ang, -180.0, 180.0)
-                if _moved(new_mag, mag) or _moved(new_ang, ang):
-                    s.set_load(q, new_mag * 1e3, new_ang)
-            if gui.button("Add load 10 kN down"):
-                s.add_load(k, [0.0, -1e4])
-        if self.fm:
-            gui.text(self.fm)
-        if self.fm_result is not None:
-            show = gui.checkbox("show force-method stages", self.fm_stage is not None)
-            if show:
-                k = gui.slider_int("stage 0 / 1 / 2", self.fm_stage or 0, 0, 2)
-                if k != self.fm_stage:
-                    self.fm_stage = k
-                    self.s.log.append(("force_method_stage", {"stage": k}))
-            else:
-                self.fm_stage = None
-
-    def run_force_method(self, redundant):
-        from engine.force_method import ForceMethodError, force_method
-        try:
-            res = force_method(self.s.model, redundant)
-            self.fm_result, self.fm_stage = res, 0
-            d = res["delta"]
-            self.fm = (f"{redundant}: D0={d['0']:.3g} D1={d['1']:.3g} D2={d['2']:.3g} m; "
-                       f"X = {res['X'] / 1e3:.4g} kN (exact {res['X_exact'] / 1e3:.4g})")
-            self.s.log.append(("force_method", {"redundant": redundant, "X": res["X"], "X_exact": res["X_exact"]}))
-        except ForceMethodError as e:
-            self.fm = str(e)[:120]
 
     # -- loop ---------------------------------------------------------------------------------
     def write_log(self, extra=None):
@@ -357,20 +316,40 @@ class ViewerApp:
                 fh.write(json.dumps(extra) + "\n")
         self.logged = len(self.s.log)
 
+    def _draw_stage(self, canvas):
+        """Force-method stages: a still Pillow frame, uploaded once per stage change."""
+        if self.stage_image is None:
+            im = self.stage_frame()
+            full = np.full((self.H, self.W, 4), 255, np.uint8)
+            full[:, : im.size[0], :3] = np.asarray(im)[:, : self.W]
+            self.stage_image = np.ascontiguousarray(full[::-1].transpose(1, 0, 2))
+        canvas.set_image(self.stage_image)
+
     def run(self, exit_after=None, screenshot=None):
         import taichi as ti
-        window = ti.ui.Window(f"FPM Studio - {self.name}", (self.W, self.H), vsync=True, show_window=True)
+        from render.live import Prims, TextLayer
+        window = ti.ui.Window(f"FPM Studio - {self.name}", (self.W, self.H), vsync=False, show_window=True,
+                              fps_limit=60)
         canvas = window.get_canvas()
         gui = window.get_gui()
+        prims = Prims(canvas, self.W, self.H)
+        text = TextLayer(prims, self.cw, self.H)
         self.write_log({"event": "layout", **self.layout_record()})
-        t_start = time.time()
-        frames = 0
+        t_start = last = time.perf_counter()
+        frames, closing = 0, False
         while window.running:
+            t_frame = time.perf_counter()
+            frame_dt, last = t_frame - last, t_frame
             for e in window.get_events(ti.ui.PRESS):
                 if e.key == ti.ui.LMB:
                     self.on_click(window.get_cursor_pos())
+                elif e.key == ti.ui.RMB:
+                    self.end_chain()
                 elif e.key == ti.ui.ESCAPE:
-                    window.running = False
+                    if self.build_mode and self.pending_rod is not None:
+                        self.end_chain()
+                    else:
+                        closing = True
                 elif e.key == ti.ui.SPACE:
                     self.on_key(" ")
                 elif e.key == ti.ui.UP:
@@ -382,19 +361,62 @@ class ViewerApp:
             for e in window.get_events(ti.ui.RELEASE):
                 if e.key == ti.ui.LMB and self.s.grab is not None:
                     self.s.grab_end()
+            cur = window.get_cursor_pos()
+            self.cursor = None if self.in_panel(cur) else (cur[0] * self.W, (1 - cur[1]) * self.H)
             if self.s.grab is not None and window.is_pressed(ti.ui.LMB):
-                self.on_drag(window.get_cursor_pos())
-            self.s.frame()
-            self._show(canvas, self.frame_image())
+                self.on_drag(cur)
+            t0 = time.perf_counter()
+            self.mon.advance(frame_dt if frames else 0.0)
+            if self.mon.collapsed_now:           # magnified displacements of a mechanism leave the screen
+                self.mon.collapsed_now = False
+                if self.view.scale != 1.0:
+                    self.view.scale = 1.0
+                    self.message = "displacement scale set to 1 to show the collapse as it is"
+            t1 = time.perf_counter()
+            canvas.set_background_color((1.0, 1.0, 1.0))
+            if self.fm_result is not None and self.fm_stage is not None:
+                self._draw_stage(canvas)
+                geo_ms, text_ms = 1e3 * (time.perf_counter() - t1), 0.0
+            else:
+                geo_ms, text_ms = self.draw_live(prims, text, t1)
+            t2 = time.perf_counter()
             self.panel(gui)
-            last = exit_after is not None and time.time() - t_start > exit_after
-            if last and screenshot:
+            t3 = time.perf_counter()
+            last_frame = closing or (exit_after is not None and t3 - t_start > exit_after)
+            if last_frame and screenshot:
                 window.save_image(screenshot)      # the real window: frame + imgui panel
             window.show()
+            t4 = time.perf_counter()
             frames += 1
-            if frames % 10 == 0:
+            if frames == 1:
+                t_start = time.perf_counter()       # the first frame compiles kernels: not counted
+            self.timings.append((1e3 * (t4 - t_frame), 1e3 * (t1 - t0), geo_ms, text_ms,
+                                 1e3 * (t3 - t2), 1e3 * (t4 - t3)))
+            if len(self.s.log) > self.logged:
                 self.write_log()
-            if last:
+            if last_frame:
                 break
-        self.write_log({"event": "exit", "frames": frames, "seconds": time.time() - t_start,
-                        "t": self.s.sim.t, "layout": self.layout_record()})
+        seconds = max(time.perf_counter() - t_start, 1e-9)
+        frames = max(frames - 1, 0)
+        T = np.array(self.timings[1:] or self.timings)
+        self.write_log({"event": "exit", "frames": frames, "seconds": seconds, "t": self.s.sim.t,
+                        "real_time_ratio": self.mon.ratio, "text_pixels": text.pixels,
+                        "median_ms": dict(zip(("frame", "simulation", "geometry", "text", "panel", "present"),
+                                              map(float, np.median(T, axis=0)))),
+                        "layout": self.layout_record()})
+        med = np.median(T, axis=0)
+        self.summary = (f"fpm view: {frames} frames in {seconds:.1f} s, {frames / seconds:.1f} fps "
+                        f"(median frame {med[0]:.1f} ms: simulation {med[1]:.1f} ms, "
+                        f"drawing {np.median(T[:, 2:].sum(axis=1)):.1f} ms)")
+        self.detail = (f"fpm view: median per frame: geometry {med[2]:.1f} ms, text {med[3]:.1f} ms, "
+                       f"panel {med[4]:.1f} ms, present {med[5]:.1f} ms; real time ×{self.mon.ratio:.2f}; "
+                       f"frame p90 {np.percentile(T[:, 0], 90):.0f} ms, max {T[:, 0].max():.0f} ms, "
+                       f"text rebuilds {self.text_builds}, first frame {self.timings[0][0]:.0f} ms")
+
+
+def _next_id(ids, prefix):
+    taken = set(ids)
+    k = len(ids) + 1
+    while f"{prefix}{k}" in taken:
+        k += 1
+    return f"{prefix}{k}"
