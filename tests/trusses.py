@@ -101,7 +101,7 @@ def _doc(pos, rods, support, EA, mu, C, loads, gravity, yields, tolerance, mode)
             d["yield_tension"], d["yield_compression"] = float(yields[r][0]), float(yields[r][1])
         rod_list.append(d)
     doc = {"format": "fpm-scene/1", "name": "random truss",
-           "simulation": {"dt": "auto", "duration": 1.0e6, "stop": "equilibrium",
+           "simulation": {"dt": "auto", "duration": 1.0e4, "stop": "equilibrium",
                           "tolerance": float(tolerance), "mode": mode},
            "particles": parts, "rods": rod_list,
            "loads": [{"node": f"n{i}", "force": [float(f[0]), float(f[1])]} for i, f in loads]}
