@@ -69,7 +69,9 @@ def passes_for(effects: frozenset, integrator: str, layout="fused") -> tuple:
         forces, first = [], ["kick_drift"]     # nothing exerts a force: no force stage at all
     if verlet:
         return tuple(first + contacts + forces)
-    return tuple(forces + [f"integrate_{integrator}"] + contacts)
+    if forces:      # taylor2 / euler: each particle's update runs in the supports (gather) loop
+        return tuple(forces[:-1] + [f"{forces[-1]}+integrate_{integrator}"] + contacts)
+    return tuple([f"integrate_{integrator}"] + contacts)
 
 
 def stages(passes) -> list:

@@ -13,7 +13,7 @@ from collections import namedtuple
 
 import taichi as ti
 
-Integrator = namedtuple("Integrator", "name pre post forces_after_drift order")
+Integrator = namedtuple("Integrator", "name pre post forces_after_drift order particle")
 
 
 @ti.func
@@ -45,23 +45,35 @@ def verlet_kick(sim, dt):
 
 
 @ti.func
+def euler_particle(sim, i, dt):
+    sim.v[i] += dt * sim.a[i]
+    _save_prev(sim, i)
+    sim.x[i] += dt * sim.v[i]
+
+
+@ti.func
+def taylor2_particle(sim, i, dt):
+    _save_prev(sim, i)
+    sim.x[i] += dt * sim.v[i] + 0.5 * dt * dt * sim.a[i]   # eq. 1
+    sim.v[i] += dt * sim.a[i]
+
+
+@ti.func
 def euler_update(sim, dt):
+    """As its own pass (a scene with no forces); otherwise `euler_particle` runs in the supports
+    (or gather) loop, right after the particle's acceleration is known."""
     for i in range(sim.n_particles[None]):
-        sim.v[i] += dt * sim.a[i]
-        _save_prev(sim, i)
-        sim.x[i] += dt * sim.v[i]
+        euler_particle(sim, i, dt)
 
 
 @ti.func
 def taylor2_update(sim, dt):
     for i in range(sim.n_particles[None]):
-        _save_prev(sim, i)
-        sim.x[i] += dt * sim.v[i] + 0.5 * dt * dt * sim.a[i]   # eq. 1
-        sim.v[i] += dt * sim.a[i]
+        taylor2_particle(sim, i, dt)
 
 
 INTEGRATORS = {
-    "verlet": Integrator("verlet", verlet_kick_drift, verlet_kick, True, 2),
-    "euler": Integrator("euler", no_stage, euler_update, False, 1),
-    "taylor2": Integrator("taylor2", no_stage, taylor2_update, False, 2),
+    "verlet": Integrator("verlet", verlet_kick_drift, verlet_kick, True, 2, None),
+    "euler": Integrator("euler", no_stage, euler_update, False, 1, euler_particle),
+    "taylor2": Integrator("taylor2", no_stage, taylor2_update, False, 2, taylor2_particle),
 }

@@ -34,6 +34,8 @@ from .model import State
 FUSED_MAX = 200_000     # particles + rods up to which the fused (serial, many-steps) layout runs
                         # (fpm bench: at 3e4 rods serial-fused ≈ 117 M rod-updates/s, parallel ≈ 20–40 M)
 GATHER_MIN_RODS = 50_000  # rods from which the deterministic gather beats atomics (FACTS.md)
+LEDGER_BLOCK = 2048     # parallel layouts: rods (or particles) per ledger block (fixed: reproducible)
+MEASURE_BLOCK = 4096    # elements per partial sum of `measure` (fixed: reproducible)
 
 
 def _pad(a, n, fill=0):
@@ -62,6 +64,7 @@ class Simulation:
         self.real = ti.f64 if precision == "f64" else ti.f32
         self.np_real = np.float64 if precision == "f64" else np.float32
         self.dt = float(dt)
+        self.t = 0.0
         size = model.n_particles + model.n_rods
         # on a GPU a serial loop runs on one thread: auto takes the parallel layouts there, the
         # deterministic gather wherever there are rods
@@ -73,8 +76,9 @@ class Simulation:
             raise ValueError("layout 'fused' runs serial loops, which Taichi's Vulkan backend does not run "
                              "correctly (measured); use 'auto', 'gather' or 'atomic' on a GPU backend")
         self.fused = layout == "fused" or (layout == "auto" and not gpu and (size <= FUSED_MAX or discs))
-        self.gather = layout == "gather" or (layout == "auto" and not self.fused and model.n_rods > 0
-                                             and (gpu or model.n_rods >= GATHER_MIN_RODS))
+        # auto never takes `atomic`: its float atomic adds sum in whatever order the threads
+        # come, so its results are not reproducible bit for bit (SPEC §1); gather is, at any size
+        self.gather = layout == "gather" or (layout == "auto" and not self.fused)
         self.layout = "fused" if self.fused else ("gather" if self.gather else "atomic")
         # compile-time switches: a pass not called for is never compiled
         eff = self.effects
@@ -96,8 +100,10 @@ class Simulation:
         # loop; the scatter layouts start the force buffers in the drift loop; and the gather
         # particle pass may take the next step's drift when nothing runs in between
         self.kick_in_forces = integrator == "verlet"
-        # no gravity, loads or rods (a disc scene): no force stage at all, a stays 0
+        # taylor2 / euler: the update of each particle runs in the supports (or gather) loop
         self.has_forces = self.has_gravity or self.has_loads or self.has_rods
+        self.integrate_in_forces = integrator != "verlet" and self.has_forces
+        # no gravity, loads or rods (a disc scene): no force stage at all, a stays 0
         self.init_in_drift = integrator == "verlet" and not self.gather and self.has_forces
         self.merge_drift = self.gather2 and self.kick_in_forces and not (self.has_collisions or self.has_walls)
         self.passes = passes_for(eff, integrator, ("gather2" if self.gather2 else "gather1")
@@ -109,6 +115,12 @@ class Simulation:
         self.cap_r = max(1, cap.get("rods", model.n_rods))
         self.cap_l = max(1, cap.get("loads", model.n_loads))
         self.cap_s = max(1, cap.get("schedule", len(model.sched_t)))
+        # the damping and plastic ledgers are summed per fixed block of the loop that owns the
+        # rods (one block in the serial fused layout), never by a float atomic add
+        biggest = max(self.cap_n, self.cap_r)
+        self.ledger_block = biggest + 1 if self.fused else LEDGER_BLOCK
+        self.n_ledger = -(-biggest // self.ledger_block)
+        self.n_measure = -(-biggest // MEASURE_BLOCK)
         self._allocate()
         self.upload_model(model)
         self.set_state(model.state())
@@ -161,15 +173,16 @@ class Simulation:
         self.rod_force = S(real, R)       # elastic–plastic axial force EA(ε − εp) [N]
         # -- ledgers (f64 whatever the precision)
         self.work_loads = S(ti.f64, ())   # external work of the nodal loads [J]
-        self.diss_damping = S(ti.f64, ())  # energy dissipated by rod damping [J]
-        self.diss_plastic = S(ti.f64, ())  # energy dissipated by plastic flow [J]
+        self.diss_damping = S(ti.f64, self.n_ledger)  # energy dissipated by rod damping, per block [J]
+        self.diss_plastic = S(ti.f64, self.n_ledger)  # energy dissipated by plastic flow, per block [J]
         self.residual = S(ti.f64, ())     # max |f| on free components at the last force evaluation [N]
         self.eq_count = S(ti.i32, ())     # consecutive steps below the equilibrium threshold
         self.eq_threshold = S(ti.f64, ())
         self.settle_time = S(ti.f64, ())
         self.stop_flag = S(ti.i32, ())
         self.steps_done = S(ti.i32, ())
-        self.energy = S(ti.f64, 6)        # kinetic, strain, gravity potential, max displacement, finite flag
+        self.energy = S(ti.f64, 10)       # `measure`'s totals
+        self.energy_blk = S(ti.f64, self.n_measure * 4)   # its partial sums per block
         if self.static:
             self.load_level = S(ti.f64, ())   # factor on every external force (load increments)
             self.ke, self.ke_prev = S(ti.f64, ()), S(ti.f64, ())
@@ -313,22 +326,69 @@ class Simulation:
         out[self.rod_order] = rod_values
         return out
 
+    @property
+    def t(self):
+        """Time [s] = the state's time + steps taken since × dt: a step's time depends on its index
+        only, never on how the steps were chunked into launches (an accumulated sum would)."""
+        return self._t_base + self._k * self._dt
+
+    @t.setter
+    def t(self, value):
+        self._t_base, self._k = float(value), 0
+
+    @property
+    def dt(self):
+        return self._dt
+
+    @dt.setter
+    def dt(self, value):
+        if hasattr(self, "_k"):
+            self._t_base, self._k = self.t, 0
+        self._dt = float(value)
+
     def reset_ledgers(self):
-        for fld in (self.work_loads, self.diss_damping, self.diss_plastic):
-            fld[None] = 0.0
+        self.work_loads[None] = 0.0
+        self.diss_damping.fill(0)
+        self.diss_plastic.fill(0)
+
+    def snapshot(self):
+        """The integrated state and ledgers, raw (engine order), for `restore`: what a divergence
+        check keeps to bring back the last finite state."""
+        return {"x": self.x.to_numpy(), "v": self.v.to_numpy(), "eps_p": self.eps_p.to_numpy(),
+                "t": (self._t_base, self._k), "work_loads": float(self.work_loads[None]),
+                "diss_damping": self.diss_damping.to_numpy(), "diss_plastic": self.diss_plastic.to_numpy()}
+
+    def restore(self, snap):
+        self.x.from_numpy(snap["x"])
+        self.v.from_numpy(snap["v"])
+        self.eps_p.from_numpy(snap["eps_p"])
+        if self.has_collisions:
+            self.x_prev.from_numpy(snap["x"])
+        self._t_base, self._k = snap["t"]
+        self.work_loads[None] = snap["work_loads"]
+        self.diss_damping.from_numpy(snap["diss_damping"])
+        self.diss_plastic.from_numpy(snap["diss_plastic"])
+        self.a.fill(0)
+        self._primed = False
+        self._rod_force_fresh = False
+        self.eq_count[None] = 0
+        self.stop_flag[None] = 0
 
     # -- the step -----------------------------------------------------------------------------
     @ti.func
-    def _forces(self, t, dt, write: ti.template(), drift_next, initialized: ti.template()):
-        """Forces at time t → accelerations (and, for velocity Verlet in a step, its closing kick).
-        `initialized`: the drift pass already set f = m·g (scatter layouts, `init_in_drift`)."""
+    def _forces(self, t, dt, write: ti.template(), drift_next, initialized: ti.template(),
+                in_step: ti.template()):
+        """Forces at time t → accelerations (and, in a step, velocity Verlet's closing kick or the
+        taylor2 / euler update). `initialized`: the drift pass already set f = m·g (scatter
+        layouts, `init_in_drift`)."""
         kick = ti.static(write and self.kick_in_forces)
+        integrate = ti.static(in_step and self.integrate_in_forces)
         if ti.static(self.gather2 and write):
             if ti.static(self.has_loads):
                 forces.eval_loads_ext(self, t, dt)
             if ti.static(self.has_rods):
                 forces.eval_rods_store(self, dt)
-            forces.gather_particles(self, ti.cast(dt, self.real), kick, drift_next)
+            forces.gather_particles(self, ti.cast(dt, self.real), kick, drift_next, integrate)
         else:
             if ti.static(self.gather):
                 forces.eval_particle_forces_gather(self, dt, write)   # assigns: gravity + rods
@@ -343,7 +403,7 @@ class Simulation:
                     forces.eval_rod_forces(self, dt, write)
             if ti.static(self.track_residual):
                 self.residual[None] = 0.0
-            forces.apply_supports(self, ti.cast(dt, self.real), write, kick)
+            forces.apply_supports(self, ti.cast(dt, self.real), write, kick, integrate)
 
     @ti.func
     def start_particle(self, i):
@@ -398,26 +458,28 @@ class Simulation:
         if ti.static(self.integ.forces_after_drift):
             self._contacts()
             if ti.static(self.has_forces):
-                self._forces(t + dt_, dt_, True, drift_next, ti.static(self.init_in_drift))
+                self._forces(t + dt_, dt_, True, drift_next, ti.static(self.init_in_drift), True)
             if ti.static(not self.kick_in_forces):
                 self.integ.post(self, dt)
             self._kinetic_damping()
             self._check_equilibrium(t + dt_)
         else:
             if ti.static(self.has_forces):
-                self._forces(t, dt_, True, 0, False)
-            self.integ.post(self, dt)
+                self._forces(t, dt_, True, 0, False, True)
+            if ti.static(not self.integrate_in_forces):
+                self.integ.post(self, dt)
             self._contacts()
             self._kinetic_damping()
             self._check_equilibrium(t)
 
     @ti.kernel
-    def _advance_fused(self, nsub: ti.i32, t0: ti.f64, dt: ti.f64):
+    def _advance_fused(self, nsub: ti.i32, t_base: ti.f64, k0: ti.f64, dt: ti.f64):
+        """nsub steps; step s starts at t_base + (k0 + s)·dt (its index, not a running sum)."""
         self.steps_done[None] = 0
         ti.loop_config(serialize=True)
         for s in range(nsub):
             if self.stop_flag[None] == 0:
-                self._step(t0 + s * dt, dt, False, 0)
+                self._step(t_base + (k0 + ti.cast(s, ti.f64)) * dt, dt, False, 0)
                 self.steps_done[None] += 1
 
     @ti.kernel
@@ -430,9 +492,9 @@ class Simulation:
         if ti.static(self.fused):
             ti.loop_config(serialize=True)
             for _ in range(1):
-                self._forces(t, 0.0, write, 0, False)
+                self._forces(t, 0.0, write, 0, False, False)
         else:
-            self._forces(t, 0.0, write, 0, False)
+            self._forces(t, 0.0, write, 0, False, False)
 
     @ti.kernel
     def _eval_forces(self, t: ti.f64):
@@ -453,22 +515,50 @@ class Simulation:
     @ti.kernel
     def _measure(self):
         """energy[0] kinetic, [1] strain, [2] gravity potential relative to x0 [J], [3] max |x − x0| [m],
-        [4] max |ε| over the rods [-]."""
-        for k in ti.static(range(5)):
+        [4] max |ε| over the rods [-], [5] Σ|x − x0|² [m²] (a finiteness witness), [6] work of
+        the loads, [7] damping and [8] plastic dissipation [J]. Sums by fixed blocks, the blocks
+        then summed in order: the same bits whatever the thread count or timing."""
+        for k in ti.static(range(10)):
             self.energy[k] = 0.0
-        for i in range(self.n_particles[None]):
-            v = ti.cast(self.v[i], ti.f64)
-            du = ti.cast(self.x[i] - self.x0[i], ti.f64)
-            self.energy[0] += 0.5 * ti.cast(self.mass[i], ti.f64) * v.dot(v)
-            self.energy[2] -= ti.cast(self.mass[i], ti.f64) * ti.cast(self.gravity[None], ti.f64).dot(du)
-            ti.atomic_max(self.energy[3], ti.sqrt(du.dot(du)))
-        for r in range(self.n_rods[None]):
-            d = ti.cast(self.x[self.rod_j[r]] - self.x[self.rod_i[r]], ti.f64)
-            L0 = ti.cast(self.rod_L0[r], ti.f64)
-            eps = (ti.sqrt(d.dot(d)) - L0) / L0
-            el = eps - ti.cast(self.eps_p[r], ti.f64)
-            self.energy[1] += 0.5 * ti.cast(self.rod_EA[r], ti.f64) * L0 * el * el
-            ti.atomic_max(self.energy[4], ti.abs(eps))
+        B = ti.static(MEASURE_BLOCK)
+        n, nr = self.n_particles[None], self.n_rods[None]
+        for b in range((n + B - 1) // B):
+            kin, pot, d2, dmax = ti.cast(0.0, ti.f64), ti.cast(0.0, ti.f64), ti.cast(0.0, ti.f64), ti.cast(0.0, ti.f64)
+            for i in range(b * B, ti.min(b * B + B, n)):
+                v = ti.cast(self.v[i], ti.f64)
+                du = ti.cast(self.x[i] - self.x0[i], ti.f64)
+                m = ti.cast(self.mass[i], ti.f64)
+                kin += 0.5 * m * v.dot(v)
+                pot -= m * ti.cast(self.gravity[None], ti.f64).dot(du)
+                d2 += du.dot(du)
+                dmax = ti.max(dmax, du.dot(du))
+            self.energy_blk[4 * b] = kin
+            self.energy_blk[4 * b + 1] = pot
+            self.energy_blk[4 * b + 2] = d2
+            ti.atomic_max(self.energy[3], ti.sqrt(dmax))
+        for b in range((nr + B - 1) // B):
+            strain, emax = ti.cast(0.0, ti.f64), ti.cast(0.0, ti.f64)
+            for r in range(b * B, ti.min(b * B + B, nr)):
+                d = ti.cast(self.x[self.rod_j[r]] - self.x[self.rod_i[r]], ti.f64)
+                L0 = ti.cast(self.rod_L0[r], ti.f64)
+                eps = (ti.sqrt(d.dot(d)) - L0) / L0
+                el = eps - ti.cast(self.eps_p[r], ti.f64)
+                strain += 0.5 * ti.cast(self.rod_EA[r], ti.f64) * L0 * el * el
+                emax = ti.max(emax, ti.abs(eps))
+            self.energy_blk[4 * b + 3] = strain
+            ti.atomic_max(self.energy[4], emax)
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for b in range((n + B - 1) // B):
+                self.energy[0] += self.energy_blk[4 * b]
+                self.energy[2] += self.energy_blk[4 * b + 1]
+                self.energy[5] += self.energy_blk[4 * b + 2]
+            for b in range((nr + B - 1) // B):
+                self.energy[1] += self.energy_blk[4 * b + 3]
+            for b in range(ti.static(self.n_ledger)):
+                self.energy[7] += self.diss_damping[b]
+                self.energy[8] += self.diss_plastic[b]
+            self.energy[6] = self.work_loads[None]
 
     @ti.kernel
     def _broad_phase(self):
@@ -501,19 +591,20 @@ class Simulation:
             return 0
         self.prime()
         if self.fused:
-            self._advance_fused(n, self.t, self.dt)
+            self._advance_fused(n, self._t_base, float(self._k), self._dt)
             self.launches["advance_fused"] += 1
             done = int(self.steps_done[None])
         else:
             done = 0
             m = int(self.merge_drift)
             for k in range(n):
-                self._advance_one(self.t + done * self.dt, self.dt, bool(m and k > 0), m * (k < n - 1))
+                self._advance_one(self._t_base + (self._k + done) * self._dt, self._dt,
+                                  bool(m and k > 0), m * (k < n - 1))
                 done += 1
                 if self.track_residual and self.stop_flag[None]:
                     break
             self.launches["advance_one"] += done
-        self.t += done * self.dt
+        self._k += done
         self.steps_taken += done
         self._rod_force_fresh = False
         return done
@@ -539,13 +630,14 @@ class Simulation:
         self._rod_force_fresh = True
 
     def measure(self) -> dict:
+        """The energy ledger and the divergence witnesses: one kernel, one small copy."""
         self._measure()
+        self.launches["measure"] += 1
         e = self.energy.to_numpy()
         return {"kinetic": float(e[0]), "strain": float(e[1]), "gravity_potential": float(e[2]),
                 "max_displacement": float(e[3]), "max_strain": float(e[4]),
-                "work_loads": float(self.work_loads[None]),
-                "dissipated_damping": float(self.diss_damping[None]),
-                "dissipated_plastic": float(self.diss_plastic[None])}
+                "sum_displacement2": float(e[5]), "work_loads": float(e[6]),
+                "dissipated_damping": float(e[7]), "dissipated_plastic": float(e[8])}
 
     def derived(self) -> dict:
         """Reactions [N] (N, 2) from the last force evaluation and rod forces [N] (R,) at the

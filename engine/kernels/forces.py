@@ -72,7 +72,9 @@ def load_at(sim, k, t, dt):
 
 @ti.func
 def eval_loads(sim, t, dt):
-    """Nodal loads at time t, added to f."""
+    """Nodal loads at time t, added to f, serially (loads on one node, and the work ledger, add
+    in a fixed order: bit-reproducible on the parallel layouts too)."""
+    ti.loop_config(serialize=True)
     for k in range(sim.n_loads[None]):
         sim.f[sim.load_node[k]] += load_at(sim, k, t, dt)
 
@@ -95,8 +97,10 @@ def rod_elastic_force(sim, r, eps, write: ti.template(), owner):
     when the elastic strain leaves it (elastic–perfectly plastic, loading and unloading).
     εt = Fy_t/EA and εc = Fy_c/EA are precomputed per rod. Only the `owner` evaluation (one per
     rod per step) writes the plastic strain; the return map is idempotent, so an evaluation that
-    sees the updated εp computes the same force."""
+    sees the updated εp computes the same force. Returns [F, plastic work of this update] (the
+    caller adds the work to its block's ledger: `ledger_blocks`)."""
     el = eps - sim.eps_p[r]
+    wp = ti.cast(0.0, ti.f64)
     if ti.static(sim.has_plasticity):
         new_p = sim.eps_p[r]
         if el > sim.rod_eps_t[r]:
@@ -108,25 +112,26 @@ def rod_elastic_force(sim, r, eps, write: ti.template(), owner):
             if owner and dp != 0:
                 # plastic work: the yield force (EA·ε-range) times the plastic elongation
                 fy = sim.rod_EA[r] * ti.select(dp > 0, sim.rod_eps_t[r], sim.rod_eps_c[r])
-                sim.diss_plastic[None] += ti.cast(fy * ti.abs(dp) * sim.rod_L0[r], ti.f64)
+                wp = ti.cast(fy * ti.abs(dp) * sim.rod_L0[r], ti.f64)
                 sim.eps_p[r] = new_p
         el = eps - new_p
-    return sim.rod_EA[r] * el
+    return ti.Vector([ti.cast(sim.rod_EA[r] * el, ti.f64), wp])
 
 
 @ti.func
 def rod_axial(sim, r, dt, write: ti.template(), owner):
-    """One rod: [F, F_d, e_x, e_y, P_d] with F = EA(ε − εp) (tension positive), F_d the eq. 6
+    """One rod: [F, F_d, e_x, e_y, P_d, W_p] with F = EA(ε − εp) (tension positive), F_d the eq. 6
     damping force C·(relative axial velocity), e the unit vector from its first to its second
-    node and P_d the damping power of the owner evaluation (0 for the other end). The caller
-    adds P_d·dt to the ledger at its own loop level, where Taichi reduces it per thread (an
-    atomic add per rod on one scalar inside the gather's inner loop cost 2.5× the whole pass)."""
+    node, P_d the damping power and W_p the plastic work of the owner evaluation (0 for the other
+    end). The caller sums P_d·dt and W_p per block of its loop (`ledger_blocks`): a fixed order,
+    so the ledgers are bit-reproducible (a float atomic add from many threads is not)."""
     i, j = sim.rod_i[r], sim.rod_j[r]
     d = sim.x[j] - sim.x[i]
     length = ti.sqrt(d.dot(d))
     e = d * (1.0 / length)
     eps = (length - sim.rod_L0[r]) * sim.rod_inv_L0[r]
-    F = rod_elastic_force(sim, r, eps, write, owner)
+    Fw = rod_elastic_force(sim, r, eps, write, owner)
+    F = ti.cast(Fw[0], sim.real)
     Fd = ti.cast(0.0, sim.real)
     power = ti.cast(0.0, sim.real)
     if ti.static(sim.has_damping):
@@ -137,12 +142,12 @@ def rod_axial(sim, r, dt, write: ti.template(), owner):
     if ti.static(not write):        # a step does not store it: Simulation.derived asks for it
         if owner:
             sim.rod_force[r] = F
-    return ti.Vector([F, Fd, e[0], e[1], power])
+    return ti.Vector([F, Fd, e[0], e[1], power, ti.cast(Fw[1], sim.real)])
 
 
 @ti.func
 def scatter_rod(sim, r, dt, write: ti.template()):
-    """One rod's forces added to its end particles; returns its damping power."""
+    """One rod's forces added to its end particles; returns [damping power, plastic work]."""
     q = rod_axial(sim, r, dt, write, True)
     i, j = sim.rod_i[r], sim.rod_j[r]
     e = ti.Vector([q[2], q[3]])
@@ -155,7 +160,16 @@ def scatter_rod(sim, r, dt, write: ti.template()):
         F = (q[0] + q[1]) * e
         sim.f[i] += F
         sim.f[j] -= F
-    return q[4]
+    return ti.Vector([q[4], q[5]])
+
+
+@ti.func
+def add_to_ledgers(sim, b, power, work_p, dt):
+    """Block b's damping power and plastic work of one step into its ledger slots."""
+    if ti.static(sim.has_damping):
+        sim.diss_damping[b] += power * dt
+    if ti.static(sim.has_plasticity):
+        sim.diss_plastic[b] += work_p
 
 
 @ti.func
@@ -163,41 +177,43 @@ def eval_rod_forces(sim, dt, write: ti.template()):
     """Scatter layouts: every rod once, its force added to both end particles (atomic adds in
     the parallel layout, plain adds in the serial fused one). Tension (F > 0) pulls the first
     node along +e and the second along −e; damping opposes the relative axial velocity. The
-    damping power is summed in a register in the serial layout and reduced per thread in the
-    parallel one."""
-    if ti.static(sim.fused):
-        power = ti.cast(0.0, sim.real)
-        for r in range(sim.n_rods[None]):
-            power += scatter_rod(sim, r, dt, write)
-        if ti.static(sim.has_damping):
-            sim.diss_damping[None] += ti.cast(power, ti.f64) * dt
-    else:
-        for r in range(sim.n_rods[None]):
-            p = scatter_rod(sim, r, dt, write)
-            if ti.static(sim.has_damping):
-                sim.diss_damping[None] += ti.cast(p, ti.f64) * dt
+    rods run in fixed blocks (`ledger_blocks`; one block in the fused layout), each summing its
+    damping power and plastic work in registers."""
+    B = ti.static(sim.ledger_block)
+    nr = sim.n_rods[None]
+    for b in range((nr + B - 1) // B):
+        acc = ti.Vector([0.0, 0.0], ti.f64)
+        for r in range(b * B, ti.min(b * B + B, nr)):
+            acc += ti.cast(scatter_rod(sim, r, dt, write), ti.f64)
+        add_to_ledgers(sim, b, acc[0], acc[1], dt)
 
 
 @ti.func
 def eval_rods_store(sim, dt):
-    """Gather layout, pass 1 of 2: every rod once, in parallel, no atomics: its force on its
-    first node, (F + F_d)·e, into rod_fvec (the second node gets the opposite)."""
-    for r in range(sim.n_rods[None]):
-        q = rod_axial(sim, r, dt, True, True)
-        sim.rod_fvec[r] = (q[0] + q[1]) * ti.Vector([q[2], q[3]])
-        if ti.static(sim.has_damping):
-            sim.diss_damping[None] += ti.cast(q[4], ti.f64) * dt
+    """Gather layout, pass 1 of 2: every rod once, in parallel (by blocks), no atomics: its force
+    on its first node, (F + F_d)·e, into rod_fvec (the second node gets the opposite)."""
+    B = ti.static(sim.ledger_block)
+    nr = sim.n_rods[None]
+    for b in range((nr + B - 1) // B):
+        acc = ti.Vector([0.0, 0.0], ti.f64)
+        for r in range(b * B, ti.min(b * B + B, nr)):
+            q = rod_axial(sim, r, dt, True, True)
+            sim.rod_fvec[r] = (q[0] + q[1]) * ti.Vector([q[2], q[3]])
+            acc += ti.cast(ti.Vector([q[4], q[5]]), ti.f64)
+        add_to_ledgers(sim, b, acc[0], acc[1], dt)
 
 
 @ti.func
-def gather_particles(sim, dt, kick: ti.template(), drift_next):
+def gather_particles(sim, dt, kick: ti.template(), drift_next, integrate: ti.template()):
     """Gather layout, pass 2 of 2: each particle sums gravity, its loads (fext) and its rods'
     stored forces in a fixed order, then as `apply_supports` (a = F/m; restrained components
     get a = v = 0 and the reaction) and, with `kick`, velocity Verlet's closing half kick. With
     `drift_next` ≠ 0 it also takes the next step's opening kick and drift (v += a·dt/2,
     x += v·dt): the same operations in the same order as the separate pass, so the result is
     bit-identical; the caller allows it only where nothing runs between the two (no contacts,
-    no kinetic damping, no equilibrium check)."""
+    no kinetic damping, no equilibrium check). With `integrate` (taylor2, euler) the
+    integrator's update of this particle follows in the same pass (it reads only the particle's
+    own x, v, a; the rods read x in the next step's first pass)."""
     for i in range(sim.n_particles[None]):
         ftot = ti.Vector([0.0, 0.0], sim.real)
         if ti.static(sim.has_gravity):
@@ -224,6 +240,8 @@ def gather_particles(sim, dt, kick: ti.template(), drift_next):
                 v += 0.5 * dt * a
                 sim.x[i] += dt * v
         sim.v[i] = v
+        if ti.static(integrate):
+            sim.integ.particle(sim, i, dt)
 
 
 @ti.func
@@ -232,37 +250,40 @@ def eval_particle_forces_gather(sim, dt, write: ti.template()):
     fixed adjacency (each rod is evaluated from both ends, bit-identically; the first end owns
     its state). Assigns f and fd: no separate clear or scatter, no atomics,
     deterministic summation order."""
-    for i in range(sim.n_particles[None]):
-        acc = ti.Vector([0.0, 0.0], sim.real)
-        accd = ti.Vector([0.0, 0.0], sim.real)
-        power = ti.cast(0.0, sim.real)
-        if ti.static(sim.has_gravity):
-            acc = sim.mass[i] * sim.gravity[None]
-            if ti.static(sim.static):
-                acc *= ti.cast(sim.load_level[None], sim.real)
-        if ti.static(sim.has_rods):
-            for r in range(sim.rod_begin[i], sim.rod_begin[i + 1]):    # i begins r: owns its state
-                q = rod_axial(sim, r, dt, write, True)
-                e = ti.Vector([q[2], q[3]])
-                acc += q[0] * e
-                accd += q[1] * e
-                power += q[4]
-            for k in range(sim.end_start[i], sim.end_start[i + 1]):
-                q = rod_axial(sim, sim.adj_end[k], dt, write, False)
-                e = ti.Vector([q[2], q[3]])
-                acc -= q[0] * e
-                accd -= q[1] * e
-        sim.f[i] = acc
-        sim.fd[i] = accd
-        if ti.static(sim.has_damping):
-            sim.diss_damping[None] += ti.cast(power, ti.f64) * dt
+    B = ti.static(sim.ledger_block)
+    n = sim.n_particles[None]
+    for b in range((n + B - 1) // B):
+        led = ti.Vector([0.0, 0.0], ti.f64)
+        for i in range(b * B, ti.min(b * B + B, n)):
+            acc = ti.Vector([0.0, 0.0], sim.real)
+            accd = ti.Vector([0.0, 0.0], sim.real)
+            if ti.static(sim.has_gravity):
+                acc = sim.mass[i] * sim.gravity[None]
+                if ti.static(sim.static):
+                    acc *= ti.cast(sim.load_level[None], sim.real)
+            if ti.static(sim.has_rods):
+                for r in range(sim.rod_begin[i], sim.rod_begin[i + 1]):    # i begins r: owns its state
+                    q = rod_axial(sim, r, dt, write, True)
+                    e = ti.Vector([q[2], q[3]])
+                    acc += q[0] * e
+                    accd += q[1] * e
+                    led += ti.cast(ti.Vector([q[4], q[5]]), ti.f64)
+                for k in range(sim.end_start[i], sim.end_start[i + 1]):
+                    q = rod_axial(sim, sim.adj_end[k], dt, write, False)
+                    e = ti.Vector([q[2], q[3]])
+                    acc -= q[0] * e
+                    accd -= q[1] * e
+            sim.f[i] = acc
+            sim.fd[i] = accd
+        add_to_ledgers(sim, b, led[0], led[1], dt)
 
 
 @ti.func
-def apply_supports(sim, dt, write: ti.template(), kick: ti.template()):
+def apply_supports(sim, dt, write: ti.template(), kick: ti.template(), integrate: ti.template()):
     """Restrained components: zero acceleration and velocity; reaction = −(net force). Free
     components: a = F/m. Tracks the equilibrium residual max|f| over free components. With
-    `kick` (velocity Verlet, a step), the closing half kick v += a·dt/2 in the same loop."""
+    `kick` (velocity Verlet, a step), the closing half kick v += a·dt/2 in the same loop; with
+    `integrate` (taylor2, euler, a step) the integrator's update of the particle."""
     for i in range(sim.n_particles[None]):
         ftot = sim.f[i]
         if ti.static(uses_fd(sim, write)):
@@ -281,3 +302,5 @@ def apply_supports(sim, dt, write: ti.template(), kick: ti.template()):
                     ti.atomic_max(sim.residual[None], ti.cast(ti.abs(sim.f[i][c]), ti.f64))
         if ti.static(write and kick):
             sim.v[i] += 0.5 * dt * sim.a[i]
+        if ti.static(integrate):
+            sim.integ.particle(sim, i, dt)
