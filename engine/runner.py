@@ -1,9 +1,16 @@
 """Run control: duration, `stop: equilibrium`, history, progress, divergence (SPEC §1).
 
-The simulation advances in chunks of steps (one launch each on the fused layout). After every
-chunk the ledger is checked: a non-finite state brings back the state saved at the chunk's start
-(the last finite one) and stops with status `diverged`; so does a mechanical energy above ten
-times the energy supplied (initial energy + external work).
+The steps run in chunks whose ends are fixed by the scene and the options, never by the clock:
+a check every `check_every(model)` steps (sized so that a check costs about 1% of the steps
+between), at every animation frame and at the end; a history row stops the steps too, but
+checks nothing (so `--history` changes no result). A chunk is one launch on
+the fused layout (`max_chunk` splits it further: the results do not change by a bit). A check
+(`_check`) reads one small ledger (`Simulation.measure`): a non-finite state brings back the
+state of the last check (the last finite one) and stops with status `diverged`; so does a
+mechanical energy above ten times the energy supplied (initial energy + external work) plus a
+floor set by the scene's own energy scale (never an absolute number of joules), or a rod
+stretched beyond STRAIN_BOUND. Progress is shown between launches, by the clock, and changes
+nothing else.
 """
 from __future__ import annotations
 
@@ -19,8 +26,11 @@ from .model import Model, State, build_model
 from .simulation import Simulation
 
 ENERGY_FACTOR = 10.0     # SPEC: mechanical energy above ten times the energy supplied → diverged
+ENERGY_FLOOR = 1e-6      # ... plus this fraction of the scene's energy scale (`energy_scale`)
 STRAIN_BOUND = 0.5       # a rod stretched or squashed by half its length: a mechanism or too soft
-CHUNK_SECONDS = 0.05     # wall time per chunk between checks
+CHECK_WORK = 4_000_000   # (particles + rods) × steps between two checks: a check costs ~1 step
+CHECK_MIN, CHECK_MAX = 100, 1 << 16   # steps between checks, at most 1<<16 per launch
+PROGRESS_SECONDS = 0.2   # progress display interval (wall clock; it changes nothing else)
 
 
 @dataclass
@@ -53,8 +63,9 @@ class Outcome:
 
 
 def engine_report(sim) -> dict:
-    """Which kernel layout ran, the loops of one step, and the kernel launches from Python."""
-    return {"layout": sim.layout, "passes": list(sim.passes), "launches": dict(sim.launches)}
+    """Which kernel layout ran and the loops of one step. Not the kernel launches
+    (`sim.launches`): they count chunks, and a result must not depend on the chunking."""
+    return {"layout": sim.layout, "passes": list(sim.passes)}
 
 
 def settings_for(scene, model=None, dt=None, integrator=None, precision=None, duration=None,
@@ -137,10 +148,65 @@ def probe_row(model, state, derived, probes):
     return row
 
 
+def check_every(model) -> int:
+    """Steps between divergence checks: a function of the scene's size only (reproducible)."""
+    size = max(1, model.n_particles + model.n_rods)
+    return int(min(CHECK_MAX, max(CHECK_MIN, -(-CHECK_WORK // size))))
+
+
+def energy_scale(model, energy0) -> float:
+    """The scene's own energy scale [J]: the largest external force (gravity included, loads at
+    their full value) times the structure's size, plus its initial mechanical energy."""
+    size = float(np.ptp(model.x0, axis=0).max()) if model.n_particles > 1 else 0.0
+    if model.n_rods:
+        size = max(size, float(model.rest_length.max()))
+    if size <= 0:
+        size = float(model.radius.max()) if model.n_particles else 1.0
+    with np.errstate(all="ignore"):
+        scale = model.load_scale() * size + abs(energy0)
+    return float(scale) if math.isfinite(scale) else 0.0
+
+
+@dataclass
+class _Ledger:
+    """What the divergence check compares against: the energy at the start and the floor."""
+    energy0: float
+    floor: float
+
+
+def _check(sim, st, ledger, since):
+    """One check at the current step: None (carry on) or (status, message, keep) with keep
+    "last" (restore the last checked state) or "now" (keep this one)."""
+    model = sim.model
+    e = sim.measure()
+    mech = e["kinetic"] + e["strain"]
+    supplied = ledger.energy0 + e["work_loads"] - e["gravity_potential"]
+    if not all(math.isfinite(v) for v in (mech, supplied, e["max_displacement"], e["sum_displacement2"])):
+        return "diverged", f"the state became non-finite between t = {since:.4g} s and {sim.t:.4g} s", "last"
+    if mech > ENERGY_FACTOR * max(supplied, 0.0) + ledger.floor:
+        return "diverged", (f"mechanical energy {mech:.3g} J exceeds {ENERGY_FACTOR:g}× the energy supplied "
+                            f"({max(supplied, 0.0):.3g} J) by more than the scene's round-off floor "
+                            f"({ledger.floor:.3g} J) at t = {sim.t:.4g} s"), "now"
+    if e["max_strain"] > STRAIN_BOUND:
+        return "diverged", (f"a rod's strain reached {e['max_strain']:.2g} (bound {STRAIN_BOUND:g}) "
+                            f"at t = {sim.t:.4g} s"), "strain"
+    return None
+
+
+def _next_stop(done, total, every, history_every, frame_every):
+    """The next step at which the run stops to check, record or draw (fixed by the scene)."""
+    stop = min(total, (done // every + 1) * every)
+    for k in (history_every, frame_every):
+        if k:
+            stop = min(stop, (done // k + 1) * k)
+    return stop
+
+
 def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=None,
-        frame_every=0, on_frame=None) -> Outcome:
+        frame_every=0, on_frame=None, max_chunk=None) -> Outcome:
     """Advance `sim` for the settings' duration (or to equilibrium / divergence). `on_frame(sim)`
-    is called at t = 0 and every `frame_every` steps (animations)."""
+    is called at t = 0 and every `frame_every` steps (animations). `max_chunk` caps the steps
+    per launch (tests: the results must not depend on it)."""
     model = sim.model
     total = max(1, math.ceil(st.duration / st.dt * (1 - 1e-12)))
     t_start = time.perf_counter()
@@ -165,57 +231,44 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
                        wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
                        energy=sim.measure(), derived=sim.derived(), history=history,
                        history_header=header, engine=engine_report(sim))
-    done, chunk = 0, 16
-    status, message = "completed", ""
-    last_report = 0.0
+    ledger = _Ledger(energy0, ENERGY_FLOOR * energy_scale(model, energy0))
+    every = check_every(model)
+    piece = max(1, min(int(max_chunk or CHECK_MAX), CHECK_MAX))
+    history_every = history_every if probes else 0
+    frame_every = frame_every if on_frame else 0
+    done, status, message = 0, "completed", ""
+    good, good_t, good_done = sim.snapshot(), sim.t, 0      # the last checked (finite) state
+    last_report = time.perf_counter()
     while done < total:
-        n = min(chunk, total - done)
-        if probes:
-            n = min(n, history_every - done % history_every)
-        if on_frame:
-            n = min(n, frame_every - done % frame_every)
-        saved = sim.get_state()
-        t0 = time.perf_counter()
-        took = sim.advance(n)
-        wall = time.perf_counter() - t0
-        done += took
-        e = sim.measure()
-        mech = e["kinetic"] + e["strain"]
-        supplied = energy0 + e["work_loads"] - e["gravity_potential"]
-        finite = all(math.isfinite(v) for v in (mech, e["max_displacement"], supplied))
-        if not finite:
-            sim.set_state(saved)
-            done -= took
-            status = "diverged"
-            message = stability.diagnose(model, st.effects, st.dt, st.integrator, None,
-                                         f"the state became non-finite near t = {sim.t + took * st.dt:.4g} s")
+        stop = _next_stop(done, total, every, history_every, frame_every)
+        while done < stop and not sim.reached_equilibrium:
+            done += sim.advance(min(piece, stop - done))
+            if progress and time.perf_counter() - last_report > PROGRESS_SECONDS:
+                progress(done / total, sim.t)
+                last_report = time.perf_counter()
+        checking = done % every == 0 or frame_every or done == total or sim.reached_equilibrium
+        verdict = _check(sim, st, ledger, good_t) if checking else None
+        if verdict:
+            status, message, keep = verdict
+            state = None
+            if keep == "last":
+                sim.restore(good)
+                done = good_done
+                history = [row for row in history if row[0] <= good_t]
+            else:
+                state = sim.get_state()
+            message = stability.diagnose(model, st.effects, st.dt, st.integrator, state, message,
+                                         strain_bound=keep == "strain")
             break
-        if mech > ENERGY_FACTOR * max(supplied, 0.0) + 1e-12:
-            status = "diverged"
-            message = stability.diagnose(model, st.effects, st.dt, st.integrator, sim.get_state(),
-                                         f"mechanical energy {mech:.3g} J exceeds {ENERGY_FACTOR:g}× the "
-                                         f"energy supplied ({supplied:.3g} J) at t = {sim.t:.4g} s")
-            break
-        if e["max_strain"] > STRAIN_BOUND:
-            status = "diverged"
-            message = stability.diagnose(model, st.effects, st.dt, st.integrator, sim.get_state(),
-                                         f"a rod's strain reached {e['max_strain']:.2g} (bound {STRAIN_BOUND:g}) "
-                                         f"at t = {sim.t:.4g} s", strain_bound=True)
-            break
-        if probes and done % history_every == 0:
+        if checking and done < total and not sim.reached_equilibrium:
+            good, good_t, good_done = sim.snapshot(), sim.t, done
+        if history_every and done % history_every == 0:
             record()
-        if on_frame and (done % frame_every == 0 or done == total):
+        if frame_every and (done % frame_every == 0 or done == total):
             on_frame(sim)
         if sim.reached_equilibrium:
             status = "equilibrium"
             break
-        if wall < CHUNK_SECONDS / 2 and chunk < 1 << 20:
-            chunk *= 2
-        elif wall > CHUNK_SECONDS * 2 and chunk > 1:
-            chunk //= 2
-        if progress and time.perf_counter() - last_report > 0.2:
-            progress(done / total, sim.t)
-            last_report = time.perf_counter()
     if progress:
         progress(1.0, sim.t)
     sim.refresh()

@@ -16,11 +16,12 @@ def test_result_schema_and_history(tmp_path):
     assert res["format"] == "fpm-result/1" and res["status"] == "equilibrium"
     assert sorted(res["particles"]) == ["A", "B", "C", "D"] and len(res["rods"]) == 6
     assert res["effects"] == ["damping", "loads", "plasticity", "rods"]
-    eng = res["engine"]          # how it ran: the layout, the loops of one step, the launches
+    eng = res["engine"]          # how it ran: the layout, the loops of one step (not the launches:
+                                 # they count chunks, and a result must not depend on the chunking)
     assert eng["layout"] == "fused" and eng["passes"][-1] == "apply_supports+kick"
     assert "eval_rod_forces+plasticity+eval_rod_damping" in eng["passes"]
     assert not any("collision" in p or "gravity" in p for p in eng["passes"])
-    assert eng["launches"]["advance_fused"] >= 1 and "advance_one" not in eng["launches"]
+    assert "launches" not in eng
     assert res["rods"]["CD"]["plastic_strain"] > 0
     rows = list(csv.reader(open(hist)))
     assert rows[0] == ["time", "C.displacement.x", "C.displacement.y", "CD.force"]
