@@ -9,7 +9,12 @@ Reports, with medians of several runs:
   * start-up (import + first step, warm cache) in a fresh process;
   * lecture scenes in real time: substeps per 1/60 s frame and frames per second with the
     software renderer;
-  * render cost per frame for 1e2…1e5 rods at 640×480 and 1280×720, per backend, and a 100-frame GIF.
+  * render cost per frame for 1e2…1e5 rods at 640×480 and 1280×720, per backend, and a 100-frame GIF;
+  * end to end: `fpm run --brief` rates from the difference of two runs of different length (in
+    subprocesses: start-up, loading and the result cancel out, the runner's checks stay in),
+    beside the in-process `Simulation.advance` rate and a plain C reference of the same step
+    (tools/c_step.c, compiled here with gcc and OpenMP on 2 threads), run back to back, at 1e3,
+    1e5 and 1e6 rods for each integrator.
 Writes bench.json and bench.md into the output folder. Rows compared with each other (the
 layouts of one lattice, the effect sets) are timed in turn, block by block, so that a slow spell
 of a shared machine falls on all of them alike.
@@ -35,17 +40,21 @@ def add_parser(sub):
     r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
     r.add_argument("--quick", action="store_true", help="small sizes only (a minute)")
     r.add_argument("--repeats", type=int, default=5)
+    r.add_argument("--only-end-to-end", action="store_true",
+                   help="only the end-to-end table (fpm run against in-process and plain C)")
     r.set_defaults(func=cmd_bench)
 
 
-def lattice_model(nx, ny, folder):
-    """A braced lattice scene written as .npz + YAML and loaded through the scene loader."""
+def lattice_model(nx, ny, folder, load=1.0):
+    """A braced lattice scene written as .npz + YAML and loaded through the scene loader; `load`
+    scales the nodal loads (the end-to-end runs are long: at full load it yields into a mechanism)."""
     from engine.model import build_model
     from engine.scene import load_scene
     from tools.scene_gen import lattice
     np.savez(os.path.join(folder, "lat.npz"), **lattice(nx, ny))
     top = ny * (nx + 1)
-    loads = "\n".join(f"  - {{node: p{top + i}, force: [300.0, -500.0]}}" for i in range(0, nx + 1, max(1, nx // 8)))
+    loads = "\n".join(f"  - {{node: p{top + i}, force: [{300.0 * load!r}, {-500.0 * load!r}]}}"
+                      for i in range(0, nx + 1, max(1, nx // 8)))
     with open(os.path.join(folder, "lat.yaml"), "w") as fh:
         fh.write(f"""format: fpm-scene/1
 name: lattice {nx}x{ny}
@@ -306,6 +315,111 @@ def bench_render(repeats, tmp, log):
     return rows, {"gif_100_frames_s": gif_s, "gif_kib": os.path.getsize(os.path.join(tmp, "b.gif")) / 1024}
 
 
+E2E_SIZES = [(18, 18), (182, 182), (577, 577)]      # 1,008 / 99,645 / 999,941 rods
+E2E_QUICK = [(18, 18), (100, 100)]
+C_THREADS = 2            # where the engine runs its parallel layout; 1 where it runs the serial fused one
+
+
+def compile_c(tmp):
+    """tools/c_step.c compiled into tmp (OpenMP if the compiler has it): (path, note)."""
+    import shutil
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        return None, "no C compiler found: plain C reference skipped"
+    src, exe = os.path.join(ROOT, "tools", "c_step.c"), os.path.join(tmp, "c_step")
+    for flags, note in ((["-fopenmp"], f"gcc -O3 -march=native -fopenmp, {C_THREADS} threads"),
+                        ([], "gcc -O3 -march=native, no OpenMP: 1 thread")):
+        p = subprocess.run([cc, "-O3", "-march=native", *flags, "-o", exe, src, "-lm"],
+                           capture_output=True, text=True)
+        if p.returncode == 0:
+            return exe, note
+    return None, f"the C reference did not compile: {p.stderr.strip().splitlines()[-1:]}"
+
+
+def write_c_input(model, path):
+    """The lattice in the engine's order (rods sorted by first node), for tools/c_step.c."""
+    n, nr = model.n_particles, model.n_rods
+    nodes = model.rod_nodes
+    o = np.lexsort((nodes[:, 1], nodes[:, 0]))
+    first, second = nodes[o, 0], nodes[o, 1]
+    csr = lambda ends: np.concatenate([[0], np.cumsum(np.bincount(ends, minlength=n))]).astype(np.int32)
+    inv_m = np.where(model.mass > 0, 1.0 / np.where(model.mass > 0, model.mass, 1.0), 0.0)
+    with open(path, "wb") as fh:
+        for a in (np.array([n, nr], np.int32), model.x0.astype(np.float64), model.v0.astype(np.float64),
+                  inv_m, model.external_force(1e30, with_gravity=False), model.support.astype(np.int32),
+                  first.astype(np.int32), second.astype(np.int32), model.rest_length[o], model.EA[o],
+                  model.damping[o], (model.yield_tension / model.EA)[o],
+                  (model.yield_compression / model.EA)[o], csr(first), csr(second),
+                  np.argsort(second, kind="stable").astype(np.int32)):
+            fh.write(np.ascontiguousarray(a).tobytes())
+
+
+def c_step_time(exe, data, steps, integrator, dt, threads):
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+    p = subprocess.run([exe, data, str(steps), integrator, repr(dt)], capture_output=True, text=True,
+                       env=env, timeout=600)
+    return float(p.stdout.split()[0]) if p.returncode == 0 else float("nan")
+
+
+def fpm_run_wall(scene, dt, steps, integrator):
+    """Wall seconds of one `fpm run --brief` of `steps` steps in a fresh process."""
+    cmd = [sys.executable, "-m", "tools.cli", "run", scene, "--brief", "--dt", repr(dt),
+           "--duration", repr(steps * dt), "--integrator", integrator]
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=1200)
+    wall = time.perf_counter() - t0
+    res = json.loads(p.stdout) if p.returncode == 0 else {}
+    if res.get("steps") != steps or res.get("status") != "completed":
+        raise RuntimeError(f"fpm run {scene}: exit {p.returncode}, status {res.get('status')}, "
+                           f"steps {res.get('steps')} of {steps}: {p.stderr.strip()[-300:]}")
+    return wall, res
+
+
+def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0):
+    """`fpm run` end to end against in-process and plain C, back to back per row."""
+    from engine.effects import infer_effects
+    from engine.runner import make_simulation, settings_for
+    from engine.stability import auto_dt
+    exe, note = compile_c(tmp)
+    log(f"end to end: C reference: {note}")
+    rows = []
+    for nx, ny in sizes:
+        scene, model, _ = lattice_model(nx, ny, tmp, load=0.1)
+        path = os.path.join(tmp, "lat.yaml")
+        data = os.path.join(tmp, "lat.bin")
+        if exe:
+            write_c_input(model, data)
+        dt = auto_dt(model, infer_effects(model), 1.0)
+        delta = int(max(200, min(400_000, seconds * 1.5e8 / model.n_rods)))
+        short = max(20, delta // 5)
+        for integ in ("verlet", "taylor2", "euler"):
+            st = settings_for(scene, model, dt=dt, integrator=integ)
+            sim = make_simulation(model, st)
+            t_in = time_steps(sim, steps_for(model.n_rods), repeats)
+            layout = sim.layout
+            del sim
+            # each length twice, the faster kept (a shared host's slow spells only add time)
+            w1 = min(fpm_run_wall(path, dt, short, integ)[0] for _ in range(2))
+            w2 = min(fpm_run_wall(path, dt, short + delta, integ)[0] for _ in range(2))
+            t_e2e = (w2 - w1) / delta
+            threads = 1 if layout == "fused" else C_THREADS
+            t_c = min(c_step_time(exe, data, max(short, delta // 2), integ, dt, threads)
+                      for _ in range(2)) if exe else float("nan")
+            row = {"rods": model.n_rods, "particles": model.n_particles, "integrator": integ,
+                   "layout": layout, "steps_short": short, "steps_long": short + delta,
+                   "wall_short_s": w1, "wall_long_s": w2,
+                   "in_process_rod_updates_per_s": model.n_rods / t_in,
+                   "fpm_run_rod_updates_per_s": model.n_rods / t_e2e,
+                   "c_rod_updates_per_s": model.n_rods / t_c, "c_note": note, "c_threads": threads,
+                   "run_vs_in_process": t_in / t_e2e, "run_vs_c": t_c / t_e2e}
+            rows.append(row)
+            log(f"end to end {model.n_rods:>9,} rods {integ:7s} {layout:6s} fpm run "
+                f"{row['fpm_run_rod_updates_per_s'] / 1e6:7.1f}  in-process {row['in_process_rod_updates_per_s'] / 1e6:7.1f}"
+                f"  C {row['c_rod_updates_per_s'] / 1e6:7.1f} M rod-updates/s  (run/in-process {row['run_vs_in_process']:.2f}, "
+                f"run/C {row['run_vs_c']:.2f})")
+    return rows
+
+
 def machine():
     import platform
     info = {"python": platform.python_version(), "machine": platform.machine(), "cores": os.cpu_count()}
@@ -322,6 +436,20 @@ def machine():
     return info
 
 
+def markdown_end_to_end(res) -> list:
+    out = []
+    if res.get("end_to_end"):
+        rows = res["end_to_end"]
+        out += ["", f"End to end: `fpm run --brief` from the difference of two runs ({rows[0]['c_note']} "
+                "for the plain C step, 1 thread beside the serial fused layout; run back to back):", "",
+                "| rods | integrator | layout | fpm run M/s | in-process M/s | plain C M/s (threads) | run / in-process | run / C |",
+                "|---:|---|---|---:|---:|---:|---:|---:|"]
+        out += [f"| {r['rods']:,} | {r['integrator']} | {r['layout']} | {r['fpm_run_rod_updates_per_s'] / 1e6:.1f} | "
+                f"{r['in_process_rod_updates_per_s'] / 1e6:.1f} | {r['c_rod_updates_per_s'] / 1e6:.1f} ({r['c_threads']}) | "
+                f"{r['run_vs_in_process']:.2f} | {r['run_vs_c']:.2f} |" for r in rows]
+    return out
+
+
 def markdown(res):
     m = res["machine"]
     out = [f"Machine: {m.get('cpu', '?')}, {m['cores']} cores, {m.get('memory_gib', '?')} GiB, "
@@ -334,6 +462,7 @@ def markdown(res):
     out += ["", "| discs | layout | M particle-steps/s | candidate pairs per step |", "|---:|---|---:|---:|"]
     out += [f"| {r['particles']:,} | {r['layout']} | {r['particle_steps_per_s'] / 1e6:.2f} | {r['pairs_per_step']:,} |"
             for r in res["discs"]]
+    out += markdown_end_to_end(res)
     for key in ("effects", "effects_large"):
         if not res.get(key):
             continue
@@ -372,12 +501,23 @@ def cmd_bench(args):
     discs = [1000, 10000] if args.quick else [1000, 10000, 100000]
     with tempfile.TemporaryDirectory() as tmp:
         res = {"arch": args.arch, "ran_on": ran_on, "repeats": rep, "machine": machine()}
+        if args.only_end_to_end:
+            res["end_to_end"] = bench_end_to_end(E2E_QUICK if args.quick else E2E_SIZES, rep, tmp, log,
+                                                 seconds=1.5 if args.quick else 4.0)
+            with open(os.path.join(args.output, "bench_end_to_end.md"), "w") as fh:
+                fh.write("\n".join(markdown_end_to_end(res)) + "\n")
+            with open(os.path.join(args.output, "bench_end_to_end.json"), "w") as fh:
+                json.dump(res, fh, indent=1)
+            log(f"fpm bench: wrote {args.output}/bench_end_to_end.json and .md")
+            return 0
         res["lattices"] = bench_lattices(sizes, rep, tmp, log)
         res["discs"] = bench_discs(discs, rep, log)
         res["effects"] = bench_effects(18, 18, rep, tmp, log)
         if not args.quick:
             res["effects_large"] = bench_effects(577, 577, rep, tmp, log)
         res["startup"] = bench_startup(log)
+        res["end_to_end"] = bench_end_to_end(E2E_QUICK if args.quick else E2E_SIZES, rep, tmp, log,
+                                             seconds=1.5 if args.quick else 4.0)
         res["realtime"] = bench_realtime(rep, log)
         if not args.quick:
             res["render"], res["gif"] = bench_render(rep, tmp, log)
