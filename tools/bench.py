@@ -45,9 +45,10 @@ def add_parser(sub):
     r.set_defaults(func=cmd_bench)
 
 
-def lattice_model(nx, ny, folder, load=1.0):
+def lattice_model(nx, ny, folder, load=1.0, fy=2.0e3, damping=50.0):
     """A braced lattice scene written as .npz + YAML and loaded through the scene loader; `load`
-    scales the nodal loads (the end-to-end runs are long: at full load it yields into a mechanism)."""
+    scales the nodal loads and `fy` is the yield force (the end-to-end runs are long: at full load
+    and fy the lattice yields into a mechanism)."""
     from engine.model import build_model
     from engine.scene import load_scene
     from tools.scene_gen import lattice
@@ -60,7 +61,7 @@ def lattice_model(nx, ny, folder, load=1.0):
 name: lattice {nx}x{ny}
 arrays: lat.npz
 materials:
-  m: {{EA: 1.0e7, yield_tension: 2.0e3, yield_compression: 2.0e3, damping: 50.0, mass_per_length: 1.0}}
+  m: {{EA: 1.0e7, yield_tension: {fy!r}, yield_compression: {fy!r}, damping: {damping!r}, mass_per_length: 1.0}}
 loads:
 {loads}
 """)
@@ -384,7 +385,7 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0):
     log(f"end to end: C reference: {note}")
     rows = []
     for nx, ny in sizes:
-        scene, model, _ = lattice_model(nx, ny, tmp, load=0.1)
+        scene, model, _ = lattice_model(nx, ny, tmp, load=0.1, fy=2.0e5, damping=2.0e3)
         path = os.path.join(tmp, "lat.yaml")
         data = os.path.join(tmp, "lat.bin")
         if exe:
