@@ -174,10 +174,10 @@ class _Ledger:
     floor: float
 
 
-def _check(sim, st, ledger, since):
+def _check(sim, ledger, since):
     """One check at the current step: None (carry on) or (status, message, keep) with keep
-    "last" (restore the last checked state) or "now" (keep this one)."""
-    model = sim.model
+    "last" (restore the last checked state: this one is not finite), "now" (keep this one) or
+    "strain" (keep this one; diagnosed as a strain-bound stop)."""
     e = sim.measure()
     mech = e["kinetic"] + e["strain"]
     supplied = ledger.energy0 + e["work_loads"] - e["gravity_potential"]
@@ -247,7 +247,7 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
                 progress(done / total, sim.t)
                 last_report = time.perf_counter()
         checking = done % every == 0 or frame_every or done == total or sim.reached_equilibrium
-        verdict = _check(sim, st, ledger, good_t) if checking else None
+        verdict = _check(sim, ledger, good_t) if checking else None
         if verdict:
             status, message, keep = verdict
             state = None

@@ -362,6 +362,27 @@ def c_step_time(exe, data, steps, integrator, dt, threads):
     return float(p.stdout.split()[0]) if p.returncode == 0 else float("nan")
 
 
+def runner_overhead(sim, model, st, steps):
+    """Seconds per step of `advance` alone and of the runner's `run` (checks, snapshots, the
+    final result) over the same `steps`, in this process, in turn, the faster of two each."""
+    from engine.runner import run
+    st.duration = steps * st.dt
+    adv, full = [], []
+    for _ in range(2):
+        sim.set_state(model.state())
+        sim.reset_ledgers()
+        t0 = time.perf_counter()
+        sim.advance(steps)
+        _sync()
+        adv.append((time.perf_counter() - t0) / steps)
+        sim.set_state(model.state())
+        sim.reset_ledgers()
+        t0 = time.perf_counter()
+        out = run(sim, st)
+        full.append((time.perf_counter() - t0) / out.steps)
+    return min(adv), min(full)
+
+
 def fpm_run_wall(scene, dt, steps, integrator):
     """Wall seconds of one `fpm run --brief` of `steps` steps in a fresh process."""
     cmd = [sys.executable, "-m", "tools.cli", "run", scene, "--brief", "--dt", repr(dt),
@@ -397,6 +418,7 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0):
             st = settings_for(scene, model, dt=dt, integrator=integ)
             sim = make_simulation(model, st)
             t_in = time_steps(sim, steps_for(model.n_rods), repeats)
+            t_adv, t_run = runner_overhead(sim, model, st, max(short, delta // 2))
             layout = sim.layout
             del sim
             # each length twice, the faster kept (a shared host's slow spells only add time)
@@ -410,6 +432,7 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0):
                    "layout": layout, "steps_short": short, "steps_long": short + delta,
                    "wall_short_s": w1, "wall_long_s": w2,
                    "in_process_rod_updates_per_s": model.n_rods / t_in,
+                   "runner_overhead": t_run / t_adv - 1.0,
                    "fpm_run_rod_updates_per_s": model.n_rods / t_e2e,
                    "c_rod_updates_per_s": model.n_rods / t_c, "c_note": note, "c_threads": threads,
                    "run_vs_in_process": t_in / t_e2e, "run_vs_c": t_c / t_e2e}
@@ -417,7 +440,7 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0):
             log(f"end to end {model.n_rods:>9,} rods {integ:7s} {layout:6s} fpm run "
                 f"{row['fpm_run_rod_updates_per_s'] / 1e6:7.1f}  in-process {row['in_process_rod_updates_per_s'] / 1e6:7.1f}"
                 f"  C {row['c_rod_updates_per_s'] / 1e6:7.1f} M rod-updates/s  (run/in-process {row['run_vs_in_process']:.2f}, "
-                f"run/C {row['run_vs_c']:.2f})")
+                f"run/C {row['run_vs_c']:.2f}; runner bookkeeping in-process {100 * row['runner_overhead']:+.1f}%)")
     return rows
 
 
@@ -442,12 +465,14 @@ def markdown_end_to_end(res) -> list:
     if res.get("end_to_end"):
         rows = res["end_to_end"]
         out += ["", f"End to end: `fpm run --brief` from the difference of two runs ({rows[0]['c_note']} "
-                "for the plain C step, 1 thread beside the serial fused layout; run back to back):", "",
-                "| rods | integrator | layout | fpm run M/s | in-process M/s | plain C M/s (threads) | run / in-process | run / C |",
-                "|---:|---|---|---:|---:|---:|---:|---:|"]
+                "for the plain C step, 1 thread beside the serial fused layout; run back to back). Runner "
+                "bookkeeping: `run()` against `advance()` alone over the short run's steps, in-process:", "",
+                "| rods | integrator | layout | fpm run M/s | in-process M/s | plain C M/s (threads) | run / in-process | run / C | runner bookkeeping |",
+                "|---:|---|---|---:|---:|---:|---:|---:|---:|"]
         out += [f"| {r['rods']:,} | {r['integrator']} | {r['layout']} | {r['fpm_run_rod_updates_per_s'] / 1e6:.1f} | "
                 f"{r['in_process_rod_updates_per_s'] / 1e6:.1f} | {r['c_rod_updates_per_s'] / 1e6:.1f} ({r['c_threads']}) | "
-                f"{r['run_vs_in_process']:.2f} | {r['run_vs_c']:.2f} |" for r in rows]
+                f"{r['run_vs_in_process']:.2f} | {r['run_vs_c']:.2f} | {100 * r.get('runner_overhead', float('nan')):+.1f}% |"
+                for r in rows]
     return out
 
 
