@@ -1,8 +1,8 @@
 """Run control: duration, `stop: equilibrium`, history, progress, divergence (SPEC §1).
 
 The steps run in chunks whose ends are fixed by the scene and the options, never by the clock:
-a check every `check_every(model)` steps (sized so that a check costs about 1% of the steps
-between), at every animation frame and at the end; a history row stops the steps too, but
+a check every `check_every(model)` steps (sized so that a check costs at most ~2.5% of the
+steps between), at every animation frame and at the end; a history row stops the steps too, but
 checks nothing (so `--history` changes no result). A chunk is one launch on
 the fused layout (`max_chunk` splits it further: the results do not change by a bit). A check
 (`_check`) reads one small ledger (`Simulation.measure`): a non-finite state brings back the
@@ -28,8 +28,10 @@ from .simulation import Simulation
 ENERGY_FACTOR = 10.0     # SPEC: mechanical energy above ten times the energy supplied → diverged
 ENERGY_FLOOR = 1e-6      # ... plus this fraction of the scene's energy scale (`energy_scale`)
 STRAIN_BOUND = 0.5       # a rod stretched or squashed by half its length: a mechanism or too soft
-CHECK_WORK = 4_000_000   # (particles + rods) × steps between two checks: a check costs ~1 step
-CHECK_MIN, CHECK_MAX = 100, 1 << 16   # steps between checks, at most 1<<16 per launch
+CHECK_WORK = 20_000_000  # (particles + rods) × steps between two checks (measured: a check costs
+                         # ~1.2 steps at 1e6 rods, 3.4 at 1e5, ~230 at 1e3: ≤ 2.5% at every size)
+CHECK_MIN, CHECK_MAX = 100, 1 << 18   # steps between checks
+LAUNCH_MAX = 1 << 16     # steps per launch at most (an interrupt or progress waits for a launch)
 PROGRESS_SECONDS = 0.2   # progress display interval (wall clock; it changes nothing else)
 
 
@@ -233,7 +235,7 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
                        history_header=header, engine=engine_report(sim))
     ledger = _Ledger(energy0, ENERGY_FLOOR * energy_scale(model, energy0))
     every = check_every(model)
-    piece = max(1, min(int(max_chunk or CHECK_MAX), CHECK_MAX))
+    piece = max(1, min(int(max_chunk or LAUNCH_MAX), LAUNCH_MAX))
     history_every = history_every if probes else 0
     frame_every = frame_every if on_frame else 0
     done, status, message = 0, "completed", ""
