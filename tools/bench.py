@@ -466,7 +466,7 @@ def markdown_end_to_end(res) -> list:
         rows = res["end_to_end"]
         out += ["", f"End to end: `fpm run --brief` from the difference of two runs ({rows[0]['c_note']} "
                 "for the plain C step, 1 thread beside the serial fused layout; run back to back). Runner "
-                "bookkeeping: `run()` against `advance()` alone over the short run's steps, in-process:", "",
+                "bookkeeping: `run()` (its start and result included) against `advance()` alone over the same steps, in-process:", "",
                 "| rods | integrator | layout | fpm run M/s | in-process M/s | plain C M/s (threads) | run / in-process | run / C | runner bookkeeping |",
                 "|---:|---|---|---:|---:|---:|---:|---:|---:|"]
         out += [f"| {r['rods']:,} | {r['integrator']} | {r['layout']} | {r['fpm_run_rod_updates_per_s'] / 1e6:.1f} | "
