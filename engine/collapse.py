@@ -131,17 +131,21 @@ class CollapseWatch:
             self.base = check_structure(model, max_modes=1).count
             self._cache = {}
 
-    def _look(self, state):
+    def _look(self, eps_p):
         # flowing since the last look: on a limit whatever sets it (yield, or a buckling limit
         # carried by the same plastic law)
-        self.flowing = state.eps_p != self._eps_prev
-        self._eps_prev = state.eps_p.copy()
-        new = np.flatnonzero((state.eps_p != 0) & ~self.seen)
+        self.flowing = eps_p != self._eps_prev
+        self._eps_prev = eps_p.copy()
+        new = np.flatnonzero((eps_p != 0) & ~self.seen)
         if len(new):
             # rods first seen together: the larger plastic strain yielded first
-            new = new[np.argsort(-np.abs(state.eps_p[new]), kind="stable")]
+            new = new[np.argsort(-np.abs(eps_p[new]), kind="stable")]
             self.order.append(list(new))
             self.seen[new] = True
+
+    def due(self, sim) -> bool:
+        """Whether the run stands on a grid point (the runner measures there and calls update)."""
+        return self.active and self.size > 0 and (sim.steps_taken - self.start_steps) % self.grid == 0
 
     def steps_to_next(self, done) -> int:
         """Steps to the next grid point (the runner ends its chunk there)."""
@@ -156,7 +160,7 @@ class CollapseWatch:
         self._calls += 1
         if not big and self._calls % self.look_every:
             return False
-        self._look(sim.get_state())
+        self._look(sim.plastic_strain())
         if not big:
             return False
         from .check import check_structure
