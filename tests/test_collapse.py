@@ -18,6 +18,9 @@ class FakeSim:
     def get_state(self):
         return self._state
 
+    def plastic_strain(self):
+        return self._state.eps_p
+
     def derived(self):
         return {"rod_force": self._force}
 
