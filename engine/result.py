@@ -39,10 +39,9 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
         "format": FORMAT, "scene": scene_name, "status": outcome.status, "message": outcome.message,
         "time": outcome.time, "steps": outcome.steps, "dt": settings.dt,
         "integrator": settings.integrator, "precision": settings.precision,
+        "warnings": list(settings.warnings),   # SPEC §4: always a list, empty when nothing
         "effects": sorted(settings.effects), "wall_seconds": round(outcome.wall_seconds, 4),
     }
-    if settings.warnings:
-        res["warnings"] = list(settings.warnings)
     if outcome.engine:
         res["engine"] = outcome.engine    # beyond SPEC §4: how it ran (layout, passes, launches)
     if not brief:

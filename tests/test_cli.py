@@ -66,3 +66,10 @@ def test_divergence_is_diagnosed_without_nans(tmp_path, capsys):
 def test_bad_override_is_exit_2(capsys):
     assert cli.main(["run", scene_path("two_bar.yaml"), "--dt", "-1"]) == 2
     assert "--dt" in capsys.readouterr().err
+
+
+def test_warnings_is_an_empty_list_when_nothing(capsys):
+    # SPEC §4: `warnings` is always present, an empty list when the checks found nothing
+    assert cli.main(["run", scene_path("two_bar.yaml"), "--brief", "--duration", "0.001"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["warnings"] == []
