@@ -22,6 +22,7 @@ LOAD = (20, 140, 20)
 REACTION = (150, 40, 170)
 NODE = (25, 25, 25)
 GHOST = (215, 215, 215)
+WALL = (110, 110, 110)
 DISC_FILL = (120, 170, 220)
 UNITS = {"N": 1.0, "kN": 1e3, "MN": 1e6}
 
@@ -173,6 +174,7 @@ class Frame:
     discs: list = field(default_factory=list)     # (centre, radius_px, fill_rgb)
     nodes: list = field(default_factory=list)     # (centre, radius_px)
     supports: list = field(default_factory=list)  # (polygon points, rollers: [(centre, r)])
+    walls: list = field(default_factory=list)     # (p0, p1): the scene's walls (box edges, ground line)
     arrows: list = field(default_factory=list)    # (tail, head, rgb, label, label at head?)
     labels: list = field(default_factory=list)    # placed rod labels (centre, text), filled by the overlay
     rod_labels: list = field(default_factory=list)   # requests: (p0, p1, text, priority)
@@ -231,6 +233,21 @@ def colour_scale_for(model, seen=None, explain=False):
     """F_max [N] for every picture of this model (see render/scale.py for the rule)."""
     from .scale import colour_scale_for as rule
     return rule(model, seen=seen, explain=explain)
+
+
+def _walls(fr, model, camera):
+    """The walls the particles bounce off, where they are (not magnified): the box's four edges,
+    the ground as a line across the drawing region."""
+    w = model.walls or {}
+    if w.get("box"):
+        x0, y0, x1, y1 = w["box"]
+        c = camera.px(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float))
+        fr.walls += [(c[k], c[(k + 1) % 4]) for k in range(4)]
+    if w.get("ground") is not None:
+        gy = float(camera.oy - camera.scale * w["ground"])
+        left, top, right, bottom = fr.layout.drawing
+        if top <= gy <= bottom:
+            fr.walls.append((np.array([left, gy]), np.array([right, gy])))
 
 
 def show_node_ids(model, view):
@@ -310,6 +327,7 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
             wheels = [((c[0] - 1.6 * tri - tri * 0.3, c[1] - tri * 0.55), tri * 0.28),
                       ((c[0] - 1.6 * tri - tri * 0.3, c[1] + tri * 0.55), tri * 0.28)]
         fr.supports.append((pts, wheels))
+    _walls(fr, model, camera)
     # loads and reactions: lengths ∝ magnitude; each drawn on the side of its node that crosses
     # the fewest rods (a reaction pointing along a rod is drawn pulling, not lying on the rod)
     segs = (P[model.rod_nodes[:, 0]], P[model.rod_nodes[:, 1]]) if model.n_rods else None

@@ -1,13 +1,15 @@
 """Software backend: rasterises a Frame's geometry with Pillow (no GPU, no display, no Vulkan)."""
 from PIL import Image, ImageDraw
 
-from .frame import GHOST, NODE, YIELD_HALO
+from .frame import GHOST, NODE, WALL, YIELD_HALO
 
 
 def draw_geometry(fr, image=None):
     """Returns an RGB Pillow image with the frame's geometry (no text)."""
     im = image or Image.new("RGB", (fr.width, fr.height), (255, 255, 255))
     d = ImageDraw.Draw(im)
+    for p0, p1 in fr.walls:
+        d.line([tuple(p0), tuple(p1)], fill=WALL, width=3)
     for p0, p1 in fr.ghost:
         d.line([tuple(p0), tuple(p1)], fill=GHOST, width=2)
     for p0, p1, rgb, w, halo in fr.rods:         # halos first, under every rod

@@ -295,3 +295,21 @@ def test_linear_envelope_matches_the_direct_stiffness_solver(tmp_path):
     assert colour_scale_for(loose.with_changes(yield_tension=np.full(model.n_rods, np.inf),
                                                yield_compression=np.full(model.n_rods, np.inf)),
                             seen=5.0e4, explain=True) == (5.0e4, "seen")
+
+
+def test_walls_are_drawn_where_the_particles_bounce(tmp_path):
+    # the camera made room for the walls box but the frame did not draw it: discs bounced off nothing
+    from render.frame import WALL
+    p = tmp_path / "walls.yaml"
+    p.write_text("format: fpm-scene/1\nname: Walls\nsimulation: {dt: auto, duration: 0.1}\n"
+                 "particles:\n  - {id: a, pos: [0, 0], vel: [1, 0], mass: 1, radius: 0.1}\n"
+                 "  - {id: b, pos: [0.5, 0], mass: 1, radius: 0.1}\n"
+                 "walls: {box: [-1, -1, 2, 1], ground: -0.5, restitution: 1.0}\n")
+    scene = load_scene(str(p))
+    model = build_model(scene)
+    r = FrameRenderer(model, make_view(scene, model, size=(400, 250)), ("collisions", "walls"), "software")
+    im = r.image(model.state(), {"rod_force": np.zeros(0), "reaction": np.zeros((2, 2))}, 0.0)
+    cam = r.camera
+    for world in ([0.5, -1.0], [0.5, 1.0], [-1.0, 0.0], [2.0, 0.0], [1.5, -0.5]):   # box edges, ground
+        x, y = np.round(cam.px(np.array(world, float))).astype(int)
+        assert im.getpixel((int(x), int(y)))[:3] == WALL, world
