@@ -428,3 +428,14 @@ def test_force_method_with_overflowing_stiffness(capsys):
     doc["materials"]["steel"]["EA"] = 1.0e308
     with pytest.raises(SceneError, match=r"x\.yaml: rods\[0\]\.EA: EA/L0 times"):
         parse_scene(doc, "x.yaml")
+
+
+def test_a_scene_without_particles_is_refused_by_every_command(tmp_path, capsys):
+    # `particles: []` ran to "completed" and crashed render and check --png (exit 1, ValueError)
+    s = scene_file(tmp_path, "format: fpm-scene/1\nname: Empty\nparticles: []\n", "empty.yaml")
+    for argv in (["run", s], ["render", s, "-o", str(tmp_path / "e.gif")],
+                 ["check", s, "--png", str(tmp_path / "e.png")],
+                 ["influence", s, "--rod", "a", "--path", "a,b"],
+                 ["force-method", s, "--redundant", "rod:a"]):
+        refused(capsys, argv, "empty.yaml", "particles", "no particles")
+    assert sorted(os.listdir(tmp_path)) == ["empty.yaml"]

@@ -149,7 +149,11 @@ def load(path):
     from engine.limits import MAX_SCENE_BYTES, limit_from_env
     if 1 << 20 < size <= limit_from_env("FPM_MAX_SCENE_MB", MAX_SCENE_BYTES):     # seconds of parsing
         print(f"fpm: reading {os.path.basename(path)} ({size / (1 << 20):.1f} MB)…", file=sys.stderr)
-    return load_scene(path)
+    scene = load_scene(path)
+    if not len(scene.particle_ids):     # nothing to run, check or draw (render and check --png crashed)
+        from engine.scene import SceneError
+        raise SceneError(f"{path}: particles: the scene has no particles (list at least one, or give arrays:)")
+    return scene
 
 
 def interruptible(fn, *args, **kwargs):
