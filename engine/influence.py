@@ -17,7 +17,7 @@ import numpy as np
 from . import statics
 from .effects import infer_effects
 from .force_method import TARGET_STRAIN, _stage_model
-from .runner import RunSettings, make_simulation, run
+from .runner import RunSettings, make_simulation, roundoff_force, run
 from .stability import auto_dt
 from .stiffness_sparse import solve_many
 
@@ -96,7 +96,8 @@ def engine_forces(model, path, F, N_exact, tolerance=1e-10):
             sim.upload_model(case)
             sim.set_state(case.state())
             sim.reset_ledgers()
-            sim.set_equilibrium_threshold(tolerance * case.load_scale())
+            # as make_simulation does for the first case: never below the round-off floor
+            sim.set_equilibrium_threshold(max(tolerance * case.load_scale(), roundoff_force(case, "f64")))
         out = run(sim, st)
         if out.status != "equilibrium":
             raise InfluenceError(f"an engine run did not reach equilibrium ({out.status}: {out.message})")

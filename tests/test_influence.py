@@ -92,3 +92,13 @@ def test_fpm_influence_bad_input_and_exact_output(tmp_path, capsys):
     assert "no particle 'Q'" in capsys.readouterr().err
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,L1", "-o",
                      str(tmp_path / "missing" / "i.json")]) == 2
+
+
+def test_every_case_keeps_the_round_off_floor():
+    # the bridge 100 m from the origin: one ulp of position is a rod-force noise above
+    # tolerance × load; the first case got the floor, the later cases did not ("did not reach
+    # equilibrium (completed: )" for a Warren bridge's path L1,L2)
+    m = build_model(load("pratt_bridge.yaml"))
+    m = m.with_changes(x0=m.x0 + [100.0, 0.0])
+    res = influence(m, "U1L2", ["L1", "L2", "L3"])
+    assert res["max_error_of_peak"] < 1e-3
