@@ -4,7 +4,7 @@ the check, writes nothing)."""
 from __future__ import annotations
 
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
+from PIL import Image, ImageDraw
 
 INK = (40, 40, 40)
 GREY = (150, 150, 150)
@@ -13,7 +13,9 @@ SUPPORT = (60, 110, 60)
 
 
 def _font(size):
-    return ImageFont.load_default(size=size)
+    """DejaVu Sans, as in every other picture (Pillow's default font set words without spaces)."""
+    from .overlay import font
+    return font(size)
 
 
 def _arrow(d, a, b, rgb, w=3):
@@ -93,7 +95,13 @@ def draw_panel(model, check, k, size=(480, 400), labels=True):
         _support(d, P[i], model.support[i], 8)
         d.ellipse([P[i][0] - 4, P[i][1] - 4, P[i][0] + 4, P[i][1] + 4], fill=INK)
         if labels and len(joints) <= 40:
-            d.text((P[i][0] + 6, P[i][1] - 18), model.particle_ids[i], fill=INK, font=f)
+            v = Q[i] - P[i]
+            if np.hypot(*v) > 2.0:        # a moving joint: the id on the side away from its arrow
+                u = v / np.hypot(*v)
+                c = P[i] + 0.75 * f.size * (np.array([u[1], -u[0]]) - u)   # behind it, to one side
+                d.text((c[0], c[1]), model.particle_ids[i], fill=INK, font=f, anchor="mm")
+            else:
+                d.text((P[i][0] + 6, P[i][1] - 18), model.particle_ids[i], fill=INK, font=f)
     if k is not None:
         for i in joints:
             if np.hypot(*(Q[i] - P[i])) > 2.0:
@@ -105,18 +113,21 @@ def draw_panel(model, check, k, size=(480, 400), labels=True):
     return im
 
 
-def _wrapped(d, at, text, f, width):
-    words, line, y = text.split(), "", at[1]
+def _lines(d, text, f, width):
+    words, line, out = text.split(), "", []
     for w in words:
         trial = (line + " " + w).strip()
         if d.textlength(trial, font=f) > width and line:
-            d.text((at[0], y), line, fill=INK, font=f)
-            y += f.size + 3
+            out.append(line)
             line = w
         else:
             line = trial
-    if line:
-        d.text((at[0], y), line, fill=INK, font=f)
+    return out + [line] if line else out
+
+
+def _wrapped(d, at, text, f, width):
+    for n, line in enumerate(_lines(d, text, f, width)):
+        d.text((at[0], at[1] + n * (f.size + 3)), line, fill=INK, font=f)
 
 
 def mode_figure(model, check, path, per_row=3, panel=None):
@@ -128,14 +139,16 @@ def mode_figure(model, check, path, per_row=3, panel=None):
     ks = list(range(len(check.mechanisms))) or [None]
     cols = min(per_row, len(ks))
     rows = (len(ks) + cols - 1) // cols
-    foot = 56
-    out = Image.new("RGB", (cols * panel[0], rows * panel[1] + foot), (255, 255, 255))
-    for n, k in enumerate(ks):
-        out.paste(draw_panel(model, check, k, panel), ((n % cols) * panel[0], (n // cols) * panel[1]))
-    d = ImageDraw.Draw(out)
     f = _font(15)
     counts = (f"structure check: j = {check.joints} joints, m = {check.rods} rods, r = {check.restraints} "
               f"restraints: {check.message}")
+    width = cols * panel[0]
+    n_lines = len(_lines(ImageDraw.Draw(Image.new("RGB", (1, 1))), counts, f, width - 20))
+    foot = 16 + n_lines * (f.size + 3)          # room for every line of the message
+    out = Image.new("RGB", (width, rows * panel[1] + foot), (255, 255, 255))
+    for n, k in enumerate(ks):
+        out.paste(draw_panel(model, check, k, panel), ((n % cols) * panel[0], (n // cols) * panel[1]))
+    d = ImageDraw.Draw(out)
     _wrapped(d, (10, rows * panel[1] + 8), counts, f, out.size[0] - 20)
     out.save(path)
     return out

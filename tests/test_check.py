@@ -245,3 +245,19 @@ def test_supported_particles_without_rods(path):
     c = check_structure(build_model(parse_scene(sc, "n.yaml")))
     assert (c.joints, c.restraints, c.indeterminacy, c.count) == (2, 3, -1, 1)
     assert [m.description for m in c.mechanisms] == ["node B is free to translate along x"]
+
+
+def test_mode_figure_font_and_footer(tmp_path):
+    # Pillow's default font set "internalmechanism" without its space and lacks the project's
+    # glyphs; with DejaVu the message takes three lines and the fixed footer cut the third
+    from PIL import Image
+    from render.mode_figure import _font, mode_figure
+    from render.overlay import font_path
+    assert _font(14).path == font_path()
+    model = truss(SQUARE, ["AB", "BC", "CD", "DA"])
+    c = check_structure(model)
+    out = tmp_path / "m.png"
+    mode_figure(model, c, str(out))
+    im = np.asarray(Image.open(out).convert("L"))
+    assert (im[-6:] > 250).all(), "the message runs to the bottom edge"
+    assert (im[-60:-6] < 128).any()

@@ -87,8 +87,10 @@ def plot(model, res, path):
         top.annotate(ids[i], model.x0[i], textcoords="offset points", xytext=(0, -13), ha="center", fontsize=8)
     top.set_aspect("equal", adjustable="datalim")
     top.axis("off")
-    top.set_title(f"{res['scene']}: influence line of {res['rod']} (red) for a unit downward load on "
-                  + "-".join(res["path"]), fontsize=10)
+    import textwrap
+    title = (f"{res['scene']}: influence line of {res['rod']} (red) for a unit downward load on "
+             + "-".join(res["path"]))
+    top.set_title(textwrap.fill(title, 95, max_lines=3, placeholder=" …"), fontsize=10)  # long paths cut at the edge
     ax.axhline(0, color="k", lw=0.8)
     ax.plot(horiz, res["exact"], "-", color="C0", lw=2, label="direct stiffness (exact, linear)")
     if "values" in res:
