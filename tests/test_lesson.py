@@ -63,3 +63,11 @@ def test_residual_forces_after_unloading():
     assert np.abs(got - exact).max() <= 1e-2 * np.abs(exact).max()
     R = out.derived["reaction"][m.support]
     assert np.abs(R).max() <= 1e-3 * 260e3                       # self-equilibrated: no reactions
+
+
+def test_yield_order_line_reads_as_text():
+    # it printed "exact yield order [['CD'], ['AC', 'BD']] at …" and "[] at ;" for no yield
+    from tools.lesson_cmd import yield_order_text
+    assert yield_order_text([["CD"], ["AC", "BD"]], [239.8e3, 367.0e3]) == \
+        "exact yield order: CD at 239.8 kN, then AC + BD at 367.0 kN"
+    assert yield_order_text([], []) == "no rod yields in the exact solution"

@@ -82,10 +82,19 @@ def cmd_lesson(args):
                          e2e["collapse_lambda"] * float(np.hypot(*F[k_main])) if np.isfinite(e2e["collapse_lambda"]) else None}}
     from engine.result import write_atomic
     write_atomic(os.path.join(args.output, "lesson.json"), json.dumps(summary, indent=1, allow_nan=False) + "\n")
-    print(f"fpm lesson: exact yield order {e2e['order']} at "
-          + ", ".join(f"{p / 1e3:.1f} kN" for p in Pe[1:]) + f"; dynamic run: {out.status}"
+    print("fpm lesson: " + yield_order_text(e2e["order"], Pe[1:]) + f"; dynamic run: {out.status}"
           + (f" ({out.message})" if out.status == "collapsed" else "") + f" → {png}, {mech}", file=sys.stderr)
     return 0
+
+
+def yield_order_text(order, loads):
+    """'exact yield order: CD at 239.8 kN, then AC + BD at 367.0 kN' (the rods of one event
+    joined); 'no rod yields in the exact solution' for none."""
+    if not len(order):
+        return "no rod yields in the exact solution"
+    events = [" + ".join(map(str, ev)) + (f" at {p / 1e3:.1f} kN" if p is not None else "")
+              for ev, p in zip(order, list(loads) + [None] * (len(order) - len(loads)))]
+    return "exact yield order: " + ", then ".join(events)
 
 
 def figure_renderer(scene, model, st, size=(800, 500)):
