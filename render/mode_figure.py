@@ -98,7 +98,9 @@ def draw_panel(model, check, k, size=(480, 400), labels=True):
             v = Q[i] - P[i]
             if np.hypot(*v) > 2.0:        # a moving joint: the id on the side away from its arrow
                 u = v / np.hypot(*v)
-                c = P[i] + 0.75 * f.size * (np.array([u[1], -u[0]]) - u)   # behind it, to one side
+                n = np.array([u[1], -u[0]])
+                n = n if n[0] >= 0 else -n        # to the right side (a support symbol sits left or below)
+                c = P[i] + f.size * (n - u)       # behind the arrow, to one side
                 d.text((c[0], c[1]), model.particle_ids[i], fill=INK, font=f, anchor="mm")
             else:
                 d.text((P[i][0] + 6, P[i][1] - 18), model.particle_ids[i], fill=INK, font=f)
