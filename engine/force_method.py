@@ -101,6 +101,15 @@ def _stage_model(model, rods, support, F):
         gravity=np.zeros(2))
 
 
+def not_settled(what, out, duration):
+    """One line for a linear-range run that did not settle: why, without an empty '(completed: )'."""
+    if out.status == "diverged":
+        return f"{what} diverged: {out.message}"
+    return (f"{what} did not reach equilibrium in {duration:g} s of simulated time "
+            "(its slowest mode is too lightly damped: a long, slender structure)"
+            + (f": {out.message}" if out.message else ""))
+
+
 def _run_stage(model, rods, support, F, tolerance=1e-10):
     """Scale F so the linear peak strain is TARGET_STRAIN, run to equilibrium, scale back."""
     lin = statics.solve(model, F=F, rods=rods, support=support)
@@ -116,7 +125,7 @@ def _run_stage(model, rods, support, F, tolerance=1e-10):
     sim = make_simulation(sm, st)
     out = run(sim, st)
     if out.status != "equilibrium":
-        raise ForceMethodError(f"a stage did not reach equilibrium ({out.status}: {out.message})")
+        raise ForceMethodError(not_settled("a stage", out, st.duration))
     N = np.zeros(model.n_rods)
     N[rods] = out.derived["rod_force"] / k
     R = np.where(support, out.derived["reaction"], 0.0) / k

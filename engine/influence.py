@@ -16,7 +16,7 @@ import numpy as np
 
 from . import statics
 from .effects import infer_effects
-from .force_method import TARGET_STRAIN, _stage_model
+from .force_method import TARGET_STRAIN, _stage_model, not_settled
 from .runner import RunSettings, make_simulation, roundoff_force, run
 from .stability import auto_dt
 from .stiffness_sparse import solve_many
@@ -100,7 +100,7 @@ def engine_forces(model, path, F, N_exact, tolerance=1e-10):
             sim.set_equilibrium_threshold(max(tolerance * case.load_scale(), roundoff_force(case, "f64")))
         out = run(sim, st)
         if out.status != "equilibrium":
-            raise InfluenceError(f"an engine run did not reach equilibrium ({out.status}: {out.message})")
+            raise InfluenceError(not_settled("an engine run", out, st.duration))
         out_N[p] = out.derived["rod_force"] / k
         steps += out.steps
     return out_N, steps

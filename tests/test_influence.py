@@ -102,3 +102,14 @@ def test_every_case_keeps_the_round_off_floor():
     m = m.with_changes(x0=m.x0 + [100.0, 0.0])
     res = influence(m, "U1L2", ["L1", "L2", "L3"])
     assert res["max_error_of_peak"] < 1e-3
+
+
+def test_a_run_that_does_not_settle_says_why():
+    # it said "did not reach equilibrium (completed: )"; a 20-panel truss 1 m deep with the stage
+    # damping needs ~160 s to reach 1e-7 of its load and more than the 200 s allowed for 1e-10
+    from types import SimpleNamespace
+    from engine.force_method import not_settled
+    msg = not_settled("an engine run", SimpleNamespace(status="completed", message=""), 200.0)
+    assert "(completed: )" not in msg and "200 s of simulated time" in msg and "damped" in msg
+    msg = not_settled("a stage", SimpleNamespace(status="diverged", message="non-finite state"), 200.0)
+    assert msg == "a stage diverged: non-finite state"
