@@ -31,11 +31,11 @@ class InfluenceError(ValueError):
 def parse_path(model, names):
     if len(names) < 2:
         raise InfluenceError(f"--path: needs at least two particles, got {','.join(names) or 'none'}")
-    idx = []
+    idx, where = [], {pid: i for i, pid in enumerate(model.particle_ids)}   # a long path on a large model
     for k, n in enumerate(names):
-        if n not in model.particle_ids:
+        if n not in where:
             raise InfluenceError(f"--path: no particle '{n}' in the scene (item {k + 1})")
-        idx.append(model.particle_ids.index(n))
+        idx.append(where[n])
         if k and idx[-1] == idx[-2]:
             raise InfluenceError(f"--path: '{n}' twice in a row (a segment of zero length)")
     return idx

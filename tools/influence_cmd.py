@@ -18,7 +18,7 @@ def add_parser(sub):
     r.add_argument("--envelope", action="store_true",
                    help="add the extreme force of every rod under the unit moving load")
     r.add_argument("--samples", type=int, default=2,
-                   help="sampled positions per segment (2: the path particles and the midpoints)")
+                   help="sampled positions per segment, 2..50 (2: the path particles and the midpoints)")
     r.set_defaults(func=cmd_influence)
 
 
@@ -27,8 +27,8 @@ def cmd_influence(args):
     from tools.cli import InputError, load
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
-    if not 1 <= args.samples <= 50:
-        raise InputError(f"--samples: expected 1..50, got {args.samples}")
+    if not 2 <= args.samples <= 50:     # SPEC §7: at least the path particles and the midpoints
+        raise InputError(f"--samples: expected 2..50, got {args.samples}")
     for p in (args.output, args.png):
         check_output_folder(p, InputError)
     scene = load(args.scene)
