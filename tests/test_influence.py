@@ -93,6 +93,8 @@ def test_fpm_influence_bad_input_and_exact_output(tmp_path, capsys):
     # SPEC §7: every path particle and the segment midpoints; --samples 1 dropped the midpoints
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,L1", "--samples", "1"]) == 2
     assert "--samples: expected 2..50" in capsys.readouterr().err
+    assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,,L1"]) == 2
+    assert "--path: item 2 is empty" in capsys.readouterr().err
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,L1", "-o",
                      str(tmp_path / "missing" / "i.json")]) == 2
 

@@ -35,7 +35,10 @@ def cmd_influence(args):
     from engine.influence import InfluenceError, influence, public
     from engine.model import build_model
     model = build_model(scene)
-    path = [s.strip() for s in args.path.split(",") if s.strip()]
+    path = [s.strip() for s in args.path.split(",")] if args.path.strip() else []
+    for k, s in enumerate(path):
+        if not s:                      # "L0,,L1": a typo, not a path to guess at
+            raise InputError(f"--path: item {k + 1} is empty in '{args.path}'")
     from tools.backend import init
     init("cpu")
     try:
