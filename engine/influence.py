@@ -28,6 +28,9 @@ class InfluenceError(ValueError):
     """Bad --rod/--path (one line, for the user)."""
 
 
+MAX_POSITIONS = 1000       # sampled positions (engine runs to equilibrium) of one influence line
+
+
 def parse_path(model, names):
     if len(names) < 2:
         raise InfluenceError(f"--path: needs at least two particles, got {','.join(names) or 'none'}")
@@ -113,6 +116,9 @@ def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False
     path = parse_path(model, path_names)
     model = _unstrained(model)               # forces from the unit load alone (no pre-strain)
     pos, seg, frac = sample(model, path, per_segment)
+    if engine and len(pos) > MAX_POSITIONS:     # one engine run each: 20,001 ran for hours, silently
+        raise InfluenceError(f"--path: {len(pos):,} sampled positions would take as many engine runs; "
+                             f"at most {MAX_POSITIONS:,} (a shorter path or fewer --samples)")
     F = unit_loads(model, path, seg, frac)
     try:
         N_exact, _ = solve_many(model, F)

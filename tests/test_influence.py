@@ -95,6 +95,9 @@ def test_fpm_influence_bad_input_and_exact_output(tmp_path, capsys):
     assert "--samples: expected 2..50" in capsys.readouterr().err
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,,L1"]) == 2
     assert "--path: item 2 is empty" in capsys.readouterr().err
+    long_path = ",".join(["L0", "L1"] * 300)     # 1,199 positions: refused at once, not hours of runs
+    assert cli.main(["influence", scene, "--rod", "U1L2", "--path", long_path]) == 2
+    assert "1,199 sampled positions" in capsys.readouterr().err
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,L1", "-o",
                      str(tmp_path / "missing" / "i.json")]) == 2
 
