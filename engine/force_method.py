@@ -150,6 +150,11 @@ def force_method(model, redundant: str) -> dict:
     except statics.Mechanism as e:
         raise ForceMethodError(f"releasing {label} leaves the structure {statics.describe_mode(model, e.mode)}: "
                                "it is not a redundant; choose another rod or support component")
+    if not np.any(np.where(base_sup, 0.0, _unit_action(model, kind, which))):
+        # a rod between two supports that hold it along its axis: its unit action moves nothing
+        raise ForceMethodError(f"{label} joins supports that hold both its ends along it: its unit action "
+                               "moves nothing (Δ2 = 0), so the force method cannot find X; "
+                               "choose another rod or support component")
     F = _loads(model)
     s0 = _run_stage(model, all_rods, model.support, F)
     s1 = _run_stage(model, base_rods, base_sup, F)

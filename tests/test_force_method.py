@@ -63,3 +63,18 @@ def test_cli_writes_json_and_png(tmp_path):
     from PIL import Image
     im = Image.open(png)
     assert im.size[0] > 2 * im.size[1] and np.asarray(im.convert("L")).std() > 10
+
+
+def test_rod_between_two_supports_is_refused(tmp_path, capsys):
+    # Δ2 = 0: it ended in a raw ZeroDivisionError (exit 1)
+    from engine.scene import load_scene
+    p = tmp_path / "twopin.yaml"
+    p.write_text("format: fpm-scene/1\nname: t\nmaterials: {s: {EA: 1.0e8, mass_per_length: 5}}\n"
+                 "particles:\n  - {id: A, pos: [0, 0], support: [x, y]}\n  - {id: B, pos: [2, 0], support: [x, y]}\n"
+                 "  - {id: C, pos: [1, 1]}\n"
+                 "rods:\n  - {id: AB, nodes: [A, B], material: s}\n  - {id: AC, nodes: [A, C], material: s}\n"
+                 "  - {id: BC, nodes: [B, C], material: s}\nloads:\n  - {node: C, force: [0, -1.0e4]}\n")
+    with pytest.raises(ForceMethodError, match="moves nothing"):
+        force_method(build_model(load_scene(str(p))), "rod:AB")
+    assert cli.main(["force-method", str(p), "--redundant", "rod:AB", "-o", str(tmp_path / "f.json")]) == 2
+    assert "Δ2 = 0" in capsys.readouterr().err and not (tmp_path / "f.json").exists()
