@@ -439,3 +439,15 @@ def test_a_scene_without_particles_is_refused_by_every_command(tmp_path, capsys)
                  ["force-method", s, "--redundant", "rod:a"]):
         refused(capsys, argv, "empty.yaml", "particles", "no particles")
     assert sorted(os.listdir(tmp_path)) == ["empty.yaml"]
+
+
+def test_an_output_never_overwrites_the_scene_or_another_output(tmp_path, capsys):
+    # `fpm check s.yaml -o s.yaml` replaced the student's scene with the check file
+    s = scene_file(tmp_path)
+    text = open(s).read()
+    for argv in (["run", s, "-o", s], ["check", s, "-o", os.path.join(tmp_path, ".", "s.yaml")],
+                 ["influence", s, "--rod", "AB", "--path", "A,B", "-o", s]):
+        refused(capsys, argv, "is the scene file")
+    refused(capsys, ["run", s, "-o", str(tmp_path / "r.json"), "--history", str(tmp_path / "r.json")],
+            "--history", "also given to -o")
+    assert open(s).read() == text and sorted(os.listdir(tmp_path)) == ["s.yaml"]

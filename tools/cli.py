@@ -81,12 +81,18 @@ def validate_args(args):
     if isinstance(getattr(args, "size", None), str):
         parse_size(args.size)
     cmd = getattr(args, "command", "")
+    scene = getattr(args, "scene", None)
+    seen = {os.path.realpath(scene): "the scene file"} if isinstance(scene, str) and scene else {}
     for name, opt in (("output", "-o"), ("history", "--history"), ("png", "--png"),
                       ("screenshot", "--screenshot"), ("log", "--log"), ("frames_dir", "--frames-dir")):
         path = getattr(args, name, None)
         if isinstance(path, str):
             folder = name == "frames_dir" or (name == "output" and cmd in FOLDER_OUTPUT)
             check_output_path(opt, path, folder=folder, create_parents=cmd in FOLDER_OUTPUT)
+            real = os.path.realpath(path)
+            if real in seen:      # `-o scene.yaml` overwrote the student's scene with the result
+                raise InputError(f"{opt} {path}: is {seen[real]}; give another file name")
+            seen[real] = f"also given to {opt}"
 
 
 def check_output_path(opt, path, folder=False, create_parents=False):
