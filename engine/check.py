@@ -104,7 +104,7 @@ def check_structure(model, max_modes=MAX_MODES, rods=None, joints=None) -> Struc
     free_bodies = int(model.n_particles - nj)
     if nj == 0:
         return StructureCheck(d, 0, 0, 0, 0, True, [], "no structure: no rods and no supports "
-                              f"({free_bodies} free particles)", free_bodies=free_bodies)
+                              f"({free_bodies} free particle{'' if free_bodies == 1 else 's'})", free_bodies=free_bodies)
     B = compatibility(model, rods, index, nj)
     free = np.flatnonzero(~sup.reshape(-1))
     parts = _parts(model, rods, index, nj)

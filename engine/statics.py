@@ -103,4 +103,5 @@ def describe_mode(model, mode, support=None):
                 return f"free to rotate about {model.particle_ids[p]}"
     if np.abs(m - m.mean(axis=0)).max() < 1e-6 * amp.max():
         return "free to translate"
-    return "free to move (" + ", ".join(moving[:6]) + " move without straining a rod)"
+    verb = "moves" if len(moving) == 1 else "move"
+    return "free to move (" + ", ".join(moving[:6]) + f" {verb} without straining a rod)"

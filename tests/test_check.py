@@ -261,3 +261,8 @@ def test_mode_figure_font_and_footer(tmp_path):
     im = np.asarray(Image.open(out).convert("L"))
     assert (im[-6:] > 250).all(), "the message runs to the bottom edge"
     assert (im[-60:-6] < 128).any()
+
+
+def test_one_free_particle_in_the_singular():
+    sc = {"format": "fpm-scene/1", "name": "ball", "particles": [{"id": "A", "pos": [0, 0], "mass": 1.0}]}
+    assert check_structure(build_model(parse_scene(sc, "t.yaml"))).message.endswith("(1 free particle)")

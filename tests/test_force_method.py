@@ -74,7 +74,10 @@ def test_rod_between_two_supports_is_refused(tmp_path, capsys):
                  "  - {id: C, pos: [1, 1]}\n"
                  "rods:\n  - {id: AB, nodes: [A, B], material: s}\n  - {id: AC, nodes: [A, C], material: s}\n"
                  "  - {id: BC, nodes: [B, C], material: s}\nloads:\n  - {node: C, force: [0, -1.0e4]}\n")
+    model = build_model(load_scene(str(p)))
     with pytest.raises(ForceMethodError, match="moves nothing"):
-        force_method(build_model(load_scene(str(p))), "rod:AB")
+        force_method(model, "rod:AB")
+    with pytest.raises(ForceMethodError, match=r"\(C moves without straining a rod\)"):   # not "C move"
+        force_method(model, "rod:AC")
     assert cli.main(["force-method", str(p), "--redundant", "rod:AB", "-o", str(tmp_path / "f.json")]) == 2
     assert "Δ2 = 0" in capsys.readouterr().err and not (tmp_path / "f.json").exists()
