@@ -179,6 +179,9 @@ class CollapseWatch:
         groups = [(", ".join(ids[r] for r in g[:-1]) + " and " + ids[g[-1]]) if len(g) > 1 else ids[g[0]]
                   for g in self.order]
         limit = ", ".join(ids[r] for r in self.on_limit)
-        return (f"collapse at t = {self.collapse_time:.4g} s: rods {', then '.join(groups)} reached their "
-                f"limits; without the rods on their limits ({limit}) the structure is a mechanism, and "
+        one = len(self.order) == 1 and len(self.order[0]) == 1
+        reached = (f"rod {groups[0]} reached its limit" if one else
+                   f"rods {', then '.join(groups)} reached their limits")
+        return (f"collapse at t = {self.collapse_time:.4g} s: {reached}; without the rods on their "
+                f"limits ({limit}) the structure is a mechanism, and "
                 f"the largest displacement passed {COLLAPSE_DISPLACEMENT:.0%} of its size ({self.size:.3g} m)")

@@ -84,3 +84,13 @@ def test_lesson_renders_to_the_collapse(tmp_path, capsys):
     assert cli.main(["render", scene_path("hyperstatic_lesson.yaml"), "-o", str(gif), "--frames", "12",
                      "--size", "320x200", "--no-labels"]) == 0
     assert gif.stat().st_size > 1000
+
+
+def test_collapse_message_for_one_rod_in_the_singular():
+    # "rods AC reached their limits" for one rod (a braced portal whose brace yields)
+    from types import SimpleNamespace
+    from engine.collapse import CollapseWatch
+    w = SimpleNamespace(model=SimpleNamespace(rod_ids=["AD", "AC"]), order=[[1]], on_limit=[1],
+                        collapse_time=1.894, size=4.0)
+    msg = CollapseWatch.message.fget(w)
+    assert msg.startswith("collapse at t = 1.894 s: rod AC reached its limit; without the rods on their limits (AC)")
