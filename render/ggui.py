@@ -5,7 +5,7 @@ frame; an offscreen window must never `show()`."""
 import numpy as np
 from PIL import Image
 
-from .frame import GHOST, NODE, YIELD_HALO
+from .frame import GHOST, NODE, WALL, YIELD_HALO
 
 
 def vulkan_available():
@@ -33,7 +33,7 @@ class GguiCanvas:
         self.cap = cap
         V = lambda n: ti.Vector.field(2, ti.f32, shape=n)
         C = lambda n: ti.Vector.field(3, ti.f32, shape=n)
-        self.lines = {k: (V(2 * cap), C(2 * cap)) for k in ("ghost", "halo", "rod", "rod_wide")}
+        self.lines = {k: (V(2 * cap), C(2 * cap)) for k in ("wall", "ghost", "halo", "rod", "rod_wide")}
         self.tri_v, self.tri_c = V(3 * cap), C(3 * cap)
         self.circ_c, self.circ_col, self.circ_r = V(2 * cap), C(2 * cap), ti.field(ti.f32, shape=2 * cap)
 
@@ -63,7 +63,8 @@ class GguiCanvas:
         cv.set_background_color((1.0, 1.0, 1.0))
         h = float(self.height)
         haloed = [r for r in fr.rods if r[4]]
-        groups = [("ghost", [(a, b) for a, b in fr.ghost], [GHOST] * len(fr.ghost), 2),
+        groups = [("wall", [(a, b) for a, b in fr.walls], [WALL] * len(fr.walls), 3),
+                  ("ghost", [(a, b) for a, b in fr.ghost], [GHOST] * len(fr.ghost), 2),
                   ("halo", [(a, b) for a, b, *_ in haloed], [YIELD_HALO] * len(haloed),
                    max([r[3] for r in haloed], default=2) + 6)]
         normal = [r for r in fr.rods if r[4] != 2]
