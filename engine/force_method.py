@@ -101,6 +101,15 @@ def _stage_model(model, rods, support, F):
         gravity=np.zeros(2))
 
 
+def not_settled(what, out, duration):
+    """One line for a linear-range run that did not settle: why, without an empty '(completed: )'."""
+    if out.status == "diverged":
+        return f"{what} diverged: {out.message}"
+    return (f"{what} did not reach equilibrium in {duration:g} s of simulated time "
+            "(its slowest mode is too lightly damped: a long, slender structure)"
+            + (f": {out.message}" if out.message else ""))
+
+
 def _run_stage(model, rods, support, F, tolerance=1e-10):
     """Scale F so the linear peak strain is TARGET_STRAIN, run to equilibrium, scale back."""
     lin = statics.solve(model, F=F, rods=rods, support=support)
@@ -116,7 +125,7 @@ def _run_stage(model, rods, support, F, tolerance=1e-10):
     sim = make_simulation(sm, st)
     out = run(sim, st)
     if out.status != "equilibrium":
-        raise ForceMethodError(f"a stage did not reach equilibrium ({out.status}: {out.message})")
+        raise ForceMethodError(not_settled("a stage", out, st.duration))
     N = np.zeros(model.n_rods)
     N[rods] = out.derived["rod_force"] / k
     R = np.where(support, out.derived["reaction"], 0.0) / k
@@ -141,6 +150,11 @@ def force_method(model, redundant: str) -> dict:
     except statics.Mechanism as e:
         raise ForceMethodError(f"releasing {label} leaves the structure {statics.describe_mode(model, e.mode)}: "
                                "it is not a redundant; choose another rod or support component")
+    if not np.any(np.where(base_sup, 0.0, _unit_action(model, kind, which))):
+        # a rod between two supports that hold it along its axis: its unit action moves nothing
+        raise ForceMethodError(f"{label} joins supports that hold both its ends along it: its unit action "
+                               "moves nothing (Δ2 = 0), so the force method cannot find X; "
+                               "choose another rod or support component")
     F = _loads(model)
     s0 = _run_stage(model, all_rods, model.support, F)
     s1 = _run_stage(model, base_rods, base_sup, F)

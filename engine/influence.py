@@ -16,8 +16,8 @@ import numpy as np
 
 from . import statics
 from .effects import infer_effects
-from .force_method import TARGET_STRAIN, _stage_model
-from .runner import RunSettings, make_simulation, run
+from .force_method import TARGET_STRAIN, _stage_model, not_settled
+from .runner import RunSettings, make_simulation, roundoff_force, run
 from .stability import auto_dt
 from .stiffness_sparse import solve_many
 
@@ -28,14 +28,17 @@ class InfluenceError(ValueError):
     """Bad --rod/--path (one line, for the user)."""
 
 
+MAX_POSITIONS = 1000       # sampled positions (engine runs to equilibrium) of one influence line
+
+
 def parse_path(model, names):
     if len(names) < 2:
         raise InfluenceError(f"--path: needs at least two particles, got {','.join(names) or 'none'}")
-    idx = []
+    idx, where = [], {pid: i for i, pid in enumerate(model.particle_ids)}   # a long path on a large model
     for k, n in enumerate(names):
-        if n not in model.particle_ids:
+        if n not in where:
             raise InfluenceError(f"--path: no particle '{n}' in the scene (item {k + 1})")
-        idx.append(model.particle_ids.index(n))
+        idx.append(where[n])
         if k and idx[-1] == idx[-2]:
             raise InfluenceError(f"--path: '{n}' twice in a row (a segment of zero length)")
     return idx
@@ -96,10 +99,11 @@ def engine_forces(model, path, F, N_exact, tolerance=1e-10):
             sim.upload_model(case)
             sim.set_state(case.state())
             sim.reset_ledgers()
-            sim.set_equilibrium_threshold(tolerance * case.load_scale())
+            # as make_simulation does for the first case: never below the round-off floor
+            sim.set_equilibrium_threshold(max(tolerance * case.load_scale(), roundoff_force(case, "f64")))
         out = run(sim, st)
         if out.status != "equilibrium":
-            raise InfluenceError(f"an engine run did not reach equilibrium ({out.status}: {out.message})")
+            raise InfluenceError(not_settled("an engine run", out, st.duration))
         out_N[p] = out.derived["rod_force"] / k
         steps += out.steps
     return out_N, steps
@@ -112,6 +116,9 @@ def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False
     path = parse_path(model, path_names)
     model = _unstrained(model)               # forces from the unit load alone (no pre-strain)
     pos, seg, frac = sample(model, path, per_segment)
+    if engine and len(pos) > MAX_POSITIONS:     # one engine run each: 20,001 ran for hours, silently
+        raise InfluenceError(f"--path: {len(pos):,} sampled positions would take as many engine runs; "
+                             f"at most {MAX_POSITIONS:,} (a shorter path or fewer --samples)")
     F = unit_loads(model, path, seg, frac)
     try:
         N_exact, _ = solve_many(model, F)

@@ -90,5 +90,34 @@ def test_fpm_influence_bad_input_and_exact_output(tmp_path, capsys):
     assert "no rod 'XX'" in capsys.readouterr().err
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,Q"]) == 2
     assert "no particle 'Q'" in capsys.readouterr().err
+    # SPEC §7: every path particle and the segment midpoints; --samples 1 dropped the midpoints
+    assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,L1", "--samples", "1"]) == 2
+    assert "--samples: expected 2..50" in capsys.readouterr().err
+    assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,,L1"]) == 2
+    assert "--path: item 2 is empty" in capsys.readouterr().err
+    long_path = ",".join(["L0", "L1"] * 300)     # 1,199 positions: refused at once, not hours of runs
+    assert cli.main(["influence", scene, "--rod", "U1L2", "--path", long_path]) == 2
+    assert "1,199 sampled positions" in capsys.readouterr().err
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,L1", "-o",
                      str(tmp_path / "missing" / "i.json")]) == 2
+
+
+def test_every_case_keeps_the_round_off_floor():
+    # the bridge 100 m from the origin: one ulp of position is a rod-force noise above
+    # tolerance × load; the first case got the floor, the later cases did not ("did not reach
+    # equilibrium (completed: )" for a Warren bridge's path L1,L2)
+    m = build_model(load("pratt_bridge.yaml"))
+    m = m.with_changes(x0=m.x0 + [100.0, 0.0])
+    res = influence(m, "U1L2", ["L1", "L2", "L3"])
+    assert res["max_error_of_peak"] < 1e-3
+
+
+def test_a_run_that_does_not_settle_says_why():
+    # it said "did not reach equilibrium (completed: )"; a 20-panel truss 1 m deep with the stage
+    # damping needs ~160 s to reach 1e-7 of its load and more than the 200 s allowed for 1e-10
+    from types import SimpleNamespace
+    from engine.force_method import not_settled
+    msg = not_settled("an engine run", SimpleNamespace(status="completed", message=""), 200.0)
+    assert "(completed: )" not in msg and "200 s of simulated time" in msg and "damped" in msg
+    msg = not_settled("a stage", SimpleNamespace(status="diverged", message="non-finite state"), 200.0)
+    assert msg == "a stage diverged: non-finite state"

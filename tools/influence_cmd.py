@@ -18,7 +18,7 @@ def add_parser(sub):
     r.add_argument("--envelope", action="store_true",
                    help="add the extreme force of every rod under the unit moving load")
     r.add_argument("--samples", type=int, default=2,
-                   help="sampled positions per segment (2: the path particles and the midpoints)")
+                   help="sampled positions per segment, 2..50 (2: the path particles and the midpoints)")
     r.set_defaults(func=cmd_influence)
 
 
@@ -27,15 +27,18 @@ def cmd_influence(args):
     from tools.cli import InputError, load
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
-    if not 1 <= args.samples <= 50:
-        raise InputError(f"--samples: expected 1..50, got {args.samples}")
+    if not 2 <= args.samples <= 50:     # SPEC §7: at least the path particles and the midpoints
+        raise InputError(f"--samples: expected 2..50, got {args.samples}")
     for p in (args.output, args.png):
         check_output_folder(p, InputError)
     scene = load(args.scene)
     from engine.influence import InfluenceError, influence, public
     from engine.model import build_model
     model = build_model(scene)
-    path = [s.strip() for s in args.path.split(",") if s.strip()]
+    path = [s.strip() for s in args.path.split(",")] if args.path.strip() else []
+    for k, s in enumerate(path):
+        if not s:                      # "L0,,L1": a typo, not a path to guess at
+            raise InputError(f"--path: item {k + 1} is empty in '{args.path}'")
     from tools.backend import init
     init("cpu")
     try:
@@ -87,8 +90,10 @@ def plot(model, res, path):
         top.annotate(ids[i], model.x0[i], textcoords="offset points", xytext=(0, -13), ha="center", fontsize=8)
     top.set_aspect("equal", adjustable="datalim")
     top.axis("off")
-    top.set_title(f"{res['scene']}: influence line of {res['rod']} (red) for a unit downward load on "
-                  + "-".join(res["path"]), fontsize=10)
+    import textwrap
+    title = (f"{res['scene']}: influence line of {res['rod']} (red) for a unit downward load on "
+             + "-".join(res["path"]))
+    top.set_title(textwrap.fill(title, 95, max_lines=3, placeholder=" …"), fontsize=10)  # long paths cut at the edge
     ax.axhline(0, color="k", lw=0.8)
     ax.plot(horiz, res["exact"], "-", color="C0", lw=2, label="direct stiffness (exact, linear)")
     if "values" in res:
