@@ -31,11 +31,11 @@ def test_vulkan_backend_matches_the_numpy_reference():
         assert err["x"] <= 1e-11 and err["v"] <= 1e-8 and err["eps_p"] <= 1e-11, (name, err)
         assert err["rod_force"] <= 1e-7, (name, err)
     th = 0.524105                                 # the paper's Table 2 on the parallel contacts
-    assert out["collision_vi"]["layout"] == "atomic"
+    assert out["collision_vi"]["layout"] == "gather"     # auto never takes atomic (float adds)
     v = out["collision_vi"]["v"]
     assert [round(c * 100, 2) for c in (*v[0], *v[1])] == [125.22, -216.63, 374.78, 216.63]
     assert v[1][0] == pytest.approx(5 * math.cos(th) ** 2, abs=1e-9)
     d = out["disc_box"]                           # 1,000 discs through the parallel broad phase
-    assert d["layout"] == "atomic" and d["steps"] > 100
+    assert d["layout"] == "gather" and d["steps"] > 100
     assert d["max_overlap_over_r"] < 0.01 and d["inside"]
     assert d["kinetic_over_initial"] == pytest.approx(1.0, rel=1e-2)

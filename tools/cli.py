@@ -116,6 +116,11 @@ def check_output_path(opt, path, folder=False, create_parents=False):
             parent = os.path.dirname(parent)
     if not os.path.isdir(parent):
         shown = os.path.dirname(path.rstrip("/")) or "."
+        probe = parent
+        while probe and not os.path.exists(probe):
+            probe = os.path.dirname(probe)
+        if probe and not os.path.isdir(probe):        # a file where a folder is needed
+            raise InputError(f"{opt} {path}: '{os.path.relpath(probe)}' is a file, not a folder")
         raise InputError(f"{opt} {path}: the folder '{shown}' does not exist")
     if not os.access(parent, os.W_OK):
         shown = os.path.dirname(path.rstrip("/")) or "."
