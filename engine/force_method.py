@@ -5,7 +5,8 @@ released: the rod removed, or the support component freed) under the load. Stage
 structure under the unit action: for a rod, the pair of forces a unit tension exerts on its end
 particles (+e on the first, −e on the second); for a support component, a unit force along
 +x/+y. Each stage runs the engine to static equilibrium in the linear range (its loads scaled so
-the largest strain is about 1e-5, results scaled back). Δ is the rod's elongation (change of
+the largest strain is about 1e-5, results scaled back), in the engine's static mode (dynamic
+relaxation with kinetic damping): it settles a slender truss as fast as a stiff one. Δ is the rod's elongation (change of
 distance between its end particles) or the support component's displacement. Then
     Δ0 = Δ1 + X·Δ2   →   X = (Δ0 − Δ1) / Δ2,
 and superposition N0 = N1 + X·N2 is checked. `X_exact` is the direct-stiffness value.
@@ -18,8 +19,8 @@ import numpy as np
 
 from . import statics
 from .effects import infer_effects
+from .relaxation import NotConverged
 from .runner import RunSettings, make_simulation, run
-from .stability import auto_dt
 
 TARGET_STRAIN = 1e-5
 FORMAT = "fpm-force-method/1"
@@ -101,13 +102,33 @@ def _stage_model(model, rods, support, F):
         gravity=np.zeros(2))
 
 
-def not_settled(what, out, duration):
+def not_settled(what, out, duration=None):
     """One line for a linear-range run that did not settle: why, without an empty '(completed: )'."""
     if out.status == "diverged":
         return f"{what} diverged: {out.message}"
-    return (f"{what} did not reach equilibrium in {duration:g} s of simulated time "
-            "(its slowest mode is too lightly damped: a long, slender structure)"
+    return (f"{what} did not reach equilibrium" + (f" in {duration:g} s of simulated time" if duration else "")
             + (f": {out.message}" if out.message else ""))
+
+
+def stage_settings(stage_model, tolerance=1e-10):
+    """The settings of a linear-range stage run: the engine's static mode (dynamic relaxation,
+    kinetic damping, engine/relaxation.py), one load increment (elastic). Viscous damping
+    only at the rod frequency left the lowest bending mode of a slender truss damped ~1e-3
+    of critical: a 20-panel truss did not settle in 200 s of simulated time."""
+    return RunSettings(dt=1.0, integrator="verlet", precision="f64", duration=1.0,
+                       stop_equilibrium=True, tolerance=tolerance,
+                       effects=infer_effects(stage_model) - {"damping"}, mode="static")
+
+
+def run_to_equilibrium(sim, st, what, error):
+    """Run a stage simulation; `error(message)` for one that does not reach equilibrium."""
+    try:
+        out = run(sim, st)
+    except NotConverged as e:
+        raise error(f"{what} did not reach equilibrium: {e}")
+    if out.status != "equilibrium":
+        raise error(not_settled(what, out))
+    return out
 
 
 def _run_stage(model, rods, support, F, tolerance=1e-10):
@@ -117,15 +138,9 @@ def _run_stage(model, rods, support, F, tolerance=1e-10):
     peak = float(strain.max()) if strain.size else 0.0
     k = TARGET_STRAIN / peak if peak > 0 else 1.0
     sm = _stage_model(model, rods, support, F * k)
-    eff = infer_effects(sm)
-    dt = auto_dt(sm, eff, 1.0)
-    # the slowest mode sets the time to settle: allow many of its periods
-    st = RunSettings(dt=dt, integrator="verlet", precision="f64", duration=200.0,
-                     stop_equilibrium=True, tolerance=tolerance, effects=eff)
+    st = stage_settings(sm, tolerance)
     sim = make_simulation(sm, st)
-    out = run(sim, st)
-    if out.status != "equilibrium":
-        raise ForceMethodError(not_settled("a stage", out, st.duration))
+    out = run_to_equilibrium(sim, st, "a stage", ForceMethodError)
     N = np.zeros(model.n_rods)
     N[rods] = out.derived["rod_force"] / k
     R = np.where(support, out.derived["reaction"], 0.0) / k

@@ -3,8 +3,8 @@ along a path of particles, shared between the end particles of the segment it is
 proportion to its position (a simply supported deck stringer between panel points).
 
 `exact`: the direct-stiffness solution (sparse, one factorisation for every position).
-`values`: engine runs to static equilibrium in the linear range, one per sampled position, as
-the force method's stages (engine/force_method.py): the load scaled so the peak strain is about
+`values`: engine runs to static equilibrium in the linear range (static mode: dynamic relaxation
+with kinetic damping), one per sampled position, as the force method's stages (engine/force_method.py): the load scaled so the peak strain is about
 1e-5, the rod forces scaled back. A position whose load goes straight into a support (every
 loaded component restrained) strains nothing: its value is 0 without a run.
 Between two panel points the line is straight (the load is shared linearly), so its extremes —
@@ -15,10 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import statics
-from .effects import infer_effects
-from .force_method import TARGET_STRAIN, _stage_model, not_settled
-from .runner import RunSettings, make_simulation, roundoff_force, run
-from .stability import auto_dt
+from .force_method import TARGET_STRAIN, _stage_model, run_to_equilibrium, stage_settings
+from .runner import make_simulation
 from .stiffness_sparse import solve_many
 
 FORMAT = "fpm-influence/1"
@@ -73,43 +71,36 @@ def _unstrained(model):
     return model.with_changes(rest_length=np.sqrt((d ** 2).sum(axis=1)))
 
 
-def engine_forces(model, path, F, N_exact, tolerance=1e-10):
+def engine_forces(model, path, F, N_exact, tolerance=1e-10, progress=None):
     """(P, R) rod forces per unit load from engine runs to equilibrium in the linear range, one
-    per load case, and the steps they took. One simulation serves every case (its loads are the
-    path particles, re-uploaded per case: the kernels compile once)."""
+    per load case (static mode, as the force method's stages), and the steps they took. One
+    simulation serves every case (its loads are the path particles, re-uploaded per case: the
+    kernels compile once). `progress(done, total)` after each case."""
     nodes = np.array(sorted(set(path)), np.int32)
     probe = np.zeros_like(F[0])
     probe[nodes, 1] = -1.0
     base = _stage_model(model, np.arange(model.n_rods), model.support, probe)
-    eff = infer_effects(base)
-    st = RunSettings(dt=auto_dt(base, eff, 1.0), integrator="verlet", precision="f64", duration=200.0,
-                     stop_equilibrium=True, tolerance=tolerance, effects=eff)
+    st = stage_settings(base, tolerance)
     sim = None
     out_N, steps = np.zeros((len(F), model.n_rods)), 0
     free = ~model.support
     for p in range(len(F)):
-        if not np.any(F[p][free]):
-            continue                       # the load goes straight into a support
-        peak = float(np.abs(N_exact[p] / model.EA).max())
-        k = TARGET_STRAIN / peak if peak > 0 else 1.0
-        case = base.with_changes(load_force=F[p][nodes] * k)
-        if sim is None:
-            sim = make_simulation(case, st)
-        else:
-            sim.upload_model(case)
-            sim.set_state(case.state())
-            sim.reset_ledgers()
-            # as make_simulation does for the first case: never below the round-off floor
-            sim.set_equilibrium_threshold(max(tolerance * case.load_scale(), roundoff_force(case, "f64")))
-        out = run(sim, st)
-        if out.status != "equilibrium":
-            raise InfluenceError(not_settled("an engine run", out, st.duration))
-        out_N[p] = out.derived["rod_force"] / k
-        steps += out.steps
+        if np.any(F[p][free]):             # else the load goes straight into a support: 0
+            peak = float(np.abs(N_exact[p] / model.EA).max())
+            k = TARGET_STRAIN / peak if peak > 0 else 1.0
+            case = base.with_changes(load_force=F[p][nodes] * k)
+            # every case as make_simulation sets up the first: its threshold (never below the
+            # round-off floor) and its increment plan
+            sim = make_simulation(case, st, reuse=sim)
+            out = run_to_equilibrium(sim, st, "an engine run", InfluenceError)
+            out_N[p] = out.derived["rod_force"] / k
+            steps += out.steps
+        if progress:
+            progress(p + 1, len(F))
     return out_N, steps
 
 
-def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False) -> dict:
+def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False, progress=None) -> dict:
     if rod not in model.rod_ids:
         raise InfluenceError(f"--rod: no rod '{rod}' in the scene")
     r = model.rod_ids.index(rod)
@@ -130,7 +121,7 @@ def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False
            "positions": [float(p) for p in pos]}
     N_engine, steps = None, 0
     if engine:
-        N_engine, steps = engine_forces(model, path, F, N_exact)
+        N_engine, steps = engine_forces(model, path, F, N_exact, progress=progress)
         res["values"] = [float(v) for v in N_engine[:, r]]
     res["exact"] = [float(v) for v in N_exact[:, r]]
     if N_engine is not None:

@@ -113,11 +113,10 @@ def test_every_case_keeps_the_round_off_floor():
 
 
 def test_a_run_that_does_not_settle_says_why():
-    # it said "did not reach equilibrium (completed: )"; a 20-panel truss 1 m deep with the stage
-    # damping needs ~160 s to reach 1e-7 of its load and more than the 200 s allowed for 1e-10
+    # it said "did not reach equilibrium (completed: )"
     from types import SimpleNamespace
     from engine.force_method import not_settled
     msg = not_settled("an engine run", SimpleNamespace(status="completed", message=""), 200.0)
-    assert "(completed: )" not in msg and "200 s of simulated time" in msg and "damped" in msg
+    assert "(completed: )" not in msg and msg == "an engine run did not reach equilibrium in 200 s of simulated time"
     msg = not_settled("a stage", SimpleNamespace(status="diverged", message="non-finite state"), 200.0)
     assert msg == "a stage diverged: non-finite state"
