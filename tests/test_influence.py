@@ -120,3 +120,24 @@ def test_a_run_that_does_not_settle_says_why():
     assert "(completed: )" not in msg and msg == "an engine run did not reach equilibrium in 200 s of simulated time"
     msg = not_settled("a stage", SimpleNamespace(status="diverged", message="non-finite state"), 200.0)
     assert msg == "a stage diverged: non-finite state"
+
+
+def test_progress_every_tenth_when_piped():
+    import io
+    from tools.influence_cmd import position_progress
+    now = [0.0]
+    out = io.StringIO()
+    show = position_progress("fpm influence x.yaml", out, clock=lambda: now[0])
+    show(1, 200)                     # under QUIET_SECONDS: a short run stays quiet
+    for done in range(2, 201):
+        now[0] = done * 0.1
+        show(done, 200)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 10 and lines[0] == "fpm influence x.yaml: 20/200 positions (10%)"
+    assert lines[-1] == "fpm influence x.yaml: 200/200 positions (100%)"
+    # a fast run prints nothing
+    out = io.StringIO()
+    show = position_progress("fpm influence x.yaml", out, clock=lambda: 0.0)
+    for done in range(1, 201):
+        show(done, 200)
+    assert out.getvalue() == ""

@@ -1,9 +1,14 @@
 """`fpm influence`: the influence line of a rod force for a unit downward load travelling along
 a path (SPEC §7): engine runs beside the direct-stiffness line, JSON and a plot."""
 import json
+import os
 import sys
+import time
 
 import numpy as np
+
+QUIET_SECONDS = 2.0     # piped output: no progress lines for a run this short
+STEP = 0.1              # piped output: a line at every 10% of the positions
 
 
 def add_parser(sub):
@@ -42,7 +47,8 @@ def cmd_influence(args):
     from tools.backend import init
     init("cpu")
     try:
-        res = influence(model, args.rod, path, per_segment=args.samples, envelope=args.envelope)
+        res = influence(model, args.rod, path, per_segment=args.samples, envelope=args.envelope,
+                        progress=position_progress(f"fpm influence {os.path.basename(args.scene)}"))
     except InfluenceError as e:
         raise InputError(str(e))
     from engine.result import write_atomic
@@ -56,6 +62,31 @@ def cmd_influence(args):
     print(f"fpm influence: {args.rod}, {len(res['positions'])} positions; engine vs direct stiffness: "
           f"largest difference {res['max_error_of_peak']:.2e} of the peak", file=sys.stderr)
     return 0
+
+
+def position_progress(label, stream=None, clock=time.perf_counter):
+    """`progress(done, total)` for the engine runs, on stderr: on a terminal a one-line bar (as
+    tools.cli.progress_printer); piped, one line at every 10% of the positions once the run has
+    taken over QUIET_SECONDS (a short run stays quiet). It changes nothing else."""
+    stream = stream or sys.stderr
+    start, shown = clock(), [0]
+    tty = stream.isatty()
+
+    def show(done, total):
+        frac = done / total if total else 1.0
+        if tty:
+            n = int(frac * 30)
+            stream.write(f"\r{label} [{'#' * n}{'.' * (30 - n)}] {frac * 100:5.1f}%  {done}/{total} positions")
+            if done >= total:
+                stream.write("\n")
+        else:
+            tenth = int(frac / STEP + 1e-9)
+            if tenth <= shown[0] or clock() - start < QUIET_SECONDS:
+                return
+            shown[0] = tenth
+            stream.write(f"{label}: {done}/{total} positions ({frac * 100:.0f}%)\n")
+        stream.flush()
+    return show
 
 
 def plot(model, res, path):
