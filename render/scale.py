@@ -3,7 +3,10 @@
     F_max = the largest yield force of any rod, if a rod has one;
             else the largest |N| of the linear (small-displacement) solution over the whole load
                  history: every ramp end and schedule point (the solution is linear in the loads and
-                 the loads piecewise linear in time, so its extremes sit on those points);
+                 the loads piecewise linear in time, so its extremes sit on those points), of the
+                 structure only: the rod-connected parts that hold a support (free discs and
+                 free-flying rod bodies are no part of it; they stay put in that solution), so a
+                 scene with free balls has the same scale whatever frames are drawn;
             else (a mechanism, or a model too large for the dense solve) the largest |N| seen;
     never below a floor of a quarter of the largest nodal load over the history (1 N without loads).
 
@@ -79,7 +82,10 @@ def _solve_many(model, loads):
     f0 = np.zeros((n, 2))
     np.add.at(f0, a, N0[:, None] * e)
     np.add.at(f0, b, -N0[:, None] * e)
-    free = ~model.support
+    part = supported_parts(model)
+    if not part.any():
+        return None                      # no supported structure: nothing to solve
+    free = ~model.support & part[:, None]
     rhs = (loads + f0[None]) * free[None]
     if not free.any():
         U = np.zeros_like(rhs)
@@ -92,6 +98,28 @@ def _solve_many(model, loads):
     du = U[:, b] - U[:, a]
     N = N0[None] + k[None] * (du * e[None]).sum(axis=2)
     return {"u": U, "N": N}
+
+
+def supported_parts(model):
+    """(N,) bool: particles of a rod-connected part that holds at least one support (the
+    structure whose linear solution sets the scale)."""
+    n = model.n_particles
+    root = np.arange(n)
+
+    def find(i):
+        while root[i] != i:
+            root[i] = root[root[i]]
+            i = root[i]
+        return i
+    for a, b in model.rod_nodes:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            root[ra] = rb
+    comp = np.array([find(i) for i in range(n)])
+    on_rod = np.zeros(n, bool)
+    on_rod[model.rod_nodes.ravel()] = True
+    held = np.unique(comp[model.support.any(axis=1) & on_rod])
+    return on_rod & np.isin(comp, held)
 
 
 def _dense(n, a, b, e, k, free, rhs):

@@ -313,3 +313,51 @@ def test_walls_are_drawn_where_the_particles_bounce(tmp_path):
     for world in ([0.5, -1.0], [0.5, 1.0], [-1.0, 0.0], [2.0, 0.0], [1.5, -0.5]):   # box edges, ground
         x, y = np.round(cam.px(np.array(world, float))).astype(int)
         assert im.getpixel((int(x), int(y)))[:3] == WALL, world
+
+
+BALLS_ON_A_TRUSS = """format: fpm-scene/1
+name: Balls on a truss
+simulation: {dt: auto, duration: 0.6}
+gravity: [0, -9.81]
+materials:
+  steel: {EA: 1.0e7, damping: 1.0e3, mass_per_length: 5.0}
+particles:
+  - {id: A, pos: [0.0, 0.0], support: [x, y], radius: 0.05}
+  - {id: B, pos: [2.0, 0.0], support: [y], radius: 0.05}
+  - {id: C, pos: [1.0, 1.0], radius: 0.1}
+%s
+rods:
+  - {id: AB, nodes: [A, B], material: steel}
+  - {id: AC, nodes: [A, C], material: steel}
+  - {id: BC, nodes: [B, C], material: steel}
+collisions: {restitution: 0.7}
+walls: {box: [-2, -1, 3, 3], restitution: 0.8}
+view: {force_unit: kN}
+"""
+BALLS = """  - {id: ball1, pos: [1.0, 1.6], vel: [0, -3], mass: 5, radius: 0.15}
+  - {id: ball2, pos: [-1.0, 1.2], vel: [6, 0], mass: 2, radius: 0.1}
+  - {id: ball3, pos: [0.2, 1.2], mass: 2, radius: 0.1}"""
+
+
+def test_free_balls_leave_the_colour_scale_to_the_structure(tmp_path, monkeypatch):
+    """Free balls made the linear solve a mechanism: the scale was the largest force in the
+    sampled frames (±0.316 kN at 3 frames, ±4.28 kN at 12, ±3.68 kN at 20). Now it is the
+    linear solution of the supported, rod-connected part, whatever the frames."""
+    scene = tmp_path / "balls.yaml"
+    scene.write_text(BALLS_ON_A_TRUSS % BALLS)
+    (tmp_path / "truss.yaml").write_text(BALLS_ON_A_TRUSS % "")
+    model = build_model(load_scene(str(scene)))
+    truss = build_model(load_scene(str(tmp_path / "truss.yaml")))       # the structure alone
+    want = float(np.abs(statics.solve(truss)["N"]).max())
+    assert colour_scale_for(model, seen=4.28e3, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
+    from tools import cli, render_cmd
+    got = []
+    fit = render_cmd.FrameRenderer.fit_to_frames
+
+    def spy(self):
+        fit(self)
+        got.append(self.fmax)
+    monkeypatch.setattr(render_cmd.FrameRenderer, "fit_to_frames", spy)
+    for n in (3, 12):
+        assert cli.main(["render", str(scene), "-o", str(tmp_path / f"b{n}.gif"), "--frames", str(n)]) == 0
+    assert got == [pytest.approx(want, rel=1e-9)] * 2
