@@ -27,7 +27,8 @@ _cache = {"model": None, "value": None}
 
 
 def history_times(model):
-    """Times at which the load factors have their corners: 0, ramp ends, schedule points, the end."""
+    """Times at which the loads have their corners: 0, ramp ends, schedule points, a moving load
+    on each particle of its path, the end."""
     ts = {0.0}
     for k in range(model.n_loads):
         if model.load_ramp[k] > 0:
@@ -35,6 +36,17 @@ def history_times(model):
         elif model.load_sched_start[k] >= 0:
             s0, n = model.load_sched_start[k], model.load_sched_len[k]
             ts.update(float(t) for t in model.sched_t[s0:s0 + n])
+    for m in range(getattr(model, "n_moving", 0)):
+        # a moving load at each particle of its path (the solution is linear in between) and at
+        # its factor's corners: without these the envelope missed it and the scale came from the
+        # sampled frames (--frames changed it)
+        if model.move_ramp[m] > 0:
+            ts.add(float(model.move_ramp[m]))
+        elif model.move_sched_start[m] >= 0:
+            s0, n = model.move_sched_start[m], model.move_sched_len[m]
+            ts.update(float(t) for t in model.sched_t[s0:s0 + n])
+        p0, n = model.move_path_start[m], model.move_path_len[m]
+        ts.update(float(model.move_start[m] + s / model.move_speed[m]) for s in model.path_s[p0:p0 + n])
     ts.add(float(model.settle_time) + 1.0)     # after the last corner: held
     return sorted(ts)
 

@@ -361,3 +361,18 @@ def test_free_balls_leave_the_colour_scale_to_the_structure(tmp_path, monkeypatc
     for n in (3, 12):
         assert cli.main(["render", str(scene), "-o", str(tmp_path / f"b{n}.gif"), "--frames", str(n)]) == 0
     assert got == [pytest.approx(want, rel=1e-9)] * 2
+
+
+def test_a_moving_load_sets_the_colour_scale_without_frames():
+    """The vehicle crossing the Pratt bridge: the envelope saw the load only at its start (on
+    the support) and after it left, so the scale came from the sampled frames. Now: the largest
+    |N| of the direct-stiffness solutions with 100 kN at each deck particle (and self-weight)."""
+    model = build_model(load("pratt_crossing.yaml"))
+    g = model.mass[:, None] * model.gravity[None, :]
+    want = 0.0
+    for node in ("L0", "L1", "L2", "L3", "L4"):
+        F = g.copy()
+        F[model.particle_ids.index(node)] += model.move_force[0]
+        want = max(want, float(np.abs(statics.solve(model, F=F)["N"]).max()))
+    assert want > 1e5      # the top chord at mid-span: 100 kN · 16 m / 4 / 4 m plus self-weight
+    assert colour_scale_for(model, seen=3.0e3, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
