@@ -3,7 +3,10 @@
     F_max = the largest yield force of any rod, if a rod has one;
             else the largest |N| of the linear (small-displacement) solution over the whole load
                  history: every ramp end and schedule point (the solution is linear in the loads and
-                 the loads piecewise linear in time, so its extremes sit on those points);
+                 the loads piecewise linear in time, so its extremes sit on those points), of the
+                 structure only: the rod-connected parts that hold a support (free discs and
+                 free-flying rod bodies are no part of it; they stay put in that solution), so a
+                 scene with free balls has the same scale whatever frames are drawn;
             else (a mechanism, or a model too large for the dense solve) the largest |N| seen;
     never below a floor of a quarter of the largest nodal load over the history (1 N without loads).
 
@@ -24,7 +27,8 @@ _cache = {"model": None, "value": None}
 
 
 def history_times(model):
-    """Times at which the load factors have their corners: 0, ramp ends, schedule points, the end."""
+    """Times at which the loads have their corners: 0, ramp ends, schedule points, a moving load
+    on each particle of its path, the end."""
     ts = {0.0}
     for k in range(model.n_loads):
         if model.load_ramp[k] > 0:
@@ -32,6 +36,17 @@ def history_times(model):
         elif model.load_sched_start[k] >= 0:
             s0, n = model.load_sched_start[k], model.load_sched_len[k]
             ts.update(float(t) for t in model.sched_t[s0:s0 + n])
+    for m in range(getattr(model, "n_moving", 0)):
+        # a moving load at each particle of its path (the solution is linear in between) and at
+        # its factor's corners: without these the envelope missed it and the scale came from the
+        # sampled frames (--frames changed it)
+        if model.move_ramp[m] > 0:
+            ts.add(float(model.move_ramp[m]))
+        elif model.move_sched_start[m] >= 0:
+            s0, n = model.move_sched_start[m], model.move_sched_len[m]
+            ts.update(float(t) for t in model.sched_t[s0:s0 + n])
+        p0, n = model.move_path_start[m], model.move_path_len[m]
+        ts.update(float(model.move_start[m] + s / model.move_speed[m]) for s in model.path_s[p0:p0 + n])
     ts.add(float(model.settle_time) + 1.0)     # after the last corner: held
     return sorted(ts)
 
@@ -79,7 +94,10 @@ def _solve_many(model, loads):
     f0 = np.zeros((n, 2))
     np.add.at(f0, a, N0[:, None] * e)
     np.add.at(f0, b, -N0[:, None] * e)
-    free = ~model.support
+    part = supported_parts(model)
+    if not part.any():
+        return None                      # no supported structure: nothing to solve
+    free = ~model.support & part[:, None]
     rhs = (loads + f0[None]) * free[None]
     if not free.any():
         U = np.zeros_like(rhs)
@@ -92,6 +110,28 @@ def _solve_many(model, loads):
     du = U[:, b] - U[:, a]
     N = N0[None] + k[None] * (du * e[None]).sum(axis=2)
     return {"u": U, "N": N}
+
+
+def supported_parts(model):
+    """(N,) bool: particles of a rod-connected part that holds at least one support (the
+    structure whose linear solution sets the scale)."""
+    n = model.n_particles
+    root = np.arange(n)
+
+    def find(i):
+        while root[i] != i:
+            root[i] = root[root[i]]
+            i = root[i]
+        return i
+    for a, b in model.rod_nodes:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            root[ra] = rb
+    comp = np.array([find(i) for i in range(n)])
+    on_rod = np.zeros(n, bool)
+    on_rod[model.rod_nodes.ravel()] = True
+    held = np.unique(comp[model.support.any(axis=1) & on_rod])
+    return on_rod & np.isin(comp, held)
 
 
 def _dense(n, a, b, e, k, free, rhs):
