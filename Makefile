@@ -25,7 +25,7 @@ demo: $(VENV)/.installed
 	@echo "wrote out/hyperstatic_square.gif, its PNG frames, the result JSON and the history CSV"
 
 test: $(VENV)/.installed system-deps
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
 bench: $(VENV)/.installed
 	$(FPM) bench -o out/bench
