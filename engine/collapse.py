@@ -97,6 +97,7 @@ def residual_forces(model, lam_max):
 
 # ---------------------------------------------------------------------------- collapse as a status
 COLLAPSE_DISPLACEMENT = 0.10   # SPEC §1: largest displacement above 10% of the structure's size
+LOOKS_PER_RUN = 250            # collapse-watch looks per run (see CollapseWatch.grid)
 
 
 class CollapseWatch:
@@ -111,10 +112,12 @@ class CollapseWatch:
         from .check import check_structure, structure_joints
         self.model = model
         self.active = model.has_yield and model.n_rods > 0
-        # looks on a fixed grid of steps, 1000 per run, when rods can yield: the yield order and
-        # the collapse time are resolved to 0.1% of the duration and do not depend on how the
-        # runner chunks the steps by wall time (reproducible, SPEC §1)
-        self.grid = max(16, total_steps // 1000) if self.active else 1 << 62
+        # looks on a fixed grid of steps, LOOKS_PER_RUN per run, when rods can yield: the yield
+        # order and the collapse time are resolved to 0.4% of the duration and do not depend on
+        # how the runner chunks the steps (reproducible, SPEC §1). Each look stops the launch
+        # loop and costs a measure (~1-3 ms of Python and launches here, whatever the size), so
+        # the grid is a trade of resolution against the runner's bookkeeping budget.
+        self.grid = max(16, total_steps // LOOKS_PER_RUN) if self.active else 1 << 62
         self.start_steps = start_steps
         self.order = []                       # groups of rod indices, in the order they yielded
         self.seen = np.zeros(model.n_rods, bool)
@@ -124,6 +127,7 @@ class CollapseWatch:
         # a look copies the state: at every grid point up to 1e5 rods, every 10th above
         self.look_every = 1 if model.n_rods <= 100_000 else 10
         self._calls = 0
+        self._plastic_seen = 0.0              # plastic dissipation at the last look [J]
         if self.active:
             self.joints = structure_joints(model)
             x = model.x0[self.joints]
@@ -160,7 +164,12 @@ class CollapseWatch:
         self._calls += 1
         if not big and self._calls % self.look_every:
             return False
-        self._look(sim.plastic_strain())
+        plastic = measured.get("dissipated_plastic")
+        if plastic is not None and plastic == self._plastic_seen:
+            self.flowing = np.zeros(self.model.n_rods, bool)    # no plastic flow since the last look
+        else:                                 # something flowed: copy the plastic strains
+            self._plastic_seen = plastic
+            self._look(sim.plastic_strain())
         if not big:
             return False
         from .check import check_structure
