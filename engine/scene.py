@@ -388,19 +388,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
             ctx.fail(f"{place}.node", f"unknown particle '{nid}'")
         item = {"node": pindex[nid], "force": ctx.vec2(ld["force"], f"{place}.force"),
                 "ramp": None, "schedule": None}
-        if "ramp" in ld and "schedule" in ld:
-            ctx.fail(place, "give either 'ramp' or 'schedule', not both")
-        if "ramp" in ld:
-            item["ramp"] = ctx.number(ld["ramp"], f"{place}.ramp", positive=True)
-        if "schedule" in ld:
-            sch = ctx.seq(ld["schedule"], f"{place}.schedule")
-            if not sch:
-                ctx.fail(f"{place}.schedule", "needs at least one [time, factor] pair")
-            pts = [ctx.vec2(s, f"{place}.schedule[{q}]") for q, s in enumerate(sch)]
-            for q in range(1, len(pts)):
-                if pts[q][0] < pts[q - 1][0]:
-                    ctx.fail(f"{place}.schedule[{q}]", "times must not decrease")
-            item["schedule"] = pts
+        _load_scaling(ctx, ld, place, item)
         loads.append(item)
 
     # -- collisions, walls --------------------------------------------------------------------
@@ -506,6 +494,13 @@ def _moving_load(ctx, ld, place, ids, pindex, pos, mode="dynamic"):
             "speed": ctx.number(mv["speed"], f"{place}.moving.speed", positive=True),
             "start": ctx.number(mv.get("start", 0.0), f"{place}.moving.start", nonneg=True),
             "ramp": None, "schedule": None}
+    _load_scaling(ctx, ld, place, item)
+    return item
+
+
+def _load_scaling(ctx, ld, place, item):
+    """A load's `ramp` [s] or piecewise-linear `schedule` of [time, factor] pairs (not both),
+    checked and stored in `item` (fixed and moving loads alike)."""
     if "ramp" in ld and "schedule" in ld:
         ctx.fail(place, "give either 'ramp' or 'schedule', not both")
     if "ramp" in ld:
@@ -519,7 +514,6 @@ def _moving_load(ctx, ld, place, ids, pindex, pos, mode="dynamic"):
             if pts[q][0] < pts[q - 1][0]:
                 ctx.fail(f"{place}.schedule[{q}]", "times must not decrease")
         item["schedule"] = pts
-    return item
 
 
 def _rod_prop(ctx, key, v, place):

@@ -35,7 +35,7 @@ def draw_overlay(im, fr):
     lay = fr.layout or Layout.of(W, H, colourbar=fr.colourbar is not None, legend_lines=legend_lines(W, H))
     fr.layout = lay
     s = lay.text_px
-    small, tiny, big = font(s), font(max(9, int(s * 0.9)), True), font(int(s * 1.35))
+    small, big = font(s), font(int(s * 1.35))
     for tail, head, rgb, txt, at_head in fr.arrows:
         _arrow(d, tail, head, rgb, width=max(2, s // 5))
     tiny_px = max(9, int(s * 0.9))

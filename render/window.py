@@ -160,7 +160,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
 
     # -- build mode: what the next click does -----------------------------------------------------
     def status_line(self):
-        s, m = self.s, self.s.model
+        m = self.s.model
         if not self.build_mode:
             return "click: select   drag a particle: move it   b: build mode"
         nxt = _next_id(m.particle_ids, "N")

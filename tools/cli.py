@@ -3,6 +3,7 @@ is callable from tests. Exit codes: 0 ok, 2 bad input, 3 diverged, 1 anything el
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import signal
@@ -125,6 +126,16 @@ def check_output_path(opt, path, folder=False, create_parents=False):
     if not os.access(parent, os.W_OK):
         shown = os.path.dirname(path.rstrip("/")) or "."
         raise InputError(f"{opt} {path}: the folder '{shown}' is not writable")
+
+
+def write_json(path, doc):
+    """A command's JSON document: atomically to `path`, or on stdout when no path is given."""
+    from engine.result import write_atomic
+    text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
+    if path:
+        write_atomic(path, text)
+    else:
+        sys.stdout.write(text)
 
 
 def progress_printer(label, stream=None):

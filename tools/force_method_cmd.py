@@ -1,6 +1,5 @@
 """`fpm force-method`: the three stages of the adapted force method (SPEC §5), JSON and a
 three-panel figure like the paper's Figure 7."""
-import json
 import sys
 
 import numpy as np
@@ -34,12 +33,8 @@ def cmd_force_method(args):
         res = force_method(model, args.redundant)
     except ForceMethodError as e:
         raise InputError(str(e))
-    from engine.result import write_atomic
-    text = json.dumps(public(res), indent=1, allow_nan=False)
-    if args.output:
-        write_atomic(args.output, text + "\n")
-    else:
-        sys.stdout.write(text + "\n")
+    from tools.cli import write_json
+    write_json(args.output, public(res))
     if args.png:
         three_panels(scene, model, res, args.png, args.scale)
     print(f"fpm force-method: X = {res['X']:.6g} N (direct stiffness {res['X_exact']:.6g} N, "
@@ -56,7 +51,7 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     from PIL import Image, ImageDraw
     from engine.force_method import _stage_model, stages
     from engine.model import State
-    from render.frame import Layout, build_frame, colour_scale_for, fit_camera, format_force
+    from render.frame import Layout, build_frame, colour_scale_for, fit_camera
     from render.overlay import _colourbar_image, draw_overlay, font
     from render.software import draw_geometry
     from tools.render_cmd import make_view
@@ -81,7 +76,7 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     dunit = ("m", "m", "m/N")          # Δ2: the response to a unit action, per newton
     what = f"elongation of {label}" if kind == "rod" else f"displacement of {label}"
     titles = ["(0) original structure", f"(1) base structure: {label} released, the load",
-              f"(2) base structure: unit action × X"]
+              "(2) base structure: unit action × X"]
     for k, s in enumerate(st):
         sm = _stage_model(model, s["rods"], s["support"], s["loads"])
         derived = {"rod_force": s["N"][s["rods"]], "reaction": s["R"]}

@@ -1,6 +1,5 @@
 """`fpm influence`: the influence line of a rod force for a unit downward load travelling along
 a path (SPEC §7): engine runs beside the direct-stiffness line, JSON and a plot."""
-import json
 import os
 import sys
 import time
@@ -51,12 +50,8 @@ def cmd_influence(args):
                         progress=position_progress(f"fpm influence {os.path.basename(args.scene)}"))
     except InfluenceError as e:
         raise InputError(str(e))
-    from engine.result import write_atomic
-    text = json.dumps(public(res), indent=1, allow_nan=False)
-    if args.output:
-        write_atomic(args.output, text + "\n")
-    else:
-        sys.stdout.write(text + "\n")
+    from tools.cli import write_json
+    write_json(args.output, public(res))
     if args.png:
         plot(model, res, args.png)
     print(f"fpm influence: {args.rod}, {len(res['positions'])} positions; engine vs direct stiffness: "
