@@ -97,18 +97,19 @@ def residual_forces(model, lam_max):
 
 # ---------------------------------------------------------------------------- collapse as a status
 COLLAPSE_DISPLACEMENT = 0.10   # SPEC §1: largest displacement above 10% of the structure's size
-LOOKS_PER_RUN = 250            # collapse-watch looks per run (see CollapseWatch.grid)
+LOOKS_PER_RUN = 250            # collapse-watch looks per run once a rod has yielded (CollapseWatch)
+COARSE_LOOKS = 50              # ... and before
 
 
 class CollapseWatch:
     """Decides status `collapsed` during a run (SPEC §1): the rods on their limits, removed,
     leave a mechanism that the intact structure does not have, and the largest displacement
     exceeds 10% of the structure's largest dimension. Records the order in which rods first
-    reach their limits (first plastic strain, looked at on a grid of 1000 points per run; every
-    10th of them above 1e5 rods). The structure check runs only once the displacement is large,
+    reach their limits (first plastic strain, looked at on a grid of LOOKS_PER_RUN points per run
+    once something has yielded, COARSE_LOOKS before; every 10th of them above 1e5 rods). The structure check runs only once the displacement is large,
     once per set of rods on their limits."""
 
-    def __init__(self, model, total_steps=0, start_steps=0):
+    def __init__(self, model, total_steps=0, start_steps=0, check_every=None):
         from .check import check_structure, structure_joints
         self.model = model
         self.active = model.has_yield and model.n_rods > 0
@@ -117,7 +118,13 @@ class CollapseWatch:
         # how the runner chunks the steps (reproducible, SPEC §1). Each look stops the launch
         # loop and costs a measure (~1-3 ms of Python and launches here, whatever the size), so
         # the grid is a trade of resolution against the runner's bookkeeping budget.
-        self.grid = max(16, total_steps // LOOKS_PER_RUN) if self.active else 1 << 62
+        # Until a rod first yields nothing can collapse: a coarse grid (COARSE_LOOKS a run, and
+        # no finer than the runner's own checks, whose measure it then shares); from the first
+        # plastic dissipation on, the fine one. Both are functions of the scene: reproducible.
+        self.fine = max(16, total_steps // LOOKS_PER_RUN)
+        self.coarse = max(self.fine, min(check_every or self.fine, total_steps // COARSE_LOOKS))
+        self.armed = False
+        self.grid = self.coarse if self.active else 1 << 62
         self.start_steps = start_steps
         self.order = []                       # groups of rod indices, in the order they yielded
         self.seen = np.zeros(model.n_rods, bool)
@@ -165,6 +172,8 @@ class CollapseWatch:
         if not big and self._calls % self.look_every:
             return False
         plastic = measured.get("dissipated_plastic")
+        if not self.armed and (plastic is None or plastic > 0):
+            self.armed, self.grid = True, self.fine     # something yielded: look closely from now
         if plastic is not None and plastic == self._plastic_seen:
             self.flowing = np.zeros(self.model.n_rods, bool)    # no plastic flow since the last look
         else:                                 # something flowed: copy the plastic strains

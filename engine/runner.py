@@ -295,7 +295,7 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     ledger = _Ledger(energy0, ENERGY_FLOOR * energy_scale(model, energy0))
     every = check_every(model)
     from .collapse import CollapseWatch
-    watch = CollapseWatch(model, total, sim.steps_taken)     # status `collapsed` (SPEC §1)
+    watch = CollapseWatch(model, total, sim.steps_taken, every)     # status `collapsed` (SPEC §1)
     piece = max(1, min(int(max_chunk or LAUNCH_MAX), LAUNCH_MAX))
     history_every = history_every if probes else 0
     frame_every = frame_every if on_frame else 0
