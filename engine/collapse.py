@@ -110,7 +110,7 @@ class CollapseWatch:
     once per set of rods on their limits."""
 
     def __init__(self, model, total_steps=0, start_steps=0, check_every=None):
-        from .check import check_structure, structure_joints
+        from .check import structure_joints
         self.model = model
         self.active = model.has_yield and model.n_rods > 0
         # looks on a fixed grid of steps, LOOKS_PER_RUN per run, when rods can yield: the yield
@@ -118,11 +118,15 @@ class CollapseWatch:
         # how the runner chunks the steps (reproducible, SPEC §1). Each look stops the launch
         # loop and costs a measure (~1-3 ms of Python and launches here, whatever the size), so
         # the grid is a trade of resolution against the runner's bookkeeping budget.
-        # Until a rod first yields nothing can collapse: a coarse grid (COARSE_LOOKS a run, and
-        # no finer than the runner's own checks, whose measure it then shares); from the first
-        # plastic dissipation on, the fine one. Both are functions of the scene: reproducible.
+        # Until a rod first yields nothing can collapse: a coarse grid — the runner's own checks
+        # (whose measure it then shares) when the run has at least five of them, else
+        # COARSE_LOOKS a run (a short run, or a tiny scene whose checks are rare); from the first
+        # plastic dissipation on, the fine one. All functions of the scene: reproducible.
         self.fine = max(16, total_steps // LOOKS_PER_RUN)
-        self.coarse = max(self.fine, min(check_every or self.fine, total_steps // COARSE_LOOKS))
+        if check_every and total_steps // check_every >= 5:
+            self.coarse = max(self.fine, check_every)
+        else:
+            self.coarse = max(self.fine, total_steps // COARSE_LOOKS)
         self.armed = False
         self.grid = self.coarse if self.active else 1 << 62
         self.start_steps = start_steps
@@ -139,8 +143,15 @@ class CollapseWatch:
             self.joints = structure_joints(model)
             x = model.x0[self.joints]
             self.size = float(np.ptp(x, axis=0).max()) if len(x) > 1 else 0.0
-            self.base = check_structure(model, max_modes=1).count
+            self._base = None                 # mechanisms of the intact structure (when first needed)
             self._cache = {}
+
+    @property
+    def base(self) -> int:
+        if self._base is None:
+            from .check import check_structure
+            self._base = check_structure(self.model, max_modes=1).count
+        return self._base
 
     def _look(self, eps_p):
         # flowing since the last look: on a limit whatever sets it (yield, or a buckling limit
