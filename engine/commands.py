@@ -289,7 +289,7 @@ class Session:
     # -- building -----------------------------------------------------------------------------
     def add_particle(self, pos, mass=1.0, pid=None):
         m, st = self.model, self.state()
-        pid = pid or _fresh(m.particle_ids, "N")
+        pid = pid or fresh_id(m.particle_ids, "N")
         own = np.append(m.own_mass, mass)
         new = m.with_changes(
             particle_ids=m.particle_ids + [pid], x0=np.vstack([m.x0, pos]), v0=np.vstack([m.v0, [0, 0]]),
@@ -323,7 +323,7 @@ class Session:
         else:   # the first rod: damped like a lecture scene, so a first triangle settles
             m_end = 0.5 * (m.mass[i] + m.mass[j]) + 0.5 * mpl * L0
             damping = DAMPING_RATIO * 2.0 * math.sqrt(EA_new / L0 * max(m_end, 1e-9))
-        rid = rid or _fresh(m.rod_ids, "R")
+        rid = rid or fresh_id(m.rod_ids, "R")
         rod_mass = np.append(m.rod_mass, mpl * L0)
         nodes = np.vstack([m.rod_nodes, [i, j]]).astype(np.int32)
         new = m.with_changes(
@@ -522,7 +522,8 @@ def _moving_without(new, old, k, remap):
     return out
 
 
-def _fresh(ids, prefix):
+def fresh_id(ids, prefix):
+    """The id the next add gives: prefix + the first free number from len(ids) + 1 ("N4")."""
     taken = set(ids)
     k = len(ids) + 1
     while f"{prefix}{k}" in taken:

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from engine.commands import CommandError
+from engine.commands import CommandError, fresh_id
 from engine.result import yielded
 from render.frame import Camera, build_frame, colour_scale, view_bounds
 from render.overlay import draw_overlay
@@ -163,7 +163,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
         m = self.s.model
         if not self.build_mode:
             return "click: select   drag a particle: move it   b: build mode"
-        nxt = _next_id(m.particle_ids, "N")
+        nxt = fresh_id(m.particle_ids, "N")
         if self.pending_rod is None or self.pending_rod >= m.n_particles:
             return f"click empty space: add particle {nxt}   a particle: start a rod from it   a rod: select it"
         a = m.particle_ids[self.pending_rod]
@@ -412,11 +412,3 @@ class ViewerApp(LiveDrawing, ControlPanel):
                        f"panel {med[4]:.1f} ms, present {med[5]:.1f} ms; real time ×{self.mon.ratio:.2f}; "
                        f"frame p90 {np.percentile(T[:, 0], 90):.0f} ms, max {T[:, 0].max():.0f} ms, "
                        f"text rebuilds {self.text_builds}, first frame {self.timings[0][0]:.0f} ms")
-
-
-def _next_id(ids, prefix):
-    taken = set(ids)
-    k = len(ids) + 1
-    while f"{prefix}{k}" in taken:
-        k += 1
-    return f"{prefix}{k}"
