@@ -67,9 +67,7 @@ class Session:
         dt = stability.auto_dt(self.model, eff, 1.0) * (self.dt_fraction / stability.SAFETY)
         sim = self._sims.get(eff)
         cap = self._capacity(self.model)
-        if sim is None or sim.cap_n < self.model.n_particles or sim.cap_r < self.model.n_rods \
-                or sim.cap_l < self.model.n_loads or sim.cap_m < self.model.n_moving \
-                or sim.cap_p < len(self.model.path_node):
+        if sim is None or not sim.fits(self.model):
             sim = Simulation(self.model, effects=eff, integrator=self.integrator,
                              precision=self.precision, dt=dt, layout="fused", capacity=cap)
             self._sims[eff] = sim

@@ -1,6 +1,10 @@
-"""Time integrators, chosen by name (STYLE §2). Each is a record of two stages around the force
-evaluation; `forces_after_drift` says whether forces are evaluated on the moved positions
-(velocity Verlet) or on the positions at the start of the step.
+"""Time integrators, chosen by name (STYLE §2). Each is one object with the two halves of a step
+around the force evaluation, written per particle so that the step can run them inside the
+loops it already has (the engine's stage list says where: engine/stages.py):
+
+  opening(i)  before the forces (velocity Verlet: the half kick and the drift; the others: none)
+  closing(i)  once particle i's acceleration is known (Verlet: the closing half kick; taylor2 and
+              euler: the whole update of x and v)
 
   taylor2 — the paper's eq. 1 as published: x += v·dt + a·dt²/2, v += a·dt, a at step n. Gains
             energy on an undamped oscillator: amplitude × √(1 + (ω dt)²/2) per step.
@@ -8,72 +12,68 @@ evaluation; `forces_after_drift` says whether forces are evaluated on the moved 
             order, symplectic, stable for ω dt < 2. Damping is evaluated at the half-step velocity.
   euler   — symplectic (semi-implicit) Euler: v += a·dt, then x += v·dt. First order, stable for
             ω dt < 2, the cheap baseline.
-"""
-from collections import namedtuple
 
+Every kernel argument is explicit: P is the frozen plan (engine/plan.py), st the state fields
+(x, v, a, x_prev), i the particle, dt the step.
+"""
 import taichi as ti
 
-Integrator = namedtuple("Integrator", "name pre post forces_after_drift order particle")
+NAMES = ("taylor2", "verlet", "euler")     # the scene file's `simulation.integrator` values
 
 
 @ti.func
-def _save_prev(sim, i):
-    if ti.static(sim.has_collisions):
-        sim.x_prev[i] = sim.x[i]
+def _save_prev(P: ti.template(), st: ti.template(), i):
+    """The position at the start of the step, for the contacts' line of centres at impact."""
+    if ti.static(P.has_collisions):
+        st.x_prev[i] = st.x[i]
 
 
-@ti.func
-def no_stage(sim, dt):
-    pass
+@ti.data_oriented
+class Verlet:
+    name = "verlet"
+    forces_after_opening = True    # forces at the drifted positions x_{n+1}
+
+    @ti.func
+    def opening(self, P: ti.template(), st: ti.template(), i, dt):
+        st.v[i] += 0.5 * dt * st.a[i]
+        _save_prev(P, st, i)
+        st.x[i] += dt * st.v[i]
+
+    @ti.func
+    def closing(self, P: ti.template(), st: ti.template(), i, dt):
+        st.v[i] += 0.5 * dt * st.a[i]
 
 
-@ti.func
-def verlet_kick_drift(sim, dt):
-    for i in range(sim.n_particles[None]):
-        sim.v[i] += 0.5 * dt * sim.a[i]
-        _save_prev(sim, i)
-        sim.x[i] += dt * sim.v[i]
-        sim.start_particle(i)
+@ti.data_oriented
+class Taylor2:
+    name = "taylor2"
+    forces_after_opening = False   # forces at the step's start, then the update
+
+    @ti.func
+    def opening(self, P: ti.template(), st: ti.template(), i, dt):
+        pass
+
+    @ti.func
+    def closing(self, P: ti.template(), st: ti.template(), i, dt):
+        _save_prev(P, st, i)
+        st.x[i] += dt * st.v[i] + 0.5 * dt * dt * st.a[i]   # eq. 1
+        st.v[i] += dt * st.a[i]
 
 
-@ti.func
-def verlet_kick(sim, dt):
-    """The closing half kick as its own pass. The engine runs it inside the supports (or gather)
-    loop instead (`Simulation.kick_in_forces`); this is the reference form."""
-    for i in range(sim.n_particles[None]):
-        sim.v[i] += 0.5 * dt * sim.a[i]
+@ti.data_oriented
+class Euler:
+    name = "euler"
+    forces_after_opening = False
+
+    @ti.func
+    def opening(self, P: ti.template(), st: ti.template(), i, dt):
+        pass
+
+    @ti.func
+    def closing(self, P: ti.template(), st: ti.template(), i, dt):
+        st.v[i] += dt * st.a[i]
+        _save_prev(P, st, i)
+        st.x[i] += dt * st.v[i]
 
 
-@ti.func
-def euler_particle(sim, i, dt):
-    sim.v[i] += dt * sim.a[i]
-    _save_prev(sim, i)
-    sim.x[i] += dt * sim.v[i]
-
-
-@ti.func
-def taylor2_particle(sim, i, dt):
-    _save_prev(sim, i)
-    sim.x[i] += dt * sim.v[i] + 0.5 * dt * dt * sim.a[i]   # eq. 1
-    sim.v[i] += dt * sim.a[i]
-
-
-@ti.func
-def euler_update(sim, dt):
-    """As its own pass (a scene with no forces); otherwise `euler_particle` runs in the supports
-    (or gather) loop, right after the particle's acceleration is known."""
-    for i in range(sim.n_particles[None]):
-        euler_particle(sim, i, dt)
-
-
-@ti.func
-def taylor2_update(sim, dt):
-    for i in range(sim.n_particles[None]):
-        taylor2_particle(sim, i, dt)
-
-
-INTEGRATORS = {
-    "verlet": Integrator("verlet", verlet_kick_drift, verlet_kick, True, 2, None),
-    "euler": Integrator("euler", no_stage, euler_update, False, 1, euler_particle),
-    "taylor2": Integrator("taylor2", no_stage, taylor2_update, False, 2, taylor2_particle),
-}
+INTEGRATORS = {"verlet": Verlet(), "euler": Euler(), "taylor2": Taylor2()}

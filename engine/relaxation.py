@@ -70,11 +70,8 @@ def run_static(sim, st, plan, strain_bound, progress=None, on_increment=None):
     t_end = sim.model.settle_time
     sim.t = t_end                      # loads at their final factor
     for k, (lam, threshold) in enumerate(plan, 1):
-        sim.load_level[None] = lam
+        sim.set_load_level(lam)
         sim.set_equilibrium_threshold(threshold)
-        sim.eq_count[None] = 0
-        sim.stop_flag[None] = 0
-        sim.ke_prev[None] = 0.0
         sim.prime(again=True)          # Verlet's first kick takes the accelerations under λ
         saved = sim.get_state()        # the last finite state, kept if this increment blows up
         chunk = 256
@@ -98,7 +95,7 @@ def run_static(sim, st, plan, strain_bound, progress=None, on_increment=None):
                 raise NotConverged(
                     f"static relaxation did not converge: increment {k}/{len(plan)} (load factor {lam:.4g}) "
                     f"did not stay below its threshold {threshold:.3g} N for 20 iterations (last residual "
-                    f"{sim.residual[None]:.3g} N) within {MAX_STEPS} iterations; no result (raise the "
+                    f"{sim.residual:.3g} N) within {MAX_STEPS} iterations; no result (raise the "
                     "tolerance, or run mode: dynamic)")
             chunk = min(chunk * 2, 65536)
         if on_increment:

@@ -81,7 +81,7 @@ def test_broad_phase_equals_all_pairs(seed):
     m = build_model(disc_scene(600, seed))
     sim = Simulation(m, effects=frozenset({"collisions"}), dt=1e-3)
     got = [tuple(p) for p in sim.contact_pairs()]
-    expect = reference.all_pairs(m, m.x0, margin=sim.contact_margin)
+    expect = reference.all_pairs(m, m.x0, margin=sim.d.cs.margin)
     assert len(expect) > 50          # a real test: many overlapping pairs
     assert got == expect
 
@@ -118,7 +118,7 @@ def test_gauss_seidel_skips_only_what_cannot_change():
     sims = []
     for revisit in (False, True):
         sim = Simulation(m, effects=None, dt=2e-3)
-        sim.revisit_all = revisit        # read when the step compiles (first advance)
+        sim.d.cs.revisit_all = revisit        # read when the step compiles (first advance)
         sim.advance(400)
         sims.append(sim)
     h = [hashlib.sha256(s.x.to_numpy().tobytes() + s.v.to_numpy().tobytes()).hexdigest() for s in sims]
@@ -136,6 +136,6 @@ def test_parallel_broad_phase_order_is_reproducible():
     orders = set()
     for _ in range(20):
         sim._broad_phase()
-        n = sim.n_pairs[None]
+        n = sim.d.cs.n_pairs[None]
         orders.add(sim.pair_i.to_numpy()[:n].tobytes() + sim.pair_j.to_numpy()[:n].tobytes())
     assert n > 100_000 and len(orders) == 1

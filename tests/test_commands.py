@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from engine.commands import CommandError, Session
-from engine.effects import stages
+from engine.stages import stage_names as stages
 from engine.model import build_model
 from engine.scene import load_scene, parse_scene
 from tests.conftest import load
@@ -40,7 +40,7 @@ def test_deleted_rod_takes_its_mass_share(session):
     c, d = s.model.particle_ids.index("C"), s.model.particle_ids.index("D")
     assert s.model.mass[c] == pytest.approx(m0[c] - half) and s.model.mass[d] == pytest.approx(m0[d] - half)
     assert "CD" not in s.model.rod_ids and s.model.n_rods == 5
-    assert s.sim.n_rods[None] == 5
+    assert s.sim.d.ctl.n_rods[None] == 5
 
 
 def test_undo_restores_the_exact_model_and_redo_reapplies(session):
@@ -84,7 +84,7 @@ def test_build_without_recompiling(session):
     took = time.perf_counter() - t0
     assert s.sim is sim_before        # same compiled kernels, bigger counts
     assert took < 1.0                 # no compile (a compile here costs ≈ 1 s)
-    assert s.sim.n_particles[None] == 5 and s.sim.n_rods[None] == 8
+    assert s.sim.d.ctl.n_particles[None] == 5 and s.sim.d.ctl.n_rods[None] == 8
 
 
 def test_load_factor_slider_makes_cd_yield():

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from engine.effects import stages
+from engine.stages import stage_names as stages
 from engine.model import build_model
 from engine.scene import parse_scene
 from engine.simulation import Simulation
@@ -53,7 +53,7 @@ def test_load_constant_ramp_schedule():
                       (3.0, 1.0, -0.5)]:
         sim.t = t
         sim.refresh()
-        f = sim.f.to_numpy()[:3]
+        f = sim.d.out.f.to_numpy()[:3]
         assert f[0] == pytest.approx([3.0, 0])
         assert f[1] == pytest.approx([0, 2.0 * f1])
         assert f[2] == pytest.approx([4.0 * f2, 4.0 * f2])
@@ -79,10 +79,10 @@ def test_rod_hooke_and_reaction():
     sim.refresh()
     F = 1e6 * 0.002 / 2.0
     assert sim.derived()["rod_force"][0] == pytest.approx(F, rel=1e-12)
-    assert sim.f.to_numpy()[1] == pytest.approx([-F, 0], rel=1e-12)
+    assert sim.d.out.f.to_numpy()[1] == pytest.approx([-F, 0], rel=1e-12)
     # the rod pulls A towards B with +F (along +x); the support holds it with −F
-    assert sim.reaction.to_numpy()[0] == pytest.approx([-F, 0], rel=1e-12)
-    assert sim.reaction.to_numpy()[1] == pytest.approx([0, 0])
+    assert sim.d.out.reaction.to_numpy()[0] == pytest.approx([-F, 0], rel=1e-12)
+    assert sim.d.out.reaction.to_numpy()[1] == pytest.approx([0, 0])
 
 
 def epp(path, EA, fyt, fyc):
@@ -110,10 +110,10 @@ def test_plasticity_load_unload_reverse():
     prev = None
     for e, (F, p) in zip(path, expect):
         st.x[1] = [L0 * (1 + e), 0]
-        sim.x.from_numpy(np.pad(st.x, ((0, sim.cap_n - 2), (0, 0))))
+        sim.d.st.x.from_numpy(np.pad(st.x, ((0, sim.capacity['particles'] - 2), (0, 0))))
         sim.prime(again=True)  # one force evaluation that updates the plastic strain
         got_F = sim.derived()["rod_force"][0]
-        got_p = sim.eps_p.to_numpy()[0]
+        got_p = sim.d.st.eps_p.to_numpy()[0]
         assert got_F == pytest.approx(F, rel=1e-9, abs=1e-9)
         assert got_p == pytest.approx(p, rel=1e-9, abs=1e-15)
         assert -fyc - 1e-9 <= got_F <= fyt + 1e-9
@@ -131,10 +131,10 @@ def test_rod_damping_force():
     m, sim = sim_for(sc)
     assert "eval_rod_damping" in stages(sim.passes)
     sim.refresh()
-    fd = sim.fd.to_numpy()[:2]
+    fd = sim.d.out.fd.to_numpy()[:2]
     assert fd[1] == pytest.approx([-C * 0.3, 0], rel=1e-12)   # only the axial 0.3 m/s counts
     assert fd[0] == pytest.approx([C * 0.3, 0], rel=1e-12)
-    assert sim.reaction.to_numpy()[0] == pytest.approx([-C * 0.3, 0], rel=1e-12)
+    assert sim.d.out.reaction.to_numpy()[0] == pytest.approx([-C * 0.3, 0], rel=1e-12)
     assert sim.derived()["rod_force"][0] == 0.0  # the reported force excludes damping
 
 
@@ -207,7 +207,7 @@ def test_composition_equals_sum():
         sim = Simulation(m, effects=effects, dt=1e-4)
         sim.set_state(st)
         sim.refresh()
-        return sim.f.to_numpy()[:m.n_particles] + sim.fd.to_numpy()[:m.n_particles]
+        return sim.d.out.f.to_numpy()[:m.n_particles] + sim.d.out.fd.to_numpy()[:m.n_particles]
 
     all_eff = {"gravity", "loads", "rods", "damping"}
     parts = total({"gravity"}) + total({"loads"}) + total({"rods"}) + \
@@ -230,6 +230,6 @@ def test_passes_follow_the_effects():
     sim2 = Simulation(m2, effects=None, dt=1e-3)
     assert "solve_collisions" in sim2.passes and not any("rod" in p for p in sim2.passes)
     assert sim2.passes == ("kick_drift", "solve_collisions", "solve_walls")   # no force stage at all
-    assert sim2.n_rods[None] == 0
+    assert sim2.d.ctl.n_rods[None] == 0
     sim2.advance(10)
     assert set(sim2.launches) <= {"prime", "advance_fused"}

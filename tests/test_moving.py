@@ -40,7 +40,7 @@ def test_share_between_segment_ends(layout):
         sim.t = t
         sim.refresh()
         # f = loads + rods (the rods are unstrained): the refresh's nodal forces are the loads
-        assert sim.f.to_numpy()[:3] == pytest.approx(expect, abs=1e-12), t
+        assert sim.d.out.f.to_numpy()[:3] == pytest.approx(expect, abs=1e-12), t
 
 
 def test_ramp_and_schedule_scale_a_moving_load():

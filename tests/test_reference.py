@@ -66,15 +66,16 @@ def test_gather_drift_merge_is_bit_identical():
     m = build_model(random_truss(seed=5, n=30))
     eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
     one = Simulation(m, effects=eff, dt=2e-4, layout="gather")
-    assert one.merge_drift and one.passes[0] == "kick_drift" and "kick_drift" not in one.passes[1:]
+    assert one.plan.merge_opening and one.passes[0] == "kick_drift" and "kick_drift" not in one.passes[1:]
+    assert one.passes[-1].endswith("+kick_drift_next")
     one.advance(300)
     apart = Simulation(m, effects=eff, dt=2e-4, layout="gather")
-    apart.merge_drift = False
-    apart.advance(300)
+    for _ in range(300):        # one step a call: each runs its own opening loop, none is merged
+        apart.advance(1)
     assert state_hash(one) == state_hash(apart)
     tracked = Simulation(m, effects=eff, dt=2e-4, layout="gather", stop_equilibrium=True)
     tracked.set_equilibrium_threshold(-1.0)       # never stops
-    assert not tracked.gather2
+    assert tracked.plan.rods_by == "both_ends"
     tracked.advance(300)
     a, b = one.get_state(), tracked.get_state()
     assert np.any(a.eps_p != 0)

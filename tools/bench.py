@@ -191,7 +191,7 @@ def bench_discs(sizes, repeats, log):
             sim = Simulation(model, effects=eff, dt=auto_dt(model, eff, 1.0), layout=layout)
             t = time_steps(sim, steps_for(n, rate=2e7), repeats)
             rows.append({"particles": n, "layout": sim.layout, "step_s": t, "particle_steps_per_s": n / t,
-                         "pairs_per_step": int(sim.n_pairs[None])})
+                         "pairs_per_step": int(sim.d.cs.n_pairs[None])})
             log(f"discs {n:>7,}  {sim.layout:7s} {n / t / 1e6:8.2f} M particle-steps/s")
     return rows
 

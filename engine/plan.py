@@ -1,0 +1,123 @@
+"""The layout plan: every compile-time choice of a simulation, made once by one function
+(`choose_plan`) from the model, its effects, the backend and the options, then frozen.
+
+The kernels read only the plan for their branching (`ti.static(P.has_rods)`, `P.dim`, …): a
+choice not taken is never compiled. Nothing else in the engine decides a layout.
+
+Layouts (how a step's loops are arranged; the same stage functions in each):
+  fused   many steps inside ONE kernel launch, serially: lecture-size scenes are bound by launch
+          cost (FACTS.md: ≈ 60× faster than a launch per stage per step)
+  gather  one launch per step, parallel loops, deterministic: rod forces reach the particles over
+          a fixed CSR adjacency, in one of two ways (`rods_by`):
+            "store"      rods store their end force, then particles sum them (two passes)
+            "both_ends"  each particle evaluates its rods from both ends (one pass; the steps that
+                         track the equilibrium residual need the damping forces apart)
+  atomic  one launch per step, rod forces scattered with float atomic adds (not reproducible bit
+          for bit, so `auto` never takes it)
+"""
+from dataclasses import dataclass
+
+import taichi as ti
+
+from .integrators import INTEGRATORS
+
+FUSED_MAX = 200_000     # particles + rods up to which the fused (serial, many-steps) layout runs
+                        # (fpm bench: at 3e4 rods serial-fused ≈ 117 M rod-updates/s, parallel ≈ 20–40 M)
+GATHER_MIN_RODS = 50_000  # rods from which the deterministic gather beats atomics (FACTS.md)
+LEDGER_BLOCK = 2048     # parallel layouts: rods (or particles) per ledger block (fixed: reproducible)
+MEASURE_BLOCK = 4096    # elements per partial sum of `measure` (fixed: reproducible)
+LAYOUTS = ("auto", "fused", "gather", "atomic")
+
+
+@dataclass(frozen=True)
+class Plan:
+    dim: int                # vector dimension: 2 (planar) or 3 (spatial)
+    precision: str          # "f64" or "f32" (ledgers are f64 whatever it is)
+    effects: frozenset      # engine/effects.py
+    integrator: object      # engine/integrators.py
+    layout: str             # "fused", "gather" or "atomic"
+    rods_by: str            # "scatter", "store" or "both_ends" (see above)
+    track_residual: bool    # the equilibrium residual max|f| on free components, every step
+    static: bool            # dynamic relaxation: kinetic damping and a global load factor
+    has_box: bool
+    has_ground: bool
+    ledger_block: int       # rods (or particles) per block of the damping/plastic ledgers
+    n_ledger: int           # blocks of the ledgers
+    n_measure: int          # blocks of `measure`'s partial sums
+
+    # -- what the effects switch on (compile time) ------------------------------------------
+    @property
+    def real(self):
+        return ti.f64 if self.precision == "f64" else ti.f32
+
+    has_gravity = property(lambda self: "gravity" in self.effects)
+    has_loads = property(lambda self: "loads" in self.effects)
+    has_rods = property(lambda self: "rods" in self.effects)
+    has_plasticity = property(lambda self: "plasticity" in self.effects)
+    has_damping = property(lambda self: "damping" in self.effects)
+    has_collisions = property(lambda self: "collisions" in self.effects)
+    has_walls = property(lambda self: self.has_box or self.has_ground)
+
+    @property
+    def has_forces(self):
+        """Gravity, loads or rods: without any (a disc scene) there is no force stage, a stays 0."""
+        return self.has_gravity or self.has_loads or self.has_rods
+
+    @property
+    def fused(self):
+        return self.layout == "fused"
+
+    @property
+    def clear_in_opening(self):
+        """Scatter layouts whose integrator opens the step: the opening loop also starts the
+        force buffers (f = m·g), saving a loop."""
+        return self.integrator.forces_after_opening and self.rods_by == "scatter" and self.has_forces
+
+    @property
+    def merge_opening(self):
+        """Two-pass gather: the particle pass may take the NEXT step's opening (Verlet's kick and
+        drift) when nothing runs between the two (no contacts, walls, kinetic damping or
+        equilibrium check): the same operations in the same order, bit-identical."""
+        return (self.rods_by == "store" and self.integrator.forces_after_opening
+                and not (self.has_collisions or self.has_walls or self.static or self.track_residual))
+
+    def damping_apart(self, write):
+        """(Compile time.) Whether the damping forces go to their own buffer fd: for a refresh
+        (reported apart) and for the equilibrium residual (it measures f without them); a plain
+        step adds them to f."""
+        return self.has_damping and (not write or self.track_residual)
+
+
+def choose_plan(model, effects, integrator="verlet", precision="f64", layout="auto",
+                stop_equilibrium=False, static=False, capacity=None, arch=None) -> Plan:
+    """The one place where a simulation's layout is decided."""
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"unknown integrator '{integrator}'")
+    if layout not in LAYOUTS:
+        raise ValueError(f"unknown layout '{layout}' (one of {', '.join(LAYOUTS)})")
+    arch = arch if arch is not None else ti.lang.impl.current_cfg().arch
+    # on a GPU a serial loop runs on one thread: auto takes the parallel layouts there
+    gpu = arch not in (ti.x64, ti.arm64)
+    if gpu and layout == "fused":
+        raise ValueError("layout 'fused' runs serial loops, which Taichi's Vulkan backend does not run "
+                         "correctly (measured); use 'auto', 'gather' or 'atomic' on a GPU backend")
+    size = model.n_particles + model.n_rods
+    # disc scenes stay serial at any size: their Gauss–Seidel sweeps are serial anyway
+    # (fpm bench, 3e5 discs: fused 15.0, parallel 10.8 M particle-steps/s)
+    discs = "collisions" in effects and model.n_rods < GATHER_MIN_RODS
+    if layout == "auto":
+        # never `atomic`: its float atomic adds sum in whatever order the threads come, so its
+        # results are not reproducible bit for bit (SPEC §1); gather is, at any size
+        layout = "fused" if not gpu and (size <= FUSED_MAX or discs) else "gather"
+    track = bool(stop_equilibrium) or bool(static)
+    rods_by = "scatter" if layout != "gather" else ("both_ends" if track else "store")
+    walls = model.walls if "walls" in effects else None
+    cap = capacity or {}
+    biggest = max(1, cap.get("particles", model.n_particles), cap.get("rods", model.n_rods))
+    block = biggest + 1 if layout == "fused" else LEDGER_BLOCK    # one block in the serial layout
+    return Plan(dim=int(getattr(model, "dim", 2)), precision=precision, effects=frozenset(effects),
+                integrator=INTEGRATORS[integrator], layout=layout, rods_by=rods_by,
+                track_residual=track, static=bool(static),
+                has_box=walls is not None and walls.get("box") is not None,
+                has_ground=walls is not None and walls.get("ground") is not None,
+                ledger_block=block, n_ledger=-(-biggest // block), n_measure=-(-biggest // MEASURE_BLOCK))

@@ -1,0 +1,178 @@
+"""Kernel-level tests: each stage of the step run ALONE on a few fields built by hand (no
+Simulation, no scene), against its closed form. The stage functions are the ones the step runs
+(engine/stages.py composes them); `stages.run_alone` launches any list of them.
+"""
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from engine import stages
+from engine.device import Device
+from engine.kernels import contacts, forces
+from engine.plan import choose_plan
+from engine.stages import Loop, Opt
+
+CAPS = {"particles": 3, "rods": 2, "loads": 1, "schedule": 1, "moving": 1, "path": 2}
+
+
+def tiny(effects, integrator="verlet", layout="fused", dim=2, walls=None):
+    """A plan and device for 3 particles and 2 rods (0–1, 1–2), fields filled by hand."""
+    model = SimpleNamespace(n_particles=3, n_rods=2, dim=dim, walls=walls)
+    P = choose_plan(model, frozenset(effects), integrator, "f64", layout, capacity=CAPS)
+    d = Device(P, CAPS)
+    d.ctl.n_particles[None], d.ctl.n_rods[None] = 3, 2
+    d.pt.mass.from_numpy(np.ones(3))
+    d.pt.inv_mass.from_numpy(np.ones(3))
+    d.rods.i.from_numpy(np.array([0, 1], np.int32))
+    d.rods.j.from_numpy(np.array([1, 2], np.int32))
+    d.rods.begin.from_numpy(np.array([0, 1, 2, 2], np.int32))      # 0 begins rod 0, 1 begins rod 1
+    d.rods.end_start.from_numpy(np.array([0, 0, 1, 2], np.int32))  # 1 ends rod 0, 2 ends rod 1
+    d.rods.adj_end.from_numpy(np.array([0, 1], np.int32))
+    return P, d
+
+
+def set_rods(d, L0, EA, fy=(np.inf, np.inf), C=(0.0, 0.0)):
+    L0, EA = np.asarray(L0, float), np.asarray(EA, float)
+    d.rods.L0.from_numpy(L0)
+    d.rods.inv_L0.from_numpy(1.0 / L0)
+    d.rods.EA.from_numpy(EA)
+    d.rods.eps_t.from_numpy(np.asarray(fy, float) / EA)
+    d.rods.eps_c.from_numpy(np.asarray(fy, float) / EA)
+    d.rods.C.from_numpy(np.asarray(C, float))
+
+
+def run(P, d, *loops, t=0.0, dt=1e-3):
+    stages.run_alone(P, d, tuple(loops), t, dt)
+
+
+ROD_PASS = Loop("eval_rod_forces", forces.scatter_loop, Opt(write=True))
+CLEAR = Loop("clear_forces", forces.clear_loop, Opt(write=True))
+
+
+def test_rod_stage_alone_is_hookes_law():
+    P, d = tiny({"rods"})
+    set_rods(d, L0=[1.0, 2.0], EA=[100.0, 300.0])
+    x = np.array([[0.0, 0.0], [1.1, 0.0], [1.1, 1.8]])       # ε = +0.1 (tension), −0.1 (compression)
+    d.st.x.from_numpy(x)
+    run(P, d, CLEAR, ROD_PASS)
+    f = d.out.f.to_numpy()
+    F0, F1 = 100.0 * 0.1, 300.0 * -0.1                         # N = EA·ε
+    np.testing.assert_allclose(f[0], [F0, 0.0], rtol=1e-12)   # tension pulls the first node along +e
+    np.testing.assert_allclose(f[1], [-F0, F1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(f[2], [0.0, -F1], atol=1e-12)
+    assert abs(f.sum(axis=0)).max() < 1e-12                   # internal forces balance
+
+
+def test_plasticity_alone_loading_and_unloading():
+    P, d = tiny({"rods", "plasticity"})
+    EA, fy, L0 = 1000.0, 20.0, 1.0                            # elastic range ε ≤ 0.02
+    set_rods(d, L0=[L0, L0], EA=[EA, EA], fy=(fy, fy))
+    x = np.array([[0.0, 0.0], [1.05, 0.0], [2.05, 0.0]])      # rod 0: ε = 0.05, rod 1: 0
+    d.st.x.from_numpy(x)
+    run(P, d, CLEAR, ROD_PASS)
+    ep = d.st.eps_p.to_numpy()
+    assert ep[0] == pytest.approx(0.05 - fy / EA, rel=1e-12) and ep[1] == 0.0
+    assert d.out.f.to_numpy()[0][0] == pytest.approx(fy, rel=1e-12)      # capped at the yield force
+    assert d.led.diss_plastic.to_numpy().sum() == pytest.approx(fy * (0.05 - 0.02) * L0, rel=1e-12)
+    # unloading to ε = 0.04: elastic, εp unchanged, F = EA(ε − εp)
+    x[1, 0], x[2, 0] = 1.04, 2.04
+    d.st.x.from_numpy(x)
+    run(P, d, CLEAR, ROD_PASS)
+    assert d.st.eps_p.to_numpy()[0] == pytest.approx(0.03, rel=1e-12)
+    assert d.out.f.to_numpy()[0][0] == pytest.approx(EA * (0.04 - 0.03), rel=1e-9)
+    # reversed into compression past −Fy: εp follows from the other side
+    x[1, 0], x[2, 0] = 0.98, 1.98
+    d.st.x.from_numpy(x)
+    run(P, d, CLEAR, ROD_PASS)
+    assert d.st.eps_p.to_numpy()[0] == pytest.approx(-0.02 + fy / EA, abs=1e-15)
+    assert d.out.f.to_numpy()[0][0] == pytest.approx(-fy, rel=1e-9)
+
+
+def test_damping_alone_opposes_the_axial_relative_velocity():
+    P, d = tiny({"rods", "damping"})
+    C, dt = 7.0, 1e-3
+    set_rods(d, L0=[1.0, 1.0], EA=[100.0, 100.0], C=(C, C))
+    d.st.x.from_numpy(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]))   # unstretched: no elastic force
+    d.st.v.from_numpy(np.array([[0.0, 0.0], [0.3, 0.5], [0.3, 0.5]]))   # rod 0 opens at 0.3 m/s
+    run(P, d, CLEAR, ROD_PASS, dt=dt)
+    f = d.out.f.to_numpy()
+    np.testing.assert_allclose(f[0], [C * 0.3, 0.0], rtol=1e-12)        # pulls node 0 after node 1
+    np.testing.assert_allclose(f[1], [-C * 0.3, 0.0], rtol=1e-12)
+    np.testing.assert_allclose(f[2], [0.0, 0.0], atol=1e-15)            # rod 1 moves rigidly
+    assert d.led.diss_damping.to_numpy().sum() == pytest.approx(C * 0.3 ** 2 * dt, rel=1e-12)
+
+
+def test_supports_alone_give_the_reaction_and_zero_acceleration():
+    P, d = tiny({"loads"})
+    d.pt.fixed.from_numpy(np.array([[1, 1], [0, 1], [0, 0]], np.int32))
+    d.out.f.from_numpy(np.array([[2.0, -3.0], [5.0, 7.0], [1.0, 1.0]]))
+    d.st.v.from_numpy(np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]))
+    run(P, d, Loop("apply_supports", forces.supports_loop, Opt(write=True)))
+    np.testing.assert_array_equal(d.out.reaction.to_numpy(), [[-2.0, 3.0], [0.0, -7.0], [0.0, 0.0]])
+    np.testing.assert_array_equal(d.st.a.to_numpy(), [[0.0, 0.0], [5.0, 0.0], [1.0, 1.0]])
+    np.testing.assert_array_equal(d.st.v.to_numpy(), [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+
+
+@pytest.mark.parametrize("name", ["verlet", "taylor2", "euler"])
+def test_integrator_halves_alone(name):
+    """Under a constant acceleration a: Verlet's opening (kick + drift) then closing (kick);
+    taylor2's eq. 1; symplectic Euler — each against its formula for one step."""
+    P, d = tiny({"loads"}, integrator=name)
+    x0, v0, a, dt = 1.0, 2.0, 3.0, 0.1
+    d.st.x.from_numpy(np.full((3, 2), x0))
+    d.st.v.from_numpy(np.full((3, 2), v0))
+    d.st.a.from_numpy(np.full((3, 2), a))
+    run(P, d, Loop("opening", stages.opening_loop), Loop("closing", stages.closing_loop), dt=dt)
+    x, v = d.st.x.to_numpy()[0, 0], d.st.v.to_numpy()[0, 0]
+    if name == "euler":
+        ve = v0 + a * dt
+        expect = (x0 + ve * dt, ve)
+    else:       # Verlet with a_{n+1} = a_n and taylor2 agree: x + v dt + a dt²/2, v + a dt
+        expect = (x0 + v0 * dt + 0.5 * a * dt * dt, v0 + a * dt)
+    assert (x, v) == pytest.approx(expect, rel=1e-14)
+
+
+def test_contact_pass_alone_eqs_7_to_9():
+    """Two discs (r = 0.5) met head-on along x at 1 and −1 m/s, overlapping by 0.1 m at the end
+    of the step: the pass separates them to touching (split by inverse mass, eq. 7) and sets the
+    normal velocities by eqs. 8–9 with Cr = 0.8; the tangential components are unchanged."""
+    P, d = tiny({"collisions"})
+    d.ctl.n_particles[None], d.ctl.n_rods[None] = 2, 0
+    m1, m2, e = 1.0, 3.0, 0.8
+    d.rods.begin.from_numpy(np.zeros(4, np.int32))
+    d.rods.end_start.from_numpy(np.zeros(4, np.int32))
+    d.pt.radius.from_numpy(np.array([0.5, 0.5, 0.0]))
+    d.cs.w.from_numpy(np.array([1 / m1, 1 / m2, 0.0]))
+    d.cs.idx.from_numpy(np.array([0, 1, 0], np.int32))
+    d.cs.n[None] = 2
+    d.cs.h_min[None] = 2.5
+    d.cs.bb.from_numpy(np.array([1e30, 1e30, -1e30, -1e30]))
+    d.cs.restitution[None] = e
+    d.cs.max_sweeps[None] = 4
+    x = np.array([[0.0, 0.0], [0.9, 0.0], [5.0, 5.0]])
+    d.st.x.from_numpy(x)
+    d.st.x_prev.from_numpy(np.array([[-0.2, 0.0], [1.1, 0.0], [5.0, 5.0]]))
+    d.st.v.from_numpy(np.array([[1.0, 0.25], [-1.0, 0.0], [0.0, 0.0]]))
+    run(P, d, Loop("solve_collisions", contacts.collisions_loop))
+    xs, vs = d.st.x.to_numpy(), d.st.v.to_numpy()
+    assert xs[1, 0] - xs[0, 0] == pytest.approx(1.0, rel=1e-12)            # touching
+    w1, w2 = 1 / m1, 1 / m2
+    assert xs[0, 0] == pytest.approx(-0.1 * w1 / (w1 + w2), rel=1e-12)     # eq. 7 split
+    u1 = (m1 * 1 + m2 * -1 - m2 * e * (1 - -1)) / (m1 + m2)                # eqs. 8–9
+    u2 = (m1 * 1 + m2 * -1 + m1 * e * (1 - -1)) / (m1 + m2)
+    assert vs[0, 0] == pytest.approx(u1, rel=1e-12) and vs[1, 0] == pytest.approx(u2, rel=1e-12)
+    assert vs[0, 1] == 0.25 and vs[1, 1] == 0.0                            # tangential unchanged
+    assert m1 * vs[0, 0] + m2 * vs[1, 0] == pytest.approx(m1 - m2, rel=1e-12)   # momentum
+
+
+def test_rod_stage_in_3d_is_the_same_law():
+    """The same stage function with dim = 3: a rod along (1, 2, 2)/3 stretched 10%."""
+    P, d = tiny({"rods"}, dim=3)
+    set_rods(d, L0=[3.0, 1.0], EA=[50.0, 50.0])
+    d.st.x.from_numpy(np.array([[0.0, 0.0, 0.0], [1.1, 2.2, 2.2], [1.1, 2.2, 3.2]]))
+    run(P, d, CLEAR, ROD_PASS)
+    f = d.out.f.to_numpy()
+    np.testing.assert_allclose(f[0], 50.0 * 0.1 * np.array([1, 2, 2]) / 3, rtol=1e-12)
+    assert abs(f[2]).max() < 1e-12 and math.isclose(np.linalg.norm(f[1] + f[0]), 0.0, abs_tol=1e-12)
