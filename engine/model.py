@@ -44,7 +44,7 @@ class Model:
     gravity: np.ndarray       # (2,) [m/s²] (zeros when absent)
     restitution: float        # particle–particle Cr
     walls: dict | None        # {"box": (x0, y0, x1, y1) | None, "ground": y | None, "restitution": e}
-    extra: dict = field(default_factory=dict)
+    body_mass: np.ndarray | None = None   # (N,) the physical mass when `mass` is a relaxation's (static mode)
     # Buckling (SPEC §1): yield_compression above already holds min(Fy_c, P_E); this keeps P_E
     # to tell a buckled rod from a yielded one. None or inf: no EI given.
     euler_load: np.ndarray | None = None   # (R,) π²EI/(k·L0)² [N], inf = no buckling

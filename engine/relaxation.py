@@ -3,7 +3,7 @@
 Fictitious masses from the stiffness make every node equally fast: with a pseudo time step of
 1, m_i = 2·S_i / OMEGA_DT² (S_i = Σ EA/L0 at node i) keeps the Gershgorin bound ω_i·dt ≤ 1.0
 (measured: 1.0 needs 6× fewer iterations than 1.8 on the Pratt bridge, 275 against 1708).
-Gravity acts on the PHYSICAL mass (the model keeps it as `extra["body_mass"]`; the engine's
+Gravity acts on the PHYSICAL mass (the model keeps it as `body_mass`; the engine's
 `weight` field holds m·g), whatever mass the integrator uses.
 Kinetic damping replaces viscous damping: at every peak of the total kinetic energy all
 velocities are set to zero. Elastic–perfectly-plastic answers depend on the load path, so a
@@ -39,12 +39,12 @@ def relaxation_model(model):
         np.add.at(S, model.rod_nodes[:, e], k)
     m = np.where(S > 0, 2.0 * S / OMEGA_DT ** 2, np.maximum(model.mass, 1.0))
     return model.with_changes(mass=m, damping=np.zeros(model.n_rods),
-                              extra={**model.extra, "body_mass": model.extra.get("body_mass", model.mass)})
+                              body_mass=model.mass if model.body_mass is None else model.body_mass)
 
 
 def physical_model(model):
     """The model with its physical masses back (of a relaxation model; else itself)."""
-    body = model.extra.get("body_mass")
+    body = model.body_mass
     return model if body is None else model.with_changes(mass=body)
 
 

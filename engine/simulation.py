@@ -145,7 +145,7 @@ class Simulation:
         self.upload_moving_loads(model)
         d.ctl.gravity[None] = model.gravity.astype(r) if P.has_gravity else np.zeros(P.dim, r)
         if P.static and P.has_gravity:
-            body = model.extra.get("body_mass", model.mass)     # relaxation.relaxation_model
+            body = model.mass if model.body_mass is None else model.body_mass   # relaxation_model
             pt.weight.from_numpy(_pad((body[:, None] * model.gravity[None, :]).astype(r), N))
         d.ctl.settle_time[None] = model.settle_time
         if P.has_collisions or P.has_walls:

@@ -121,7 +121,7 @@ def test_gauss_seidel_skips_only_what_cannot_change():
         sim.d.cs.revisit_all = revisit        # read when the step compiles (first advance)
         sim.advance(400)
         sims.append(sim)
-    h = [hashlib.sha256(s.x.to_numpy().tobytes() + s.v.to_numpy().tobytes()).hexdigest() for s in sims]
+    h = [hashlib.sha256(s.d.st.x.to_numpy().tobytes() + s.d.st.v.to_numpy().tobytes()).hexdigest() for s in sims]
     assert h[0] == h[1]
     assert sims[0].sweeps_done[None] > 400         # later sweeps did run
 

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import taichi as ti
 
 from engine import stages
 from engine.device import Device
@@ -176,3 +177,76 @@ def test_rod_stage_in_3d_is_the_same_law():
     f = d.out.f.to_numpy()
     np.testing.assert_allclose(f[0], 50.0 * 0.1 * np.array([1, 2, 2]) / 3, rtol=1e-12)
     assert abs(f[2]).max() < 1e-12 and math.isclose(np.linalg.norm(f[1] + f[0]), 0.0, abs_tol=1e-12)
+
+
+def contact_device(x, x_prev, v, radius, mass, dim, restitution=1.0, layout="fused"):
+    """A plan and device with only the contact fields filled: n discs/spheres, no rods."""
+    n = len(x)
+    caps = {"particles": n, "rods": 1, "loads": 1, "schedule": 1, "moving": 1, "path": 2}
+    model = SimpleNamespace(n_particles=n, n_rods=0, dim=dim, walls=None)
+    P = choose_plan(model, frozenset({"collisions"}), "verlet", "f64", layout, capacity=caps)
+    d = Device(P, caps)
+    d.ctl.n_particles[None] = n
+    d.rods.begin.from_numpy(np.zeros(n + 1, np.int32))
+    d.rods.end_start.from_numpy(np.zeros(n + 1, np.int32))
+    d.pt.radius.from_numpy(np.asarray(radius, float))
+    d.cs.w.from_numpy(1.0 / np.asarray(mass, float))
+    d.cs.idx.from_numpy(np.arange(n, dtype=np.int32))
+    d.cs.n[None] = n
+    d.cs.h_min[None] = 2.0 * max(radius) * (1 + d.cs.margin)
+    d.cs.bb.from_numpy(np.array([1e30] * dim + [-1e30] * dim))
+    d.cs.restitution[None] = restitution
+    d.cs.max_sweeps[None] = 4
+    d.st.x.from_numpy(np.asarray(x, float))
+    d.st.x_prev.from_numpy(np.asarray(x_prev, float))
+    d.st.v.from_numpy(np.asarray(v, float))
+    return P, d
+
+
+def test_oblique_sphere_collision_in_3d():
+    """Two spheres (r = 0.5, masses 2 and 1) meet obliquely in 3D: after the contact pass the
+    normal relative velocity is reversed × Cr, the tangential velocities are unchanged and the
+    momentum is kept (eqs. 8–9 along the line of centres at the instant of contact)."""
+    e, m = 0.6, np.array([2.0, 1.0])
+    x_prev = np.array([[0.0, 0.0, 0.0], [1.4, 0.3, -0.2]])
+    v = np.array([[1.0, 0.2, 0.1], [-1.5, 0.0, 0.3]])
+    x = x_prev + 0.1 * v                     # overlapping by the end of the step
+    P, d = contact_device(x, x_prev, v, [0.5, 0.5], m, dim=3, restitution=e)
+    run(P, d, Loop("solve_collisions", contacts.collisions_loop))
+    # the line of centres at contact: |d0 + τ(d1 − d0)| = 1
+    d0, d1 = x_prev[1] - x_prev[0], x[1] - x[0]
+    tau = min(np.roots([np.dot(d1 - d0, d1 - d0), 2 * np.dot(d0, d1 - d0), np.dot(d0, d0) - 1.0]).real)
+    n = d0 + tau * (d1 - d0)
+    n /= np.linalg.norm(n)
+    u = d.st.v.to_numpy()
+    rel0, rel1 = v[1] - v[0], u[1] - u[0]
+    assert np.dot(rel1, n) == pytest.approx(-e * np.dot(rel0, n), rel=1e-12)
+    for k in range(2):
+        np.testing.assert_allclose(u[k] - np.dot(u[k], n) * n, v[k] - np.dot(v[k], n) * n, atol=1e-14)
+    np.testing.assert_allclose(m @ u, m @ v, rtol=1e-13)
+    xs = d.st.x.to_numpy()
+    assert np.linalg.norm(xs[1] - xs[0]) == pytest.approx(1.0, rel=1e-12)   # separated to touching
+
+
+@ti.func
+def broad_phase(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
+    contacts.build_grid(P, d.st, d.pt, d.cs)
+    contacts.find_pairs(P, d.rods, d.cs)
+
+
+@pytest.mark.parametrize("dim,layout", [(2, "fused"), (3, "fused"), (3, "gather")])
+def test_grid_broad_phase_finds_every_near_pair(dim, layout):
+    """The grid's half stencil (4 neighbours in 2D, 13 in 3D) finds exactly the pairs a
+    brute-force search finds within (r_i + r_j)(1 + margin)."""
+    rng = np.random.default_rng(dim)
+    n = 300
+    x = rng.uniform(0, 4.0, (n, dim))
+    r = rng.uniform(0.05, 0.2, n)
+    P, d = contact_device(x, x, np.zeros((n, dim)), r, np.ones(n), dim=dim, layout=layout)
+    run(P, d, Loop("broad_phase", broad_phase))
+    k = int(d.cs.n_pairs[None])
+    got = {tuple(sorted(p)) for p in zip(d.cs.pair_i.to_numpy()[:k], d.cs.pair_j.to_numpy()[:k])}
+    D = np.linalg.norm(x[:, None] - x[None], axis=-1)
+    near = D < (r[:, None] + r[None]) * (1 + d.cs.margin)
+    want = {(i, j) for i, j in zip(*np.nonzero(np.triu(near, 1)))}
+    assert len(want) > 20 and got == want and k == len(got)
