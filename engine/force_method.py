@@ -14,11 +14,13 @@ Loads act at their full value (ramps and schedules at factor 1); gravity is left
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import statics
 from .effects import infer_effects
+from .model import State
 from .relaxation import NotConverged
 from .runner import RunSettings, make_simulation, run
 
@@ -148,7 +150,96 @@ def _run_stage(model, rods, support, F, tolerance=1e-10):
     return {"N": N, "R": R, "x": x, "x_small": out.state.x, "steps": out.steps, "scale": k, "lin": lin}
 
 
-def force_method(model, redundant: str) -> dict:
+@dataclass(frozen=True, eq=False)
+class Stage:
+    """One stage of the method, as reported and as drawn.
+
+    `N`, `R`, `x` are the run's results scaled back to the stage's own load (stage 2: per unit
+    X, the unit pair standing in for a released rod: N2 = 1 there); `factor` is what the stage is
+    drawn at (1, 1, X), so that N0 = N1 + N2 holds on the drawn stages."""
+    index: int              # 0 original, 1 base + load, 2 base + unit action
+    name: str
+    rods: np.ndarray        # the rods present, indices into the model's rods
+    support: np.ndarray     # (particle_count, 2) bool, the restraints present
+    loads: np.ndarray       # (particle_count, 2) [N], the nodal loads acting as drawn (stage 2: unit × X)
+    N: np.ndarray           # (rod_count,) [N], 0 on absent rods
+    R: np.ndarray           # (particle_count, 2) [N], zero on free components
+    x: np.ndarray           # (particle_count, 2) [m]
+    x0: np.ndarray          # (particle_count, 2) [m], the model's rest positions
+    delta: float            # Δ of the redundant [m] (stage 2: [m/N])
+    factor: float
+    steps: int              # steps of the run to equilibrium
+
+    @property
+    def x_drawn(self):
+        """Positions at the drawn loading [m]."""
+        return self.x0 + (self.x - self.x0) * self.factor
+
+    @property
+    def N_drawn(self):
+        return self.N * self.factor
+
+    @property
+    def R_drawn(self):
+        return self.R * self.factor
+
+    def frame_model(self, model):
+        """The stage as a Model to draw: its rods, supports and drawn loads, elastic."""
+        return _stage_model(model, self.rods, self.support, self.loads)
+
+    def frame_state(self):
+        """(State, derived) of the drawn stage, the pair `render.frame.build_frame` takes."""
+        x = self.x_drawn
+        return (State(x, np.zeros_like(x), np.zeros(len(self.rods)), 0.0),
+                {"rod_force": self.N_drawn[self.rods], "reaction": self.R_drawn})
+
+
+@dataclass(frozen=True, eq=False)
+class ForceMethodResult:
+    """What `force_method` finds: X, its direct-stiffness value, the three stages, the check."""
+    model: object
+    redundant: str          # as given: 'rod:CD', 'support:D.x'
+    kind: str               # "rod" | "support"
+    which: object           # rod index, or (particle index, component)
+    label: str              # 'CD', 'D.x'
+    X: float
+    X_exact: float
+    relative_error: float
+    superposition_residual: float
+    stages: list            # [Stage 0, Stage 1, Stage 2]
+    exact_N: np.ndarray     # (rod_count,) [N], direct stiffness on the original structure
+
+    @property
+    def delta(self):
+        """(Δ0, Δ1, Δ2)."""
+        return tuple(s.delta for s in self.stages)
+
+    def to_json(self) -> dict:
+        """The force-method file (SPEC §5)."""
+        model = self.model
+        sup_nodes = np.flatnonzero(model.support.any(axis=1))
+
+        def stage_json(s):
+            return {"rods": {rid: float(s.N[r]) for r, rid in enumerate(model.rod_ids)},
+                    "reactions": {model.particle_ids[i]: [float(s.R[i, 0]), float(s.R[i, 1])] for i in sup_nodes}}
+        return {
+            "format": FORMAT, "scene": model.name, "redundant": self.redundant, "X": self.X, "X_exact": self.X_exact,
+            "relative_error": self.relative_error,
+            "delta": {str(k): d for k, d in enumerate(self.delta)},
+            "stages": {str(k): stage_json(s) for k, s in enumerate(self.stages)},
+            "superposition_residual": self.superposition_residual,
+            "exact": {"rods": {rid: float(self.exact_N[r]) for r, rid in enumerate(model.rod_ids)}},
+        }
+
+
+STAGE_NAMES = ("original structure", "base structure under the load", "base structure under the unit action")
+
+
+def redundant_label(model, kind, which):
+    return model.rod_ids[which] if kind == "rod" else f"{model.particle_ids[which[0]]}.{'xy'[which[1]]}"
+
+
+def force_method(model, redundant: str) -> ForceMethodResult:
     kind, which = parse_redundant(model, redundant)
     if model.n_loads == 0 or not np.any(model.load_force):
         raise ForceMethodError("the scene has no loads: the force method needs a loaded structure")
@@ -159,7 +250,7 @@ def force_method(model, redundant: str) -> dict:
         raise ForceMethodError(f"the original structure is already a mechanism ({statics.describe_mode(model, e.mode)}): "
                                "nothing is redundant")
     _, base_rods, base_sup = _release(model, kind, which)
-    label = model.rod_ids[which] if kind == "rod" else f"{model.particle_ids[which[0]]}.{'xy'[which[1]]}"
+    label = redundant_label(model, kind, which)
     try:
         statics.solve(model, F=_loads(model), rods=base_rods, support=base_sup)
     except statics.Mechanism as e:
@@ -171,35 +262,40 @@ def force_method(model, redundant: str) -> dict:
                                "moves nothing (Δ2 = 0), so the force method cannot find X; "
                                "choose another rod or support component")
     F = _loads(model)
-    s0 = _run_stage(model, all_rods, model.support, F)
-    s1 = _run_stage(model, base_rods, base_sup, F)
-    s2 = _run_stage(model, base_rods, base_sup, _unit_action(model, kind, which))
+    runs = (_run_stage(model, all_rods, model.support, F),
+            _run_stage(model, base_rods, base_sup, F),
+            _run_stage(model, base_rods, base_sup, _unit_action(model, kind, which)))
+    X_exact = float(exact0["N"][which]) if kind == "rod" else float(exact0["reaction"][which])
+    return assemble(model, redundant, runs, X_exact, exact0["N"])
+
+
+def assemble(model, redundant, runs, X_exact, exact_N) -> ForceMethodResult:
+    """The result from the three stage runs (each {"N", "R", "x", "x_small", "scale", "steps"}:
+    forces, reactions and positions scaled back to the stage's load, the small-strain positions
+    and the scale of the run): X from Δ0 = Δ1 + X·Δ2, and the superposition check."""
+    kind, which = parse_redundant(model, redundant)
+    _, base_rods, base_sup = _release(model, kind, which)
+    s0, s1, s2 = runs
     # Δ measured in the small-strain state, then scaled back (measuring it on the scaled-back
     # positions would add the geometric second-order term u²/2L, ≈ 0.6% on the square)
     d0, d1, d2 = (_delta(model, kind, which, s["x_small"]) / s["scale"] for s in (s0, s1, s2))
     X = (d0 - d1) / d2
     if kind == "rod":
-        X_exact = float(exact0["N"][which])
         s2["N"][which] = 1.0            # the unit pair stands in for the rod: N2 = 1 there
-    else:
-        X_exact = float(exact0["reaction"][which])
     # superposition on the rod forces: N0 = N1 + X·N2
     N0, N1, N2 = s0["N"], s1["N"], s2["N"]
     resid = float(np.abs(N0 - (N1 + X * N2)).max() / max(np.abs(N0).max(), 1e-300))
-    sup_nodes = np.flatnonzero(model.support.any(axis=1))
-
-    def stage_json(s):
-        return {"rods": {rid: float(s["N"][r]) for r, rid in enumerate(model.rod_ids)},
-                "reactions": {model.particle_ids[i]: [float(s["R"][i, 0]), float(s["R"][i, 1])] for i in sup_nodes}}
-    return {
-        "format": FORMAT, "scene": model.name, "redundant": redundant, "X": float(X), "X_exact": X_exact,
-        "relative_error": float(abs(X - X_exact) / max(abs(X_exact), 1e-300)),
-        "delta": {"0": d0, "1": d1, "2": d2},
-        "stages": {"0": stage_json(s0), "1": stage_json(s1), "2": stage_json(s2)},
-        "superposition_residual": resid,
-        "exact": {"rods": {rid: float(exact0["N"][r]) for r, rid in enumerate(model.rod_ids)}},
-        "_stages": (s0, s1, s2), "_kind": kind, "_which": which, "_base_rods": base_rods, "_base_support": base_sup,
-    }
+    where = ((np.arange(model.n_rods), model.support, _loads(model), 1.0),
+             (base_rods, base_sup, _loads(model), 1.0),
+             (base_rods, base_sup, _unit_action(model, kind, which) * X, X))
+    stages = [Stage(index=k, name=STAGE_NAMES[k], rods=np.asarray(rods, int), support=sup, loads=F,
+                    N=s["N"], R=s["R"], x=s["x"], x0=model.x0, delta=d, factor=float(f),
+                    steps=int(s.get("steps", 0)))
+              for k, (s, d, (rods, sup, F, f)) in enumerate(zip(runs, (d0, d1, d2), where))]
+    return ForceMethodResult(
+        model=model, redundant=redundant, kind=kind, which=which, label=redundant_label(model, kind, which),
+        X=float(X), X_exact=float(X_exact), relative_error=float(abs(X - X_exact) / max(abs(X_exact), 1e-300)),
+        superposition_residual=resid, stages=stages, exact_N=np.asarray(exact_N, float))
 
 
 def _loads(model):
@@ -207,26 +303,3 @@ def _loads(model):
     if model.n_loads:
         np.add.at(F, model.load_node, model.load_force)
     return F
-
-
-def public(result: dict) -> dict:
-    """The JSON-serialisable part (SPEC §5)."""
-    return {k: v for k, v in result.items() if not k.startswith("_")}
-
-
-def stages(model, result: dict) -> list:
-    """The three stages as drawn (figures, the window): per stage the rods present, the supports,
-    the nodal loads acting (stage 2: the unit action × X), the positions, rod forces and reactions
-    at that loading, and the released redundant. Stage 2 is scaled by X, so N0 = N1 + N2 holds."""
-    s0, s1, s2 = result["_stages"]
-    kind, which, X = result["_kind"], result["_which"], result["X"]
-    all_rods = np.arange(model.n_rods)
-    out = []
-    for k, (s, rods, sup, F, f) in enumerate((
-            (s0, all_rods, model.support, _loads(model), 1.0),
-            (s1, result["_base_rods"], result["_base_support"], _loads(model), 1.0),
-            (s2, result["_base_rods"], result["_base_support"], _unit_action(model, kind, which) * X, X))):
-        out.append({"stage": k, "rods": np.asarray(rods, int), "support": sup, "loads": F,
-                    "x": model.x0 + (s["x"] - model.x0) * f, "N": s["N"] * f, "R": s["R"] * f,
-                    "kind": kind, "which": which, "delta": result["delta"][str(k)]})
-    return out

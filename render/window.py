@@ -110,28 +110,20 @@ class ViewerApp(LiveDrawing, ControlPanel):
     # -- drawing ------------------------------------------------------------------------------
     def stage_frame(self):
         """Force-method mode: the chosen stage (0 original, 1 base + load, 2 base + X·unit)."""
-        from engine.force_method import _loads, _stage_model, _unit_action
-        from engine.model import State
         res, k = self.fm_result, self.fm_stage
         m = self.s.model
-        s0, s1, s2 = res["_stages"]
-        X = res["X"]
-        rods, sup = (np.arange(m.n_rods), m.support) if k == 0 else (res["_base_rods"], res["_base_support"])
-        F = _unit_action(m, res["_kind"], res["_which"]) * X if k == 2 else _loads(m)
-        stage, f = (s0, s1, s2)[k], (1.0, 1.0, X)[k]
-        sm = _stage_model(m, rods, sup, F)
-        x = m.x0 + (stage["x"] - m.x0) * f
-        d = {"rod_force": stage["N"][rods] * f, "reaction": stage["R"] * f}
+        stage = res.stages[k]
+        state, d = stage.frame_state()
+        X = res.X
         import copy
         view = copy.copy(self.view)
         # a magnification that shows the largest stage displacement at ~8% of the structure
-        u_max = max(float(np.abs(st_["x"] - m.x0).max()) for st_ in (s0, s1)) or 1e-9
+        u_max = max(float(np.abs(st_.x - m.x0).max()) for st_ in res.stages[:2]) or 1e-9
         span = float(np.ptp(m.x0, axis=0).max()) or 1.0
         view.scale = float(10 ** np.floor(np.log10(0.08 * span / u_max)))
-        view.title = [f"{res['redundant']} (0): original structure", f"{res['redundant']} (1): base + load",
-                      f"{res['redundant']} (2): base + X = {X / 1e3:.4g} kN"][k]
-        fr = build_frame(sm, State(x, np.zeros_like(x), np.zeros(len(rods)), 0.0), d, view,
-                         self.camera, self.fmax, 0.0, effects=("loads",))
+        view.title = [f"{res.redundant} (0): original structure", f"{res.redundant} (1): base + load",
+                      f"{res.redundant} (2): base + X = {X / 1e3:.4g} kN"][k]
+        fr = build_frame(stage.frame_model(m), state, d, view, self.camera, self.fmax, 0.0, effects=("loads",))
         fr.subtitle = ""
         return draw_overlay(draw_geometry(fr), fr)
 

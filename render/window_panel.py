@@ -160,12 +160,12 @@ class ControlPanel:
         try:
             res = force_method(self.s.model, redundant)
             self.fm_result, self.fm_stage, self.stage_image = res, 0, None
-            d = res["delta"]
+            d = res.delta
             self.fm = [f"force method, redundant {redundant}:",
-                       f"  D0 = {d['0']:.4g} m   D1 = {d['1']:.4g} m",
-                       f"  D2 = {d['2']:.4g} m/N",
-                       f"  X = {res['X'] / 1e3:.2f} kN (exact {res['X_exact'] / 1e3:.2f} kN)"]
-            self.s.log.append(("force_method", {"redundant": redundant, "X": res["X"], "X_exact": res["X_exact"]}))
+                       f"  D0 = {d[0]:.4g} m   D1 = {d[1]:.4g} m",
+                       f"  D2 = {d[2]:.4g} m/N",
+                       f"  X = {res.X / 1e3:.2f} kN (exact {res.X_exact / 1e3:.2f} kN)"]
+            self.s.log.append(("force_method", {"redundant": redundant, "X": res.X, "X_exact": res.X_exact}))
         except ForceMethodError as e:
             import textwrap
             self.fm = textwrap.wrap(str(e), 52)

@@ -20,16 +20,23 @@ def test_rod_redundant_cd(square):
     res = force_method(square, "rod:CD")
     exact = statics.solve(square, F=np.array([[0, 0], [0, 0], [260e3, 0], [0, 0]], float))
     cd = square.rod_ids.index("CD")
-    assert res["X_exact"] == pytest.approx(exact["N"][cd], rel=1e-12)
+    assert res.X_exact == pytest.approx(exact["N"][cd], rel=1e-12)
     # the stages run to a residual of 1e-10 of the load at strains ~1e-5: X to ~1e-4
-    assert res["X"] == pytest.approx(res["X_exact"], rel=2e-4)
-    assert res["superposition_residual"] <= 1e-3
+    assert res.X == pytest.approx(res.X_exact, rel=2e-4)
+    assert res.superposition_residual <= 1e-3
     base = statics.solve(square, F=np.array([[0, 0], [0, 0], [260e3, 0], [0, 0]], float),
                          rods=[r for r in range(6) if r != cd])
-    N1 = np.array([res["stages"]["1"]["rods"][r] for r in square.rod_ids])
+    js = res.to_json()
+    N1 = np.array([js["stages"]["1"]["rods"][r] for r in square.rod_ids])
     assert np.abs(N1 - base["N"]).max() <= 1e-4 * np.abs(base["N"]).max()
-    assert res["stages"]["1"]["rods"]["CD"] == 0.0 and res["stages"]["2"]["rods"]["CD"] == 1.0
-    assert res["delta"]["2"] < 0     # a unit tension pair pulls C and D together
+    assert js["stages"]["1"]["rods"]["CD"] == 0.0 and js["stages"]["2"]["rods"]["CD"] == 1.0
+    assert res.delta[2] < 0 and js["delta"]["2"] == res.delta[2]    # a unit tension pair pulls C and D together
+    # the drawn stages: stage 2 at X × the unit action, so N0 = N1 + N2 on what is drawn
+    s0, s1, s2 = res.stages
+    assert [s.index for s in res.stages] == [0, 1, 2] and cd not in s1.rods and cd not in s2.rods
+    N_sum = s1.N_drawn + s2.N_drawn
+    assert np.abs(s0.N_drawn - N_sum).max() <= 1e-3 * np.abs(s0.N_drawn).max()
+    assert np.abs(s2.loads).max() == pytest.approx(abs(res.X))
 
 
 def test_support_redundant(square):
@@ -39,10 +46,12 @@ def test_support_redundant(square):
     m = square.with_changes(support=sup)
     res = force_method(m, "support:D.y")
     exact = statics.solve(m, F=np.array([[0, 0], [0, 0], [260e3, 0], [0, 0]], float))
-    assert res["X_exact"] == pytest.approx(exact["reaction"][3, 1], rel=1e-12)
-    assert abs(res["X_exact"]) > 1e3
-    assert res["X"] == pytest.approx(res["X_exact"], rel=2e-4)
-    assert res["superposition_residual"] <= 1e-3
+    assert res.X_exact == pytest.approx(exact["reaction"][3, 1], rel=1e-12)
+    assert abs(res.X_exact) > 1e3
+    assert res.X == pytest.approx(res.X_exact, rel=2e-4)
+    assert res.superposition_residual <= 1e-3
+    assert res.kind == "support" and res.which == (3, 1) and res.label == "D.y"
+    assert not res.stages[1].support[3, 1] and res.stages[0].support[3, 1]
 
 
 def test_mechanism_release_is_refused(square, capsys):

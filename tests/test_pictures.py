@@ -242,20 +242,15 @@ view: {scale: 100}
 def _linear_force_method(model, rod):
     """The force method's result, its stages from the direct-stiffness solver (the figure test
     needs the numbers, not the dynamic relaxation that `engine.force_method` runs)."""
-    from engine.force_method import _loads, _unit_action
+    from engine.force_method import _loads, _unit_action, assemble
     w = model.rod_ids.index(rod)
     base = np.array([r for r in range(model.n_rods) if r != w])
     F = _loads(model)
     sol = [statics.solve(model, F=F), statics.solve(model, F=F, rods=base),
            statics.solve(model, F=_unit_action(model, "rod", w), rods=base)]
-    i, j = model.rod_nodes[w]
-    e = (model.x0[j] - model.x0[i]) / np.hypot(*(model.x0[j] - model.x0[i]))
-    delta = [float(e @ (s["u"][j] - s["u"][i])) for s in sol]
-    X = (delta[0] - delta[1]) / delta[2]
-    stages = [{"x": model.x0 + s["u"], "N": s["N"], "R": s["reaction"]} for s in sol]
-    return {"X": X, "X_exact": float(sol[0]["N"][w]), "relative_error": 0.0, "superposition_residual": 0.0,
-            "delta": {str(k): d for k, d in enumerate(delta)}, "_stages": tuple(stages), "_kind": "rod",
-            "_which": w, "_base_rods": base, "_base_support": model.support}
+    runs = [{"x": model.x0 + s["u"], "x_small": model.x0 + s["u"], "scale": 1.0, "N": s["N"], "R": s["reaction"]}
+            for s in sol]
+    return assemble(model, f"rod:{rod}", runs, float(sol[0]["N"][w]), sol[0]["N"])
 
 
 def test_collision_frames_follow_the_event_with_velocities(tmp_path):

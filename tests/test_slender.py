@@ -64,11 +64,11 @@ def test_force_method_settles_on_a_slender_truss():
     F = np.zeros((m.n_particles, 2))
     F[m.particle_ids.index("L10"), 1] = -1000.0
     exact = statics.solve(m, F=F)
-    assert res["X_exact"] == pytest.approx(exact["N"][m.rod_ids.index("x9")], rel=1e-12)
+    assert res.X_exact == pytest.approx(exact["N"][m.rod_ids.index("x9")], rel=1e-12)
     peak = np.abs(exact["N"]).max()
-    assert abs(res["X_exact"]) > 0.05 * peak     # a real redundant, not a zero-force rod
-    assert abs(res["X"] - res["X_exact"]) <= 5e-3 * peak
-    assert res["superposition_residual"] <= 1e-3
+    assert abs(res.X_exact) > 0.05 * peak     # a real redundant, not a zero-force rod
+    assert abs(res.X - res.X_exact) <= 5e-3 * peak
+    assert res.superposition_residual <= 1e-3
 
 
 def test_a_stage_that_does_not_converge_says_so(monkeypatch):

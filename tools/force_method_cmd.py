@@ -21,7 +21,7 @@ def cmd_force_method(args):
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
     scene = load(args.scene)
-    from engine.force_method import ForceMethodError, force_method, public
+    from engine.force_method import ForceMethodError, force_method
     from engine.model import build_model
     model = build_model(scene)
     if model.has_yield or model.n_loads and (np.any(model.load_ramp > 0) or np.any(model.load_sched_start >= 0)):
@@ -34,11 +34,11 @@ def cmd_force_method(args):
     except ForceMethodError as e:
         raise InputError(str(e))
     from tools.cli import write_json
-    write_json(args.output, public(res))
+    write_json(args.output, res.to_json())
     if args.png:
         three_panels(scene, model, res, args.png, args.scale)
-    print(f"fpm force-method: X = {res['X']:.6g} N (direct stiffness {res['X_exact']:.6g} N, "
-          f"error {res['relative_error']:.2e}); superposition residual {res['superposition_residual']:.2e}",
+    print(f"fpm force-method: X = {res.X:.6g} N (direct stiffness {res.X_exact:.6g} N, "
+          f"error {res.relative_error:.2e}); superposition residual {res.superposition_residual:.2e}",
           file=sys.stderr)
     return 0
 
@@ -49,27 +49,24 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     node letters, the released redundant dashed, Δ0, Δ1, Δ2 with units and the check
     Δ0 = Δ1 + X·Δ2. Returns where the check line was drawn (for tests): {"text", "xy", "font_px"}."""
     from PIL import Image, ImageDraw
-    from engine.force_method import _stage_model, stages
-    from engine.model import State
     from render.frame import Layout, build_frame, colour_scale_for, fit_camera
     from render.overlay import _colourbar_image, draw_overlay, font
     from render.software import draw_geometry
     from tools.render_cmd import make_view
-    st = stages(model, res)
-    kind, which, X = res["_kind"], res["_which"], res["X"]
+    st = res.stages
+    kind, which, X, label = res.kind, res.which, res.X, res.label
     view = make_view(scene, model, scale, panel)
     view.node_ids = True
     unit = view.force_unit
-    label = model.rod_ids[which] if kind == "rod" else f"{model.particle_ids[which[0]]}.{'xy'[which[1]]}"
     fmax = colour_scale_for(model)
     lay = Layout.of(panel[0], panel[1], colourbar=False, legend_lines=2)
     # the scene's display scale, lowered (and said so) where the base structure's larger
     # displacements would swamp the drawing (frame.collapse_scale's policy, at 0.4 × the size)
     from render.frame import collapse_scale
-    sc = collapse_scale(model, view.scale, [s["x"] - model.x0 for s in st], limit=0.4)
+    sc = collapse_scale(model, view.scale, [s.x_drawn - model.x0 for s in st], limit=0.4)
     note = f" (reduced from × {view.scale:g}: the base structure moves far more)" if sc != view.scale else ""
     view.scale = sc
-    drawn = [model.x0 + view.scale * (s["x"] - model.x0) for s in st]
+    drawn = [model.x0 + view.scale * (s.x_drawn - model.x0) for s in st]
     cam = fit_camera(model, view, drawn, layout=lay)
     bar_w = 110
     out = Image.new("RGB", (panel[0] * 3 + bar_w, panel[1] + 96), (255, 255, 255))
@@ -78,17 +75,15 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     titles = ["(0) original structure", f"(1) base structure: {label} released, the load",
               "(2) base structure: unit action × X"]
     for k, s in enumerate(st):
-        sm = _stage_model(model, s["rods"], s["support"], s["loads"])
-        derived = {"rod_force": s["N"][s["rods"]], "reaction": s["R"]}
+        state, derived = s.frame_state()
         view.title = titles[k]
-        fr = build_frame(sm, State(s["x"], np.zeros_like(s["x"]), np.zeros(len(s["rods"])), 0.0), derived,
-                         view, cam, fmax, 0.0, effects=("loads",), layout=lay)
+        fr = build_frame(s.frame_model(model), state, derived, view, cam, fmax, 0.0, effects=("loads",), layout=lay)
         fr.colourbar, fr.subtitle = None, ""
-        fr.legend = f"Δ{k} = {s['delta']:.4g} {dunit[k]}  ({what}" + (", per newton of X)" if k == 2 else ")")
+        fr.legend = f"Δ{k} = {s.delta:.4g} {dunit[k]}  ({what}" + (", per newton of X)" if k == 2 else ")")
         im = draw_geometry(fr)
         if k > 0 and kind == "rod":             # the released rod, dashed
             i, j = model.rod_nodes[which]
-            P = cam.px(model.x0 + view.scale * (s["x"] - model.x0))
+            P = cam.px(model.x0 + view.scale * (s.x_drawn - model.x0))
             _dashed(ImageDraw.Draw(im), P[i], P[j], (120, 120, 120), 3)
         im = draw_overlay(im, fr)
         ImageDraw.Draw(im).line([(panel[0] - 1, 10), (panel[0] - 1, panel[1] - 10)], fill=(225, 225, 225))
@@ -98,11 +93,11 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     d = ImageDraw.Draw(out)
     fpx = 17
     f = font(fpx)
-    d0, d1, d2 = (res["delta"][k] for k in ("0", "1", "2"))
+    d0, d1, d2 = res.delta
     check = "Δ0 = Δ1 + X·Δ2"
     line1 = (f"{check}:  {d0:.4g} m = {d1:.4g} m + X × ({d2:.4g} m/N)   →   X = {X / 1e3:.5g} kN"
-             f"   (direct stiffness {res['X_exact'] / 1e3:.5g} kN, error {res['relative_error']:.1e})")
-    line2 = (f"superposition N0 = N1 + X·N2: residual {res['superposition_residual']:.1e};  red = tension, "
+             f"   (direct stiffness {res.X_exact / 1e3:.5g} kN, error {res.relative_error:.1e})")
+    line2 = (f"superposition N0 = N1 + X·N2: residual {res.superposition_residual:.1e};  red = tension, "
              f"blue = compression;  displacements × {view.scale:g}{note};  redundant {label}")
     xy = (14, panel[1] + 14)
     d.text(xy, line1, fill=(20, 20, 20), font=f)
