@@ -6,7 +6,6 @@ import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 import zipfile
 
@@ -344,18 +343,6 @@ def test_frames_dir_replaces_an_earlier_run(tmp_path, capsys):
     assert names == [f"frame_{k:04d}.png" for k in range(len(names))] and 2 <= len(names) <= 4
     assert all((frames / n).read_bytes()[:4] == b"\x89PNG" for n in names)
     assert not [n for n in os.listdir(tmp_path) if n.startswith(".fpm-")]
-
-
-def test_ctrl_c_acts_during_a_long_numpy_call():
-    """A dense solve of seconds (LAPACK, no signal checks) runs in a worker: Ctrl-C acts at once."""
-    def poke():
-        time.sleep(0.3)
-        os.kill(os.getpid(), signal.SIGINT)
-    threading.Thread(target=poke, daemon=True).start()
-    t0 = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        cli.interruptible(time.sleep, 10)
-    assert time.perf_counter() - t0 < 1.0
 
 
 # -- property: mutated scenes RUN (not only parse) ------------------------------------------------

@@ -127,7 +127,7 @@ def study(spec, quick=False, workers=2, configs=CONFIGS):
 
 
 def cmd_accuracy(args):
-    from tools.cli import InputError
+    from tools.cli_helpers import InputError
     if not args.target > 0 or not args.target < 1:
         raise InputError(f"--target: a relative error between 0 and 1, e.g. 1e-3, got {args.target}")
     if args.quantity is not None and not args.scene:

@@ -22,7 +22,7 @@ def check_output_folder(path, error):
 
 
 def cmd_check(args):
-    from tools.cli import InputError, load
+    from tools.cli_helpers import InputError, load
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
     for p in (args.output, args.png):

@@ -1,8 +1,11 @@
-"""Subcommands beyond `run`: each registers its parser; modules load their heavy parts lazily."""
+"""The subcommands of `fpm`, in the order --help lists them: each module registers its parser and
+loads its heavy parts lazily, inside its command."""
 
 
 def add_parsers(sub):
-    from tools import accuracy, bench, check_cmd, force_method_cmd, influence_cmd, lesson_cmd, render_cmd, view_cmd
+    from tools import (accuracy, bench, check_cmd, force_method_cmd, influence_cmd, lesson_cmd, render_cmd, run_cmd,
+                       view_cmd)
+    run_cmd.add_parser(sub)
     render_cmd.add_parser(sub)
     force_method_cmd.add_parser(sub)
     accuracy.add_parser(sub)

@@ -17,7 +17,7 @@ def add_parser(sub):
 
 
 def cmd_force_method(args):
-    from tools.cli import InputError, load
+    from tools.cli_helpers import InputError, load
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
     scene = load(args.scene)
@@ -33,7 +33,7 @@ def cmd_force_method(args):
         res = force_method(model, args.redundant)
     except ForceMethodError as e:
         raise InputError(str(e))
-    from tools.cli import write_json
+    from tools.cli_helpers import write_json
     write_json(args.output, res.to_json())
     if args.png:
         three_panels(scene, model, res, args.png, args.scale)

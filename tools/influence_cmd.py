@@ -28,7 +28,7 @@ def add_parser(sub):
 
 def cmd_influence(args):
     from tools.check_cmd import check_output_folder
-    from tools.cli import InputError, load
+    from tools.cli_helpers import InputError, load
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
     if not 2 <= args.samples <= 50:     # SPEC §7: at least the path particles and the midpoints
@@ -50,7 +50,7 @@ def cmd_influence(args):
                         progress=position_progress(f"fpm influence {os.path.basename(args.scene)}"))
     except InfluenceError as e:
         raise InputError(str(e))
-    from tools.cli import write_json
+    from tools.cli_helpers import write_json
     write_json(args.output, public(res))
     if args.png:
         plot(model, res, args.png)
@@ -61,7 +61,7 @@ def cmd_influence(args):
 
 def position_progress(label, stream=None, clock=time.perf_counter):
     """`progress(done, total)` for the engine runs, on stderr: on a terminal a one-line bar (as
-    tools.cli.progress_printer); piped, one line at every 10% of the positions once the run has
+    tools.cli_helpers.progress_printer); piped, one line at every 10% of the positions once the run has
     taken over QUIET_SECONDS (a short run stays quiet). It changes nothing else."""
     stream = stream or sys.stderr
     start, shown = clock(), [0]

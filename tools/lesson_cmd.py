@@ -12,13 +12,13 @@ def add_parser(sub):
                        epilog="example: fpm lesson scenes/hyperstatic_lesson.yaml -o out/lesson")
     r.add_argument("scene")
     r.add_argument("-o", "--output", default="out/lesson", help="output folder")
-    from tools.cli import add_max_steps
+    from tools.cli_helpers import add_max_steps
     add_max_steps(r)
     r.set_defaults(func=cmd_lesson)
 
 
 def cmd_lesson(args):
-    from tools.cli import InputError, load
+    from tools.cli_helpers import InputError, load
     scene = load(args.scene)
     node_probes = [p for p in scene.probes if p["kind"] == "node" and p["quantity"] == "displacement"]
     if not node_probes or not scene.loads:

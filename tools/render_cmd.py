@@ -22,13 +22,13 @@ def add_parser(sub):
     r.add_argument("--node-ids", choices=("auto", "on", "off"), default="auto",
                    help="draw the particle ids (auto: when the scene names its nodes and has at most 40)")
     r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
-    from tools.cli import add_max_steps
+    from tools.cli_helpers import add_max_steps
     add_max_steps(r)
     r.set_defaults(func=cmd_render)
 
 
 def _whole(text):
-    from tools.cli import whole_number
+    from tools.cli_helpers import whole_number
     return whole_number(text)
 
 
@@ -180,7 +180,7 @@ class FrameRenderer:
 
 
 def cmd_render(args):
-    from tools.cli import InputError, load, parse_size, progress_printer
+    from tools.cli_helpers import InputError, load, parse_size, progress_printer
     if not args.output and not args.frames_dir:
         raise InputError("give -o anim.gif and/or --frames-dir DIR")
     if args.output and not args.output.lower().endswith(".gif"):

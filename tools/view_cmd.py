@@ -41,7 +41,7 @@ def display_problem():
 
 
 def cmd_view(args):
-    from tools.cli import load, parse_size
+    from tools.cli_helpers import load, parse_size
     size = parse_size(args.size)
     scene = load(args.scene) if args.scene else None
     problem = display_problem()
