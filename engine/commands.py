@@ -1,12 +1,12 @@
 """Live edits on a running simulation: the command layer behind `fpm view` (and its tests).
 
-A `Session` owns the model (plain NumPy), the live state and a Taichi simulation with spare
-capacity, so adding or removing particles and rods re-uploads arrays without recompiling any
-kernel. Each edit is a command: it snapshots (model, state) for undo, changes the model, and
-the change takes effect in the next step. Toggling an effect switches to a simulation compiled
-for that effect set (cached, so switching back is instant). Dragging is a kinematic grab: the
-grabbed particle is held at the cursor (both components restrained while held; its reaction is
-the force the hand applies) and released with the drag velocity.
+A `Session` owns the model (plain NumPy) and its edits with undo/redo; it runs through a
+`RunControl` (engine/commands_run.py: the cached Taichi simulations, run/pause, substeps, dt) and
+saves through the scene writer (engine/commands_scene.py, checked by the loader). Each edit is a
+command: it snapshots (model, state) for undo, changes the model, and the change takes effect in
+the next step. Rod values are checked by the loader's own rule (engine/scene.py). Dragging is a
+kinematic grab: the grabbed particle is held at the cursor (both components restrained while
+held; its reaction is the force the hand applies) and released with the drag velocity.
 """
 from __future__ import annotations
 
@@ -14,13 +14,12 @@ import math
 import os
 
 import numpy as np
-import yaml
 
-from . import stability
+from .commands_run import RunControl
+from .commands_scene import SceneWriteError, scene_document, write_scene
 from .effects import infer_effects
 from .model import Model, State, lumped_mass
-from .result import write_atomic
-from .simulation import Simulation
+from .scene import SceneError, _Ctx, _rod_prop
 
 ROD_KEYS = ("EA", "yield_tension", "yield_compression", "damping")
 DAMPING_RATIO = 0.25   # a first rod's damping: this fraction of the rod–mass pair's critical
@@ -40,47 +39,44 @@ class Session:
         self.model = model
         self.base_load_force = (model.load_force.copy() if base_load_force is None else base_load_force)
         self.load_factor = 1.0
-        self.slack = slack
-        self.running = False
-        self.substeps = 100
-        self.dt_fraction = stability.SAFETY   # dt as a fraction of the stable limit (auto: SAFETY)
+        self.run = RunControl(integrator, precision, slack)
         self.selection = None          # ("particle", i) | ("rod", r) | None
         self.grab = None               # (i, saved support row)
         self.undo_stack, self.redo_stack = [], []
         self.log = []                  # (command, details) applied, for the window's event log
-        self._sims = {}
         self._initial = (model, model.state())
         self._make_sim(model.state())
 
-    # -- simulation plumbing ------------------------------------------------------------------
+    # -- run control (engine/commands_run.py) -------------------------------------------------
     @property
     def effects(self):
         return infer_effects(self.model, self.requested)
 
-    def _capacity(self, model):
-        return {"particles": model.n_particles + self.slack, "rods": model.n_rods + 2 * self.slack,
-                "loads": model.n_loads + 64, "schedule": len(model.sched_t) + 16,
-                "moving": model.n_moving + 8, "path": len(model.path_node) + 256}
+    @property
+    def sim(self):
+        return self.run.sim
+
+    @property
+    def running(self):
+        return self.run.running
+
+    @running.setter
+    def running(self, on):
+        self.run.running = on
+
+    @property
+    def substeps(self):
+        return self.run.substeps
+
+    @property
+    def dt_fraction(self):
+        return self.run.dt_fraction
 
     def _make_sim(self, state):
-        eff = self.effects
-        dt = stability.auto_dt(self.model, eff, 1.0) * (self.dt_fraction / stability.SAFETY)
-        sim = self._sims.get(eff)
-        cap = self._capacity(self.model)
-        if sim is None or sim.cap_n < self.model.n_particles or sim.cap_r < self.model.n_rods \
-                or sim.cap_l < self.model.n_loads or sim.cap_m < self.model.n_moving \
-                or sim.cap_p < len(self.model.path_node):
-            sim = Simulation(self.model, effects=eff, integrator=self.integrator,
-                             precision=self.precision, dt=dt, layout="fused", capacity=cap)
-            self._sims[eff] = sim
-        else:
-            sim.upload_model(self.model)
-        sim.dt = dt
-        sim.set_state(state)
-        self.sim = sim
+        self.run.load(self.model, self.effects, state)
 
     def state(self) -> State:
-        return self.sim.get_state()
+        return self.run.state()
 
     def _apply(self, name, new_model, new_state=None, **details):
         """Swap in an edited model (keeping the state); record undo and the event log."""
@@ -91,18 +87,16 @@ class Session:
         self._make_sim(state)
         self.log.append((name, details))
 
-    # -- run control --------------------------------------------------------------------------
     def toggle_run(self):
-        self.running = not self.running
+        self.run.toggle()
         self.log.append(("run" if self.running else "pause", {}))
 
     def step(self, n=None):
         """Advance one frame's worth of substeps (or n)."""
-        return self.sim.advance(self.substeps if n is None else n)
+        return self.run.step(n)
 
     def frame(self):
-        if self.running:
-            self.step()
+        self.run.frame()
 
     def reset(self):
         self.undo_stack.append(self._snapshot())
@@ -114,13 +108,11 @@ class Session:
 
     def set_dt_fraction(self, fraction):
         """dt = fraction × the stable limit (above 1 the explicit step diverges: the paper's lesson)."""
-        self.dt_fraction = float(min(max(fraction, 0.01), 2.0))
-        st = self.state()
-        self._make_sim(st)
+        self.run.set_dt_fraction(fraction, self.model, self.effects, self.state())
         self.log.append(("dt_fraction", {"fraction": self.dt_fraction, "dt": self.sim.dt}))
 
     def set_substeps(self, n):
-        self.substeps = int(max(1, min(100000, n)))
+        self.run.set_substeps(n)
 
     # -- selection ----------------------------------------------------------------------------
     def pick(self, point, tolerance, positions=None):
@@ -153,20 +145,19 @@ class Session:
 
     # -- property edits -----------------------------------------------------------------------
     def set_rod(self, r, key, value):
+        """Rod r's `key` to `value`, checked by the loader's rule for that key (engine/scene.py:
+        EA and yield forces positive, damping not negative); a yield force of inf is no limit,
+        as the key left out of a scene."""
         if key not in ROD_KEYS:
             raise CommandError(f"unknown rod property '{key}'")
         value = float(value)
-        if key == "EA" and not value > 0:
-            raise CommandError("EA must be positive")
-        if key != "EA" and value < 0:
-            raise CommandError(f"{key} must not be negative")
-        arrays = {"EA": "EA", "yield_tension": "yield_tension", "yield_compression": "yield_compression",
-                  "damping": "damping"}
-        arr = getattr(self.model, arrays[key]).copy()
-        arr[r] = value if not (key.startswith("yield") and value == 0) else np.inf
+        if not (key.startswith("yield") and value == math.inf):
+            value = loader_rule(key, value, f"rod {self.model.rod_ids[r]}: {key}")
+        arr = getattr(self.model, key).copy()
+        arr[r] = value
         if key == "yield_compression" and self.model.euler_load is not None:
             arr[r] = min(arr[r], self.model.euler_load[r])     # buckling still limits it
-        self._apply("set_rod", self.model.with_changes(**{arrays[key]: arr}),
+        self._apply("set_rod", self.model.with_changes(**{key: arr}),
                     rod=self.model.rod_ids[r], key=key, value=value)
 
     def set_particle(self, i, key, value):
@@ -388,9 +379,7 @@ class Session:
         sup = self.model.support.copy()
         sup[i] = True
         self.model = self.model.with_changes(support=sup)
-        st = self.state()
-        self.sim.upload_model(self.model)
-        self.sim.set_state(st)
+        self.run.upload(self.model, self.state())
         self.log.append(("grab", {"particle": self.model.particle_ids[i]}))
 
     def grab_move(self, pos, frame_dt=1 / 60):
@@ -408,8 +397,7 @@ class Session:
         self.model = self.model.with_changes(support=sup)
         st = self.state()
         st.v[i] = np.where(saved, 0.0, self._drag_v)
-        self.sim.upload_model(self.model)
-        self.sim.set_state(st)
+        self.run.upload(self.model, st)
         self.grab = None
         self.log.append(("release", {"particle": self.model.particle_ids[i], "pos": list(map(float, st.x[i]))}))
 
@@ -436,72 +424,26 @@ class Session:
     # -- saving -------------------------------------------------------------------------------
     def scene_document(self, name=None):
         """The current structure (at its current positions) as an fpm-scene/1 document."""
-        m, st = self.model, self.state()
-        parts = []
-        for i, pid in enumerate(m.particle_ids):
-            p = {"id": pid, "pos": [float(st.x[i, 0]), float(st.x[i, 1])]}
-            if m.own_mass[i] > 0:
-                p["mass"] = float(m.own_mass[i])
-            if m.radius[i] > 0:
-                p["radius"] = float(m.radius[i])
-            if np.any(st.v[i]):
-                p["vel"] = [float(st.v[i, 0]), float(st.v[i, 1])]
-            if m.support[i].any():
-                p["support"] = [c for c, s in zip("xy", m.support[i]) if s]
-            parts.append(p)
-        rods = []
-        for r, rid in enumerate(m.rod_ids):
-            d = {"id": rid, "nodes": [m.particle_ids[m.rod_nodes[r, 0]], m.particle_ids[m.rod_nodes[r, 1]]],
-                 "EA": float(m.EA[r]), "rest_length": float(m.rest_length[r])}
-            for key in ("yield_tension", "yield_compression"):
-                if np.isfinite(getattr(m, key)[r]):
-                    d[key] = float(getattr(m, key)[r])
-            if m.euler_load is not None and np.isfinite(m.euler_load[r]):   # as EI with k = 1
-                d["EI"] = float(m.euler_load[r] * m.rest_length[r] ** 2 / math.pi ** 2)
-            if m.damping[r] > 0:
-                d["damping"] = float(m.damping[r])
-            if m.rod_mass[r] > 0:
-                d["mass"] = float(m.rod_mass[r])
-            rods.append(d)
-        loads = []
-        for k in range(m.n_loads):
-            ld = {"node": m.particle_ids[m.load_node[k]], "force": [float(v) for v in m.load_force[k]]}
-            if m.load_ramp[k] > 0:
-                ld["ramp"] = float(m.load_ramp[k])
-            elif m.load_sched_start[k] >= 0:
-                s0, n = m.load_sched_start[k], m.load_sched_len[k]
-                ld["schedule"] = [[float(m.sched_t[q]), float(m.sched_f[q])] for q in range(s0, s0 + n)]
-            loads.append(ld)
-        for q, path in enumerate(m.moving_paths()):
-            loads.append({"moving": {"path": [m.particle_ids[i] for i in path], "speed": float(m.move_speed[q]),
-                                     "start": float(m.move_start[q])},
-                          "force": [float(v) for v in m.move_force[q]]})
-            if m.move_ramp[q] > 0:
-                loads[-1]["ramp"] = float(m.move_ramp[q])
-            elif m.move_sched_start[q] >= 0:
-                s0, n = m.move_sched_start[q], m.move_sched_len[q]
-                loads[-1]["schedule"] = [[float(m.sched_t[i]), float(m.sched_f[i])] for i in range(s0, s0 + n)]
-        doc = {"format": "fpm-scene/1", "name": name or m.name,
-               "simulation": {"dt": "auto", "integrator": self.integrator, "precision": self.precision},
-               "particles": parts, "rods": rods, "loads": loads}
-        if self.requested is not None:
-            doc["effects"] = sorted(self.effects)
-        if np.any(m.gravity):
-            doc["gravity"] = [float(g) for g in m.gravity]
-        if np.any(m.radius > 0):
-            doc["collisions"] = {"restitution": float(m.restitution)}
-        if m.walls:
-            w = {"restitution": float(m.walls["restitution"])}
-            if m.walls.get("box") is not None:
-                w["box"] = [float(v) for v in m.walls["box"]]
-            if m.walls.get("ground") is not None:
-                w["ground"] = float(m.walls["ground"])
-            doc["walls"] = w
-        return doc
+        return scene_document(self.model, self.state(), self.integrator, self.precision,
+                              self.effects if self.requested is not None else None, name)
 
     def save(self, path):
-        write_atomic(path, yaml.safe_dump(self.scene_document(), sort_keys=False))
+        """Write the scene (engine/commands_scene.py: read back by the loader first; CommandError
+        and no file where it would refuse it)."""
+        try:
+            write_scene(path, self.scene_document())
+        except SceneWriteError as e:
+            raise CommandError(str(e)) from None
         self.log.append(("save", {"path": os.path.basename(path)}))
+
+
+def loader_rule(key, value, place):
+    """`value` checked as the scene loader checks rod property `key` (engine/scene.py), or
+    CommandError with the loader's words."""
+    try:
+        return _rod_prop(_Ctx(None), key, value, place)
+    except SceneError as e:
+        raise CommandError(str(e).removeprefix("<scene>: ")) from None
 
 
 def _moving_without(new, old, k, remap):

@@ -106,8 +106,8 @@ class ControlPanel:
                 cur = getattr(m, key)[k]
                 cur_kn = cur / 1e3 if np.isfinite(cur) else 0.0
                 new = gui.slider_float(label, cur_kn, 0.0, max(1000.0, 2 * cur_kn))
-                if _moved(new, cur_kn):
-                    s.set_rod(k, key, new * 1e3)
+                if _moved(new, cur_kn):             # 0 on the slider: no limit (inf, as in a scene without the key)
+                    s.set_rod(k, key, new * 1e3 if new > 0 else np.inf)
             c = gui.slider_float("damping N s/m", float(m.damping[k]), 0.0, max(1e5, 2 * float(m.damping[k])))
             if _moved(c, m.damping[k]):
                 s.set_rod(k, "damping", c)

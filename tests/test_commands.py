@@ -72,6 +72,31 @@ def test_save_and_reload_equal(session, tmp_path):
         assert np.allclose(a, b, rtol=1e-12) if a.dtype.kind == "f" else np.array_equal(a, b), key
 
 
+def test_rod_values_follow_the_loader(session, tmp_path):
+    """A yield force of 0 is refused, as the loader refuses `yield_tension: 0`; inf is no limit,
+    as the key left out; a saved scene is read back by the loader before it is written."""
+    from engine.commands_scene import SceneWriteError, write_scene
+    from engine.scene import SceneError
+    s = session
+    cd = s.model.rod_ids.index("CD")
+    doc = s.scene_document()
+    doc["rods"][cd]["yield_tension"] = 0.0
+    with pytest.raises(SceneError, match=r"yield_tension: must be positive, got 0"):
+        parse_scene(doc, "s.yaml")
+    with pytest.raises(CommandError, match=r"^rod CD: yield_tension: must be positive, got 0$"):
+        s.set_rod(cd, "yield_tension", 0.0)
+    with pytest.raises(SceneWriteError, match=r"yield_tension: must be positive"):
+        write_scene(str(tmp_path / "bad.yaml"), doc)
+    assert not (tmp_path / "bad.yaml").exists()
+    assert np.isfinite(s.model.yield_tension[cd])
+    s.set_rod(cd, "yield_tension", np.inf)
+    s.save(str(tmp_path / "elastic.yaml"))
+    assert "yield_tension" not in s.scene_document()["rods"][cd]
+    assert np.isinf(build_model(load_scene(str(tmp_path / "elastic.yaml"))).yield_tension[cd])
+    with pytest.raises(CommandError, match="damping: must not be negative"):
+        s.set_rod(cd, "damping", -1.0)
+
+
 def test_build_without_recompiling(session):
     s = session
     s.step(10)
