@@ -20,6 +20,7 @@ from .commands_scene import SceneWriteError, scene_document, write_scene
 from .effects import infer_effects
 from .model import Model, State, lumped_mass
 from .scene import SceneError, _Ctx, _rod_prop
+from .subset import rod_subset
 
 ROD_KEYS = ("EA", "yield_tension", "yield_compression", "damping")
 DAMPING_RATIO = 0.25   # a first rod's damping: this fraction of the rod–mass pair's critical
@@ -334,13 +335,9 @@ class Session:
         m, st = self.model, self.state()
         if kind == "rod":
             keep = np.arange(m.n_rods) != k
-            nodes = m.rod_nodes[keep]
-            new = m.with_changes(
-                rod_ids=[r for q, r in enumerate(m.rod_ids) if q != k], rod_nodes=nodes,
-                rest_length=m.rest_length[keep], EA=m.EA[keep], yield_tension=m.yield_tension[keep],
-                yield_compression=m.yield_compression[keep], damping=m.damping[keep],
-                rod_mass=m.rod_mass[keep], mass=lumped_mass(m.n_particles, m.own_mass, nodes, m.rod_mass[keep]),
-                euler_load=None if m.euler_load is None else m.euler_load[keep])
+            rods = rod_subset(m, keep)
+            new = m.with_changes(**rods, mass=lumped_mass(m.n_particles, m.own_mass, rods["rod_nodes"],
+                                                          rods["rod_mass"]))
             st2 = State(st.x, st.v, st.eps_p[keep], st.t)
             name = m.rod_ids[k]
         else:
@@ -353,14 +350,11 @@ class Session:
             new = m.with_changes(
                 particle_ids=[p for q, p in enumerate(m.particle_ids) if q != k], x0=m.x0[keep_p],
                 v0=m.v0[keep_p], own_mass=own, radius=m.radius[keep_p], support=m.support[keep_p],
-                rod_ids=[r for q, r in enumerate(m.rod_ids) if keep_r[q]], rod_nodes=nodes,
-                rest_length=m.rest_length[keep_r], EA=m.EA[keep_r], yield_tension=m.yield_tension[keep_r],
-                yield_compression=m.yield_compression[keep_r], damping=m.damping[keep_r],
-                rod_mass=m.rod_mass[keep_r], mass=lumped_mass(int(keep_p.sum()), own, nodes, m.rod_mass[keep_r]),
+                **rod_subset(m, keep_r, rod_nodes=nodes),
+                mass=lumped_mass(int(keep_p.sum()), own, nodes, m.rod_mass[keep_r]),
                 load_node=remap[m.load_node[keep_l]].astype(np.int32), load_force=m.load_force[keep_l],
                 load_ramp=m.load_ramp[keep_l], load_sched_start=m.load_sched_start[keep_l],
-                load_sched_len=m.load_sched_len[keep_l],
-                euler_load=None if m.euler_load is None else m.euler_load[keep_r])
+                load_sched_len=m.load_sched_len[keep_l])
             new = _moving_without(new, m, k, remap)
             self.base_load_force = self.base_load_force[keep_l]
             st2 = State(st.x[keep_p], st.v[keep_p], st.eps_p[keep_r], st.t)

@@ -23,6 +23,7 @@ from .effects import infer_effects
 from .model import State
 from .relaxation import NotConverged
 from .runner import RunSettings, make_simulation, run
+from .subset import rod_subset
 
 TARGET_STRAIN = 1e-5
 FORMAT = "fpm-force-method/1"
@@ -84,20 +85,18 @@ def _delta(model, kind, which, x):
 
 def _stage_model(model, rods, support, F):
     """A model for one stage: the chosen rods, supports and constant nodal loads F (no gravity),
-    elastic, with dynamic-relaxation damping where the scene has none."""
+    elastic (no yield, no buckling), with dynamic-relaxation damping where the scene has none;
+    the particle masses of the whole structure."""
     sel = np.asarray(rods, int)
     nodes = np.flatnonzero(np.hypot(*F.T) > 0)
-    EA = model.EA[sel]
-    L0 = model.rest_length[sel]
+    kept = rod_subset(model, sel)
     m = np.maximum(model.mass, 1e-12)
-    mpair = 0.5 * (m[model.rod_nodes[sel, 0]] + m[model.rod_nodes[sel, 1]])
-    c_dr = 0.4 * np.sqrt(EA / L0 * mpair)          # ζ ≈ 0.2 per rod–mass pair
-    damping = np.maximum(model.damping[sel], c_dr)
+    mpair = 0.5 * (m[kept["rod_nodes"][:, 0]] + m[kept["rod_nodes"][:, 1]])
+    c_dr = 0.4 * np.sqrt(kept["EA"] / kept["rest_length"] * mpair)          # ζ ≈ 0.2 per rod–mass pair
+    kept.update(yield_tension=np.full(len(sel), np.inf), yield_compression=np.full(len(sel), np.inf),
+                damping=np.maximum(kept["damping"], c_dr), euler_load=None)
     return model.with_changes(
-        rod_ids=[model.rod_ids[r] for r in sel], rod_nodes=model.rod_nodes[sel],
-        rest_length=L0, EA=EA, yield_tension=np.full(len(sel), np.inf),
-        yield_compression=np.full(len(sel), np.inf), damping=damping,
-        rod_mass=model.rod_mass[sel], support=support,
+        **kept, support=support,
         load_node=nodes.astype(np.int32), load_force=F[nodes],
         load_ramp=np.zeros(len(nodes)), load_sched_start=np.full(len(nodes), -1, np.int32),
         load_sched_len=np.zeros(len(nodes), np.int32), sched_t=np.zeros(0), sched_f=np.zeros(0),

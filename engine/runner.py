@@ -180,20 +180,23 @@ def probe_header(probes):
     return cols
 
 
+def probe_value(model, state, derived, kind, i, q) -> np.ndarray:
+    """One probe's value: a particle's quantity q as (x, y) (kind "node"), or rod i's force,
+    strain, plastic strain or length as one number."""
+    if kind == "node":
+        return np.asarray({"displacement": state.x[i] - model.x0[i], "position": state.x[i],
+                           "velocity": state.v[i], "reaction": derived["reaction"][i]}[q], float)
+    a, b = model.rod_nodes[i]
+    L = float(np.hypot(*(state.x[b] - state.x[a])))
+    eps = (L - model.rest_length[i]) / model.rest_length[i]
+    return np.array([{"force": float(derived["rod_force"][i]), "strain": eps,
+                      "plastic_strain": float(state.eps_p[i]), "length": L}[q]])
+
+
 def probe_row(model, state, derived, probes):
     row = [state.t]
     for p in probes:
-        i, q = p["index"], p["quantity"]
-        if p["kind"] == "node":
-            val = {"displacement": state.x[i] - model.x0[i], "position": state.x[i],
-                   "velocity": state.v[i], "reaction": derived["reaction"][i]}[q]
-            row += [float(val[0]), float(val[1])]
-        else:
-            a, b = model.rod_nodes[i]
-            L = float(np.hypot(*(state.x[b] - state.x[a])))
-            eps = (L - model.rest_length[i]) / model.rest_length[i]
-            row.append({"force": float(derived["rod_force"][i]), "strain": eps,
-                        "plastic_strain": float(state.eps_p[i]), "length": L}[q])
+        row += [float(v) for v in probe_value(model, state, derived, p["kind"], p["index"], p["quantity"])]
     return row
 
 

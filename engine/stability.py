@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .result import rod_geometry
+
 SAFETY = 0.5          # auto dt = SAFETY × the critical bound
 TUNNEL_FRACTION = 0.2  # collision scenes: v_max · dt ≤ TUNNEL_FRACTION × r_min
 
@@ -126,8 +128,7 @@ def diagnose(model, effects, dt, integrator, state, reason, strain_bound=False) 
     parts = []
     if strain_bound and state is not None and dt <= cs.dt:
         plastic = [model.rod_ids[r] for r in np.flatnonzero(state.eps_p != 0)]
-        L = np.sqrt(((state.x[model.rod_nodes[:, 1]] - state.x[model.rod_nodes[:, 0]]) ** 2).sum(axis=1))
-        r = int(np.argmax(np.abs(L - model.rest_length) / model.rest_length))
+        r = int(np.argmax(np.abs(rod_geometry(model, state.x)[1])))
         if plastic:
             parts.append(f"mechanism: after rods {', '.join(plastic[:6])} yielded the structure moves "
                          f"without bound (rod '{model.rod_ids[r]}' the most stretched)")
@@ -145,8 +146,7 @@ def diagnose(model, effects, dt, integrator, state, reason, strain_bound=False) 
     disp = np.sqrt(((x - model.x0) ** 2).sum(axis=1)) if np.isfinite(x).all() else None
     size = float(np.ptp(model.x0, axis=0).max()) if model.n_particles > 1 else 1.0
     if not parts and disp is not None and model.n_rods:
-        L = np.sqrt(((x[model.rod_nodes[:, 1]] - x[model.rod_nodes[:, 0]]) ** 2).sum(axis=1))
-        strain = np.abs(L - model.rest_length) / model.rest_length
+        strain = np.abs(rod_geometry(model, x)[1])
         run = np.flatnonzero(disp > 0.5 * size)
         if len(run):
             names = ", ".join(model.particle_ids[i] for i in run[:5])

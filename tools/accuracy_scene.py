@@ -47,18 +47,12 @@ def parse_quantity(text, scene):
 
 
 def _measure(model, kind, index, q):
+    from engine.runner import probe_value
+
     def value(out):
-        s, d = out.state, out.derived
         if kind == "state":
-            return (s.x - model.x0).reshape(-1)
-        if kind == "node":
-            return {"displacement": s.x[index] - model.x0[index], "position": s.x[index],
-                    "velocity": s.v[index], "reaction": d["reaction"][index]}[q].astype(float)
-        a, b = model.rod_nodes[index]
-        L = float(np.hypot(*(s.x[b] - s.x[a])))
-        eps = (L - model.rest_length[index]) / model.rest_length[index]
-        return np.array([{"force": float(d["rod_force"][index]), "strain": eps,
-                          "plastic_strain": float(s.eps_p[index]), "length": L}[q]])
+            return (out.state.x - model.x0).reshape(-1)
+        return probe_value(model, out.state, out.derived, kind, index, q)
     return value
 
 

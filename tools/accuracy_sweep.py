@@ -18,9 +18,9 @@ import time
 
 import numpy as np
 
+from engine.scene import INTEGRATORS   # the loader's names: taylor2, verlet, euler
 from tools.accuracy_problems import rel_error
 
-INTEGRATORS = ("taylor2", "verlet", "euler")
 PRECISIONS = ("f64", "f32")
 BLOCK_SECONDS = 0.005     # a timed block of steps lasts at least this long [s] ...
 BLOCK_REPEATS = 7         # ... and the time per step is the minimum over this many blocks (short

@@ -1,5 +1,4 @@
 """`fpm check`: the structure check (SPEC §6) — degree of indeterminacy and mechanisms."""
-import json
 import sys
 
 
@@ -22,7 +21,7 @@ def check_output_folder(path, error):
 
 
 def cmd_check(args):
-    from tools.cli_helpers import InputError, load
+    from tools.cli_helpers import InputError, load, write_json
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
     for p in (args.output, args.png):
@@ -30,11 +29,10 @@ def cmd_check(args):
     scene = load(args.scene)
     from engine.check import check_structure
     from engine.model import build_model
-    from engine.result import write_atomic
     model = build_model(scene)
     c = check_structure(model)
     if args.output:
-        write_atomic(args.output, json.dumps(c.to_json(scene.name), indent=1, allow_nan=False) + "\n")
+        write_json(args.output, c.to_json(scene.name))
         print(f"fpm check: {c.message}", file=sys.stderr)
     else:
         print(c.message)

@@ -1,6 +1,5 @@
 """`fpm lesson`: the yield sequence of a slowly loaded structure, the dynamic run beside the
 exact event-to-event elastic–plastic solution: a load–displacement plot and a JSON summary."""
-import json
 import os
 import sys
 
@@ -83,8 +82,8 @@ def cmd_lesson(args):
                          "buckled": [r for r, b in buckles.items() if b and any(r in o for o in e2e["order"])],
                          "collapse_N":
                          e2e["collapse_lambda"] * float(np.hypot(*F[k_main])) if np.isfinite(e2e["collapse_lambda"]) else None}}
-    from engine.result import write_atomic
-    write_atomic(os.path.join(args.output, "lesson.json"), json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    from tools.cli_helpers import write_json
+    write_json(os.path.join(args.output, "lesson.json"), summary)
     print("fpm lesson: " + yield_order_text(e2e["order"], Pe[1:]) + f"; dynamic run: {out.status}"
           + (f" ({out.message})" if out.status == "collapsed" else "") + f" → {png}, {mech}", file=sys.stderr)
     return 0

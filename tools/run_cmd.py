@@ -3,6 +3,7 @@ import argparse
 import os
 import sys
 
+from engine.scene import INTEGRATORS
 from tools.cli_helpers import InputError, add_max_steps, load, progress_printer
 
 
@@ -14,7 +15,7 @@ def add_parser(sub):
     r.add_argument("-o", "--output", help="result file (default: stdout)")
     r.add_argument("--history", help="write the scene's history probes as CSV")
     r.add_argument("--dt", type=float, help="time step [s] (default: the scene's, usually auto)")
-    r.add_argument("--integrator", choices=("taylor2", "verlet", "euler"))
+    r.add_argument("--integrator", choices=INTEGRATORS)
     r.add_argument("--precision", choices=("f64", "f32"))
     r.add_argument("--duration", type=float, help="simulated time [s]")
     r.add_argument("--brief", action="store_true", help="leave the per-particle and per-rod maps out")
