@@ -140,18 +140,3 @@ def _first_free(g, cands, w, h, pad, rect, boxes, kind):
             boxes.append(b + (kind,))
             return c
     return None
-
-
-def boxes_overlap(boxes):
-    """Pairs of intersecting boxes (for tests): sweep over x, O(n log n + pairs)."""
-    order = sorted(range(len(boxes)), key=lambda k: boxes[k][0])
-    active, bad = [], []
-    for k in order:
-        b = boxes[k]
-        active = [j for j in active if boxes[j][2] > b[0]]
-        for j in active:
-            o = boxes[j]
-            if b[1] < o[3] and o[1] < b[3]:
-                bad.append((j, k))
-        active.append(k)
-    return bad

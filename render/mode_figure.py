@@ -152,5 +152,6 @@ def mode_figure(model, check, path, per_row=3, panel=None):
         out.paste(draw_panel(model, check, k, panel), ((n % cols) * panel[0], (n // cols) * panel[1]))
     d = ImageDraw.Draw(out)
     _wrapped(d, (10, rows * panel[1] + 8), counts, f, out.size[0] - 20)
-    out.save(path)
+    from render.writer import save_png
+    save_png(out, path)
     return out

@@ -143,21 +143,6 @@ def _arrow(d, tail, head, rgb, width):
     d.polygon([tuple(head), tuple(base + n * hl * 0.45), tuple(base - n * hl * 0.45)], fill=rgb)
 
 
-def _text(d, c, txt, f, rgb):
-    box = d.textbbox((0, 0), txt, font=f)
-    w, h = box[2] - box[0], box[3] - box[1]
-    d.text((c[0] - w / 2 - box[0], c[1] - h / 2 - box[1]), txt, fill=rgb, font=f)
-
-
-def _boxed(d, c, txt, f):
-    box = d.textbbox((0, 0), txt, font=f)
-    w, h = box[2] - box[0], box[3] - box[1]
-    x0, y0 = c[0] - w / 2 - 3, c[1] - h / 2 - 3
-    d.rounded_rectangle([x0, y0, x0 + w + 6, y0 + h + 6], radius=3, fill=(255, 255, 255),
-                        outline=(120, 120, 120))
-    d.text((x0 + 3 - box[0], y0 + 3 - box[1]), txt, fill=(10, 10, 10), font=f)
-
-
 @lru_cache(maxsize=16)
 def _colourbar_image(fmax, unit, rect, s):
     """The colour bar with its ticks, drawn once per (scale, unit, region) and pasted each frame."""

@@ -26,6 +26,15 @@ def shared_palette():
     return pal
 
 
+def save_png(picture, path, dpi=100):
+    """One PNG, atomically: a PIL image, or a matplotlib figure at `dpi`."""
+    with atomic_path(path) as tmp:
+        if hasattr(picture, "savefig"):
+            picture.savefig(tmp, format="png", dpi=dpi)
+        else:
+            picture.save(tmp, format="PNG")
+
+
 class GifWriter:
     def __init__(self, path, fps=20):
         self.path, self.fps = path, fps

@@ -102,9 +102,8 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     xy = (14, panel[1] + 14)
     d.text(xy, line1, fill=(20, 20, 20), font=f)
     d.text((14, panel[1] + 14 + int(fpx * 1.7)), line2, fill=(60, 60, 60), font=font(15))
-    from engine.result import atomic_path
-    with atomic_path(path) as tmp:
-        out.save(tmp, format="PNG")
+    from render.writer import save_png
+    save_png(out, path)
     return {"text": check, "xy": xy, "font_px": fpx}
 
 

@@ -130,5 +130,6 @@ def plot(model, res, path):
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    from render.writer import save_png
+    save_png(fig, path, dpi=100)
     plt.close(fig)

@@ -73,7 +73,8 @@ def cmd_lesson(args):
     ax.grid(alpha=0.3)
     fig.tight_layout()
     png = os.path.join(args.output, "load_displacement.png")
-    fig.savefig(png, dpi=100)
+    from render.writer import save_png
+    save_png(fig, png, dpi=100)
     plt.close(fig)
     mech = os.path.join(args.output, "mechanism.png")
     mechanism_figure(renderer, out, mech)
@@ -111,7 +112,8 @@ def mechanism_figure(renderer, out, path):
     renderer.collect(out.state, out.derived, out.time)
     renderer.fit_to_frames()
     renderer.view.title = f"{renderer.view.title or renderer.model.name}: {out.status} at t = {out.time:.3g} s"
-    renderer.image(out.state, out.derived, out.time).save(path)
+    from render.writer import save_png
+    save_png(renderer.image(out.state, out.derived, out.time), path)
 
 
 def _event_label(rods, buckles):
