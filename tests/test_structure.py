@@ -2,6 +2,7 @@
 import cycle (tools: cli → commands → *_cmd → cli_helpers, never back to cli). Every import
 counts, also those inside functions (that is where the cycles hid)."""
 import ast
+import functools
 import os
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -20,6 +21,7 @@ def modules():
     return out
 
 
+@functools.lru_cache(maxsize=1)
 def import_graph():
     """module → the set of project modules it imports (`from tools import cli` names tools.cli)."""
     mods = modules()
