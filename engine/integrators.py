@@ -18,9 +18,6 @@ Every kernel argument is explicit: P is the frozen plan (engine/plan.py), st the
 """
 import taichi as ti
 
-NAMES = ("taylor2", "verlet", "euler")     # the scene file's `simulation.integrator` values
-
-
 @ti.func
 def _save_prev(P: ti.template(), st: ti.template(), i):
     """The position at the start of the step, for the contacts' line of centres at impact."""
@@ -76,4 +73,5 @@ class Euler:
         st.x[i] += dt * st.v[i]
 
 
+# by the names the scene file takes (engine.scene.INTEGRATORS lists them for the loader and the CLI)
 INTEGRATORS = {"verlet": Verlet(), "euler": Euler(), "taylor2": Taylor2()}

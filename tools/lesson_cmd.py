@@ -1,6 +1,5 @@
 """`fpm lesson`: the yield sequence of a slowly loaded structure, the dynamic run beside the
 exact event-to-event elastic–plastic solution: a load–displacement plot and a JSON summary."""
-import json
 import os
 import sys
 
@@ -12,13 +11,13 @@ def add_parser(sub):
                        epilog="example: fpm lesson scenes/hyperstatic_lesson.yaml -o out/lesson")
     r.add_argument("scene")
     r.add_argument("-o", "--output", default="out/lesson", help="output folder")
-    from tools.cli import add_max_steps
+    from tools.cli_helpers import add_max_steps
     add_max_steps(r)
     r.set_defaults(func=cmd_lesson)
 
 
 def cmd_lesson(args):
-    from tools.cli import InputError, load
+    from tools.cli_helpers import InputError, load
     scene = load(args.scene)
     node_probes = [p for p in scene.probes if p["kind"] == "node" and p["quantity"] == "displacement"]
     if not node_probes or not scene.loads:
@@ -74,7 +73,8 @@ def cmd_lesson(args):
     ax.grid(alpha=0.3)
     fig.tight_layout()
     png = os.path.join(args.output, "load_displacement.png")
-    fig.savefig(png, dpi=100)
+    from render.writer import save_png
+    save_png(fig, png, dpi=100)
     plt.close(fig)
     mech = os.path.join(args.output, "mechanism.png")
     mechanism_figure(renderer, out, mech)
@@ -83,8 +83,8 @@ def cmd_lesson(args):
                          "buckled": [r for r, b in buckles.items() if b and any(r in o for o in e2e["order"])],
                          "collapse_N":
                          e2e["collapse_lambda"] * float(np.hypot(*F[k_main])) if np.isfinite(e2e["collapse_lambda"]) else None}}
-    from engine.result import write_atomic
-    write_atomic(os.path.join(args.output, "lesson.json"), json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    from tools.cli_helpers import write_json
+    write_json(os.path.join(args.output, "lesson.json"), summary)
     print("fpm lesson: " + yield_order_text(e2e["order"], Pe[1:]) + f"; dynamic run: {out.status}"
           + (f" ({out.message})" if out.status == "collapsed" else "") + f" → {png}, {mech}", file=sys.stderr)
     return 0
@@ -112,7 +112,8 @@ def mechanism_figure(renderer, out, path):
     renderer.collect(out.state, out.derived, out.time)
     renderer.fit_to_frames()
     renderer.view.title = f"{renderer.view.title or renderer.model.name}: {out.status} at t = {out.time:.3g} s"
-    renderer.image(out.state, out.derived, out.time).save(path)
+    from render.writer import save_png
+    save_png(renderer.image(out.state, out.derived, out.time), path)
 
 
 def _event_label(rods, buckles):
