@@ -224,6 +224,33 @@ def validate_view(ctx, view):
         in_range(ctx.fail, "view.frames", out["frames"], *FRAMES_RANGE)
         size = parse_size_text(out.get("size", "800x500"))
         check_frames_pixels(ctx.fail, "view.frames", out["frames"], size)
+    if "camera" in view:
+        out["camera"] = validate_camera(ctx, view["camera"])
+    return out
+
+
+CAMERA_KEYS = ("azimuth", "elevation", "distance", "orbit")
+
+
+def validate_camera(ctx, cam):
+    """`view.camera` of a 3D scene: `fit`, or {azimuth [deg], elevation [deg], distance [m] or
+    fit, orbit [deg turned over an animation]}; returns a dict with every key (None = fit)."""
+    out = {"azimuth": 30.0, "elevation": 20.0, "distance": None, "orbit": 0.0}
+    if cam == "fit" or cam is None:
+        return out
+    ctx.mapping(cam, "view.camera")
+    ctx.keys(cam, "view.camera", CAMERA_KEYS)
+    for key in ("azimuth", "orbit"):
+        if key in cam:
+            out[key] = in_range(ctx.fail, f"view.camera.{key}", ctx.number(cam[key], f"view.camera.{key}"),
+                                -3600.0, 3600.0)
+    if "elevation" in cam:
+        out["elevation"] = in_range(ctx.fail, "view.camera.elevation",
+                                    ctx.number(cam["elevation"], "view.camera.elevation"), -89.0, 89.0)
+    if cam.get("distance", "fit") != "fit":
+        out["distance"] = in_range(ctx.fail, "view.camera.distance",
+                                   ctx.number(cam["distance"], "view.camera.distance", positive=True),
+                                   *SCALE_RANGE)
     return out
 
 

@@ -17,16 +17,17 @@ from .scene import Scene
 
 @dataclass
 class Model:
-    """What does not change during a run. SI units; N particles, R rods, L loads."""
+    """What does not change during a run. SI units; N particles, R rods, L loads; every
+    per-particle vector (x0, v0, support, load_force, move_force, gravity) has `dim` columns."""
     name: str
     particle_ids: list
     rod_ids: list
-    x0: np.ndarray            # (N, 2) initial position [m]
-    v0: np.ndarray            # (N, 2) initial velocity [m/s]
+    x0: np.ndarray            # (N, dim) initial position [m]
+    v0: np.ndarray            # (N, dim) initial velocity [m/s]
     own_mass: np.ndarray      # (N,) particle's own mass [kg]
     mass: np.ndarray          # (N,) lumped mass [kg]: own + half of each attached rod
     radius: np.ndarray        # (N,) collision radius [m], 0 = does not collide
-    support: np.ndarray       # (N, 2) bool, restrained components
+    support: np.ndarray       # (N, dim) bool, restrained components
     rod_nodes: np.ndarray     # (R, 2) int32 end particle indices
     rest_length: np.ndarray   # (R,) L0 [m]
     EA: np.ndarray            # (R,) axial stiffness [N]
@@ -35,22 +36,23 @@ class Model:
     damping: np.ndarray       # (R,) axial damping coefficient C [N s/m]
     rod_mass: np.ndarray      # (R,) [kg]
     load_node: np.ndarray     # (L,) int32
-    load_force: np.ndarray    # (L, 2) full load [N]
+    load_force: np.ndarray    # (L, dim) full load [N]
     load_ramp: np.ndarray     # (L,) ramp time [s], 0 = not ramped
     load_sched_start: np.ndarray  # (L,) int32 first row in sched_*, -1 = no schedule
     load_sched_len: np.ndarray    # (L,) int32
     sched_t: np.ndarray       # (S,) schedule times [s]
     sched_f: np.ndarray       # (S,) schedule factors [-]
-    gravity: np.ndarray       # (2,) [m/s²] (zeros when absent)
+    gravity: np.ndarray       # (dim,) [m/s²] (zeros when absent)
     restitution: float        # particle–particle Cr
-    walls: dict | None        # {"box": (x0, y0, x1, y1) | None, "ground": y | None, "restitution": e}
+    walls: dict | None        # {"box": (x0, y0, x1, y1) | (x0, y0, z0, x1, y1, z1) | None,
+                              #  "ground": height along the last axis (y, or z in 3D) | None, "restitution": e}
     extra: dict = field(default_factory=dict)
     # Buckling (SPEC §1): yield_compression above already holds min(Fy_c, P_E); this keeps P_E
     # to tell a buckled rod from a yielded one. None or inf: no EI given.
     euler_load: np.ndarray | None = None   # (R,) π²EI/(k·L0)² [N], inf = no buckling
     # Moving loads (SPEC §2), M of them; each travels along its path of particles, P path
     # entries in all (path_node/path_s rows move_path_start[m] .. + move_path_len[m] − 1).
-    move_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))   # (M, 2) [N]
+    move_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))   # (M, dim) [N]
     move_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))        # (M,) [m/s]
     move_start: np.ndarray = field(default_factory=lambda: np.zeros(0))        # (M,) start time [s]
     move_ramp: np.ndarray = field(default_factory=lambda: np.zeros(0))         # (M,) [s], 0 = none
@@ -61,6 +63,11 @@ class Model:
     path_node: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))  # (P,) particle index
     path_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (P,) distance along the path
                                                                      # from its first particle [m] (reference positions)
+    dim: int = 2              # 2 (planar) or 3 (spatial), the scene's `dimension`
+
+    def __post_init__(self):
+        if self.move_force.size == 0 and self.move_force.shape[-1:] != (self.dim,):
+            self.move_force = np.zeros((0, self.dim))     # the default (0, 2) in a 3D model
 
     @property
     def n_particles(self):
@@ -124,8 +131,8 @@ class Model:
         return path_share(self.path_node[p0:p0 + n], self.path_s[p0:p0 + n], s)
 
     def moving_force(self, t: float) -> np.ndarray:
-        """(N, 2) the moving loads' nodal forces at time t [N]."""
-        F = np.zeros((self.n_particles, 2))
+        """(N, dim) the moving loads' nodal forces at time t [N]."""
+        F = np.zeros((self.n_particles, self.dim))
         fac = self.moving_factor(t)
         for m in range(self.n_moving):
             at = self.moving_position(m, t)
@@ -137,8 +144,8 @@ class Model:
         return F
 
     def external_force(self, t: float, with_gravity=True) -> np.ndarray:
-        """(N, 2) nodal loads at time t [N] (fixed and moving; plus gravity m·g)."""
-        F = np.zeros((self.n_particles, 2))
+        """(N, dim) nodal loads at time t [N] (fixed and moving; plus gravity m·g)."""
+        F = np.zeros((self.n_particles, self.dim))
         if self.n_loads:
             np.add.at(F, self.load_node, self.load_force * self.load_factor(t)[:, None])
         if self.n_moving:
@@ -171,7 +178,7 @@ class Model:
         if self.n_moving:                    # a moving load has left its path by the settle time
             top = [max(1.0, float(self.sched_f[s0:s0 + n].max())) if s0 >= 0 else 1.0
                    for s0, n in zip(self.move_sched_start, self.move_sched_len)]
-            scale = max(scale, float((np.hypot(*self.move_force.T) * top).max()))
+            scale = max(scale, float((row_norm(self.move_force) * top).max()))
         return scale
 
     def with_changes(self, **kw) -> "Model":
@@ -183,7 +190,8 @@ class Model:
         path = np.asarray(path, np.int32)
         cat = lambda a, v, dtype=float: np.concatenate([a, np.asarray(v, dtype).reshape(-1)]).astype(dtype)
         return self.with_changes(
-            move_force=np.vstack([self.move_force.reshape(-1, 2), np.asarray(force, float).reshape(1, 2)]),
+            move_force=np.vstack([self.move_force.reshape(-1, self.dim),
+                                  np.asarray(force, float).reshape(1, self.dim)]),
             move_speed=cat(self.move_speed, speed), move_start=cat(self.move_start, start),
             move_ramp=cat(self.move_ramp, ramp),
             move_sched_start=cat(self.move_sched_start, -1, np.int32),
@@ -201,8 +209,8 @@ class Model:
 @dataclass
 class State:
     """What a run integrates: positions, velocities, plastic strains, time."""
-    x: np.ndarray      # (N, 2) [m]
-    v: np.ndarray      # (N, 2) [m/s]
+    x: np.ndarray      # (N, dim) [m]
+    v: np.ndarray      # (N, dim) [m/s]
     eps_p: np.ndarray  # (R,) plastic strain [-]
     t: float           # [s]
 
@@ -228,8 +236,17 @@ def path_share(nodes, s_nodes, s):
 
 def path_distances(x0, nodes) -> np.ndarray:
     """(P,) cumulative distance along a path of particles from its first one [m]."""
-    seg = np.hypot(*(x0[nodes[1:]] - x0[nodes[:-1]]).T) if len(nodes) > 1 else np.zeros(0)
+    seg = row_norm(x0[nodes[1:]] - x0[nodes[:-1]]) if len(nodes) > 1 else np.zeros(0)
     return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def row_norm(d) -> np.ndarray:
+    """(K,) length of each row of d (K, 2 or 3), as np.hypot (so 2D is bit for bit hypot's)."""
+    d = np.asarray(d, float)
+    r = np.hypot(d[:, 0], d[:, 1])
+    for k in range(2, d.shape[1]):
+        r = np.hypot(r, d[:, k])
+    return r
 
 
 def lumped_mass(n, own_mass, rod_nodes, rod_mass):
@@ -250,7 +267,8 @@ def build_model(scene: Scene) -> Model:
         else:
             starts.append(-1); lens.append(0)
     L = len(scene.loads)
-    mv = _moving_tables(scene, st, sf)
+    dim = getattr(scene, "dim", 2)
+    mv = _moving_tables(scene, st, sf, dim)
     fyc, pe = _compression_limits(scene)
     return Model(
         name=scene.name, particle_ids=list(scene.particle_ids), rod_ids=list(scene.rod_ids),
@@ -263,13 +281,13 @@ def build_model(scene: Scene) -> Model:
         yield_compression=fyc, euler_load=pe,
         damping=scene.rod_damping.astype(float), rod_mass=scene.rod_mass.astype(float),
         load_node=np.array([ld["node"] for ld in scene.loads], np.int32).reshape(L),
-        load_force=np.array([ld["force"] for ld in scene.loads], float).reshape(L, 2),
+        load_force=np.array([ld["force"] for ld in scene.loads], float).reshape(L, dim),
         load_ramp=np.array([ld["ramp"] or 0.0 for ld in scene.loads], float).reshape(L),
         load_sched_start=np.array(starts, np.int32).reshape(L),
         load_sched_len=np.array(lens, np.int32).reshape(L),
         sched_t=np.array(st, float), sched_f=np.array(sf, float),
-        gravity=np.array(scene.gravity if scene.gravity else (0.0, 0.0), float),
-        restitution=float(scene.restitution), walls=scene.walls, **mv)
+        gravity=np.array(scene.gravity if scene.gravity else (0.0,) * dim, float),
+        restitution=float(scene.restitution), walls=scene.walls, dim=dim, **mv)
 
 
 def _compression_limits(scene):
@@ -287,7 +305,7 @@ def _compression_limits(scene):
     return np.minimum(fyc, pe), pe
 
 
-def _moving_tables(scene, sched_t, sched_f):
+def _moving_tables(scene, sched_t, sched_f, dim=2):
     """The moving loads as flat arrays (their schedules appended to sched_t/sched_f)."""
     mov = getattr(scene, "moving_loads", None) or []
     x0 = scene.particle_pos.astype(float)
@@ -305,7 +323,7 @@ def _moving_tables(scene, sched_t, sched_f):
         t["ps"].append(len(nodes)); t["pl"].append(len(path))
         nodes += list(path); dist += list(path_distances(x0, path))
     M = len(mov)
-    return dict(move_force=np.array(t["force"], float).reshape(M, 2),
+    return dict(move_force=np.array(t["force"], float).reshape(M, dim),
                 move_speed=np.array(t["speed"], float).reshape(M),
                 move_start=np.array(t["start"], float).reshape(M),
                 move_ramp=np.array(t["ramp"], float).reshape(M),

@@ -124,6 +124,7 @@ def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) ->
     """The simulation of `model` under the settings, its equilibrium threshold set. `reuse`: a
     simulation compiled for the same settings (effects, layout, precision, capacity) to upload
     the model into instead of compiling a new one (tests of many small models)."""
+    require_engine_dim(model)
     static = st.mode == "static"
     if static:
         from .relaxation import relaxation_model
@@ -146,6 +147,20 @@ def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) ->
         from .relaxation import increment_thresholds
         sim.increment_plan = increment_thresholds(model, st, floor)
     return sim
+
+
+ENGINE_DIMS = (2,)      # the vector widths the time-stepping engine is compiled for so far
+
+
+def require_engine_dim(model):
+    """A 3D model cannot be stepped until the engine's vector width follows `model.dim`: refuse
+    it here, where the Simulation is built, with one line (exit 2 through the CLI)."""
+    dim = getattr(model, "dim", 2)
+    if dim not in ENGINE_DIMS:
+        from .scene import SceneError
+        raise SceneError(f"{model.name}: dimension: {dim}: the time-stepping engine runs only "
+                         f"{' or '.join(f'{d}D' for d in ENGINE_DIMS)} scenes so far; "
+                         "'fpm check' and 'fpm influence' take this scene")
 
 
 def roundoff_force(model, precision, origin=None, static=False) -> float:

@@ -49,13 +49,13 @@ class Scene:
     tolerance: float
     mode: str                       # "dynamic" | "static"
     effects: tuple | None           # names given by the scene, or None (inferred)
-    gravity: tuple | None           # (gx, gy) [m/s²]
+    gravity: tuple | None           # (gx, gy) or (gx, gy, gz) [m/s²]
     particle_ids: list
-    particle_pos: np.ndarray        # (N, 2) [m]
-    particle_vel: np.ndarray        # (N, 2) [m/s]
+    particle_pos: np.ndarray        # (N, dim) [m]
+    particle_vel: np.ndarray        # (N, dim) [m/s]
     particle_mass: np.ndarray       # (N,) own mass [kg], before the rods' halves are added
     particle_radius: np.ndarray     # (N,) [m], 0 = no collisions
-    particle_support: np.ndarray    # (N, 2) bool, True = component restrained
+    particle_support: np.ndarray    # (N, dim) bool, True = component restrained
     rod_ids: list
     rod_nodes: np.ndarray           # (R, 2) int, particle indices
     rod_EA: np.ndarray              # (R,) [N]
@@ -64,9 +64,9 @@ class Scene:
     rod_damping: np.ndarray         # (R,) [N s/m]
     rod_mass: np.ndarray            # (R,) [kg] (explicit mass, or mass_per_length × rest length)
     rod_rest_length: np.ndarray     # (R,) [m]
-    loads: list                     # dicts: node (index), force (fx, fy) [N], ramp [s] | None, schedule [(t, factor)] | None
+    loads: list                     # dicts: node (index), force (dim,) [N], ramp [s] | None, schedule [(t, factor)] | None
     restitution: float              # particle–particle coefficient of restitution
-    walls: dict | None              # {"box": (x0, y0, x1, y1) | None, "ground": y | None, "restitution": e}
+    walls: dict | None              # {"box": (x0, y0, x1, y1) or (x0, y0, z0, x1, y1, z1) | None, "ground": y | None, "restitution": e}
     history_every: int
     probes: list                    # dicts: kind ("node"|"rod"), index, id, quantity
     view: dict = field(default_factory=dict)
@@ -75,6 +75,7 @@ class Scene:
     moving_loads: list = field(default_factory=list)  # dicts: path (indices), force, speed [m/s], start [s], ramp, schedule
     rod_EI: np.ndarray | None = None        # (R,) bending stiffness [N m²], inf = not given (no buckling)
     rod_buckling_k: np.ndarray | None = None  # (R,) effective-length factor k [-] (default 1)
+    dim: int = 2                    # 2 (planar) or 3 (spatial): the width of every vector above
 
     @property
     def particle_index(self):
@@ -90,6 +91,7 @@ class _Ctx:
 
     def __init__(self, path):
         self.file = os.path.basename(path) if path else "<scene>"
+        self.dim = 2              # set from the scene's `dimension` before any vector is read
 
     def fail(self, place, msg):
         text = f"{self.file}: {place}: {msg}" if place else f"{self.file}: {msg}"
@@ -147,6 +149,17 @@ class _Ctx:
             self.fail(place, f"expected a pair [x, y], got {_kind(v)}")
         return (self.number(v[0], f"{place}[0]"), self.number(v[1], f"{place}[1]"))
 
+    def vec(self, v, place):
+        """A position/velocity/force/gravity vector: two numbers, or three in a 3D scene."""
+        if self.dim == 2:
+            if not isinstance(v, (list, tuple)) or len(v) != 2:
+                self.fail(place, f"expected a pair [x, y], got {_kind(v)}" + _dim_hint(self, v, 3))
+            return self.vec2(v, place)
+        if not isinstance(v, (list, tuple)) or len(v) != 3:
+            self.fail(place, f"expected three numbers [x, y, z] (the scene has dimension: 3), "
+                      f"got {_kind(v)}")
+        return tuple(self.number(v[q], f"{place}[{q}]") for q in range(3))
+
     def string(self, v, place, choices=None):
         if not isinstance(v, str):
             self.fail(place, f"expected text, got {_kind(v)}")
@@ -184,6 +197,13 @@ def _kind(v):
     return f"{type(v).__name__} {v!r}"[:60]
 
 
+def _dim_hint(ctx, v, n3):
+    """'; …' telling a 2D scene's author that a 3D-sized list (n3 entries) needs `dimension: 3`."""
+    if ctx.dim == 2 and isinstance(v, (list, tuple)) and len(v) == n3:
+        return "; a 3D scene needs 'dimension: 3' at the top level"
+    return ""
+
+
 def _join(place, key):
     key = key.replace("\n", "\\n").replace("\r", "\\r")
     return f"{place}.{key}" if place else key
@@ -200,15 +220,17 @@ def _similar(a, b):
     return a[i + 1:] == b[i:] or a[i:] == b[i + 1:] or a[i + 1:] == b[i + 1:]
 
 
-TOP_KEYS = ("format", "name", "description", "simulation", "effects", "gravity", "materials",
-            "particles", "rods", "loads", "collisions", "walls", "history", "view", "arrays")
+TOP_KEYS = ("format", "name", "description", "dimension", "simulation", "effects", "gravity",
+            "materials", "particles", "rods", "loads", "collisions", "walls", "history", "view",
+            "arrays")
 SIM_KEYS = ("dt", "integrator", "precision", "duration", "stop", "tolerance", "mode")
 PARTICLE_KEYS = ("id", "pos", "vel", "mass", "radius", "support")
 ROD_KEYS = ("id", "nodes", "material") + ROD_PROPS
 MATERIAL_KEYS = tuple(k for k in ROD_PROPS if k != "rest_length")
 LOAD_KEYS = ("node", "force", "ramp", "schedule", "moving")
 MOVING_KEYS = ("path", "speed", "start")
-VIEW_KEYS = ("scale", "force_unit", "labels", "ghost", "title", "size", "fps", "frames")
+VIEW_KEYS = ("scale", "force_unit", "labels", "ghost", "title", "size", "fps", "frames", "camera")
+AXES = "xyz"
 
 
 def load_scene(path, text=None) -> Scene:
@@ -230,60 +252,99 @@ def load_scene(path, text=None) -> Scene:
 
 
 def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
+    """A validated `Scene` from the parsed YAML, one section at a time (SPEC §2)."""
     ctx = ctx or _Ctx(path)
+    name, description = _header(ctx, doc, path)          # also sets ctx.dim from `dimension`
+    sim = _simulation(ctx, doc.get("simulation"))
+    effects = _effects(ctx, doc.get("effects"))
+    gravity = ctx.vec(doc["gravity"], "gravity") if doc.get("gravity") is not None else None
+    mats = _materials(ctx, doc.get("materials"))
+    arr = _load_arrays(ctx, doc.get("arrays"), path, list(mats))
+    p = _particles(ctx, doc.get("particles"), arr)
+    r = _rods(ctx, doc.get("rods"), arr, mats, p)
+    loads, moving = _loads(ctx, doc.get("loads"), p, sim["mode"])
+    restitution = _collisions(ctx, doc.get("collisions"))
+    walls = _walls(ctx, doc.get("walls"))
+    every, probes = _history(ctx, doc.get("history"), p["pindex"], r["ids"])
+    view = _view(ctx, doc.get("view"))
+    _check_masses(ctx, p, r, gravity)
+    return Scene(path=path, name=name, description=description, **sim,
+                 effects=effects, gravity=gravity, particle_ids=p["ids"], particle_pos=p["pos"],
+                 particle_vel=p["vel"], particle_mass=p["mass"], particle_radius=p["radius"],
+                 particle_support=p["support"], rod_ids=r["ids"], rod_nodes=r["nodes"],
+                 rod_EA=r["EA"], rod_yield_tension=r["fyt"], rod_yield_compression=r["fyc"],
+                 rod_damping=r["damping"], rod_mass=r["mass"], rod_rest_length=r["rest"],
+                 loads=loads, restitution=restitution, walls=walls, history_every=every,
+                 probes=probes, view=view, materials=mats, raw=doc, moving_loads=moving,
+                 rod_EI=r["EI"], rod_buckling_k=r["k"], dim=ctx.dim)
+
+
+def _header(ctx, doc, path):
+    """format, name, description, dimension (2 or 3; kept on ctx for every vector read after)."""
     ctx.mapping(doc, "")
     ctx.keys(doc, "", TOP_KEYS, required=("format",))
     if doc.get("format") != FORMAT:
         ctx.fail("format", f"expected '{FORMAT}', got {_kind(doc.get('format'))}")
+    if "dimension" in doc:
+        dim = doc["dimension"]
+        if isinstance(dim, bool) or dim not in (2, 3):
+            ctx.fail("dimension", f"expected 2 or 3, got {_kind(dim)}")
+        ctx.dim = int(dim)
     name = doc.get("name", os.path.splitext(os.path.basename(path))[0] if path else "scene")
     name = ctx.string(name, "name") if not isinstance(name, (int, float)) else str(name)
     description = ctx.string(doc.get("description", "") or "", "description")
+    return name, description
 
-    # -- simulation ----------------------------------------------------------------------------
-    sim = ctx.mapping(doc.get("simulation") or {}, "simulation")
+
+def _simulation(ctx, sim):
+    sim = ctx.mapping(sim or {}, "simulation")
     ctx.keys(sim, "simulation", SIM_KEYS)
     dt = sim.get("dt", "auto")
     if dt != "auto":
         dt = ctx.number(dt, "simulation.dt", positive=True)
-    integrator = ctx.string(sim.get("integrator", "verlet"), "simulation.integrator", INTEGRATORS)
-    precision = ctx.string(sim.get("precision", "f64"), "simulation.precision", PRECISIONS)
-    duration = ctx.number(sim.get("duration", 1.0), "simulation.duration", positive=True)
     stop = sim.get("stop")
     if stop is not None:
         stop = ctx.string(stop, "simulation.stop", ("equilibrium", "duration"))
         stop = None if stop == "duration" else stop
-    tolerance = ctx.number(sim.get("tolerance", 1e-6), "simulation.tolerance", positive=True)
-    mode = ctx.string(sim.get("mode", "dynamic"), "simulation.mode", ("dynamic", "static"))
+    return dict(
+        dt=dt,
+        integrator=ctx.string(sim.get("integrator", "verlet"), "simulation.integrator", INTEGRATORS),
+        precision=ctx.string(sim.get("precision", "f64"), "simulation.precision", PRECISIONS),
+        duration=ctx.number(sim.get("duration", 1.0), "simulation.duration", positive=True),
+        stop=stop,
+        tolerance=ctx.number(sim.get("tolerance", 1e-6), "simulation.tolerance", positive=True),
+        mode=ctx.string(sim.get("mode", "dynamic"), "simulation.mode", ("dynamic", "static")))
 
-    effects = doc.get("effects")
-    if effects is not None:
-        effects = ctx.seq(effects, "effects")
-        for k, e in enumerate(effects):
-            ctx.string(e, f"effects[{k}]", EFFECTS)
-        effects = tuple(sorted(set(effects)))
-    gravity = doc.get("gravity")
-    if gravity is not None:
-        gravity = ctx.vec2(gravity, "gravity")
 
-    # -- materials ----------------------------------------------------------------------------
-    materials = ctx.mapping(doc.get("materials") or {}, "materials")
+def _effects(ctx, effects):
+    if effects is None:
+        return None
+    effects = ctx.seq(effects, "effects")
+    for k, e in enumerate(effects):
+        ctx.string(e, f"effects[{k}]", EFFECTS)
+    return tuple(sorted(set(effects)))
+
+
+def _materials(ctx, materials):
+    materials = ctx.mapping(materials or {}, "materials")
     mats = {}
     for mname, m in materials.items():
         place = f"materials.{mname}"
         ctx.mapping(m, place)
         ctx.keys(m, place, MATERIAL_KEYS)
         mats[str(mname)] = {k: _rod_prop(ctx, k, v, f"{place}.{k}") for k, v in m.items()}
+    return mats
 
-    # -- large models from arrays -------------------------------------------------------------
-    arr = _load_arrays(ctx, doc.get("arrays"), path, list(mats))
 
-    # -- particles ----------------------------------------------------------------------------
-    plist = ctx.seq(doc.get("particles"), "particles")
+def _particles(ctx, plist, arr):
+    """The particles from `arrays:` (ids p<i>) and then the listed ones, as (N, dim) arrays."""
+    plist = ctx.seq(plist, "particles")
+    d = ctx.dim
     n0 = len(arr["pos"])
     n = n0 + len(plist)
     ids = [f"p{i}" for i in range(n0)]
-    pos = np.zeros((n, 2)); vel = np.zeros((n, 2)); mass = np.zeros(n); rad = np.zeros(n)
-    sup = np.zeros((n, 2), bool)
+    pos = np.zeros((n, d)); vel = np.zeros((n, d)); mass = np.zeros(n); rad = np.zeros(n)
+    sup = np.zeros((n, d), bool)
     if n0:
         pos[:n0] = arr["pos"]; vel[:n0] = arr["vel"]; mass[:n0] = arr["mass"]
         rad[:n0] = arr["radius"]; sup[:n0] = arr["support"]
@@ -298,9 +359,9 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
         seen.add(pid)
         i = n0 + k
         ids.append(pid)
-        pos[i] = ctx.vec2(p["pos"], f"{place}.pos")
+        pos[i] = ctx.vec(p["pos"], f"{place}.pos")
         if "vel" in p:
-            vel[i] = ctx.vec2(p["vel"], f"{place}.vel")
+            vel[i] = ctx.vec(p["vel"], f"{place}.vel")
         if "mass" in p:
             mass[i] = ctx.number(p["mass"], f"{place}.mass", nonneg=True)
         if "radius" in p:
@@ -308,10 +369,15 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
         if "support" in p:
             sup[i] = _support(ctx, p["support"], f"{place}.support")
     limits.check_positions(ctx, pos, n0)
-    pindex = {pid: i for i, pid in enumerate(ids)}
+    return dict(ids=ids, pos=pos, vel=vel, mass=mass, radius=rad, support=sup, n0=n0,
+                pindex={pid: i for i, pid in enumerate(ids)})
 
-    # -- rods ---------------------------------------------------------------------------------
-    rlist = ctx.seq(doc.get("rods"), "rods")
+
+def _rods(ctx, rlist, arr, mats, p):
+    """The rods from `arrays:` (ids r<j>) and then the listed ones: end indices, and every
+    property resolved from material, override and default; checked per rod (vectorised)."""
+    rlist = ctx.seq(rlist, "rods")
+    ids, pos, pindex = p["ids"], p["pos"], p["pindex"]
     r0 = len(arr["rod_nodes"])
     nr = r0 + len(rlist)
     rod_ids = [f"r{j}" for j in range(r0)]
@@ -319,8 +385,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
     props = {k: np.full(nr, np.nan) for k in ROD_PROPS}
     if r0:
         nodes[:r0] = arr["rod_nodes"]
-        mat_names = list(mats)
-        for j_mat, mname in enumerate(mat_names):
+        for j_mat, mname in enumerate(mats):
             sel = arr["rod_material"] == j_mat
             for k, v in mats[mname].items():
                 props[k][:r0][sel] = v
@@ -369,14 +434,21 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
         ctx.fail(f"{place}.EA", f"rod '{rod_ids[j]}' needs a positive axial stiffness EA [N]"
                  + ("" if np.isnan(ea[j]) else f", got {ea[j]:g}"))
     mpl = np.nan_to_num(props["mass_per_length"], nan=0.0)
-    rod_mass = np.where(np.isnan(props["mass"]), mpl * rest, props["mass"])
-    fyt = np.where(np.isnan(props["yield_tension"]), np.inf, props["yield_tension"])
-    fyc = np.where(np.isnan(props["yield_compression"]), np.inf, props["yield_compression"])
-    damping = np.nan_to_num(props["damping"], nan=0.0)
+    return dict(
+        ids=rod_ids, nodes=nodes, r0=r0, geo=geo, rest=rest, EA=ea,
+        mass=np.where(np.isnan(props["mass"]), mpl * rest, props["mass"]),
+        fyt=np.where(np.isnan(props["yield_tension"]), np.inf, props["yield_tension"]),
+        fyc=np.where(np.isnan(props["yield_compression"]), np.inf, props["yield_compression"]),
+        damping=np.nan_to_num(props["damping"], nan=0.0),
+        EI=np.where(np.isnan(props["EI"]), np.inf, props["EI"]),
+        k=np.where(np.isnan(props["buckling_k"]), 1.0, props["buckling_k"]))
 
-    # -- loads --------------------------------------------------------------------------------
+
+def _loads(ctx, llist, p, mode):
+    """Fixed nodal loads and moving loads (SPEC §2)."""
+    ids, pindex, pos = p["ids"], p["pindex"], p["pos"]
     loads, moving = [], []
-    for k, ld in enumerate(ctx.seq(doc.get("loads"), "loads")):
+    for k, ld in enumerate(ctx.seq(llist, "loads")):
         place = f"loads[{k}]"
         ctx.mapping(ld, place)
         if "moving" in ld:
@@ -386,39 +458,50 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
         nid = ctx.ident(ld["node"], f"{place}.node")
         if nid not in pindex:
             ctx.fail(f"{place}.node", f"unknown particle '{nid}'")
-        item = {"node": pindex[nid], "force": ctx.vec2(ld["force"], f"{place}.force"),
+        item = {"node": pindex[nid], "force": ctx.vec(ld["force"], f"{place}.force"),
                 "ramp": None, "schedule": None}
         _load_scaling(ctx, ld, place, item)
         loads.append(item)
+    return loads, moving
 
-    # -- collisions, walls --------------------------------------------------------------------
-    col = ctx.mapping(doc.get("collisions") or {}, "collisions")
+
+def _collisions(ctx, col):
+    col = ctx.mapping(col or {}, "collisions")
     ctx.keys(col, "collisions", ("restitution",))
     restitution = ctx.number(col.get("restitution", 1.0), "collisions.restitution", nonneg=True)
     if restitution > 1:
         ctx.fail("collisions.restitution", f"must be between 0 and 1, got {restitution:g}")
-    walls = None
-    if doc.get("walls") is not None:
-        w = ctx.mapping(doc["walls"], "walls")
-        ctx.keys(w, "walls", ("box", "ground", "restitution"))
-        box = None
-        if "box" in w:
-            b = w["box"]
-            if not isinstance(b, list) or len(b) != 4:
-                ctx.fail("walls.box", f"expected [xmin, ymin, xmax, ymax], got {_kind(b)}")
-            box = tuple(ctx.number(b[q], f"walls.box[{q}]") for q in range(4))
-            if box[2] <= box[0] or box[3] <= box[1]:
-                ctx.fail("walls.box", "needs xmax > xmin and ymax > ymin")
-        ground = ctx.number(w["ground"], "walls.ground") if "ground" in w else None
-        e = ctx.number(w.get("restitution", 1.0), "walls.restitution", nonneg=True)
-        if e > 1:
-            ctx.fail("walls.restitution", f"must be between 0 and 1, got {e:g}")
-        if box is None and ground is None:
-            ctx.fail("walls", "give a 'box' [xmin, ymin, xmax, ymax] or a 'ground' height")
-        walls = {"box": box, "ground": ground, "restitution": e}
+    return restitution
 
-    # -- history, view ------------------------------------------------------------------------
-    hist = ctx.mapping(doc.get("history") or {}, "history")
+
+def _walls(ctx, w):
+    """`walls: {box, ground, restitution}`: box [xmin, ymin, xmax, ymax] in 2D,
+    [xmin, ymin, zmin, xmax, ymax, zmax] in 3D; ground a height along the last axis (y, or z)."""
+    if w is None:
+        return None
+    w = ctx.mapping(w, "walls")
+    ctx.keys(w, "walls", ("box", "ground", "restitution"))
+    d = ctx.dim
+    shape = "[xmin, ymin, xmax, ymax]" if d == 2 else "[xmin, ymin, zmin, xmax, ymax, zmax]"
+    box = None
+    if "box" in w:
+        b = w["box"]
+        if not isinstance(b, list) or len(b) != 2 * d:
+            ctx.fail("walls.box", f"expected {shape}, got {_kind(b)}" + _dim_hint(ctx, b, 6))
+        box = tuple(ctx.number(b[q], f"walls.box[{q}]") for q in range(2 * d))
+        if any(box[d + q] <= box[q] for q in range(d)):
+            ctx.fail("walls.box", "needs " + " and ".join(f"{a}max > {a}min" for a in AXES[:d]))
+    ground = ctx.number(w["ground"], "walls.ground") if "ground" in w else None
+    e = ctx.number(w.get("restitution", 1.0), "walls.restitution", nonneg=True)
+    if e > 1:
+        ctx.fail("walls.restitution", f"must be between 0 and 1, got {e:g}")
+    if box is None and ground is None:
+        ctx.fail("walls", f"give a 'box' {shape} or a 'ground' height")
+    return {"box": box, "ground": ground, "restitution": e}
+
+
+def _history(ctx, hist, pindex, rod_ids):
+    hist = ctx.mapping(hist or {}, "history")
     ctx.keys(hist, "history", ("every", "probes"))
     every = ctx.integer(hist.get("every", 100), "history.every", minimum=1)
     rindex = {rid: j for j, rid in enumerate(rod_ids)}
@@ -441,31 +524,30 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
                 ctx.fail(f"{place}.rod", f"unknown rod '{rid}'")
             q = ctx.string(pr["quantity"], f"{place}.quantity", ROD_QUANTITIES)
             probes.append({"kind": "rod", "index": rindex[rid], "id": rid, "quantity": q})
-    view = ctx.mapping(doc.get("view") or {}, "view")
-    ctx.keys(view, "view", VIEW_KEYS)
-    view = limits.validate_view(ctx, view)
+    return every, probes
 
-    # -- physical consistency -----------------------------------------------------------------
-    total = mass.copy()
-    if nr:
-        np.add.at(total, nodes[:, 0], 0.5 * rod_mass)
-        np.add.at(total, nodes[:, 1], 0.5 * rod_mass)
+
+def _view(ctx, view):
+    view = ctx.mapping(view or {}, "view")
+    ctx.keys(view, "view", VIEW_KEYS)
+    if "camera" in view and ctx.dim != 3:
+        ctx.fail("view.camera", "a camera needs a 3D scene ('dimension: 3' at the top level)")
+    return limits.validate_view(ctx, view)
+
+
+def _check_masses(ctx, p, r, gravity):
+    """Physical consistency: every particle not fully supported has mass; the start is finite."""
+    n0, sup, ids = p["n0"], p["support"], p["ids"]
+    total = p["mass"].copy()
+    if len(r["nodes"]):
+        np.add.at(total, r["nodes"][:, 0], 0.5 * r["mass"])
+        np.add.at(total, r["nodes"][:, 1], 0.5 * r["mass"])
     for i in np.flatnonzero((total <= 0) & ~sup.all(axis=1)):
         place = f"particles[{i - n0}]" if i >= n0 else "arrays.particle_mass"
         ctx.fail(place, f"particle '{ids[i]}' has no mass (give it 'mass' or its rods "
                  "'mass_per_length') and is not fully supported")
-    _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravity, pos, nodes)
-
-    return Scene(path=path, name=name, description=description, dt=dt, integrator=integrator,
-                 precision=precision, duration=duration, stop=stop, tolerance=tolerance, mode=mode,
-                 effects=effects, gravity=gravity, particle_ids=ids, particle_pos=pos,
-                 particle_vel=vel, particle_mass=mass, particle_radius=rad, particle_support=sup,
-                 rod_ids=rod_ids, rod_nodes=nodes, rod_EA=ea, rod_yield_tension=fyt,
-                 rod_yield_compression=fyc, rod_damping=damping, rod_mass=rod_mass,
-                 rod_rest_length=rest, loads=loads, restitution=restitution, walls=walls,
-                 history_every=every, probes=probes, view=view, materials=mats, raw=doc,
-                 moving_loads=moving, rod_EI=np.where(np.isnan(props["EI"]), np.inf, props["EI"]),
-                 rod_buckling_k=np.where(np.isnan(props["buckling_k"]), 1.0, props["buckling_k"]))
+    _check_start_finite(ctx, n0, r["r0"], total, p["vel"], r["mass"], r["EA"], r["geo"], r["rest"],
+                        gravity, p["pos"], r["nodes"])
 
 
 def _moving_load(ctx, ld, place, ids, pindex, pos, mode="dynamic"):
@@ -490,7 +572,7 @@ def _moving_load(ctx, ld, place, ids, pindex, pos, mode="dynamic"):
             ctx.fail(f"{place}.moving.path[{q}]", f"the segment from '{ids[nodes[-1]]}' to '{nid}' has zero "
                      "length (consecutive path particles must be distinct and apart)")
         nodes.append(i)
-    item = {"path": nodes, "force": ctx.vec2(ld["force"], f"{place}.force"),
+    item = {"path": nodes, "force": ctx.vec(ld["force"], f"{place}.force"),
             "speed": ctx.number(mv["speed"], f"{place}.moving.speed", positive=True),
             "start": ctx.number(mv.get("start", 0.0), f"{place}.moving.start", nonneg=True),
             "ramp": None, "schedule": None}
@@ -534,7 +616,7 @@ def _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravit
     rod = lambda j: f"rods[{j - r0}]" if j >= r0 else f"arrays (rod 'r{j}')"
     with np.errstate(all="ignore"):
         strain = (geo - rest) / rest
-        g = np.asarray(gravity if gravity is not None else (0.0, 0.0))
+        g = np.asarray(gravity if gravity is not None else np.zeros(pos.shape[1]))
         limits.check_finite_totals(ctx, [
             (rod, "the rod's length", geo),
             (rod, "the rod's mass", rod_mass),
@@ -548,32 +630,39 @@ def _check_start_finite(ctx, n0, r0, total, vel, rod_mass, ea, geo, rest, gravit
 
 
 def _support(ctx, v, place):
+    """Restrained components: a list like [x, y] (any of x, y, z in 3D); `pin`/true = all of them."""
+    d = ctx.dim
+    axes = AXES[:d]
+    like = "[x, y]" if d == 2 else "[x, y, z]"
     if isinstance(v, (int, float)) and not isinstance(v, bool):
-        ctx.fail(place, f"expected a list of restrained components like [x, y], got {_kind(v)}")
+        ctx.fail(place, f"expected a list of restrained components like {like}, got {_kind(v)}")
     if v is None or v is False or v == [] or v == "none":
-        return (False, False)
-    if v is True or v in ("pin", "xy"):
-        return (True, True)
+        return (False,) * d
+    if v is True or v in ("pin", axes):
+        return (True,) * d
     if isinstance(v, str):
         v = [v]
     if not isinstance(v, list):
-        ctx.fail(place, f"expected a list of restrained components like [x, y], got {_kind(v)}")
-    out = [False, False]
+        ctx.fail(place, f"expected a list of restrained components like {like}, got {_kind(v)}")
+    out = [False] * d
     for k, c in enumerate(v):
-        c = ctx.string(c, f"{place}[{k}]", ("x", "y"))
-        out["xy".index(c)] = True
+        if d == 2 and c == "z":
+            ctx.fail(f"{place}[{k}]", "'z' is a component of a 3D scene ('dimension: 3' at the top level)")
+        c = ctx.string(c, f"{place}[{k}]", tuple(axes))
+        out[axes.index(c)] = True
     return tuple(out)
 
 
 def _load_arrays(ctx, spec, path, material_names):
-    empty = {"pos": np.zeros((0, 2)), "rod_nodes": np.zeros((0, 2), np.int64)}
+    d = ctx.dim
+    empty = {"pos": np.zeros((0, d)), "rod_nodes": np.zeros((0, 2), np.int64)}
     if spec is None:
         return empty
     name = ctx.string(spec, "arrays")
     full = limits.arrays_path(ctx, name, path)          # inside the scene's folder
     z = limits.read_npz(ctx, full, name)                # sizes and dtypes from the npy headers first
     if "particle_pos" not in z:
-        ctx.fail("arrays", f"'{name}' has no 'particle_pos' (N, 2) array")
+        ctx.fail("arrays", f"'{name}' has no 'particle_pos' (N, {d}) array")
 
     def get(key, shape, default):
         if key not in z:
@@ -584,15 +673,16 @@ def _load_arrays(ctx, spec, path, material_names):
         return limits.npz_array(ctx, key, a)
 
     pos = z["particle_pos"]
-    if pos.ndim != 2 or pos.shape[1] != 2:
-        ctx.fail("arrays.particle_pos", f"expected shape (N, 2), got {pos.shape}")
+    if pos.ndim != 2 or pos.shape[1] != d:
+        hint = "; a 3D scene needs 'dimension: 3' at the top level" if d == 2 and pos.ndim == 2 and pos.shape[1] == 3 else ""
+        ctx.fail("arrays.particle_pos", f"expected shape (N, {d}), got {pos.shape}{hint}")
     n = len(pos)
-    pos = get("particle_pos", (n, 2), None)
+    pos = get("particle_pos", (n, d), None)
     out = {"pos": pos,
-           "vel": get("particle_vel", (n, 2), np.zeros((n, 2))),
+           "vel": get("particle_vel", (n, d), np.zeros((n, d))),
            "mass": get("particle_mass", (n,), np.zeros(n)),
            "radius": get("particle_radius", (n,), np.zeros(n)),
-           "support": get("particle_support", (n, 2), np.zeros((n, 2), bool))}
+           "support": get("particle_support", (n, d), np.zeros((n, d), bool))}
     if (out["mass"] < 0).any() or (out["radius"] < 0).any():
         ctx.fail("arrays", "particle_mass and particle_radius must not be negative")
     rn = z["rod_nodes"] if "rod_nodes" in z else np.zeros((0, 2), np.int64)

@@ -32,24 +32,29 @@ def _row_bound(model, coef):
     """Gershgorin bound per free component (i, a) of M^{-1/2} A M^{-1/2}, A = Σ coef·[P, −P; −P, P]
     with P = e eᵀ: |A_ii(a,a)|/m_i + |A_ii(a,b)|·free/m_i + Σ_j (|A_ij(a,·)|·free_j)/√(m_i m_j).
     The node's own block is summed with signs first (opposite rods cancel), supported components
-    are left out: for a single rod–mass pair the bound is exact. Returns (N, 2)."""
-    n = model.n_particles
+    are left out: for a single rod–mass pair the bound is exact. Returns (N, dim)."""
+    n, dim = model.n_particles, model.x0.shape[1]
     i, j = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
     d = model.x0[j] - model.x0[i]
     e = d / np.sqrt((d ** 2).sum(axis=1))[:, None]
-    P = e[:, :, None] * e[:, None, :]                       # (R, 2, 2)
+    P = e[:, :, None] * e[:, None, :]                       # (R, dim, dim)
     free = ~model.support
     m = np.where(model.mass > 0, model.mass, np.inf)
-    Kii = np.zeros((n, 2, 2))
+    Kii = np.zeros((n, dim, dim))
     np.add.at(Kii, i, coef[:, None, None] * P)
     np.add.at(Kii, j, coef[:, None, None] * P)
-    rows = np.zeros((n, 2))
-    for a in (0, 1):
-        b = 1 - a
-        rows[:, a] = (np.abs(Kii[:, a, a]) + np.abs(Kii[:, a, b]) * free[:, b]) / m
+    rows = np.zeros((n, dim))
+    for a in range(dim):
+        others = [b for b in range(dim) if b != a]
+        own = np.abs(Kii[:, a, a])
+        for b in others:
+            own = own + np.abs(Kii[:, a, b]) * free[:, b]
+        rows[:, a] = own / m
         for p, q in ((i, j), (j, i)):
-            off = coef * (np.abs(P[:, a, a]) * free[q, a] + np.abs(P[:, a, b]) * free[q, b])
-            np.add.at(rows[:, a], p, off / np.sqrt(m[p] * m[q]))
+            off = np.abs(P[:, a, a]) * free[q, a]
+            for b in others:
+                off = off + np.abs(P[:, a, b]) * free[q, b]
+            np.add.at(rows[:, a], p, coef * off / np.sqrt(m[p] * m[q]))
     return np.where(free, rows, 0.0)
 
 
@@ -83,10 +88,12 @@ def collision_dt(model, duration) -> float:
     if len(r) < 1:
         return math.inf
     v0 = float(np.sqrt((model.v0 ** 2).sum(axis=1)).max()) if model.n_particles else 0.0
-    g = float(np.hypot(*model.gravity))
+    g = float(np.sqrt((np.asarray(model.gravity, float) ** 2).sum())) if len(model.gravity) > 2 \
+        else float(np.hypot(*model.gravity))
     if model.walls and model.walls.get("box"):
         b = model.walls["box"]
-        h = max(b[3] - b[1], b[2] - b[0])
+        d = len(b) // 2
+        h = max(b[d + k] - b[k] for k in reversed(range(d)))
     else:
         h = float(np.ptp(model.x0, axis=0).max()) if model.n_particles > 1 else 1.0
     vmax = math.sqrt(v0 ** 2 + 2 * g * h) if g > 0 else v0
