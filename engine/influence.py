@@ -58,11 +58,13 @@ def sample(model, path, per_segment=2):
 
 
 def unit_loads(model, path, seg, frac):
-    """(P, N, 2) nodal loads of the unit downward load at each sampled position [N]."""
+    """(P, N, d) nodal loads of the unit downward load at each sampled position [N] (down: −y in
+    2D, −z in 3D, the last axis)."""
     F = np.zeros((len(seg), model.n_particles, model.x0.shape[1]))
+    up = model.x0.shape[1] - 1
     for p, (s, a) in enumerate(zip(seg, frac)):
-        F[p, path[s], 1] -= 1.0 - a
-        F[p, path[s + 1], 1] -= a
+        F[p, path[s], up] -= 1.0 - a
+        F[p, path[s + 1], up] -= a
     return F
 
 
@@ -78,7 +80,7 @@ def engine_forces(model, path, F, N_exact, tolerance=1e-10, progress=None):
     kernels compile once). `progress(done, total)` after each case."""
     nodes = np.array(sorted(set(path)), np.int32)
     probe = np.zeros_like(F[0])
-    probe[nodes, 1] = -1.0
+    probe[nodes, -1] = -1.0
     base = _stage_model(model, np.arange(model.n_rods), model.support, probe)
     st = stage_settings(base, tolerance)
     sim = None

@@ -160,7 +160,7 @@ def require_engine_dim(model):
         from .scene import SceneError
         raise SceneError(f"{model.name}: dimension: {dim}: the time-stepping engine runs only "
                          f"{' or '.join(f'{d}D' for d in ENGINE_DIMS)} scenes so far; "
-                         "'fpm check' and 'fpm influence' take this scene")
+                         "'fpm check' takes this scene")
 
 
 def roundoff_force(model, precision, origin=None, static=False) -> float:
