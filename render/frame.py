@@ -195,6 +195,7 @@ class Frame:
     layout: Layout | None = None
     notes: list = field(default_factory=list)     # what the frame leaves out, said in the legend
     n_rods: int = 0                               # rods in the model (for the "labels on k of n" note)
+    interleave_halos: bool = False                # 3D (depth order): each rod's halo just under it
 
 
 @dataclass
@@ -212,6 +213,7 @@ class View:
     selected_rods: tuple = ()        # rod indices whose labels are always tried first
     scale_note: str = ""             # e.g. "reduced from ×100 to keep the collapse in the frame"
     note: str = ""                   # one more legend line (e.g. velocities before and after a collision)
+    camera3d: dict | None = None     # a 3D scene's view.camera {azimuth, elevation, distance, orbit}
 
 
 def view_bounds(model, extra=()):
@@ -265,10 +267,12 @@ def show_node_ids(model, view):
 
 
 def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, t: float,
-                effects=(), yielded=None, vector=False, layout=None, buckled=None) -> Frame:
+                effects=(), yielded=None, vector=False, layout=None, buckled=None, norms=None) -> Frame:
     """vector=True (large scenes): rods, nodes and the ghost as arrays in `fr.arrays`, no per-rod
     Python objects; supports, arrows and text as usual. Rod labels are requests (`rod_labels`);
-    the overlay places those that fit (render/labels.py)."""
+    the overlay places those that fit (render/labels.py). `norms` (a 3D model drawn through its
+    projection, render/camera3d.py): the true magnitudes {"loads": (N,), "reactions": (N,),
+    "moving": (M,)} [N] for the arrows' values and lengths (the projected vectors are shorter)."""
     W, H = camera.width, camera.height
     fr = Frame(W, H, title=view.title or model.name, n_rods=model.n_rods)
     fr.layout = layout or Layout.of(W, H, colourbar=model.n_rods > 0, legend_lines=legend_lines(W, H))
@@ -343,14 +347,17 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         Fext = model.external_force(t, with_gravity=False)
         if model.n_moving:                     # a moving load: one arrow where it is, not its shares
             Fext = Fext - model.moving_force(t)
-        _arrows(fr, P, Fext, np.flatnonzero(np.hypot(*Fext.T) > 0), LOAD, view, segs, tri, fr.layout.drawing)
-        _moving_arrows(fr, model, P, t, view, segs, tri)
+        on = np.hypot(*Fext.T) if norms is None else norms["loads"]
+        _arrows(fr, P, Fext, np.flatnonzero(on > 0), LOAD, view, segs, tri, fr.layout.drawing,
+                values=None if norms is None else norms["loads"])
+        _moving_arrows(fr, model, P, t, view, segs, tri, None if norms is None else norms["moving"])
     if model.support.any() and model.n_rods:
         R = np.where(model.support, derived["reaction"], 0.0)
-        mag = np.hypot(*R.T)
+        mag = np.hypot(*R.T) if norms is None else norms["reactions"]
         # round-off reactions (a self-equilibrated load) are not drawn
         scale = max(mag.max(), model.load_scale(t) if model.n_loads or model.n_moving else 0.0, 1e-300)
-        _arrows(fr, P, R, np.flatnonzero(mag > 1e-3 * scale), REACTION, view, segs, tri, fr.layout.drawing)
+        _arrows(fr, P, R, np.flatnonzero(mag > 1e-3 * scale), REACTION, view, segs, tri, fr.layout.drawing,
+                values=None if norms is None else mag)
     if view.velocities and model.n_particles and 0 < (model.radius > 0).sum() <= VELOCITY_MAX_DISCS:
         _velocity_arrows(fr, model, state, P, camera)
     fr.subtitle = f"t = {t:.3f} s"
@@ -421,17 +428,19 @@ def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, y
                  "dots_c": P[dot_r > 0], "dots_r": dot_r[dot_r > 0], "dots_col": dot_col[dot_r > 0]}
 
 
-def _moving_arrows(fr, model, P, t, view, segs=None, tri=9.0):
+def _moving_arrows(fr, model, P, t, view, segs=None, tri=9.0, norms=None):
     """Each moving load on its path: an arrow from the point it has reached on the drawn
-    segment (a fraction w from a to b)."""
+    segment (a fraction w from a to b). norms: (M,) true magnitudes (3D, see build_frame)."""
     for m in range(model.n_moving):
         at = model.moving_position(m, t)
         if at is not None:
             a, b, w = at
-            F = model.move_force[m] * model.moving_factor(t)[m]
-            if np.hypot(*F) > 0:
+            fac = model.moving_factor(t)[m]
+            F = model.move_force[m] * fac
+            true = None if norms is None else np.array([abs(norms[m] * fac)])
+            if (np.hypot(*F) if true is None else true[0]) > 0:
                 _arrows(fr, (P[a] + w * (P[b] - P[a]))[None, :], F[None, :], [0], LOAD, view, segs, tri,
-                        fr.layout.drawing)
+                        fr.layout.drawing, values=true)
 
 
 def _crossings(tail, head, segs, node_at_head, rect=None):
@@ -459,25 +468,34 @@ def _crossings(tail, head, segs, node_at_head, rect=None):
     return cost + float(np.clip(12.0 - dist, 0, None).sum() / 12.0)
 
 
-def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0, rect=None):
+def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0, rect=None, values=None):
     """Arrows of the forces F at the nodes idx. Two ways to draw the same force: pushing (head at
     the node) or pulling (tail at the node, or just past a support's symbol); the one that covers
-    fewer rods wins, pushing on a tie for reactions, pulling for loads (the usual lecture picture)."""
+    fewer rods wins, pushing on a tie for reactions, pulling for loads (the usual lecture picture).
+    values: (N,) true magnitudes when F is a projection (3D): they give the value shown and the
+    length, foreshortened by the projection (never below a third)."""
     if not len(idx):
         return
-    mag = np.hypot(*F[idx].T)
+    idx = np.asarray(idx)
+    proj = np.hypot(*F[idx].T)
+    mag = proj if values is None else np.asarray(values, float)[idx]
     order = np.argsort(-mag, kind="stable")
     if rgb == REACTION and len(idx) > ARROWS_MAX:        # a long row of supports: the largest only
         fr.notes.append(f"reactions: the {ARROWS_MAX} largest of {len(idx)}")
         keep = np.sort(order[:ARROWS_MAX])
-        idx, mag = idx[keep], mag[keep]
+        idx, mag, proj = idx[keep], mag[keep], proj[keep]
         order = np.argsort(-mag, kind="stable")
     valued = set(order[:VALUES_MAX].tolist()) if len(idx) > ARROWS_MAX else set(range(len(idx)))
     big = mag.max()
     unit = view.force_unit
     for k, i in enumerate(idx):
         length = 28 + 42 * (mag[k] / big)
-        d = np.array([F[i, 0], -F[i, 1]]) / mag[k]    # image y down
+        if values is None:
+            d = np.array([F[i, 0], -F[i, 1]]) / mag[k]    # image y down
+        else:                                          # along the view: a short arrow, pointing down
+            fore = proj[k] / mag[k]
+            d = np.array([F[i, 0], -F[i, 1]]) / proj[k] if fore > 1e-6 else np.array([0.0, 1.0])
+            length *= max(fore, 1 / 3)
         gap = 2.3 * tri if rgb == REACTION else 0.0   # clear the support symbol
         pull = (P[i] + d * gap, P[i] + d * (gap + length), True)
         push = (P[i] - d * (length + gap), P[i] - d * gap, False)

@@ -52,7 +52,7 @@ def history_times(model):
 
 
 def history_loads(model):
-    """(K, N, 2) nodal load vectors (gravity included) at the history's key times.
+    """(K, N, d) nodal load vectors (gravity included) at the history's key times.
     Moving loads (SPEC §2): add one vector per position where the load sits on a path particle
     here (the linear solution is piecewise linear between them), e.g.
     `for F in model.moving_load_positions(): out.append(F)`."""
@@ -60,7 +60,7 @@ def history_loads(model):
     moving = getattr(model, "moving_load_vectors", None)      # hook for the moving-load helper
     if callable(moving):
         out += [np.asarray(F, float) + model.mass[:, None] * model.gravity[None, :] for F in moving()]
-    return np.array(out).reshape(-1, model.n_particles, 2)
+    return np.array(out).reshape(-1, model.n_particles, model.x0.shape[1])
 
 
 def load_peak(model):
@@ -72,7 +72,7 @@ def load_peak(model):
 
 
 def linear_envelope(model):
-    """Linear solutions at the history's key times: {"u": (K, N, 2), "N": (K, R)}, or None for a
+    """Linear solutions at the history's key times: {"u": (K, N, d), "N": (K, R)}, or None for a
     mechanism, a model without rods, or one above ENVELOPE_MAX_PARTICLES. Cached for the last model."""
     if _cache["model"] is model:
         return _cache["value"]
@@ -84,14 +84,16 @@ def linear_envelope(model):
 
 
 def _solve_many(model, loads):
-    n = model.n_particles
+    n, dim = model.x0.shape
     a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
     d = model.x0[b] - model.x0[a]
     L = np.hypot(d[:, 0], d[:, 1])
+    for c in range(2, dim):
+        L = np.hypot(L, d[:, c])
     e = d / L[:, None]
     k = model.EA / model.rest_length
     N0 = model.EA * (L - model.rest_length) / model.rest_length          # pre-strain forces
-    f0 = np.zeros((n, 2))
+    f0 = np.zeros((n, dim))
     np.add.at(f0, a, N0[:, None] * e)
     np.add.at(f0, b, -N0[:, None] * e)
     part = supported_parts(model)
@@ -135,12 +137,13 @@ def supported_parts(model):
 
 
 def _dense(n, a, b, e, k, free, rhs):
-    kee = k[:, None, None] * e[:, :, None] * e[:, None, :]              # (R, 2, 2)
-    K = np.zeros((n, 2, n, 2))
+    dim = e.shape[1]
+    kee = k[:, None, None] * e[:, :, None] * e[:, None, :]              # (R, d, d)
+    K = np.zeros((n, dim, n, dim))
     for i_, j_, s in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
         np.add.at(K, (i_, slice(None), j_), s * kee)
     fr = free.reshape(-1)
-    Kff = K.reshape(2 * n, 2 * n)[np.ix_(fr, fr)]
+    Kff = K.reshape(dim * n, dim * n)[np.ix_(fr, fr)]
     scale = max(float(np.abs(np.diag(Kff)).max()), 1e-300)
     try:
         C = np.linalg.cholesky(Kff)
@@ -148,28 +151,29 @@ def _dense(n, a, b, e, k, free, rhs):
         return None
     if np.diag(C).min() ** 2 <= 1e-10 * scale:
         return None
-    U = np.zeros((len(rhs), 2 * n))
+    U = np.zeros((len(rhs), dim * n))
     y = np.linalg.solve(C, rhs.reshape(len(rhs), -1)[:, fr].T)
     U[:, fr] = np.linalg.solve(C.T, y).T
-    return U.reshape(len(rhs), n, 2)
+    return U.reshape(len(rhs), n, dim)
 
 
 def _cg(n, a, b, e, k, free, rhs, tol=1e-9, max_iter=None):
     """Jacobi-preconditioned conjugate gradients on all right-hand sides at once; None when it
     does not converge (a mechanism, or too ill-conditioned to trust)."""
     mask = free[None].astype(float)
+    dim = e.shape[1]
 
     def K(u):
         ext = k * ((u[:, b] - u[:, a]) * e[None]).sum(axis=2)            # (K, R)
         out = np.zeros_like(u)
-        for c in (0, 1):
+        for c in range(dim):
             w = ext * e[None, :, c]
             for q in range(len(u)):
                 out[q, :, c] = np.bincount(a, -w[q], n) + np.bincount(b, w[q], n)
         return out * mask
 
-    diag = np.zeros((n, 2))
-    for c in (0, 1):
+    diag = np.zeros((n, dim))
+    for c in range(dim):
         kc = k * e[:, c] ** 2
         diag[:, c] = np.bincount(a, kc, n) + np.bincount(b, kc, n)
     if np.any(diag[free] <= 0):

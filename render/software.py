@@ -12,11 +12,17 @@ def draw_geometry(fr, image=None):
         d.line([tuple(p0), tuple(p1)], fill=WALL, width=3)
     for p0, p1 in fr.ghost:
         d.line([tuple(p0), tuple(p1)], fill=GHOST, width=2)
-    for p0, p1, rgb, w, halo in fr.rods:         # halos first, under every rod
-        if halo:
-            d.line([tuple(p0), tuple(p1)], fill=halo_colour(halo), width=w + (4 if halo == 1 else 8))
-    for p0, p1, rgb, w, halo in fr.rods:
-        d.line([tuple(p0), tuple(p1)], fill=rgb, width=w)
+    if fr.interleave_halos:                      # depth order (3D): a rod's halo just under it
+        for p0, p1, rgb, w, halo in fr.rods:
+            if halo:
+                d.line([tuple(p0), tuple(p1)], fill=halo_colour(halo), width=w + (4 if halo == 1 else 8))
+            d.line([tuple(p0), tuple(p1)], fill=rgb, width=w)
+    else:
+        for p0, p1, rgb, w, halo in fr.rods:     # halos first, under every rod
+            if halo:
+                d.line([tuple(p0), tuple(p1)], fill=halo_colour(halo), width=w + (4 if halo == 1 else 8))
+        for p0, p1, rgb, w, halo in fr.rods:
+            d.line([tuple(p0), tuple(p1)], fill=rgb, width=w)
     for pts, wheels in fr.supports:
         # fill, then the outline as a closed line (polygon(width=2) builds a frame-sized mask each call)
         q = [tuple(p) for p in pts]

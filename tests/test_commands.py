@@ -131,7 +131,7 @@ def test_bad_edits_are_refused(session):
 def test_window_force_method_mode_draws_three_stages():
     """The window's force-method mode (no window needed to draw its frames)."""
     from render.window import ViewerApp
-    from tools.render_cmd import make_view
+    from render.animation import make_view
     scene = load("hyperstatic_square.yaml")
     m = build_model(scene)
     app = ViewerApp(Session(m), make_view(scene, m, None, (600, 500)), scene.name, size=(880, 500))

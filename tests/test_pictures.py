@@ -13,7 +13,7 @@ from engine.model import build_model
 from engine.scene import load_scene
 from render.frame import NEUTRAL, colour_scale_for
 from tests.conftest import SCENES, load
-from tools.render_cmd import FrameRenderer, make_view
+from render.animation import FrameRenderer, make_view
 
 
 def warren_schedule(folder):
@@ -350,14 +350,15 @@ def test_free_balls_leave_the_colour_scale_to_the_structure(tmp_path, monkeypatc
     truss = build_model(load_scene(str(tmp_path / "truss.yaml")))       # the structure alone
     want = float(np.abs(statics.solve(truss)["N"]).max())
     assert colour_scale_for(model, seen=4.28e3, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
-    from tools import cli, render_cmd
+    from render import animation
+    from tools import cli
     got = []
-    fit = render_cmd.FrameRenderer.fit_to_frames
+    fit = animation.FrameRenderer.fit_to_frames
 
     def spy(self):
         fit(self)
         got.append(self.fmax)
-    monkeypatch.setattr(render_cmd.FrameRenderer, "fit_to_frames", spy)
+    monkeypatch.setattr(animation.FrameRenderer, "fit_to_frames", spy)
     # the render takes it whatever it has seen (3 frames saw 0.316 kN): one render, to keep it short
     assert cli.main(["render", str(scene), "-o", str(tmp_path / "b3.gif"), "--frames", "3"]) == 0
     assert got == [pytest.approx(want, rel=1e-9)]

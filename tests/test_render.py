@@ -14,7 +14,7 @@ from engine.runner import make_simulation, run, settings_for
 from render.frame import YIELD_HALO
 from tests.conftest import ROOT, load, scene_path
 from tools import cli
-from tools.render_cmd import FrameRenderer, make_view
+from render.animation import FrameRenderer, make_view
 
 
 def render_state(name, duration=None, backend="software", labels=False):

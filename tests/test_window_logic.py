@@ -13,7 +13,7 @@ from tests.conftest import load
 
 def app_for(scene):
     from render.window import ViewerApp
-    from tools.render_cmd import make_view
+    from render.animation import make_view
     m = build_model(scene)
     return ViewerApp(Session(m, requested_effects=scene.effects), make_view(scene, m, None, (870, 720)),
                      scene.name, size=(1280, 720))

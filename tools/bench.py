@@ -244,7 +244,7 @@ def bench_realtime(repeats, log):
     from engine.model import build_model
     from engine.runner import make_simulation, settings_for
     from engine.scene import load_scene
-    from tools.render_cmd import FrameRenderer, make_view
+    from render.animation import FrameRenderer, make_view
     rows = []
     for name in ("two_bar.yaml", "hyperstatic_square.yaml", "pratt_bridge.yaml", "newtons_cradle.yaml"):
         scene = load_scene(os.path.join(ROOT, "scenes", name))
@@ -277,7 +277,7 @@ def bench_render(repeats, tmp, log):
     from render.frame import View
     from render.ggui import GguiCanvas, vulkan_available
     from render.writer import GifWriter
-    from tools.render_cmd import FrameRenderer
+    from render.animation import FrameRenderer
     rows = []
     ggui = GguiCanvas(1280, 720) if vulkan_available() else None
     for nx, ny in ((6, 5), (18, 18), (41, 40), (58, 57), (182, 182)):     # 1e2, 1e3, 5e3, 1e4, 1e5 rods

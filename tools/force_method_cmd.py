@@ -54,7 +54,7 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     from render.frame import Layout, build_frame, colour_scale_for, fit_camera
     from render.overlay import _colourbar_image, draw_overlay, font
     from render.software import draw_geometry
-    from tools.render_cmd import make_view
+    from render.animation import make_view
     st = stages(model, res)
     kind, which, X = res["_kind"], res["_which"], res["X"]
     view = make_view(scene, model, scale, panel)

@@ -102,7 +102,7 @@ def yield_order_text(order, loads):
 
 def figure_renderer(scene, model, st, size=(800, 500)):
     """The renderer of the lesson's mechanism figure: the scene's view, the one colour scale."""
-    from tools.render_cmd import FrameRenderer, make_view
+    from render.animation import FrameRenderer, make_view
     return FrameRenderer(model, make_view(scene, model, None, size), st.effects, "software")
 
 

@@ -55,7 +55,7 @@ def cmd_view(args):
     from engine.model import build_model
     from engine.scene import parse_scene
     from render.window import ViewerApp
-    from tools.render_cmd import make_view
+    from render.animation import make_view
     if scene is None:
         scene = parse_scene({"format": "fpm-scene/1", "name": "New structure"}, "new.yaml")
     model = build_model(scene)
