@@ -23,6 +23,7 @@ import numpy as np
 from .frame import Camera, Layout, build_frame, fit_camera, legend_lines
 
 TRIAD = (90, 90, 90)     # the x, y, z axis arrows in the drawing's corner
+GLYPH = 0.7             # the pin glyph's size relative to the 2D support triangle's
 LENS_DEG = 30.0          # the field of view `distance` is measured with
 DEFAULT = {"azimuth": 30.0, "elevation": 20.0, "distance": None, "orbit": 0.0}
 ROD_FIELDS = ("rest_length", "EA", "yield_tension", "yield_compression", "damping", "rod_mass")
@@ -179,7 +180,7 @@ def _support_size(fr, pm, P):
     if pm.n_rods:
         med = float(np.median(np.hypot(*(P[pm.rod_nodes[:, 1]] - P[pm.rod_nodes[:, 0]]).T)))
         tri = float(np.clip(0.4 * med, 2.0, tri))
-    return tri
+    return GLYPH * tri
 
 
 def _pin_glyph(model, cam, camera, frac, x, sup, tri):
