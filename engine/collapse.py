@@ -15,7 +15,7 @@ from . import statics
 
 
 def _loads(model):
-    F = np.zeros((model.n_particles, 2))
+    F = np.zeros((model.n_particles, model.x0.shape[1]))
     if model.n_loads:
         np.add.at(F, model.load_node, model.load_force)
     return F
@@ -34,7 +34,7 @@ def event_to_event(model, max_events=None):
     R = model.n_rods
     yielded = np.zeros(R, bool)
     N = np.zeros(R)
-    u = np.zeros((model.n_particles, 2))
+    u = np.zeros((model.n_particles, model.x0.shape[1]))
     lam = 0.0
     events = [{"lambda": 0.0, "u": u.copy(), "N": N.copy(), "yielded": []}]
     order = []

@@ -10,9 +10,9 @@ import numpy as np
 
 def forces(model, x, v, eps_p, t, effects, write=True):
     """Returns f (ext + elastic–plastic) [N], fd (damping) [N], rod force [N], new εp."""
-    n = model.n_particles
-    f = np.zeros((n, 2))
-    fd = np.zeros((n, 2))
+    n, dim = model.x0.shape
+    f = np.zeros((n, dim))
+    fd = np.zeros((n, dim))
     if "gravity" in effects:
         f += model.mass[:, None] * model.gravity[None, :]
     if "loads" in effects and model.n_loads:
@@ -44,7 +44,7 @@ def forces(model, x, v, eps_p, t, effects, write=True):
 def _scatter(out, i, j, fe):
     """out[i] += fe, out[j] −= fe (bincount: the fast NumPy scatter, ~5× np.add.at)."""
     n = len(out)
-    for c in (0, 1):
+    for c in range(out.shape[1]):
         out[:, c] += np.bincount(i, fe[:, c], minlength=n) - np.bincount(j, fe[:, c], minlength=n)
 
 

@@ -57,10 +57,11 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
     if not brief:
         react = outcome.derived["reaction"]
         react = np.where(model.support, react, 0.0)
+        axes = range(x.shape[1])                  # x, y (and z in 3D)
         res["particles"] = {
-            pid: {"pos": [_f(x[i, 0]), _f(x[i, 1])], "vel": [_f(v[i, 0]), _f(v[i, 1])],
-                  "displacement": [_f(x[i, 0] - model.x0[i, 0]), _f(x[i, 1] - model.x0[i, 1])],
-                  "reaction": [_f(react[i, 0]) + 0.0, _f(react[i, 1]) + 0.0]}
+            pid: {"pos": [_f(x[i, c]) for c in axes], "vel": [_f(v[i, c]) for c in axes],
+                  "displacement": [_f(x[i, c] - model.x0[i, c]) for c in axes],
+                  "reaction": [_f(react[i, c]) + 0.0 for c in axes]}
             for i, pid in enumerate(model.particle_ids)}
         length, strain = rod_geometry(model, x)
         force = outcome.derived["rod_force"]

@@ -185,11 +185,11 @@ def roundoff_force(model, precision, origin=None, static=False) -> float:
     return 2.0 * eps * xmax * float(S[free].max() if free.any() else S.max())
 
 
-def probe_header(probes):
+def probe_header(probes, dim=2):
     cols = ["time"]
     for p in probes:
         if p["kind"] == "node":
-            cols += [f"{p['id']}.{p['quantity']}.x", f"{p['id']}.{p['quantity']}.y"]
+            cols += [f"{p['id']}.{p['quantity']}.{a}" for a in "xyz"[:dim]]
         else:
             cols.append(f"{p['id']}.{p['quantity']}")
     return cols
@@ -202,10 +202,11 @@ def probe_row(model, state, derived, probes):
         if p["kind"] == "node":
             val = {"displacement": state.x[i] - model.x0[i], "position": state.x[i],
                    "velocity": state.v[i], "reaction": derived["reaction"][i]}[q]
-            row += [float(val[0]), float(val[1])]
+            row += [float(c) for c in val]
         else:
             a, b = model.rod_nodes[i]
-            L = float(np.hypot(*(state.x[b] - state.x[a])))
+            d = state.x[b] - state.x[a]
+            L = float(np.hypot(*d) if len(d) == 2 else np.hypot(np.hypot(d[0], d[1]), d[2]))
             eps = (L - model.rest_length[i]) / model.rest_length[i]
             row.append({"force": float(derived["rod_force"][i]), "strain": eps,
                         "plastic_strain": float(state.eps_p[i]), "length": L}[q])
@@ -277,7 +278,7 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     sim.prime()
     e0 = sim.measure()
     energy0 = e0["kinetic"] + e0["strain"]
-    history, header = [], probe_header(probes) if probes else []
+    history, header = [], probe_header(probes, getattr(model, "dim", 2)) if probes else []
 
     def record():
         sim.refresh()

@@ -10,13 +10,13 @@ dimension: 3
 simulation:
   dt: auto
   integrator: verlet
-  duration: 4.0
+  duration: 6.0
   stop: equilibrium
   tolerance: 1.0e-7
 gravity: [0, 0, -9.81]
 materials:
-  tube: {EA: 4.2e7, yield_tension: 4.7e4, yield_compression: 4.7e4, damping: 1.5e3, mass_per_length: 1.56}
-  thin: {EA: 2.54e7, yield_tension: 21900, yield_compression: 21900, damping: 1.0e3, mass_per_length: 0.95}
+  tube: {EA: 4.2e7, yield_tension: 4.7e4, yield_compression: 4.7e4, damping: 1.5e4, mass_per_length: 1.56}
+  thin: {EA: 2.54e7, yield_tension: 21900, yield_compression: 21900, damping: 1.0e4, mass_per_length: 0.95}
 particles:
   - {id: TOP, pos: [0.0, 0.0, 6.0]}
   - {id: N101, pos: [-1.1961, -2.9188, 5.1039]}

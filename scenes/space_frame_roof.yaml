@@ -9,15 +9,15 @@ dimension: 3
 simulation:
   dt: auto
   integrator: verlet
-  duration: 3.0
+  duration: 4.0
   stop: equilibrium
   tolerance: 1.0e-7
 gravity: [0, 0, -9.81]
 materials:
-  chord: {EA: 2.9e8, damping: 3.0e3, mass_per_length: 11.0}
-  web: {EA: 1.5e8, damping: 2.0e3, mass_per_length: 5.8}
-  column: {EA: 1.2e9, damping: 8.0e3, mass_per_length: 45.0}
-  brace: {EA: 2.0e8, damping: 2.0e3, mass_per_length: 8.0}
+  chord: {EA: 2.9e8, damping: 3.0e4, mass_per_length: 11.0}
+  web: {EA: 1.5e8, damping: 2.0e4, mass_per_length: 5.8}
+  column: {EA: 1.2e9, damping: 8.0e4, mass_per_length: 45.0}
+  brace: {EA: 2.0e8, damping: 2.0e4, mass_per_length: 8.0}
 particles:
   - {id: T00, pos: [0.0, 0.0, 5.5]}
   - {id: T01, pos: [0.0, 2.5, 5.5]}

@@ -9,14 +9,14 @@ dimension: 3
 simulation:
   dt: auto
   integrator: verlet
-  duration: 3.0
+  duration: 6.0
   stop: equilibrium
   tolerance: 1.0e-7
 gravity: [0, 0, -9.81]
 materials:
-  leg: {EA: 4.0e8, damping: 5.0e3, mass_per_length: 15.1}
-  brace: {EA: 1.45e8, damping: 2.0e3, mass_per_length: 5.4}
-  arm: {EA: 2.4e8, damping: 3.0e3, mass_per_length: 9.0}
+  leg: {EA: 4.0e8, damping: 5.0e4, mass_per_length: 15.1}
+  brace: {EA: 1.45e8, damping: 2.0e4, mass_per_length: 5.4}
+  arm: {EA: 2.4e8, damping: 3.0e4, mass_per_length: 9.0}
 particles:
   - {id: L0a, pos: [2.0, 2.0, 0.0], support: [x, y, z]}
   - {id: L0b, pos: [-2.0, 2.0, 0.0], support: [x, y, z]}
