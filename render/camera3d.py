@@ -91,9 +91,9 @@ def projected_model(model, cam, frac=0.0, order=None):
 
 
 def fit(model, view, cam, drawn=(), arrows=True):
-    """The 2D pixel camera for the whole animation: every drawn configuration (3D arrays) fits;
-    with an orbit the bounding sphere about the target fits at every angle; with a distance the
-    zoom of a 30° lens there, centred on the target."""
+    """The 2D pixel camera for the whole animation: every drawn configuration (3D arrays) fits,
+    at every angle of the orbit (25 views along it); with a distance, the zoom of a 30° lens
+    there, centred on the target."""
     layout = Layout.of(view.width, view.height, colourbar=model.n_rods > 0,
                        legend_lines=legend_lines(view.width, view.height))
     pts = [model.x0] + [np.asarray(d).reshape(-1, 3) for d in drawn] + _box_corners(model)
@@ -103,19 +103,15 @@ def fit(model, view, cam, drawn=(), arrows=True):
         half = cam.distance * math.tan(math.radians(LENS_DEG / 2))
         s = (y1 - y0) / (2 * half)
         return Camera(s, (x0 + x1) / 2, (y0 + y1) / 2, view.width, view.height)
-    if cam.orbit:
-        R = float(np.linalg.norm(np.concatenate(pts) - np.asarray(cam.target), axis=1).max())
-        a = np.linspace(0, 2 * np.pi, 65)
-        ring = [np.stack([R * np.cos(a), R * np.sin(a)], axis=1)]
-        return fit_camera(pm, view, ring, layout=layout, arrows=arrows)
-    flat = [cam.project(p) for p in pts[1:]]
+    fracs = np.linspace(0.0, 1.0, 25) if cam.orbit else [0.0]
+    flat = [cam.project(p, f) for f in fracs for p in pts]
     first = fit_camera(pm, view, flat, layout=layout, arrows=arrows)
     if not (arrows and model.support.any()):
         return first
     # room under the supports for their glyph and a reaction pushing up into it (~100 px)
-    feet = pm.x0[model.support.any(axis=1)]
-    return fit_camera(pm, view, flat + [feet - np.array([0.0, 100.0 / first.scale])], layout=layout,
-                      arrows=arrows)
+    sup = model.support.any(axis=1)
+    feet = [cam.project(model.x0[sup], f) - np.array([0.0, 100.0 / first.scale]) for f in fracs]
+    return fit_camera(pm, view, flat + feet, layout=layout, arrows=arrows)
 
 
 def _box_corners(model):
