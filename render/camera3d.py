@@ -23,7 +23,9 @@ import numpy as np
 from .frame import Camera, Layout, build_frame, fit_camera, legend_lines
 
 TRIAD = (90, 90, 90)     # the x, y, z axis arrows in the drawing's corner
-GLYPH = 0.7             # the pin glyph's size relative to the 2D support triangle's
+GLYPH = 0.7             # pin glyph and joint dots relative to the 2D support triangle and dots
+FEET_ROOM = 60.0         # px under the supports (glyph and reaction), beyond the arrow room
+NODE_IDS_MAX = 12        # auto node ids in 3D up to this many particles (2D: 40)
 LENS_DEG = 30.0          # the field of view `distance` is measured with
 DEFAULT = {"azimuth": 30.0, "elevation": 20.0, "distance": None, "orbit": 0.0}
 ROD_FIELDS = ("rest_length", "EA", "yield_tension", "yield_compression", "damping", "rod_mass")
@@ -108,9 +110,10 @@ def fit(model, view, cam, drawn=(), arrows=True):
     first = fit_camera(pm, view, flat, layout=layout, arrows=arrows)
     if not (arrows and model.support.any()):
         return first
-    # room under the supports for their glyph and a reaction pushing up into it (~100 px)
+    # room under the supports for their glyph and a reaction pushing up into it (60 px beyond
+    # the arrow room fit_camera keeps on every side)
     sup = model.support.any(axis=1)
-    feet = [cam.project(model.x0[sup], f) - np.array([0.0, 100.0 / first.scale]) for f in fracs]
+    feet = [cam.project(model.x0[sup], f) - np.array([0.0, FEET_ROOM / first.scale]) for f in fracs]
     return fit_camera(pm, view, flat + feet, layout=layout, arrows=arrows)
 
 
@@ -144,9 +147,10 @@ def build_frame3d(model, state, derived, view, camera, cam, fmax, t, frac=0.0, *
     for key in ("yielded", "buckled"):
         if kw.get(key) is not None:
             kw[key] = np.asarray(kw[key])[order]
-    v2 = _view2(view, order)
+    v2 = _view2(view, order, model.n_particles)
     fr = build_frame(pm, st2, d2, v2, camera, fmax, t, norms=norms, **kw)
-    fr.interleave_halos = True
+    fr.depth_order = True
+    fr.nodes = [(c, GLYPH * r) for c, r in fr.nodes]     # a projection crowds its joints
     P = camera.px(cam.project(xd, frac))
     tri = _support_size(fr, pm, P)
     fr.supports = [_pin_glyph(model, cam, camera, frac, xd[i], model.support[i], tri)
@@ -159,13 +163,17 @@ def build_frame3d(model, state, derived, view, camera, cam, fmax, t, frac=0.0, *
     return fr
 
 
-def _view2(view, order):
-    """The view with selected rods renumbered into depth order, no velocity arrows."""
+def _view2(view, order, n_particles):
+    """The view with selected rods renumbered into depth order, no velocity arrows, node ids
+    (when auto) only up to NODE_IDS_MAX joints."""
     from dataclasses import replace
     inv = np.empty(len(order), int)
     inv[order] = np.arange(len(order))
     sel = tuple(int(inv[k]) for k in view.selected_rods if 0 <= k < len(order))
-    return replace(view, selected_rods=sel, velocities=False)
+    ids = view.node_ids
+    if ids is None and n_particles > NODE_IDS_MAX:     # a projection crowds its joints: ids only
+        ids = False                                     # on small structures (or --node-ids on)
+    return replace(view, selected_rods=sel, velocities=False, node_ids=ids)
 
 
 def _support_size(fr, pm, P):

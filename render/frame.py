@@ -195,7 +195,7 @@ class Frame:
     layout: Layout | None = None
     notes: list = field(default_factory=list)     # what the frame leaves out, said in the legend
     n_rods: int = 0                               # rods in the model (for the "labels on k of n" note)
-    interleave_halos: bool = False                # 3D (depth order): each rod's halo just under it
+    depth_order: bool = False                     # 3D: rods farthest first, each halo just under its rod, more label spots
 
 
 @dataclass

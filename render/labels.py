@@ -13,6 +13,10 @@ import math
 import numpy as np
 
 
+ROD_SPOTS = (0.5, 0.36, 0.64, 0.25, 0.75)       # where along its rod a label may sit
+ROD_SPOTS_3D = ROD_SPOTS + (0.43, 0.57, 0.3, 0.7, 0.18, 0.82)   # projected rods cross: more spots
+
+
 class Grid:
     """Occupancy on a grid of small cells (2 px): a box is free when none of the cells it touches is
     taken. Conservative (a box is rounded out to whole cells), so free boxes never overlap."""
@@ -120,11 +124,12 @@ def place(fr, measure, text_px):
     from .frame import max_labels
     cap = max_labels(fr.layout) if fr.layout else 10 ** 9
     shown = []
+    spots = ROD_SPOTS_3D if getattr(fr, "depth_order", False) else ROD_SPOTS
     for p0, p1, txt, _ in fr.rod_labels:
         if len(shown) >= cap:
             break
         w, h = measure(txt, True)
-        cands = [p0 + f * (p1 - p0) for f in (0.5, 0.36, 0.64, 0.25, 0.75)]
+        cands = [p0 + f * (p1 - p0) for f in spots]
         c = _first_free(g, cands, w + 6, h + 6, 0.0, rect, fr.boxes, "rod")
         if c is not None:
             shown.append((c, txt))

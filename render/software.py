@@ -12,7 +12,7 @@ def draw_geometry(fr, image=None):
         d.line([tuple(p0), tuple(p1)], fill=WALL, width=3)
     for p0, p1 in fr.ghost:
         d.line([tuple(p0), tuple(p1)], fill=GHOST, width=2)
-    if fr.interleave_halos:                      # depth order (3D): a rod's halo just under it
+    if fr.depth_order:                      # depth order (3D): a rod's halo just under it
         for p0, p1, rgb, w, halo in fr.rods:
             if halo:
                 d.line([tuple(p0), tuple(p1)], fill=halo_colour(halo), width=w + (4 if halo == 1 else 8))

@@ -126,12 +126,8 @@ loads:
   - {node: T1, force: [0.0, 3000.0, -15000], ramp: 1.0}
   - {node: T2, force: [0.0, 3000.0, -15000], ramp: 1.0}
   - {node: E, force: [0.0, 1000.0, -3000.0], ramp: 1.0}
-  - {node: L1c, force: [0.0, 800.0, 0.0], ramp: 1.0}
-  - {node: L1d, force: [0.0, 800.0, 0.0], ramp: 1.0}
-  - {node: L2c, force: [0.0, 800.0, 0.0], ramp: 1.0}
-  - {node: L2d, force: [0.0, 800.0, 0.0], ramp: 1.0}
-  - {node: L3c, force: [0.0, 800.0, 0.0], ramp: 1.0}
-  - {node: L3d, force: [0.0, 800.0, 0.0], ramp: 1.0}
-  - {node: L4c, force: [0.0, 800.0, 0.0], ramp: 1.0}
-  - {node: L4d, force: [0.0, 800.0, 0.0], ramp: 1.0}
-view: {scale: 100, force_unit: kN, size: 640x720, camera: {azimuth: -60, elevation: 15}}
+  - {node: L2c, force: [0.0, 1600.0, 0.0], ramp: 1.0}
+  - {node: L2d, force: [0.0, 1600.0, 0.0], ramp: 1.0}
+  - {node: L4c, force: [0.0, 1600.0, 0.0], ramp: 1.0}
+  - {node: L4d, force: [0.0, 1600.0, 0.0], ramp: 1.0}
+view: {scale: 100, force_unit: kN, size: 640x720, camera: {azimuth: -70, elevation: 15}}

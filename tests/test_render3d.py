@@ -47,7 +47,7 @@ def test_nearer_rods_are_drawn_over_farther_ones(azimuth, last):
     fr = build_frame3d(m, m.state(), {"rod_force": F, "reaction": np.zeros((4, 3))}, view, camera, cam,
                        5e3, 0.0, effects=("rods",))
     red = fr.rods[-1][2][0] > fr.rods[-1][2][2]
-    assert red == (last == "near") and fr.interleave_halos
+    assert red == (last == "near") and fr.depth_order
     assert len(fr.supports) == 2 and all(len(pts) >= 3 for pts, _ in fr.supports)
 
 
