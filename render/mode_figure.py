@@ -134,7 +134,14 @@ def _wrapped(d, at, text, f, width):
 
 def mode_figure(model, check, path, per_row=3, panel=None):
     """Write a PNG: one panel per listed mechanism (the structure alone when it is stable) and the
-    check's message underneath. Panels are wide for a wide structure."""
+    check's message underneath. Panels are wide for a wide structure. A 3D model is drawn through
+    the default 3D camera (render/camera3d.py), its modes projected with it."""
+    if getattr(model, "dim", 2) == 3:
+        from dataclasses import replace
+        from .camera3d import Camera3D, projected_model
+        cam = Camera3D.for_model(model)
+        check = replace(check, vectors=[cam.vectors(v) for v in check.vectors])
+        model = projected_model(model, cam)
     if panel is None:
         ext = np.ptp(model.x0[:, :2], axis=0) if model.n_particles > 1 else np.ones(2)
         panel = (720, 380) if ext[0] > 2 * ext[1] else (480, 400)

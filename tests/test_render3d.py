@@ -92,3 +92,20 @@ def test_orbit_turns_the_view_over_the_animation():
     assert "azimuth 90°" in r.last_frame.legend
     a0, a1 = (np.asarray(im.convert("RGB")).astype(int) for im in (ims[0], ims[-1]))
     assert np.abs(a0 - a1).sum() > 0
+
+
+def test_check_png_of_a_3d_mechanism(tmp_path):
+    """`fpm check --png` draws a 3D scene's modes through the 3D camera: the apex of two legs
+    turns about the line of their pins (along x), so its arrow is drawn and the picture is not blank."""
+    from tools import cli
+    s = tmp_path / "legs.yaml"
+    s.write_text("format: fpm-scene/1\ndimension: 3\nmaterials: {s: {EA: 1.0e6, mass_per_length: 1}}\n"
+                 "particles:\n  - {id: A, pos: [0, 0, 0], support: pin}\n  - {id: B, pos: [2, 0, 0], support: pin}\n"
+                 "  - {id: D, pos: [1, 0.5, 2]}\nrods:\n  - {id: AD, nodes: [A, D], material: s}\n"
+                 "  - {id: BD, nodes: [B, D], material: s}\n")
+    png = tmp_path / "m.png"
+    assert cli.main(["check", str(s), "--png", str(png)]) == 0
+    from PIL import Image
+    a = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    orange = (a[..., 0] > 180) & (a[..., 1] > 60) & (a[..., 1] < 140) & (a[..., 2] < 80)
+    assert orange.sum() > 50
