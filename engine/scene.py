@@ -420,9 +420,13 @@ def _rods(ctx, rlist, arr, mats, p):
         for key in ROD_PROPS:
             if key in r:
                 props[key][j] = _rod_prop(ctx, key, r[key], f"{place}.{key}")
+    return _rod_properties(ctx, props, nodes, pos, rod_ids, r0, ids)
 
-    # Defaults and per-rod checks (vectorised for large models).
-    geo = np.linalg.norm(pos[nodes[:, 1]] - pos[nodes[:, 0]], axis=1) if nr else np.zeros(0)
+
+def _rod_properties(ctx, props, nodes, pos, rod_ids, r0, ids):
+    """Defaults and per-rod checks, vectorised for large models: rest length (the initial
+    distance unless given), positive EA, mass, yield limits (inf = elastic), damping, EI, k."""
+    geo = np.linalg.norm(pos[nodes[:, 1]] - pos[nodes[:, 0]], axis=1) if len(nodes) else np.zeros(0)
     limits.check_rods(ctx, rod_ids, nodes, pos, geo, r0, ids)
     rest = np.where(np.isnan(props["rest_length"]), geo, props["rest_length"])
     for j in np.flatnonzero(~(rest > 0)):
