@@ -94,7 +94,9 @@ def plot(model, res, path):
     # along x when the path runs left to right (the truss above lines up with the axis)
     xs = model.x0[nodes, 0]
     along_x = bool(np.all(np.diff(xs) > 0))
-    seg_len = np.hypot(*np.diff(model.x0[nodes], axis=0).T)
+    from engine.model import row_norm
+    seg_len = row_norm(np.diff(model.x0[nodes], axis=0))
+    up = model.x0.shape[1] - 1             # the truss drawn in elevation: x and y (z in 3D)
     start = np.concatenate([[0.0], np.cumsum(seg_len)])
     if along_x:
         horiz = np.interp(pos, start, xs)
@@ -107,13 +109,13 @@ def plot(model, res, path):
     r = model.rod_ids.index(res["rod"])
     for k, (a, b) in enumerate(model.rod_nodes):
         hot = k == r
-        top.plot(model.x0[[a, b], 0], model.x0[[a, b], 1], color="C3" if hot else "0.55",
+        top.plot(model.x0[[a, b], 0], model.x0[[a, b], up], color="C3" if hot else "0.55",
                  lw=3.5 if hot else 1.6, zorder=3 if hot else 2)
-    top.plot(model.x0[nodes, 0], model.x0[nodes, 1], "o", color="k", ms=4, zorder=4)
+    top.plot(model.x0[nodes, 0], model.x0[nodes, up], "o", color="k", ms=4, zorder=4)
     for i in np.flatnonzero(model.support.any(axis=1)):
-        top.plot(*model.x0[i], marker="^", color="g", ms=11, zorder=1)
+        top.plot(model.x0[i, 0], model.x0[i, up], marker="^", color="g", ms=11, zorder=1)
     for i in nodes:
-        top.annotate(ids[i], model.x0[i], textcoords="offset points", xytext=(0, -13), ha="center", fontsize=8)
+        top.annotate(ids[i], model.x0[i, [0, up]], textcoords="offset points", xytext=(0, -13), ha="center", fontsize=8)
     top.set_aspect("equal", adjustable="datalim")
     top.axis("off")
     import textwrap
