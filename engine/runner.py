@@ -22,7 +22,7 @@ import numpy as np
 
 from . import limits, stability
 from .effects import infer_effects
-from .model import Model, State, build_model
+from .model import Model, State, build_model, row_norm
 from .simulation import Simulation, reference_origin
 
 ENERGY_FACTOR = 10.0     # SPEC: mechanical energy above ten times the energy supplied → diverged
@@ -124,6 +124,7 @@ def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) ->
     """The simulation of `model` under the settings, its equilibrium threshold set. `reuse`: a
     simulation compiled for the same settings (effects, layout, precision, capacity) to upload
     the model into instead of compiling a new one (tests of many small models)."""
+    require_engine_dim(model)
     static = st.mode == "static"
     if static:
         from .relaxation import relaxation_model
@@ -148,6 +149,20 @@ def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) ->
     return sim
 
 
+ENGINE_DIMS = (2,)      # the vector widths the time-stepping engine is compiled for so far
+
+
+def require_engine_dim(model):
+    """A 3D model cannot be stepped until the engine's vector width follows `model.dim`: refuse
+    it here, where the Simulation is built, with one line (exit 2 through the CLI)."""
+    dim = getattr(model, "dim", 2)
+    if dim not in ENGINE_DIMS:
+        from .scene import SceneError
+        raise SceneError(f"{model.name}: dimension: {dim}: the time-stepping engine runs only "
+                         f"{' or '.join(f'{d}D' for d in ENGINE_DIMS)} scenes so far; "
+                         "'fpm check' takes this scene")
+
+
 def roundoff_force(model, precision, origin=None, static=False) -> float:
     """The residual [N] the equilibrium stop cannot count on going below, from one ulp of
     position, eps·|x| (|x| the largest coordinate in the engine's frame, relative to `origin`,
@@ -170,24 +185,24 @@ def roundoff_force(model, precision, origin=None, static=False) -> float:
     return 2.0 * eps * xmax * float(S[free].max() if free.any() else S.max())
 
 
-def probe_header(probes):
+def probe_header(probes, dim=2):
     cols = ["time"]
     for p in probes:
         if p["kind"] == "node":
-            cols += [f"{p['id']}.{p['quantity']}.x", f"{p['id']}.{p['quantity']}.y"]
+            cols += [f"{p['id']}.{p['quantity']}.{a}" for a in "xyz"[:dim]]
         else:
             cols.append(f"{p['id']}.{p['quantity']}")
     return cols
 
 
 def probe_value(model, state, derived, kind, i, q) -> np.ndarray:
-    """One probe's value: a particle's quantity q as (x, y) (kind "node"), or rod i's force,
-    strain, plastic strain or length as one number."""
+    """One probe's value: a particle's quantity q as (x, y) or (x, y, z) (kind "node"), or rod
+    i's force, strain, plastic strain or length as one number."""
     if kind == "node":
         return np.asarray({"displacement": state.x[i] - model.x0[i], "position": state.x[i],
                            "velocity": state.v[i], "reaction": derived["reaction"][i]}[q], float)
     a, b = model.rod_nodes[i]
-    L = float(np.hypot(*(state.x[b] - state.x[a])))
+    L = float(row_norm((state.x[b] - state.x[a])[None])[0])
     eps = (L - model.rest_length[i]) / model.rest_length[i]
     return np.array([{"force": float(derived["rod_force"][i]), "strain": eps,
                       "plastic_strain": float(state.eps_p[i]), "length": L}[q]])
@@ -265,7 +280,7 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     sim.prime()
     e0 = sim.measure()
     energy0 = e0["kinetic"] + e0["strain"]
-    history, header = [], probe_header(probes) if probes else []
+    history, header = [], probe_header(probes, getattr(model, "dim", 2)) if probes else []
 
     def record():
         sim.refresh()
