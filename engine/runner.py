@@ -149,7 +149,7 @@ def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) ->
     return sim
 
 
-ENGINE_DIMS = (2,)      # the vector widths the time-stepping engine is compiled for so far
+ENGINE_DIMS = (2, 3)    # the vector widths the time-stepping engine runs (the plan's dim)
 
 
 def require_engine_dim(model):
