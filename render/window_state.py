@@ -20,6 +20,8 @@ ENERGY_FACTOR = 10.0      # SPEC §1: mechanical energy above 10× the energy su
 STRAIN_BOUND = 0.5        # a rod stretched by half its length: not a state the model means
 COLLAPSE_DISP = 0.10      # SPEC §1: collapse once the largest displacement exceeds 10% of the size
 CHECK_MAX = 400           # particles: above this the dense structure check would stall the window
+AT_REST = 1e-6            # at rest: kinetic energy below this fraction of the strain energy ...
+REST_SAMPLES = 3          # ... at this many different times in a row
 
 
 def structure_check(model):
@@ -58,6 +60,33 @@ def structure_check(model):
         word = "statically determinate" if deg == 0 else f"indeterminate to degree {deg}"
         return f"stable, {word}", [], True
     return f"unstable: {len(mechs)} mechanism(s), indeterminacy {deg}", mechs, False
+
+
+def linear_forces(model, effects):
+    """(rod forces [N] of the linear solution under the full loads, "") where the linear
+    solution is the answer at rest, else (None, why not): contacts, moving loads, no rods, a
+    mechanism, rods at or past yield under the full load, too large for the dense solve."""
+    if effects & {"collisions", "walls"}:
+        return None, "contacts"
+    if not model.n_rods:
+        return None, "no rods"
+    if model.n_moving:
+        return None, "moving loads"
+    if model.n_particles > CHECK_MAX:
+        return None, f"more than {CHECK_MAX} particles"
+    try:
+        N = statics.solve(model)["N"]
+    except statics.Mechanism:
+        return None, "a mechanism"
+    if np.any(N >= model.yield_tension) or np.any(-N >= model.yield_compression):
+        return None, "rods yield under the full load"
+    return N, ""
+
+
+def force_error(forces, linear):
+    """max |N − N_linear| / max |N_linear| (the measure of `fpm accuracy`)."""
+    scale = float(np.abs(linear).max()) or 1.0
+    return float(np.abs(np.asarray(forces) - linear).max()) / scale
 
 
 class RunMonitor:
@@ -226,4 +255,36 @@ class RunMonitor:
         lim = f"{cs.dt:.3g} s" if math.isfinite(cs.dt) else "none (no rods)"
         rod = f" (rod {s.model.rod_ids[cs.rod]})" if cs.rod >= 0 else ""
         frac = f" = {s.sim.dt / cs.dt:.2f} × limit" if math.isfinite(cs.dt) else ""
-        return [f"dt = {s.sim.dt:.3g} s{frac} {lim}{rod}", f"energy balance error {100 * self.balance:+.3f} %"]
+        return [f"dt = {s.sim.dt:.3g} s{frac} {lim}{rod}", f"energy balance error {100 * self.balance:+.3f} %",
+                self.force_text()]
+
+    def force_text(self):
+        """The rod forces against the linear solution, once the structure is at rest under its
+        full loads (kinetic energy below AT_REST of the strain energy at REST_SAMPLES different
+        times in a row, every load at its final value, no plastic strain); before that, what is
+        waited for."""
+        s = self.s
+        key = (id(s.model), s.effects)
+        if getattr(self, "_lin_key", None) != key:       # a dense solve: once per edit
+            self._lin_key, self._rest_seen = key, []
+            try:
+                self._lin = linear_forces(s.model, s.effects)
+            except Exception as exc:   # noqa: BLE001 - a failed solve must not close the window
+                self._lin = (None, f"linear solve failed: {exc}")
+        N, why = self._lin
+        if N is None:
+            return f"force error: no linear solution ({why})"
+        m, e = s.model, s.sim.measure()
+        if not np.allclose(m.external_force(s.sim.t), m.external_force(math.inf), rtol=1e-12, atol=0):
+            return "force error vs linear solution: once the loads are fully on"
+        if np.any(s.sim.plastic_strain() != 0):
+            return "force error: no linear solution (plastic strain left in the rods)"
+        still = e["kinetic"] <= AT_REST * e["strain"] and (e["strain"] > 0 or not np.abs(N).any())
+        if not still:
+            self._rest_seen = []
+        elif s.sim.t not in self._rest_seen:
+            self._rest_seen = (self._rest_seen + [s.sim.t])[-REST_SAMPLES:]
+        # still at REST_SAMPLES different times: not an oscillation's turning point
+        if len(self._rest_seen) < REST_SAMPLES:
+            return "force error vs linear solution: once at rest"
+        return f"force error vs linear solution {100 * force_error(s.sim.derived()['rod_force'], N):.3g} % (at rest)"

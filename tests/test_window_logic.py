@@ -117,3 +117,37 @@ def test_force_method_line_and_stage_picture():
     app._draw_stage(cv)                                   # the stage as one still picture
     assert cv.img.shape == (app.W, app.H, 4) and cv.img.dtype == np.uint8
     assert cv.img[: app.cw, :, :3].std() > 10
+
+
+def test_force_error_readout_at_rest_is_the_large_displacement_deviation():
+    """The window's force-error readout on the two-bar truss, once at rest: the linear solution
+    P/(2 sin 45°) against the engine, whose rest state is the exact (large-displacement)
+    equilibrium: C sinks by δ with 2·EA·(L − L0)/L0 · (1 − δ)/L = P, L = √(1 + (1 − δ)²)."""
+    from scipy.optimize import brentq
+    app = app_for(load("two_bar.yaml"))
+    s, mon = app.s, app.mon
+    assert mon.force_text().endswith("once at rest")      # t = 0: loaded, not yet deformed
+    s.running = True
+    for _ in range(60):                                   # 3 s (damped: at rest after ~0.5 s)
+        mon.advance(0.05)
+        mon.accuracy_text()
+    line = mon.accuracy_text()[2]
+    assert line.endswith("% (at rest)"), line
+    EA, P, L0 = 2.0e8, 1.0e4, math.sqrt(2)
+    N = lambda d: EA * (math.hypot(1, 1 - d) - L0) / L0
+    d = brentq(lambda d: 2 * N(d) * (1 - d) / math.hypot(1, 1 - d) + P, 0, 0.1)
+    linear = P / (2 * math.sin(math.pi / 4))
+    expected = abs(-N(d) - linear) / linear              # ≈ 3.5e-5: of the order of the strain
+    shown = float(line.split("solution ")[1].split(" %")[0]) / 100
+    assert shown == pytest.approx(expected, rel=0.01)    # 3 digits shown; equilibrium to 1e-7
+
+
+def test_force_error_readout_says_why_there_is_no_linear_solution():
+    from render.window_state import linear_forces
+    m = build_model(load("hyperstatic_square.yaml"))     # 260 kN: CD yields
+    assert linear_forces(m, frozenset({"rods", "loads"})) == (None, "rods yield under the full load")
+    small = m.with_changes(load_force=m.load_force * 0.01)
+    N, why = linear_forces(small, frozenset({"rods", "loads"}))
+    from engine import statics
+    assert why == "" and N == pytest.approx(0.01 * statics.solve(m)["N"], rel=1e-9, abs=1e-9)
+    assert linear_forces(small, frozenset({"rods", "loads", "collisions"}))[1] == "contacts"
