@@ -50,6 +50,7 @@ def chart(rows, problems, path, target):
         lo = min(finite + [target]) / 3
         hi = min(max(finite + [target]) * 3, 10.0)
         top = hi
+        left = min((r["wall_s"] * 1e3 for r in mine if r["wall_s"] > 0), default=1e-3)
         labels = []
         for integ in INTEGRATORS:
             for prec in ("f64", "f32"):
@@ -59,8 +60,8 @@ def chart(rows, problems, path, target):
                 ax.plot([r["wall_s"] * 1e3 for r in ok], [min(r["error"], top) for r in ok], st["ls"],
                         marker=st["marker"], color=COLOURS[integ], mfc=st["mfc"] or COLOURS[integ], ms=6, lw=1.6)
                 bad = [r for r in s if not (math.isfinite(r["error"]) and r["error"] <= top)]
-                if bad:
-                    ax.plot([r["wall_s"] * 1e3 for r in bad], [top] * len(bad), "x", color=COLOURS[integ],
+                if bad:      # a run that blew up at its first check took no timed steps: drawn at the left edge
+                    ax.plot([max(r["wall_s"] * 1e3, left) for r in bad], [top] * len(bad), "x", color=COLOURS[integ],
                             ms=9, mew=2, clip_on=False)
                 if prec == "f64":
                     labels += [(r, integ) for r in ok if r["error"] <= top]
@@ -90,9 +91,9 @@ def chart(rows, problems, path, target):
         notes.append("reference: " + p.reference_kind)
         notes.append(f"{getattr(p, 'limit_kind', 'stable limit')}: dt = {p.limit:.2g} s "
                      f"(ringed: {max(p.fracs):g} × that)")
-        width = 130 if n == 1 else 95
+        width = 130 if n == 1 else 78
         notes = [textwrap.fill(t, width) if "\n" not in t else t for t in notes]
-        ax.text(0.0, -0.13 if n > 1 else -0.1, "\n".join(notes), transform=ax.transAxes, fontsize=8.5, va="top", ha="left",
+        ax.text(0.0, -0.16 if n > 1 else -0.12, "\n".join(notes), transform=ax.transAxes, fontsize=8.5, va="top", ha="left",
                 color="0.15")
     handles = [Line2D([], [], color=COLOURS[i], lw=2.5, label=i) for i in INTEGRATORS]
     handles += [Line2D([], [], color="0.3", ls="-", marker="o", label="f64"),
