@@ -206,7 +206,8 @@ def test_study_driver_fills_errors_from_the_fine_reference(study):
     fine-dt reference, the errors are filled in after it, rows come out in ladder order."""
     from tools import accuracy
     spec = ("scene", study["path"], "node:B.displacement", TARGET, (0.3, 0.1))
-    rows, probs, took = accuracy.study(spec, workers=1, configs=(("verlet", "f64"),))
+    rows, probs, took, built = accuracy.study(spec, workers=1, configs=(("verlet", "f64"),))
+    assert built == 1                          # one engine for the whole dt ladder and the reference
     assert [r["dt_fraction"] for r in rows] == [0.3, 0.1]
     assert probs[0].reference is not None and all(math.isfinite(r["error"]) for r in rows)
     assert rows[0]["error"] > rows[1]["error"]

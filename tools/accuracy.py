@@ -74,28 +74,37 @@ def _line(row, stream=None):
 
 
 def _job(job):
-    """One integrator × precision over every problem: (rows, reference values)."""
+    """One integrator × precision over every problem: (rows, reference values, engines built)."""
     spec, integ, prec, quick = job
     from tools.backend import init
     init("cpu")
     from tools.accuracy_sweep import Engines, sweep
     problems = _with_fracs(build_problems(spec), spec, quick)
     engines = Engines(problems)
-    result = sweep(problems, (integ,), (prec,), engines=engines, on_row=_line, reference_runs=True)
+    rows, refs = sweep(problems, (integ,), (prec,), engines=engines, on_row=_line, reference_runs=True)
+    built = len(engines.sims)
     engines.drop()
-    return result
+    return rows, refs, built
 
 
 CONFIGS = tuple((i, p) for p in PRECISIONS for i in ("verlet", "euler", "taylor2"))  # verlet f64 first: it
 # also runs the fine-dt reference
 
 
+def _import_chart():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+
+
 def study(spec, quick=False, workers=2, configs=CONFIGS):
-    """All rows of the study (errors filled in), the problems, the time it took [s]."""
+    """All rows of the study (errors filled in), the problems, the time it took [s] and the
+    number of engines (Simulation instances) built."""
     t0 = time.perf_counter()
     jobs = [(spec, i, p, quick) for i, p in configs]
     if workers <= 1:
         results = [_job(j) for j in jobs]
+        problems = _with_fracs(build_problems(spec), spec, quick)
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
@@ -104,6 +113,10 @@ def study(spec, quick=False, workers=2, configs=CONFIGS):
         # leaving the study waiting for it
         with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
             futures = [ex.submit(_job, j) for j in jobs]
+            # while the workers compile and time: what the report needs here (the last worker
+            # to finish leaves a core free, and this would wait for it anyway)
+            problems = _with_fracs(build_problems(spec), spec, quick)
+            _import_chart()
             results = []
             for j, fut in zip(jobs, futures):
                 try:
@@ -111,10 +124,10 @@ def study(spec, quick=False, workers=2, configs=CONFIGS):
                 except BrokenProcessPool:
                     raise RuntimeError(f"a worker process died while timing {j[1]} {j[2]} (or beside it); "
                                        "rerun with --workers 1 to see where") from None
-    problems = _with_fracs(build_problems(spec), spec, quick)
-    rows = []
-    for r, refs in results:
+    rows, built = [], 0
+    for r, refs, n in results:
         rows += r
+        built += n
         for p in problems:
             if p.key in refs:
                 p.reference = refs[p.key]
@@ -123,7 +136,7 @@ def study(spec, quick=False, workers=2, configs=CONFIGS):
     order = {p.key: k for k, p in enumerate(problems)}
     rows.sort(key=lambda r: (order[r["problem"]], INTEGRATORS.index(r["integrator"]),
                              PRECISIONS.index(r["precision"]), -r["dt"]))
-    return rows, problems, time.perf_counter() - t0
+    return rows, problems, time.perf_counter() - t0, built
 
 
 def cmd_accuracy(args):
@@ -154,13 +167,13 @@ def cmd_accuracy(args):
     else:
         from tools.accuracy_problems import BUILTIN
         spec = ("builtin", tuple(BUILTIN))
-    rows, problems, took = study(spec, args.quick, args.workers)
+    rows, problems, took, built = study(spec, args.quick, args.workers)
     from tools.accuracy_report import recommendations, workers_text, write_outputs
     lines = recommendations(rows, problems, args.target)
     write_outputs(rows, problems, args.output, args.target, took, args.workers)
-    print(f"fpm accuracy: {len(rows)} runs in {took:.1f} s ({workers_text(args.workers)}; compile and "
-          f"warm-up excluded from the times) → {args.output}/accuracy.md, accuracy.csv, accuracy.png",
-          file=sys.stderr)
+    print(f"fpm accuracy: {len(rows)} runs in {took:.1f} s ({workers_text(args.workers)}, "
+          f"{built} engines built; compile and warm-up excluded from the times) → "
+          f"{args.output}/accuracy.md, accuracy.csv, accuracy.png", file=sys.stderr)
     for p in problems:
         if not p.reference_kind.startswith(("closed", "linear")):
             print(f"fpm accuracy: {p.key}: reference is {p.reference_kind}", file=sys.stderr)
@@ -169,31 +182,11 @@ def cmd_accuracy(args):
 
 
 def bench_row(log, quick=False):
-    """`fpm bench`'s accuracy row: the whole built-in study as a user runs it (a fresh process:
-    start-up, compilation and all), its wall and CPU time, and the machine's load meanwhile."""
-    import resource
-    import subprocess
-    import tempfile
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    load0 = os.getloadavg()[0]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "tools.cli", "accuracy", "-o", tmp] + (["--quick"] if quick else [])
-        t0 = time.perf_counter()
-        p = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=1200)
-        wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    row = {"command": "fpm accuracy" + (" --quick" if quick else ""), "ok": p.returncode == 0,
-           "wall_s": wall, "cpu_s": cpu, "cores": os.cpu_count(), "load_before": load0,
-           "load_after": os.getloadavg()[0],
-           "recommendations": p.stdout.strip().splitlines()}
-    log(f"accuracy: {row['command']} {wall:.1f} s wall, {cpu:.1f} s CPU on {row['cores']} cores "
-        f"(load {load0:.1f} → {row['load_after']:.1f})" + ("" if row["ok"] else f"; FAILED: {p.stderr.strip()[-200:]}"))
-    return row
+    """`fpm bench`'s accuracy row (tools/accuracy_bench.py)."""
+    from tools.accuracy_bench import bench_row as row
+    return row(log, quick)
 
 
 def bench_markdown(row):
-    return [f"`{row['command']}` (the whole study, a fresh process): {row['wall_s']:.1f} s wall, "
-            f"{row['cpu_s']:.1f} s CPU on {row['cores']} cores (load average {row['load_before']:.1f} → "
-            f"{row['load_after']:.1f})" + ("" if row["ok"] else " — FAILED") + "."]
+    from tools.accuracy_bench import bench_markdown as md
+    return md(row)
