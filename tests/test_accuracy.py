@@ -213,3 +213,12 @@ def test_study_driver_fills_errors_from_the_fine_reference(study):
     assert rows[0]["error"] > rows[1]["error"]
     lines = accuracy_report.recommendations(rows, probs, 1.0)
     assert lines[0].startswith("osc: verlet f64 at dt = ")
+
+
+def test_recommendation_ties_within_timing_noise_go_to_the_more_accurate():
+    row = lambda wall, err, name: {"problem": "p", "wall_s": wall, "error": err, "integrator": name}
+    rows = [row(1.00, 5e-4, "a"), row(1.00 * (1 + accuracy_sweep.TIE) * 0.99, 1e-4, "b"),
+            row(2.0, 1e-6, "c"), row(0.5, 2e-3, "d"), row(0.9, math.nan, "e")]
+    assert accuracy_sweep.recommend(rows, 1e-3, "p")["integrator"] == "b"
+    assert accuracy_sweep.recommend(rows, 1e-5, "p")["integrator"] == "c"
+    assert accuracy_sweep.recommend(rows, 1e-7, "p") is None

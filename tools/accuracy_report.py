@@ -5,7 +5,7 @@ import csv
 import math
 import os
 
-from tools.accuracy_sweep import (BLOCK_REPEATS, BLOCK_SECONDS, INTEGRATORS, observed_order, recommend,
+from tools.accuracy_sweep import (BLOCK_REPEATS, BLOCK_SECONDS, INTEGRATORS, TIE, observed_order, recommend,
                                   recommendation_line)
 
 COLUMNS = ("problem", "integrator", "precision", "dt_fraction", "dt", "steps", "simulated_s", "status",
@@ -44,7 +44,8 @@ def markdown(rows, problems, target, took, workers):
         lines.append(f"- **{p.key}** — {p.title}; reference: {p.reference_kind}; stable limit "
                      f"{p.limit:.3g} s ({getattr(p, 'limit_kind', 'stable limit')}).")
     lines += ["", "## Recommendation (cheapest setting with error ≤ "
-              f"{target:g})", ""] + [f"- {line}" for line in recommendations(rows, problems, target)]
+              f"{target:g}; wall times within {100 * TIE:.0f}% of the cheapest count as a tie, the most "
+              "accurate of them is named)", ""] + [f"- {line}" for line in recommendations(rows, problems, target)]
     lines += ["", "## Observed order (slope of log error over log dt, three smallest dt, f64)", "",
               "| problem | " + " | ".join(INTEGRATORS) + " |", "|---|" + "---|" * len(INTEGRATORS)]
     for key, o in orders(rows, problems).items():

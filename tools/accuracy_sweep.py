@@ -198,11 +198,19 @@ def observed_order(rows, problem, integ, prec="f64"):
     return float(np.polyfit(x, y, 1)[0])
 
 
+TIE = 0.15                # wall times within this fraction of the cheapest are equally cheap
+
+
 def recommend(rows, target, problem=None):
-    """The cheapest row (least wall time) whose error is at most `target`, or None."""
+    """The cheapest row whose error is at most `target`, or None. Rows within TIE of the least
+    wall time are a tie (timing noise on a shared machine is of that order): the most accurate
+    of them, so that two runs of the study name the same setting."""
     ok = [r for r in rows if (problem is None or r["problem"] == problem)
           and math.isfinite(r["error"]) and r["error"] <= target]
-    return min(ok, key=lambda r: r["wall_s"]) if ok else None
+    if not ok:
+        return None
+    cheapest = min(r["wall_s"] for r in ok)
+    return min((r for r in ok if r["wall_s"] <= (1 + TIE) * cheapest), key=lambda r: (r["error"], r["wall_s"]))
 
 
 def recommendation_line(row, target, label=""):
