@@ -11,6 +11,9 @@ def quiet_taichi():
     os.environ.setdefault("TI_LOG_LEVEL", "warn")
 
 
+CACHE_BYTES = 1 << 30    # Taichi's offline kernel cache cap [bytes]
+
+
 def init(arch="cpu", threads=None):
     """Initialise Taichi once (later calls with the same arch are no-ops). `threads` caps the CPU
     backend's worker threads (default: the environment's FPM_CPU_THREADS, else all cores)."""
@@ -24,8 +27,11 @@ def init(arch="cpu", threads=None):
         # for `fpm run` (the result JSON goes there)
         threads = threads or int(os.environ.get("FPM_CPU_THREADS", "0") or 0)
         extra = {"cpu_max_num_threads": threads} if threads else {}
+        # the kernel cache: Taichi's default cap (100 MB, least recently used 25% dropped when
+        # full) is smaller than what the test suite, the accuracy study and the lessons compile
+        # (one set of kernels per distinct simulation), so they recompiled what they had evicted
         with contextlib.redirect_stdout(io.StringIO()):
-            ti.init(arch=target, offline_cache=True, **extra)
+            ti.init(arch=target, offline_cache=True, offline_cache_max_size_of_files=CACHE_BYTES, **extra)
         _ARCH = arch
     return ti
 
