@@ -18,7 +18,8 @@ def test_result_schema_and_history(tmp_path):
     assert res["effects"] == ["damping", "loads", "plasticity", "rods"]
     eng = res["engine"]          # how it ran: the layout, the loops of one step (not the launches:
                                  # they count chunks, and a result must not depend on the chunking)
-    assert eng["layout"] == "fused" and eng["passes"][-1] == "apply_supports+kick"
+    # the scene stops at equilibrium: the step's last loop counts the steps below the threshold
+    assert eng["layout"] == "fused" and eng["passes"][-2:] == ["apply_supports+kick", "check_equilibrium"]
     assert "eval_rod_forces+plasticity+eval_rod_damping" in eng["passes"]
     assert not any("collision" in p or "gravity" in p for p in eng["passes"])
     assert "launches" not in eng

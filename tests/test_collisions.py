@@ -123,7 +123,7 @@ def test_gauss_seidel_skips_only_what_cannot_change():
         sims.append(sim)
     h = [hashlib.sha256(s.d.st.x.to_numpy().tobytes() + s.d.st.v.to_numpy().tobytes()).hexdigest() for s in sims]
     assert h[0] == h[1]
-    assert sims[0].sweeps_done[None] > 400         # later sweeps did run
+    assert sims[0].d.cs.sweeps_done[None] > 400         # later sweeps did run
 
 
 def test_parallel_broad_phase_order_is_reproducible():
@@ -137,5 +137,5 @@ def test_parallel_broad_phase_order_is_reproducible():
     for _ in range(20):
         sim._broad_phase()
         n = sim.d.cs.n_pairs[None]
-        orders.add(sim.pair_i.to_numpy()[:n].tobytes() + sim.pair_j.to_numpy()[:n].tobytes())
+        orders.add(sim.d.cs.pair_i.to_numpy()[:n].tobytes() + sim.d.cs.pair_j.to_numpy()[:n].tobytes())
     assert n > 100_000 and len(orders) == 1
