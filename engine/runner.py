@@ -123,7 +123,8 @@ def equilibrium_threshold(model, st, origin):
 def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) -> Simulation:
     """The simulation of `model` under the settings, its equilibrium threshold set. `reuse`: a
     simulation compiled for the same settings (effects, layout, precision, capacity) to upload
-    the model into instead of compiling a new one (tests of many small models)."""
+    the model into instead of compiling a new one (tests of many small models). Neither given:
+    `pool.acquire` (a kept simulation of the same options, re-filled: the same results)."""
     static = st.mode == "static"
     if static:
         from .relaxation import relaxation_model
@@ -136,10 +137,15 @@ def make_simulation(model: Model, st: RunSettings, capacity=None, reuse=None) ->
         sim.upload_model(engine_model)
         sim.set_state(engine_model.state())
         sim.reset_ledgers()
-    else:
+    elif capacity is not None:
         sim = Simulation(engine_model, effects=st.effects, integrator=st.integrator,
                          precision=st.precision, dt=st.dt, stop_equilibrium=st.stop_equilibrium,
                          layout=st.layout, capacity=capacity, static=static)
+    else:       # a kept, compiled simulation re-filled when one fits (engine/pool.py)
+        from . import pool
+        sim = pool.acquire(engine_model, effects=st.effects, integrator=st.integrator,
+                           precision=st.precision, dt=st.dt, stop_equilibrium=st.stop_equilibrium,
+                           layout=st.layout, static=static)
     threshold, floor = equilibrium_threshold(model, st, sim.origin)
     sim.set_equilibrium_threshold(threshold)
     if static:
