@@ -16,11 +16,10 @@ import os
 import numpy as np
 import yaml
 
-from . import stability
+from . import pool, stability
 from .effects import infer_effects
 from .model import Model, State, lumped_mass
 from .result import write_atomic
-from .simulation import Simulation
 
 ROD_KEYS = ("EA", "yield_tension", "yield_compression", "damping")
 DAMPING_RATIO = 0.25   # a first rod's damping: this fraction of the rod–mass pair's critical
@@ -70,8 +69,8 @@ class Session:
         if sim is None or sim.cap_n < self.model.n_particles or sim.cap_r < self.model.n_rods \
                 or sim.cap_l < self.model.n_loads or sim.cap_m < self.model.n_moving \
                 or sim.cap_p < len(self.model.path_node):
-            sim = Simulation(self.model, effects=eff, integrator=self.integrator,
-                             precision=self.precision, dt=dt, layout="fused", capacity=cap)
+            sim = pool.acquire(self.model, effects=eff, integrator=self.integrator,   # kept, re-filled
+                               precision=self.precision, dt=dt, layout="fused", capacity=cap)
             self._sims[eff] = sim
         else:
             sim.upload_model(self.model)

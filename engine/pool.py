@@ -23,6 +23,7 @@ import contextlib
 import gc
 import sys
 
+from .effects import infer_effects
 from .simulation import Simulation
 
 POOL_MAX_SIZE = 4096     # particles + rods up to which a simulation is kept for reuse
@@ -74,17 +75,20 @@ def _free(entry) -> bool:
     return sys.getrefcount(sim) <= 3
 
 
-def acquire(model, effects, integrator="verlet", precision="f64", dt=1e-4,
-            stop_equilibrium=False, layout="auto", static=False) -> Simulation:
-    """A simulation of `model` with these options, as a fresh `Simulation(...)` would start:
-    a kept one re-filled when one fits, else a new one (kept if the model is small)."""
+def acquire(model, effects=None, integrator="verlet", precision="f64", dt=1e-4,
+            stop_equilibrium=False, layout="auto", static=False, capacity=None) -> Simulation:
+    """A simulation of `model` with these options (`Simulation`'s), as a fresh one starts: a
+    kept one re-filled when one fits, else a new one (kept if the model is small). `capacity`:
+    room at least this large (`Simulation`'s dict; live edits grow the model)."""
+    if not isinstance(effects, frozenset):
+        effects = infer_effects(model, effects)       # as Simulation does
     opts = dict(effects=effects, integrator=integrator, precision=precision, dt=dt,
                 stop_equilibrium=stop_equilibrium, layout=layout, static=static)
     size = model.n_particles + model.n_rods
+    need = {n: max(v, (capacity or {}).get(n, 0)) for n, v in _sizes(model).items()}
     if not _enabled or size > POOL_MAX_SIZE:
-        return Simulation(model, **opts)
+        return Simulation(model, capacity=capacity, **opts)
     key = _key(model, effects, integrator, precision, stop_equilibrium, layout, static)
-    need = _sizes(model)
     exact = "collisions" in effects
     for k, entry in enumerate(_kept):
         if entry[0] != key or any((entry[1][n] != v) if exact else (entry[1][n] < v)
