@@ -8,7 +8,7 @@ import pytest
 from engine.model import build_model
 from engine.result import buckled, yielded
 from engine.scene import SceneError
-from engine.simulation import Simulation
+from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
 from tests.test_effects import scene
 
 EI, L, EA = 1.0e4, 1.0, 1.0e8
@@ -34,7 +34,7 @@ def strut_and_spring(k=None, fyc=None, P=None, ramp=0.3):
 def run_strut(k=None, fyc=None, limit=P_E):
     P = 3.0 * limit                          # the strut alone would carry 2 P_E elastically
     m = build_model(strut_and_spring(k=k, fyc=fyc, P=P))
-    sim = Simulation(m, dt=1e-4)
+    sim = acquire(m, dt=1e-4)
     assert "plasticity" in sim.effects        # EI alone calls for the compression limit
     forces = []
     for _ in range(40):                      # 0.4 s: the ramp (0.3 s) and 0.1 s at full load

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from engine import reference
+from engine import pool, reference
 from engine.model import build_model
 from engine.scene import parse_scene
 from engine.simulation import Simulation
@@ -79,7 +79,7 @@ def disc_scene(n, seed, box=4.0, r=0.12):
 @pytest.mark.parametrize("seed", [1, 2])
 def test_broad_phase_equals_all_pairs(seed):
     m = build_model(disc_scene(600, seed))
-    sim = Simulation(m, effects=frozenset({"collisions"}), dt=1e-3)
+    sim = pool.acquire(m, effects=frozenset({"collisions"}), dt=1e-3)   # both seeds: one compile
     got = [tuple(p) for p in sim.contact_pairs()]
     expect = reference.all_pairs(m, m.x0, margin=sim.contact_margin)
     assert len(expect) > 50          # a real test: many overlapping pairs
@@ -117,7 +117,8 @@ def test_gauss_seidel_skips_only_what_cannot_change():
     m = build_model(load("disc_box.yaml"))
     sims = []
     for revisit in (False, True):
-        sim = Simulation(m, effects=None, dt=2e-3)
+        # the default (skipping) one may be a kept one; the switch is compiled in: a fresh one
+        sim = Simulation(m, effects=None, dt=2e-3) if revisit else pool.acquire(m, dt=2e-3)
         sim.revisit_all = revisit        # read when the step compiles (first advance)
         sim.advance(400)
         sims.append(sim)

@@ -8,7 +8,7 @@ import pytest
 from engine.effects import stages
 from engine.model import build_model
 from engine.scene import parse_scene
-from engine.simulation import Simulation
+from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
 
 
 def scene(**kw):
@@ -19,7 +19,7 @@ def scene(**kw):
 
 def sim_for(sc, integrator="verlet", dt=1e-3, effects=None, layout="auto", **kw):
     m = build_model(sc)
-    return m, Simulation(m, effects=effects, integrator=integrator, dt=dt, layout=layout, **kw)
+    return m, acquire(m, effects=effects, integrator=integrator, dt=dt, layout=layout, **kw)
 
 
 @pytest.mark.parametrize("integrator", ["verlet", "taylor2", "euler"])
@@ -204,7 +204,7 @@ def test_composition_equals_sum():
     st.t = 0.02
 
     def total(effects):
-        sim = Simulation(m, effects=effects, dt=1e-4)
+        sim = acquire(m, effects=effects, dt=1e-4)
         sim.set_state(st)
         sim.refresh()
         return sim.f.to_numpy()[:m.n_particles] + sim.fd.to_numpy()[:m.n_particles]
@@ -222,12 +222,12 @@ def test_passes_follow_the_effects():
     collision-only scene no rod pass."""
     from tests.conftest import load
     m = build_model(load("pratt_bridge.yaml"))
-    sim = Simulation(m, effects=None, dt=1e-4)
+    sim = acquire(m, effects=None, dt=1e-4)
     assert "solve_collisions" not in sim.passes and "solve_walls" not in sim.passes
     assert not hasattr(sim, "pair_i") and not hasattr(sim, "x_prev")
     sim.advance(10)
     m2 = build_model(load("disc_box.yaml"))
-    sim2 = Simulation(m2, effects=None, dt=1e-3)
+    sim2 = acquire(m2, effects=None, dt=1e-3)
     assert "solve_collisions" in sim2.passes and not any("rod" in p for p in sim2.passes)
     assert sim2.passes == ("kick_drift", "solve_collisions", "solve_walls")   # no force stage at all
     assert sim2.n_rods[None] == 0

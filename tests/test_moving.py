@@ -9,7 +9,7 @@ import pytest
 from engine import reference
 from engine.model import build_model
 from engine.scene import SceneError
-from engine.simulation import Simulation
+from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
 from tests.test_effects import random_truss, scene
 
 LAYOUTS = ("fused", "atomic", "gather")
@@ -31,7 +31,7 @@ def test_share_between_segment_ends(layout):
     B carries 1 − (s − 2)/3, C (s − 2)/3; nothing before the start or past C (s > 5 m)."""
     m = build_model(bridge())
     assert m.n_moving == 1 and list(m.path_s) == [0.0, 2.0, 5.0]
-    sim = Simulation(m, dt=1e-4, layout=layout)
+    sim = acquire(m, dt=1e-4, layout=layout)
     assert "loads" in sim.effects
     for t, share in [(0.5, (0, 0, 0)), (1.0, (1, 0, 0)), (1.5, (0.5, 0.5, 0)), (2.0, (0, 1, 0)),
                      (2.5, (0, 2 / 3, 1 / 3)), (3.5, (0, 0, 1)), (3.6, (0, 0, 0))]:
@@ -99,7 +99,7 @@ def test_taichi_equals_numpy_reference_with_moving_loads(integrator, layout):
     assert m.n_moving == 2
     eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
     dt = 2e-4
-    sim = Simulation(m, effects=eff, integrator=integrator, dt=dt, layout=layout)
+    sim = acquire(m, effects=eff, integrator=integrator, dt=dt, layout=layout)
     st = m.state()
     a, st = reference.initial_accel(m, st, eff)
     for block in range(6):                   # 0.06 s: both loads travel their whole path
@@ -123,7 +123,7 @@ def test_chunking_does_not_change_the_result(layout):
     in uneven chunks give the same bits."""
     m = build_model(moving_truss(seed=4))
     eff = frozenset({"loads", "rods", "damping"})
-    sim = Simulation(m, effects=eff, dt=2e-4, layout=layout)
+    sim = acquire(m, effects=eff, dt=2e-4, layout=layout)
     sim.advance(300)
     t_one, h_one = sim.t, _hash(sim)
     sim.set_state(m.state())                 # the same kernels, from the start again
@@ -144,7 +144,7 @@ def test_external_work_ledger():
     sc = bridge(force=[6.0, 0.0])
     sc = scene(**dict({k: v for k, v in sc.raw.items() if k not in ("format", "name")}, rods=rods))
     m = build_model(sc)
-    sim = Simulation(m, dt=1e-3)
+    sim = acquire(m, dt=1e-3)
     assert sim.effects == {"loads", "rods", "damping"}
     errors = []
     for dt in (1e-3, 5e-4):

@@ -8,7 +8,8 @@ import pytest
 
 from engine import reference
 from engine.model import build_model
-from engine.simulation import Simulation
+from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
+from engine.simulation import Simulation   # fresh: the test changes a switch (merge_drift)
 from tests.test_effects import random_truss
 
 
@@ -19,7 +20,7 @@ def test_taichi_equals_numpy_reference(integrator, layout):
     m = build_model(random_truss())
     eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
     dt = 2e-4
-    sim = Simulation(m, effects=eff, integrator=integrator, dt=dt, layout=layout)
+    sim = acquire(m, effects=eff, integrator=integrator, dt=dt, layout=layout)
     st = m.state()
     a, st = reference.initial_accel(m, st, eff)
     yielded_any = False
@@ -50,7 +51,7 @@ def test_gather_is_bit_reproducible_and_matches_atomic():
     eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
     hashes, states = [], []
     for layout in ("gather", "gather", "atomic"):
-        sim = Simulation(m, effects=eff, dt=2e-4, layout=layout)
+        sim = acquire(m, effects=eff, dt=2e-4, layout=layout)
         sim.advance(300)
         hashes.append(state_hash(sim))
         states.append(sim.get_state())
@@ -65,14 +66,14 @@ def test_gather_drift_merge_is_bit_identical():
     round-off."""
     m = build_model(random_truss(seed=5, n=30))
     eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
-    one = Simulation(m, effects=eff, dt=2e-4, layout="gather")
+    one = acquire(m, effects=eff, dt=2e-4, layout="gather")
     assert one.merge_drift and one.passes[0] == "kick_drift" and "kick_drift" not in one.passes[1:]
     one.advance(300)
     apart = Simulation(m, effects=eff, dt=2e-4, layout="gather")
     apart.merge_drift = False
     apart.advance(300)
     assert state_hash(one) == state_hash(apart)
-    tracked = Simulation(m, effects=eff, dt=2e-4, layout="gather", stop_equilibrium=True)
+    tracked = acquire(m, effects=eff, dt=2e-4, layout="gather", stop_equilibrium=True)
     tracked.set_equilibrium_threshold(-1.0)       # never stops
     assert not tracked.gather2
     tracked.advance(300)

@@ -9,7 +9,7 @@ import pytest
 from engine import stability, statics
 from engine.model import build_model
 from engine.scene import parse_scene
-from engine.simulation import Simulation
+from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
 from tests.conftest import load, scene_path, simulate
 from tests.test_effects import random_truss
 from tools import cli
@@ -28,7 +28,7 @@ def oscillator_model(damping=0.0):
 
 def oscillate(integrator, dt, periods=4.25, amp=1e-4):
     m = oscillator_model()
-    sim = Simulation(m, integrator=integrator, dt=dt)
+    sim = acquire(m, integrator=integrator, dt=dt)
     st = m.state()
     st.x[1, 0] = L + amp
     sim.set_state(st)
@@ -59,7 +59,7 @@ def test_taylor2_energy_growth():
     wobbles within a period, so the growth rate is the slope of ln E fitted over the run."""
     wdt = 0.05
     m = oscillator_model()
-    sim = Simulation(m, integrator="taylor2", dt=wdt / OMEGA)
+    sim = acquire(m, integrator="taylor2", dt=wdt / OMEGA)
     st = m.state()
     st.x[1, 0] = L + 1e-4
     sim.set_state(st)
@@ -92,7 +92,7 @@ def test_verlet_unstable_just_above_the_bound():
     m = oscillator_model()
     dt_c = 2 / OMEGA
     for f, stable in ((0.99, True), (1.01, False)):
-        sim = Simulation(m, integrator="verlet", dt=f * dt_c)
+        sim = acquire(m, integrator="verlet", dt=f * dt_c)
         st = m.state()
         st.x[1, 0] = L + 1e-4
         sim.set_state(st)
