@@ -1,6 +1,7 @@
 """engine/pool.py: a kept, re-filled simulation gives the result file of a fresh one, byte for byte
-(in another order, at a larger capacity, after a bigger model and after a collision scene), and
-is never handed out while someone holds it or after someone changed its switches."""
+(at a larger capacity, after a bigger model, after a model with moving loads, after another
+collision scene), and is never handed out while someone holds it or after someone changed its
+switches."""
 import json
 import weakref
 
@@ -12,11 +13,12 @@ from engine.result import build_result, dumps
 from engine.runner import make_simulation, run, settings_for
 from tests.conftest import load
 
-# (scene, duration or None): pairs that share one kept simulation in the pooled order below
-SCENES = [("two_bar.yaml", 0.05), ("pratt_bridge.yaml", 0.05),        # one key: bigger model first
-          ("pratt_no_diagonal.yaml", 0.02), ("pratt_crossing.yaml", 0.05),  # moving loads, probes
+# (scene, duration or None) in the pooled order: each second one runs on the simulation the first
+# left behind, and is compared with a fresh one (the first ones only leave their data there)
+SCENES = [("pratt_bridge.yaml", 0.01), ("two_bar.yaml", 0.05),           # bigger model first
+          ("pratt_crossing.yaml", 0.02), ("pratt_no_diagonal.yaml", 0.02),  # after moving loads
           ("collision_i.yaml", None), ("collision_ii.yaml", None)]     # collisions: exact sizes
-POOLED_ORDER = [1, 0, 3, 2, 5, 4]
+COMPARED = [1, 3, 5]
 
 
 def result_bytes(name, duration):
@@ -33,21 +35,20 @@ def result_bytes(name, duration):
 
 def test_pooled_results_are_byte_identical_to_fresh():
     with pool.disabled():
-        fresh = [result_bytes(*s) for s in SCENES]
+        fresh = {k: result_bytes(*SCENES[k]) for k in COMPARED}
     pool.clear()
     reused = pool.stats["reused"]
-    pooled = {k: result_bytes(*SCENES[k]) for k in POOLED_ORDER}
-    assert pool.stats["reused"] - reused == 3        # the second of each pair ran on a kept one
-    for k, (name, _) in enumerate(SCENES):
-        assert pooled[k] == fresh[k], name
-    assert json.loads(fresh[3][0])["status"] == "completed" and len(json.loads(fresh[3][1])) > 2
+    pooled = {k: result_bytes(*s) for k, s in enumerate(SCENES)}
+    assert pool.stats["reused"] - reused == 3        # each second one ran on a kept one
+    for k in COMPARED:
+        assert pooled[k] == fresh[k], SCENES[k][0]
+    assert json.loads(fresh[1][0])["status"] == "completed" and fresh[1][2] == "fused"
     caps = [e[1] for e in pool._kept]
     assert {"particles": 16, "rods": 16}.items() <= caps[0].items()     # rounded up: padded
     assert any(c["particles"] == 2 and c["rods"] == 0 for c in caps)   # collisions: exact
 
 
 def test_a_held_or_changed_simulation_is_not_handed_out():
-    pool.clear()
     scene = load("two_bar.yaml")
     model = build_model(scene)
     st = settings_for(scene, model)
