@@ -46,3 +46,17 @@ def simulate(scene_or_name, model=None, **overrides):
 
 def scaled_loads(model, factor):
     return model.with_changes(load_force=model.load_force * factor)
+
+
+def pytest_sessionfinish(session):
+    """Taichi writes its offline kernel cache as the process ends, and skips it (a warning, the
+    kernels lost) when another process holds the cache's lock: the two xdist workers end
+    together, and each run lost one worker's kernels. Write it here, one process at a time."""
+    import fcntl
+    import taichi
+    cfg = taichi.lang.impl.current_cfg()
+    if not cfg.offline_cache:
+        return
+    with open(cfg.offline_cache_file_path.rstrip("/") + ".fpm-tests.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        taichi.reset()
