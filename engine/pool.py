@@ -3,8 +3,9 @@ configuration seen before (Taichi materialises every kernel of a data-oriented i
 ≈ 0.85 s of AST transform and ≈ 0.6 s loading ≈ 41 kernels, plus one `from_numpy` kernel per
 field), while re-filling one costs milliseconds. `acquire` hands back a kept simulation built
 with the same options and enough room, re-filled as a fresh one starts (`upload_model`,
-`set_state`, `reset_ledgers`, `dt`, its two counters at 0); tests/test_pool.py shows the results
-byte-identical to a fresh instance's, scene by scene, in another order and at a larger capacity.
+`set_state`, `reset_ledgers`, `dt`, the equilibrium threshold 0, its two counters 0);
+tests/test_pool.py shows the result files byte-identical to a fresh instance's, at a larger
+capacity and after other scenes.
 
 What a kept simulation was compiled for is its key: the options (effects, integrator,
 precision, layout, equilibrium tracking, static mode), plus what the constructor reads from the
@@ -105,8 +106,10 @@ def acquire(model, effects=None, integrator="verlet", precision="f64", dt=1e-4,
         sim.upload_model(model)
         sim.set_state(model.state())
         sim.reset_ledgers()
+        sim.set_equilibrium_threshold(0.0)    # as a fresh one's (make_simulation sets its own)
         sim.steps_taken = 0       # the counters a fresh simulation starts from
         sim.launches.clear()
+        vars(sim).pop("increment_plan", None)  # a static run's plan belongs to its model
         stats["reused"] += 1
         return sim
     cap = dict(need) if exact else {n: _round(v) for n, v in need.items()}
