@@ -6,9 +6,8 @@ removes particles and rods re-uploads arrays without recompiling a kernel, and s
 effect back is instant."""
 from __future__ import annotations
 
-from . import stability
+from . import pool, stability
 from .model import Model, State
-from .simulation import Simulation
 
 
 class RunControl:
@@ -33,8 +32,8 @@ class RunControl:
         dt = stability.auto_dt(model, effects, 1.0) * (self.dt_fraction / stability.SAFETY)
         sim = self._sims.get(effects)
         if sim is None or not sim.fits(model):
-            sim = Simulation(model, effects=effects, integrator=self.integrator,
-                             precision=self.precision, dt=dt, layout="fused", capacity=self.capacity(model))
+            sim = pool.acquire(model, effects=effects, integrator=self.integrator,   # kept, re-filled
+                               precision=self.precision, dt=dt, layout="fused", capacity=self.capacity(model))
             self._sims[effects] = sim
         else:
             sim.upload_model(model)

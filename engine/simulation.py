@@ -215,6 +215,18 @@ class Simulation:
         self.t = float(state.t)
         self._after_state_change()
 
+    def refill(self, model, dt):
+        """Start again as a fresh simulation of `model` would (engine/pool.py): its constants,
+        its initial state, empty ledgers, dt, no equilibrium threshold, the counters at 0."""
+        self.dt = dt
+        self.upload_model(model)
+        self.set_state(model.state())
+        self.reset_ledgers()
+        self.set_equilibrium_threshold(0.0)
+        self.steps_taken = 0
+        self.launches.clear()
+        vars(self).pop("increment_plan", None)   # a static run's plan belongs to its model
+
     def _after_state_change(self):
         self.d.st.a.fill(0)
         self._primed = False
