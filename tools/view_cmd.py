@@ -65,6 +65,8 @@ def cmd_view(args):
     session = Session(model, integrator=scene.integrator, precision=scene.precision,
                       requested_effects=scene.effects)
     view = make_view(scene, model, None, (int(size[0] * 0.68), size[1]))
+    if model.dim == 3:                     # a GGUI 3D scene with an orbit camera
+        from render.window3d import ViewerApp3D as ViewerApp  # noqa: F811
     app = ViewerApp(session, view, scene.name, size=size, log_path=args.log,
                     out_dir=os.path.dirname(os.path.abspath(args.screenshot)) if args.screenshot else ".")
     app.run(exit_after=args.exit_after, screenshot=args.screenshot)

@@ -1,0 +1,345 @@
+"""The interactive window for `dimension: 3` scenes (`fpm view` picks it by the model's dim): the
+same Session, run monitor and imgui panel as the 2D window (render/window.py, window_panel.py,
+window_state.py), the structure drawn in a GGUI 3D scene (render/window3d_draw.py) through an
+orbit camera (render/orbit.py), the title, colour bar and messages as the 2D window's canvas
+text layer over it.
+
+Mouse: click a particle (the nearest drawn particle within SNAP_PX pixels of the cursor: the
+ray under the mouse) or a rod (within ROD_PX_PICK pixels of its drawn line) to select it; drag a
+particle to move it in the view plane through it (kinematic grab, as in 2D). Drag on empty space
+orbits; shift + drag or right drag pans. Keys: Left / Right turn the azimuth by 10°, PageUp /
+PageDown (or q / e) the elevation, + / - zoom, h refits the view; the 2D window's keys otherwise
+(space run/pause, s step, r reset, l labels, i node ids, f pin/unpin, x delete, z undo, y redo,
+Up / Down load factor, p screenshot, w save, Esc quit). Building by clicks is 2D only for now.
+"""
+import time
+import warnings
+
+import numpy as np
+
+from engine.commands import CommandError
+from engine.result import buckled, yielded
+from render.orbit import OrbitCamera
+from render.window import ViewerApp
+from render.window_draw import PANEL, SNAP_PX
+
+ROD_PX_PICK = 6.0       # [px] a click this close to a drawn rod selects it
+STEP_DEG = 10.0         # key turns
+ZOOM_STEP = 1.25
+CBAR_INSET = 40      # [px] the colour bar's tick values stay left of the panel
+
+
+class ViewerApp3D(ViewerApp):
+    def __init__(self, session, view, scene_name, size=(1280, 720), log_path=None, out_dir="."):
+        self.drag = None                 # camera drag: ("orbit" | "pan", last cursor [px])
+        self.shot_path = None            # a screenshot asked for, saved with the next frame
+        super().__init__(session, view, scene_name, size=size, log_path=log_path, out_dir=out_dir)
+        self.build_mode = False
+
+    # -- camera ---------------------------------------------------------------------------------
+    def _fit_camera(self):
+        spec = self.view.camera3d or {}
+        self.cam = OrbitCamera(self.W, self.H, self.cw, azimuth=float(spec.get("azimuth", 30.0)),
+                               elevation=float(spec.get("elevation", 20.0)))
+        m = self.s.model
+        self.size = float(np.ptp(m.x0, axis=0).max()) if m.n_particles > 1 else 1.0
+        sup = m.support.any(axis=1) if m.n_particles else np.zeros(0, bool)
+        # room under the supports for the pin glyph and a reaction arrow pushing up into it
+        feet = m.x0[sup] - np.array([0.0, 0.0, 0.3 * self.size])
+        self.cam.fit(np.vstack([m.x0, feet]) if m.n_particles else np.zeros((1, 3)))
+        if spec.get("distance"):
+            self.cam.distance = float(spec["distance"])
+        self.camera = None               # the 2D pixel camera: none in 3D
+        self._scale_for = None
+        self._colour_scale()
+
+    def _drawn(self):
+        m = self.s.model
+        return m.x0 + self.view.scale * (self.s.state().x - m.x0)
+
+    def layout_record(self):
+        m = self.s.model
+        X = self._drawn()
+        P, _ = self.cam.project(X) if m.n_particles else (np.zeros((0, 2)), None)
+        return {"particles": {pid: [float(P[i, 0]), float(P[i, 1])] for i, pid in enumerate(m.particle_ids)},
+                "rods": {rid: [float((P[a, 0] + P[b, 0]) / 2), float((P[a, 1] + P[b, 1]) / 2)]
+                         for rid, (a, b) in zip(m.rod_ids, m.rod_nodes)},
+                "window": [self.W, self.H], "panel_x": PANEL[0] * self.W, "camera": self.cam.state()}
+
+    # -- picking: the ray under the cursor ---------------------------------------------------------
+    def pick(self, px, py):
+        """("particle", i): the drawn particle nearest the cursor within SNAP_PX (the nearer one to
+        the eye among equally close ones), else ("rod", r) within ROD_PX_PICK, else None."""
+        m = self.s.model
+        if not m.n_particles:
+            return None
+        P, z = self.cam.project(self._drawn())
+        d = np.hypot(P[:, 0] - px, P[:, 1] - py)
+        near = np.flatnonzero((d <= SNAP_PX) & (z > 0))
+        if len(near):
+            return ("particle", int(near[np.lexsort((z[near], np.round(d[near])))][0]))
+        if m.n_rods:
+            a, b = P[m.rod_nodes[:, 0]], P[m.rod_nodes[:, 1]]
+            ab = b - a
+            c = np.array([px, py])
+            t = np.clip(((c - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0, 1)
+            dr = np.hypot(*(a + t[:, None] * ab - c).T)
+            r = int(np.argmin(dr))
+            if dr[r] <= ROD_PX_PICK:
+                return ("rod", r)
+        return None
+
+    # -- input -------------------------------------------------------------------------------------
+    def on_click(self, cursor, pan=False):
+        if self.in_panel(cursor):
+            return
+        px, py = cursor[0] * self.W, (1 - cursor[1]) * self.H
+        s = self.s
+        s.log.append(("click", {"px": [round(px, 1), round(py, 1)]}))
+        self.message = ""
+        item = None if pan else self.pick(px, py)
+        if item is not None:
+            s.select(item)
+            if item[0] == "particle":
+                s.grab_start(item[1])
+            return
+        if s.selection is not None and not pan:
+            s.select(None)
+        self.drag = ("pan" if pan else "orbit", (px, py))
+
+    def on_drag(self, cursor):
+        px, py = cursor[0] * self.W, (1 - cursor[1]) * self.H
+        if self.s.grab is not None:
+            i = self.s.grab[0]
+            m = self.s.model
+            p = self.cam.view_plane_point(px, py, self._drawn()[i])
+            self.s.grab_move(m.x0[i] + (p - m.x0[i]) / self.view.scale)
+            return
+        if self.drag is None:
+            return
+        kind, (x0, y0) = self.drag
+        dx, dy = px - x0, py - y0
+        if dx or dy:
+            (self.cam.pan if kind == "pan" else self.cam.orbit)(dx, dy)
+            self.drag = (kind, (px, py))
+
+    def end_drag(self):
+        if self.s.grab is not None:
+            self.s.grab_end()
+        if self.drag is not None:
+            self.drag = None
+            self._camera_moved()
+
+    def _camera_moved(self):
+        self.s.log.append(("camera", {**self.cam.state(), "particles": self.layout_record()["particles"]}))
+
+    def on_key(self, key):
+        c = self.cam
+        turns = {"Left": (-STEP_DEG, 0), "Right": (STEP_DEG, 0), "Prior": (0, STEP_DEG), "Next": (0, -STEP_DEG),
+                 "Page_Up": (0, STEP_DEG), "Page_Down": (0, -STEP_DEG), "q": (0, STEP_DEG), "e": (0, -STEP_DEG)}
+        if key in turns:
+            da, de = turns[key]
+            c.azimuth = (c.azimuth + da) % 360.0
+            c.orbit(0, de / 0.4)
+        elif key in ("+", "=", "equal", "plus"):
+            c.zoom(1 / ZOOM_STEP)
+        elif key in ("-", "minus"):
+            c.zoom(ZOOM_STEP)
+        elif key == "h":
+            self._fit_camera()
+        elif key == "b":
+            self.message = "building by clicks is in the 2D window only (for now)"
+            self.s.log.append(("refused", {"message": self.message}))
+            return
+        elif key == "f" and self.s.selection is not None and self.s.selection[0] == "particle":
+            k = self.s.selection[1]
+            try:
+                self.s.set_support(k, [not self.s.model.support[k].all()] * 3)
+            except CommandError as e:
+                self.message = str(e)
+            return
+        else:
+            return super().on_key(key)
+        self._camera_moved()
+
+    def screenshot(self, path=None):
+        import os
+        self.shot_path = path or os.path.join(self.out_dir, f"fpm_view_{int(time.time())}.png")
+        self.message = f"screenshot {self.shot_path}"
+        return self.shot_path
+
+    # -- drawing -------------------------------------------------------------------------------------
+    def draw_scene(self, d):
+        from render.window3d_draw import draw_structure
+        s, m = self.s, self.s.model
+        s.sim.refresh()
+        st, der = s.state(), s.sim.derived()
+        F = np.asarray(der["rod_force"]) if m.n_rods else np.zeros(0)
+        xd = m.x0 + self.view.scale * (st.x - m.x0)
+        loads = m.external_force(s.sim.t, with_gravity=False) if (m.n_loads or m.n_moving) else None
+        R = np.where(m.support, np.asarray(der["reaction"], float), 0.0) if m.support.any() else None
+        draw_structure(d, m, xd, F, self._colour_scale(), self.cam, self.size,
+                       yielded=yielded(m, F) if m.n_rods else None, buckled=buckled(m, F) if m.n_rods else None,
+                       selection=s.selection, marked=self.mon.marked, reactions=R, loads=loads,
+                       ghost=self.view.ghost and self.view.scale * float(np.abs(st.x - m.x0).max(initial=0)) > 0.002 * self.size)
+        self._draw_mechanism3d(d, xd)
+
+    def _draw_mechanism3d(self, d, xd):
+        mechs = self.mon.check[1]
+        if not mechs or self.s.running:
+            return
+        from render.window3d_draw import arrows
+        ids = self.s.model.particle_ids
+        t, h = [], []
+        for pid, u in mechs[0][2].items():
+            u = np.asarray(u, float)
+            u = u if len(u) == 3 else np.r_[u, 0.0]
+            if pid in ids and np.linalg.norm(u) > 0.05:
+                i = ids.index(pid)
+                t.append(xd[i])
+                h.append(xd[i] + 0.12 * self.size * u)
+        if t:
+            a0, a1 = arrows(t, h, 0.03 * self.size)
+            d.lines("mech", a0, a1, (30, 30, 30), 2.5)
+
+    def _text_items3d(self):
+        from render import live
+        sz = self._font_size()
+        items = [("text", (self.cw / 2, sz * 0.6 + sz * 0.7), self.view.title or self.name, (20, 20, 20), int(sz * 1.35), "c"),
+                 ("text", (sz * 0.6, sz * 2.9), self._subtitle(), (60, 60, 60), sz - 4, "l"),
+                 ("text", (sz * 0.6, sz * 3.9), f"view from azimuth {self.cam.azimuth:.0f} deg, elevation "
+                  f"{self.cam.elevation:.0f} deg   drag: orbit, shift/right drag: pan, +/-: zoom",
+                  (90, 90, 90), sz - 5, "l")]
+        m = self.s.model
+        if m.n_rods:
+            items += live.colourbar_geometry(self.fmax, self.view.force_unit, self.cw - CBAR_INSET, self.H, sz)[4]
+        if self.node_ids and m.n_particles:
+            P, _ = self.cam.project(self._drawn())
+            items += [("text", (p[0] + 9, p[1] - 12), pid, (70, 70, 70), sz - 3, "l")
+                      for pid, p in zip(m.particle_ids, P)]
+        y = self.H - sz
+        if self.view.scale != 1.0:
+            items.append(("text", (sz * 0.6, y), f"displacements x {self.view.scale:g}", (60, 60, 60), sz - 6, "l"))
+            y -= 1.2 * sz
+        msg = self.mon.message or (self.mon.check[0] if not self.mon.check[2] else "") or self.message
+        if msg:
+            import textwrap
+            for line in reversed(textwrap.wrap(msg, 95)):
+                items.append(("text", (sz * 0.6, y), line, (200, 0, 0), sz - 5, "l"))
+                y -= sz * 0.9
+        return items
+
+    def draw_overlay2d(self, prims, text, now):
+        """Colour bar, panel backdrop and the text layer on the canvas over the scene."""
+        from render import live
+        m = self.s.model
+        if m.n_rods:
+            gt, gc, e0, e1, _ = live.colourbar_geometry(self.fmax, self.view.force_unit, self.cw - CBAR_INSET,
+                                                        self.H, self._font_size())
+            prims.triangles("cbar", gt, gc)
+            prims.lines("cbar_edge", e0, e1, (60, 60, 60), 1.5)
+        prims.triangles("panel_bg", live.boxes_to_triangles([(self.cw, 0, self.W, self.H)]), (15, 15, 15))
+        if now - self.text_at >= 1.0 / live.TEXT_HZ:
+            items = self._text_items3d()
+            key = tuple((round(float(xy[0])), round(float(xy[1])), t) for _, xy, t, *_ in items)
+            if key != self.text_key:
+                text.build(items, [])
+                self.text_key, self.text_at = key, now
+                self.text_builds += 1
+        text.draw()
+
+    # -- loop -------------------------------------------------------------------------------------------
+    def run(self, exit_after=None, screenshot=None):
+        import taichi as ti
+        from render.live import Prims, TextLayer
+        from render.window3d_draw import Scene3D
+        window = ti.ui.Window(f"FPM Studio - {self.name}", (self.W, self.H), vsync=False, show_window=True,
+                              fps_limit=60)
+        canvas = window.get_canvas()
+        gui = window.get_gui()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            scene = ti.ui.Scene()        # per-field vertex buffers (see render/window3d_draw.py)
+        tcam = ti.ui.Camera()
+        draw = Scene3D(ti, scene)
+        prims = Prims(canvas, self.W, self.H)
+        text = TextLayer(prims, self.cw, self.H)
+        self.write_log({"event": "layout", **self.layout_record()})
+        t_start = last = time.perf_counter()
+        frames, closing = 0, False
+        while window.running:
+            t_frame = time.perf_counter()
+            frame_dt, last = t_frame - last, t_frame
+            for e in window.get_events(ti.ui.PRESS):
+                if e.key == ti.ui.LMB:
+                    self.on_click(window.get_cursor_pos(), pan=window.is_pressed(ti.ui.SHIFT))
+                elif e.key == ti.ui.RMB:
+                    self.on_click(window.get_cursor_pos(), pan=True)
+                elif e.key == ti.ui.ESCAPE:
+                    closing = True
+                elif e.key == ti.ui.SPACE:
+                    self.on_key(" ")
+                elif e.key == ti.ui.UP:
+                    self.s.set_load_factor(self.s.load_factor * 1.1)
+                elif e.key == ti.ui.DOWN:
+                    self.s.set_load_factor(self.s.load_factor / 1.1)
+                elif isinstance(e.key, str):
+                    self.on_key(e.key)
+            for e in window.get_events(ti.ui.RELEASE):
+                if e.key in (ti.ui.LMB, ti.ui.RMB):
+                    self.end_drag()
+            cur = window.get_cursor_pos()
+            if window.is_pressed(ti.ui.LMB) or window.is_pressed(ti.ui.RMB):
+                self.on_drag(cur)
+            t0 = time.perf_counter()
+            self.mon.advance(frame_dt if frames else 0.0)
+            if self.mon.collapsed_now:
+                self.mon.collapsed_now = False
+                if self.view.scale != 1.0:
+                    self.view.scale = 1.0
+                    self.message = "displacement scale set to 1 to show the collapse as it is"
+            t1 = time.perf_counter()
+            canvas.set_background_color((1.0, 1.0, 1.0))
+            self.cam.apply(tcam)
+            scene.set_camera(tcam)
+            scene.ambient_light((0.85, 0.85, 0.85))
+            eye, _ = self.cam.eye_and_centre()
+            scene.point_light(tuple(map(float, eye)), (0.5, 0.5, 0.5))
+            self.draw_scene(draw)
+            canvas.scene(scene)
+            t2 = time.perf_counter()
+            self.draw_overlay2d(prims, text, t2)
+            self.panel(gui)
+            t3 = time.perf_counter()
+            last_frame = closing or (exit_after is not None and frames > 0 and t3 - t_start > exit_after)
+            if self.shot_path:
+                window.save_image(self.shot_path)
+                self.s.log.append(("screenshot", {"path": self.shot_path.rsplit("/", 1)[-1]}))
+                self.shot_path = None
+            if last_frame and screenshot:
+                window.save_image(screenshot)
+            window.show()
+            t4 = time.perf_counter()
+            frames += 1
+            if frames == 1:
+                t_start = time.perf_counter()
+            self.timings.append((1e3 * (t4 - t_frame), 1e3 * (t1 - t0), 1e3 * (t2 - t1), 1e3 * (t3 - t2),
+                                 0.0, 1e3 * (t4 - t3)))
+            if len(self.s.log) > self.logged:
+                self.write_log()
+            if last_frame:
+                break
+        seconds = max(time.perf_counter() - t_start, 1e-9)
+        frames = max(frames - 1, 0)
+        T = np.array(self.timings[1:] or self.timings)
+        med = np.median(T, axis=0)
+        self.write_log({"event": "exit", "frames": frames, "seconds": seconds, "t": self.s.sim.t,
+                        "real_time_ratio": self.mon.ratio, "camera": self.cam.state(),
+                        "median_ms": dict(zip(("frame", "simulation", "scene", "overlay_panel", "_", "present"),
+                                              map(float, med))),
+                        "layout": self.layout_record()})
+        self.summary = (f"fpm view: {frames} frames in {seconds:.1f} s, {frames / seconds:.1f} fps "
+                        f"(median frame {med[0]:.1f} ms: simulation {med[1]:.1f} ms, "
+                        f"drawing {med[2] + med[3]:.1f} ms)")
+        self.detail = (f"fpm view (3D): median per frame: scene {med[2]:.1f} ms, overlay + panel {med[3]:.1f} ms, "
+                       f"present {med[5]:.1f} ms; real time x{self.mon.ratio:.2f}; text rebuilds {self.text_builds}")
