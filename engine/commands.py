@@ -171,9 +171,9 @@ class Session:
             rad = m.radius.copy()
             rad[i] = max(float(value), 0.0)
             new = m.with_changes(radius=rad)
-        elif key in ("support_x", "support_y"):
+        elif key in ("support_x", "support_y", "support_z")[:m.dim]:
             sup = m.support.copy()
-            sup[i, "xy".index(key[-1])] = bool(value)
+            sup[i, "xyz".index(key[-1])] = bool(value)
             new = m.with_changes(support=sup)
         else:
             raise CommandError(f"unknown particle property '{key}'")
@@ -193,7 +193,7 @@ class Session:
             raise CommandError(f"particle '{m.particle_ids[i]}' has no mass: it must stay fully supported")
         st = self.state()
         st.v[new.support] = 0.0
-        self._apply("support", new, st, particle=m.particle_ids[i], support=[c for c, r in zip("xy", sup[i]) if r])
+        self._apply("support", new, st, particle=m.particle_ids[i], support=[c for c, r in zip("xyz", sup[i]) if r])
 
     def set_load_factor(self, factor):
         """One slider for the paper's lesson: every load × factor (raise it until CD yields)."""
@@ -209,6 +209,14 @@ class Session:
         self.base_load_force = base
         self._apply("set_load", self.model.with_changes(load_force=base * self.load_factor),
                     load=k, magnitude=magnitude, angle=angle_deg)
+
+    def set_load_force(self, k, force):
+        """Load k to the vector `force` [N] (dim components; the base value, the factor applies)."""
+        base = self.base_load_force.copy()
+        base[k] = np.asarray(force, float).reshape(self.model.dim)
+        self.base_load_force = base
+        self._apply("set_load", self.model.with_changes(load_force=base * self.load_factor),
+                    load=k, force=[float(v) for v in base[k]])
 
     def add_load(self, i, force):
         m = self.model
@@ -369,7 +377,7 @@ class Session:
     # -- drag (kinematic grab) ----------------------------------------------------------------
     def grab_start(self, i):
         self.grab = (i, self.model.support[i].copy())
-        self._drag_v = np.zeros(2)          # [m/s], the hand's velocity at release
+        self._drag_v = np.zeros(self.model.dim)   # [m/s], the hand's velocity at release
         sup = self.model.support.copy()
         sup[i] = True
         self.model = self.model.with_changes(support=sup)

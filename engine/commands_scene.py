@@ -22,15 +22,15 @@ def scene_document(model, state, integrator, precision, effects=None, name=None)
     m, st = model, state
     parts = []
     for i, pid in enumerate(m.particle_ids):
-        p = {"id": pid, "pos": [float(st.x[i, 0]), float(st.x[i, 1])]}
+        p = {"id": pid, "pos": [float(v) for v in st.x[i]]}
         if m.own_mass[i] > 0:
             p["mass"] = float(m.own_mass[i])
         if m.radius[i] > 0:
             p["radius"] = float(m.radius[i])
         if np.any(st.v[i]):
-            p["vel"] = [float(st.v[i, 0]), float(st.v[i, 1])]
+            p["vel"] = [float(v) for v in st.v[i]]
         if m.support[i].any():
-            p["support"] = [c for c, s in zip("xy", m.support[i]) if s]
+            p["support"] = [c for c, s in zip("xyz", m.support[i]) if s]
         parts.append(p)
     rods = []
     for r, rid in enumerate(m.rod_ids):
@@ -64,7 +64,7 @@ def scene_document(model, state, integrator, precision, effects=None, name=None)
         elif m.move_sched_start[q] >= 0:
             s0, n = m.move_sched_start[q], m.move_sched_len[q]
             loads[-1]["schedule"] = [[float(m.sched_t[i]), float(m.sched_f[i])] for i in range(s0, s0 + n)]
-    doc = {"format": "fpm-scene/1", "name": name or m.name,
+    doc = {"format": "fpm-scene/1", "name": name or m.name, **({"dimension": 3} if m.dim == 3 else {}),
            "simulation": {"dt": "auto", "integrator": integrator, "precision": precision},
            "particles": parts, "rods": rods, "loads": loads}
     if effects is not None:

@@ -323,6 +323,7 @@ class ViewerApp3D(ViewerApp):
             frames += 1
             if frames == 1:
                 t_start = time.perf_counter()
+                self.s.log.append(("ready", {"first_frame_ms": round(1e3 * (t4 - t_frame), 1)}))   # input is seen from now
             self.timings.append((1e3 * (t4 - t_frame), 1e3 * (t1 - t0), 1e3 * (t2 - t1), 1e3 * (t3 - t2),
                                  0.0, 1e3 * (t4 - t3)))
             if len(self.s.log) > self.logged:

@@ -117,20 +117,29 @@ class ControlPanel:
             R = s.sim.derived()["reaction"][k]
             gui.text(f"particle {m.particle_ids[k]}")
             if m.support[k].any():
-                gui.text(f"R = ({R[0] / 1e3:+.2f}, {R[1] / 1e3:+.2f}) kN   |R| = {math.hypot(*R) / 1e3:.2f} kN")
+                comps = ", ".join(f"{r / 1e3:+.2f}" for r in R)
+                gui.text(f"R = ({comps}) kN   |R| = {math.hypot(*R) / 1e3:.2f} kN")
             mass = gui.slider_float("own mass kg", float(m.own_mass[k]), 0.0, max(100.0, 2 * float(m.own_mass[k])))
             if _moved(mass, m.own_mass[k]):
                 s.set_particle(k, "mass", mass)
             rad = gui.slider_float("radius m", float(m.radius[k]), 0.0, max(1.0, 2 * float(m.radius[k])))
             if _moved(rad, m.radius[k]):
                 s.set_particle(k, "radius", rad)
-            for c, key in (("x", "support_x"), ("y", "support_y")):
-                on = bool(m.support[k, "xy".index(c)])
+            for c in "xyz"[:m.dim]:
+                key = f"support_{c}"
+                on = bool(m.support[k, "xyz".index(c)])
                 new = gui.checkbox(f"support {c}", on)
                 if new != on:
                     s.set_particle(k, key, new)
             loads = np.flatnonzero(m.load_node == k)
-            if len(loads):                      # the particle's first load: magnitude and direction
+            if len(loads) and m.dim == 3:        # the particle's first load: its magnitude, same direction
+                q = int(loads[0])
+                f = s.base_load_force[q]
+                mag = float(np.linalg.norm(f)) / 1e3
+                new_mag = gui.slider_float("load kN", mag, 0.0, max(500.0, 2 * mag))
+                if _moved(new_mag, mag) and mag > 0:
+                    s.set_load_force(q, f * (new_mag / mag))
+            elif len(loads):                    # the particle's first load: magnitude and direction
                 q = int(loads[0])
                 fx, fy = s.base_load_force[q]
                 mag, ang = math.hypot(fx, fy) / 1e3, math.degrees(math.atan2(fy, fx))
@@ -139,11 +148,11 @@ class ControlPanel:
                 if _moved(new_mag, mag) or _moved(new_ang, ang):
                     s.set_load(q, new_mag * 1e3, new_ang)
             if gui.button("Add load 10 kN down"):
-                s.add_load(k, [0.0, -1e4])
+                s.add_load(k, -1e4 * np.eye(m.dim)[-1])      # down: -y in 2D, -z in 3D
         if self.fm:
             for line in self.fm:
                 gui.text(line)
-        if self.fm_result is not None:
+        if self.fm_result is not None and m.dim == 2:      # the stage pictures are 2D drawings
             show = gui.checkbox("show force-method stages", self.fm_stage is not None)
             if show:
                 k = gui.slider_int("stage 0 / 1 / 2", self.fm_stage or 0, 0, 2)

@@ -22,9 +22,28 @@ FPS_LINE = re.compile(r"^fpm view: (\d+) frames in ([\d.]+) s, ([\d.]+) fps \(me
                       r"simulation ([\d.]+) ms, drawing ([\d.]+) ms\)$")
 
 
+def _lock_alive(n):
+    """Whether display n's lock file names a live process (a killed Xvfb leaves its lock and
+    socket behind; Xvfb itself takes over such a stale lock)."""
+    try:
+        pid = int(open(f"/tmp/.X{n}-lock").read().strip())
+    except (OSError, ValueError):
+        return os.path.exists(f"/tmp/.X{n}-lock")
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def free_display():
     for n in range(91, 140):
         if not os.path.exists(f"/tmp/.X{n}-lock") and not os.path.exists(f"/tmp/.X11-unix/X{n}"):
+            return f":{n}"
+    for n in range(91, 140):
+        if not _lock_alive(n):
             return f":{n}"
     pytest.skip("no free X display number")
 
@@ -98,7 +117,11 @@ class Window:
     def close(self):
         if self.app.poll() is None:
             self.app.kill()
-        self.xvfb.kill()
+        self.xvfb.terminate()               # SIGTERM: Xvfb removes its lock and socket
+        try:
+            self.xvfb.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.xvfb.kill()
 
 
 def test_build_a_triangle_by_clicks(tmp_path):
