@@ -181,6 +181,7 @@ class ViewerApp3D(ViewerApp):
         draw_structure(d, m, xd, F, self._colour_scale(), self.cam, self.size,
                        yielded=yielded(m, F) if m.n_rods else None, buckled=buckled(m, F) if m.n_rods else None,
                        selection=s.selection, marked=self.mon.marked, reactions=R, loads=loads,
+                       plastic=s.sim.plastic_strain() != 0 if m.n_rods else None,
                        ghost=self.view.ghost and self.view.scale * float(np.abs(st.x - m.x0).max(initial=0)) > 0.002 * self.size)
         self._draw_mechanism3d(d, xd)
 

@@ -122,7 +122,7 @@ def box_edges(box):
 
 
 def draw_structure(d, model, xd, rod_force, fmax, cam, size, yielded=None, buckled=None, selection=None,
-                   marked=(), reactions=None, loads=None, ghost=False):
+                   marked=(), reactions=None, loads=None, ghost=False, plastic=None):
     """Every group of one frame into Scene3D `d`. xd: drawn positions (N, 3); size: the
     structure's size [m] (glyphs and arrows scale with it); cam: the OrbitCamera (halos go a
     little behind the rods, away from the eye)."""
@@ -133,9 +133,12 @@ def draw_structure(d, model, xd, rod_force, fmax, cam, size, yielded=None, buckl
     if ghost and model.n_rods:
         d.lines("ghost", model.x0[n[:, 0]] + 2 * behind, model.x0[n[:, 1]] + 2 * behind, GHOST, 2.0)
     if model.n_rods:
-        for key, mask, rgb in (("buckled", buckled, BUCKLE_HALO), ("yielded", yielded, YIELD_HALO)):
+        if plastic is not None and yielded is not None:       # has yielded, not on the limit now: thin
+            plastic = np.asarray(plastic, bool) & ~np.asarray(yielded, bool)
+        for key, mask, rgb, extra in (("buckled", buckled, BUCKLE_HALO, HALO_PX), ("yielded", yielded, YIELD_HALO, HALO_PX),
+                                      ("plastic", plastic, YIELD_HALO, HALO_PX / 2)):
             if mask is not None and np.any(mask):
-                d.lines(key, p0[mask] + behind, p1[mask] + behind, rgb, ROD_PX + HALO_PX)
+                d.lines(key, p0[mask] + behind, p1[mask] + behind, rgb, ROD_PX + extra)
         marked = [r for r in marked if r < model.n_rods]
         if marked:
             d.lines("alarm", p0[marked] + behind, p1[marked] + behind, ALARM, ROD_PX + 14)
