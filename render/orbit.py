@@ -64,14 +64,15 @@ class OrbitCamera:
         return np.stack([(nx + 1) / 2 * self.W, (1 - ny) / 2 * self.H], axis=1), z
 
     # -- moves --------------------------------------------------------------------------------
-    def fit(self, points, margin=1.15):
-        """Target at the bounding-box centre, distance so that the bounding sphere fits the canvas."""
+    def fit(self, points, margin=1.05, band_px=0.0):
+        """Target at the bounding-box centre, distance so that the bounding sphere fits the canvas
+        less a band of `band_px` at its top and bottom (the title and messages)."""
         P = np.asarray(points, float).reshape(-1, 3)
         lo, hi = P.min(axis=0), P.max(axis=0)
         self.target = (lo + hi) / 2
         R = max(float(np.linalg.norm(P - self.target, axis=1).max()), 0.5)
         t = math.tan(math.radians(self.fov / 2))
-        half = min(math.atan(t), math.atan(t * self.cw / self.H))
+        half = min(math.atan(t * (self.H - 2 * band_px) / self.H), math.atan(t * self.cw / self.H))
         self.distance = margin * R / math.sin(half)
         self.fit_distance = self.distance
 

@@ -26,6 +26,8 @@ from render.window_draw import PANEL, SNAP_PX
 ROD_PX_PICK = 6.0       # [px] a click this close to a drawn rod selects it
 STEP_DEG = 10.0         # key turns
 ZOOM_STEP = 1.25
+TITLE_PX = 70        # [px] kept clear at the top (title, subtitle) and bottom (messages) by the fit
+LABELS_MAX = 30      # rod force labels (l) on structures up to this many rods
 CBAR_INSET = 40      # [px] the colour bar's tick values stay left of the panel
 
 
@@ -46,7 +48,9 @@ class ViewerApp3D(ViewerApp):
         sup = m.support.any(axis=1) if m.n_particles else np.zeros(0, bool)
         # room under the supports for the pin glyph and a reaction arrow pushing up into it
         feet = m.x0[sup] - np.array([0.0, 0.0, 0.3 * self.size])
-        self.cam.fit(np.vstack([m.x0, feet]) if m.n_particles else np.zeros((1, 3)))
+        F = m.load_force.reshape(-1, 3)                  # and for the load arrows (0.15 × size long)
+        tails = m.x0[m.load_node] - 0.17 * self.size * F / np.maximum(np.linalg.norm(F, axis=1), 1e-300)[:, None]
+        self.cam.fit(np.vstack([m.x0, feet, tails]) if m.n_particles else np.zeros((1, 3)), band_px=TITLE_PX)
         if spec.get("distance"):
             self.cam.distance = float(spec["distance"])
         self.camera = None               # the 2D pixel camera: none in 3D
@@ -214,6 +218,12 @@ class ViewerApp3D(ViewerApp):
         m = self.s.model
         if m.n_rods:
             items += live.colourbar_geometry(self.fmax, self.view.force_unit, self.cw - CBAR_INSET, self.H, sz)[4]
+        if self.view.labels and 0 < m.n_rods <= LABELS_MAX:     # force values at the rod midpoints
+            from render.frame import format_force
+            P, _ = self.cam.project(self._drawn())
+            F = self.s.sim.derived()["rod_force"]
+            items += [("boxed", (P[a] + P[b]) / 2, format_force(F[r], self.view.force_unit), (10, 10, 10), sz - 4, "c")
+                      for r, (a, b) in enumerate(m.rod_nodes)]
         if self.node_ids and m.n_particles:
             P, _ = self.cam.project(self._drawn())
             items += [("text", (p[0] + 9, p[1] - 12), pid, (70, 70, 70), sz - 3, "l")

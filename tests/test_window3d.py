@@ -86,6 +86,12 @@ def test_pick_drag_pin_load_undo_and_save_in_3d(tmp_path):
     app.on_drag(cursor(70, 700))
     app.end_drag()
     assert app.cam.azimuth == pytest.approx((az - 0.4 * 50) % 360)
+    t0 = app.cam.target.copy()                                    # a right / shift drag pans
+    app.on_click(cursor(20, 700), pan=True)
+    app.on_drag(cursor(60, 700))
+    app.end_drag()
+    right = app.cam.basis()[0]
+    assert np.allclose(app.cam.target - t0, -40 * 2 * app.cam.half_height() / app.H * right)
     app.on_key("Right")
     assert app.cam.azimuth == pytest.approx((az - 20 + 10) % 360)
     d0 = app.cam.distance
