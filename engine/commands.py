@@ -292,10 +292,10 @@ class Session:
         pid = pid or fresh_id(m.particle_ids, "N")
         own = np.append(m.own_mass, mass)
         new = m.with_changes(
-            particle_ids=m.particle_ids + [pid], x0=np.vstack([m.x0, pos]), v0=np.vstack([m.v0, [0, 0]]),
-            own_mass=own, radius=np.append(m.radius, 0.0), support=np.vstack([m.support, [False, False]]),
+            particle_ids=m.particle_ids + [pid], x0=np.vstack([m.x0, pos]), v0=np.vstack([m.v0, np.zeros(m.dim)]),
+            own_mass=own, radius=np.append(m.radius, 0.0), support=np.vstack([m.support, np.zeros(m.dim, bool)]),
             mass=lumped_mass(m.n_particles + 1, own, m.rod_nodes, m.rod_mass))
-        st2 = State(np.vstack([st.x, pos]), np.vstack([st.v, [0, 0]]), st.eps_p, st.t)
+        st2 = State(np.vstack([st.x, pos]), np.vstack([st.v, np.zeros(m.dim)]), st.eps_p, st.t)
         self._apply("add_particle", new, st2, id=pid, pos=list(map(float, pos)))
         return new.n_particles - 1
 
@@ -313,7 +313,8 @@ class Session:
         if dup is not None:
             raise CommandError(f"no rod added: {m.rod_ids[dup]} already joins "
                                f"{m.particle_ids[i]} and {m.particle_ids[j]}")
-        L0 = float(np.hypot(*(st.x[j] - st.x[i])))
+        d = st.x[j] - st.x[i]
+        L0 = float(np.hypot(*d)) if m.dim == 2 else float(np.linalg.norm(d))
         if L0 <= 0:
             raise CommandError("the two particles are at the same place")
         EA_new = EA or (float(np.median(m.EA)) if m.n_rods else 1e7)

@@ -10,7 +10,9 @@ particle to move it in the view plane through it (kinematic grab, as in 2D). Dra
 orbits; shift + drag or right drag pans. Keys: Left / Right turn the azimuth by 10°, PageUp /
 PageDown (or q / e) the elevation, + / - zoom, h refits the view; the 2D window's keys otherwise
 (space run/pause, s step, r reset, l labels, i node ids, f pin/unpin, x delete, z undo, y redo,
-Up / Down load factor, p screenshot, w save, Esc quit). Building by clicks is 2D only for now.
+Up / Down load factor, p screenshot, w save, Esc quit). Build mode (b): clicks on empty space add
+particles on the horizontal work plane (through the particle a rod is drawn from, else the
+selected one, else the lowest joints; snapped to the 0.25 m grid), particle clicks chain rods.
 """
 import time
 import warnings
@@ -102,6 +104,18 @@ class ViewerApp3D(ViewerApp):
         s.log.append(("click", {"px": [round(px, 1), round(py, 1)]}))
         self.message = ""
         item = None if pan else self.pick(px, py)
+        if self.build_mode and not pan:
+            p = self.work_point(px, py)
+            if p is None and (item is None or item[0] == "rod"):
+                self.message = "the work plane is edge-on or behind the eye here: orbit to see it from above"
+                s.log.append(("refused", {"message": self.message}))
+                return
+            try:
+                self._build_click(p, item)
+            except CommandError as e:
+                self.message = str(e)
+                s.log.append(("refused", {"message": str(e)}))
+            return
         if item is not None:
             s.select(item)
             if item[0] == "particle":
@@ -110,6 +124,37 @@ class ViewerApp3D(ViewerApp):
         if s.selection is not None and not pan:
             s.select(None)
         self.drag = ("pan" if pan else "orbit", (px, py))
+
+    # -- building on a work plane ------------------------------------------------------------------
+    def _snap_world(self, p):
+        return np.asarray(p, float)          # work_point has snapped it already
+
+    def work_z(self):
+        """The work plane z = const [m]: through the particle a rod is being drawn from, else the
+        selected particle, else the structure's lowest joints."""
+        m, s = self.s.model, self.s
+        if self.pending_rod is not None and self.pending_rod < m.n_particles:
+            return float(m.x0[self.pending_rod, 2])
+        if s.selection is not None and s.selection[0] == "particle" and s.selection[1] < m.n_particles:
+            return float(m.x0[s.selection[1], 2])
+        return float(m.x0[:, 2].min()) if m.n_particles else 0.0
+
+    def work_point(self, px, py):
+        """The point of the work plane under the cursor (the ray through the pixel), snapped to the
+        GRID when the grid point is within SNAP_PX on screen; None when the ray misses the plane."""
+        from render.window_draw import GRID
+        z0 = self.work_z()
+        eye, _ = self.cam.eye_and_centre()
+        ray = self.cam.view_plane_point(px, py, self.cam.target) - eye
+        if abs(ray[2]) < 1e-9:
+            return None
+        t = (z0 - eye[2]) / ray[2]
+        if t <= 0:
+            return None
+        p = eye + t * ray
+        g = np.r_[np.round(p[:2] / GRID) * GRID, z0]
+        gp, _ = self.cam.project(g)
+        return g if np.hypot(gp[0, 0] - px, gp[0, 1] - py) <= SNAP_PX else p
 
     def on_drag(self, cursor):
         px, py = cursor[0] * self.W, (1 - cursor[1]) * self.H
@@ -151,10 +196,6 @@ class ViewerApp3D(ViewerApp):
             c.zoom(ZOOM_STEP)
         elif key == "h":
             self._fit_camera()
-        elif key == "b":
-            self.message = "building by clicks is in the 2D window only (for now)"
-            self.s.log.append(("refused", {"message": self.message}))
-            return
         elif key == "f" and self.s.selection is not None and self.s.selection[0] == "particle":
             k = self.s.selection[1]
             try:
@@ -215,6 +256,11 @@ class ViewerApp3D(ViewerApp):
                  ("text", (sz * 0.6, sz * 3.9), f"view from azimuth {self.cam.azimuth:.0f} deg, elevation "
                   f"{self.cam.elevation:.0f} deg   drag: orbit, shift/right drag: pan, +/-: zoom",
                   (90, 90, 90), sz - 5, "l")]
+        if self.build_mode:
+            import textwrap
+            lines = textwrap.wrap(f"BUILD on the plane z = {self.work_z():g} m: " + self.status_line(), 80)
+            items += [("text", (sz * 0.6, sz * (4.9 + 0.9 * k)), line, (0, 150, 170), sz - 5, "l")
+                      for k, line in enumerate(lines)]
         m = self.s.model
         if m.n_rods:
             items += live.colourbar_geometry(self.fmax, self.view.force_unit, self.cw - CBAR_INSET, self.H, sz)[4]
@@ -285,6 +331,8 @@ class ViewerApp3D(ViewerApp):
                 if e.key == ti.ui.LMB:
                     self.on_click(window.get_cursor_pos(), pan=window.is_pressed(ti.ui.SHIFT))
                 elif e.key == ti.ui.RMB:
+                    if self.build_mode and self.pending_rod is not None:
+                        self.end_chain()
                     self.on_click(window.get_cursor_pos(), pan=True)
                 elif e.key == ti.ui.ESCAPE:
                     closing = True

@@ -153,7 +153,7 @@ def draw_structure(d, model, xd, rod_force, fmax, cam, size, yielded=None, buckl
         i = selection[1]
         # a ring round the node: the larger sphere's centre goes far enough back that the node's
         # front stays in front of it
-        d.spheres("sel_node", xd[[i]] - 2.5 * rad[i] * back, [2.2 * rad[i]], HIGHLIGHT)
+        d.spheres("sel_node", xd[[i]] - 1.8 * rad[i] * back, [1.7 * rad[i]], HIGHLIGHT)
     g0, g1, wheels = pin_glyphs(xd, model.support, 0.035 * size)
     if len(g0):
         d.lines("supports", g0, g1, NODE, 2.5)

@@ -169,3 +169,32 @@ def test_the_3d_window_opens_orbits_and_shows_the_structure(tmp_path):
             assert (canvas[y - 3:y + 4, x - 3:x + 4].sum(axis=2) < 700).any()
     finally:
         w.close()
+
+
+def test_build_on_the_work_plane_in_3d():
+    """Build mode: a click on empty space adds a particle where the ray meets the work plane
+    (z of the lowest joints; it projects back under the cursor, or onto a grid point within the
+    snap radius), a click on a particle then on empty space chains a rod at that particle's
+    height; undo removes both."""
+    from render.window_draw import SNAP_PX
+    app = app3d()
+    s = app.s
+    cursor = lambda x, y: (x / app.W, 1 - y / app.H)
+    app.on_key("b")
+    assert app.build_mode
+    app.on_click(cursor(150, 600))
+    assert s.model.n_particles == 5
+    n1 = s.model.x0[4]
+    assert n1[2] == 0.0
+    P, _ = app.cam.project(n1)
+    assert np.hypot(P[0, 0] - 150, P[0, 1] - 600) <= SNAP_PX + 1e-9
+    D = app.layout_record()["particles"]["D"]
+    app.on_click(cursor(*D))                       # a rod from D ...
+    assert app.pending_rod == 3
+    app.on_click(cursor(700, 250))                 # ... to a new particle at D's height
+    assert s.model.n_particles == 6 and s.model.n_rods == 4
+    assert s.model.x0[5][2] == pytest.approx(3.0)
+    assert s.model.rest_length[3] == pytest.approx(np.linalg.norm(s.model.x0[5] - s.model.x0[3]))
+    for _ in range(3):
+        app.on_key("z")
+    assert s.model.n_particles == 4 and s.model.n_rods == 3
