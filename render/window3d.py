@@ -229,6 +229,10 @@ class ViewerApp3D(ViewerApp):
                        plastic=s.sim.plastic_strain() != 0 if m.n_rods else None,
                        ghost=self.view.ghost and self.view.scale * float(np.abs(st.x - m.x0).max(initial=0)) > 0.002 * self.size)
         self._draw_mechanism3d(d, xd)
+        if self.build_mode and self.pending_rod is not None and self.pending_rod < m.n_particles and self.cursor:
+            p = self.work_point(*self.cursor)          # the rod being drawn, to the cursor's plane point
+            if p is not None:
+                d.lines("preview", xd[[self.pending_rod]], p[None], (0, 150, 170), 3.0)
 
     def _draw_mechanism3d(self, d, xd):
         mechs = self.mon.check[1]
@@ -348,6 +352,7 @@ class ViewerApp3D(ViewerApp):
                 if e.key in (ti.ui.LMB, ti.ui.RMB):
                     self.end_drag()
             cur = window.get_cursor_pos()
+            self.cursor = None if self.in_panel(cur) else (cur[0] * self.W, (1 - cur[1]) * self.H)
             if window.is_pressed(ti.ui.LMB) or window.is_pressed(ti.ui.RMB):
                 self.on_drag(cur)
             t0 = time.perf_counter()
