@@ -171,9 +171,9 @@ class Session:
             rad = m.radius.copy()
             rad[i] = max(float(value), 0.0)
             new = m.with_changes(radius=rad)
-        elif key in ("support_x", "support_y"):
+        elif key in ("support_x", "support_y", "support_z")[:m.dim]:
             sup = m.support.copy()
-            sup[i, "xy".index(key[-1])] = bool(value)
+            sup[i, "xyz".index(key[-1])] = bool(value)
             new = m.with_changes(support=sup)
         else:
             raise CommandError(f"unknown particle property '{key}'")
@@ -193,7 +193,7 @@ class Session:
             raise CommandError(f"particle '{m.particle_ids[i]}' has no mass: it must stay fully supported")
         st = self.state()
         st.v[new.support] = 0.0
-        self._apply("support", new, st, particle=m.particle_ids[i], support=[c for c, r in zip("xy", sup[i]) if r])
+        self._apply("support", new, st, particle=m.particle_ids[i], support=[c for c, r in zip("xyz", sup[i]) if r])
 
     def set_load_factor(self, factor):
         """One slider for the paper's lesson: every load × factor (raise it until CD yields)."""
@@ -209,6 +209,14 @@ class Session:
         self.base_load_force = base
         self._apply("set_load", self.model.with_changes(load_force=base * self.load_factor),
                     load=k, magnitude=magnitude, angle=angle_deg)
+
+    def set_load_force(self, k, force):
+        """Load k to the vector `force` [N] (dim components; the base value, the factor applies)."""
+        base = self.base_load_force.copy()
+        base[k] = np.asarray(force, float).reshape(self.model.dim)
+        self.base_load_force = base
+        self._apply("set_load", self.model.with_changes(load_force=base * self.load_factor),
+                    load=k, force=[float(v) for v in base[k]])
 
     def add_load(self, i, force):
         m = self.model
@@ -284,10 +292,10 @@ class Session:
         pid = pid or fresh_id(m.particle_ids, "N")
         own = np.append(m.own_mass, mass)
         new = m.with_changes(
-            particle_ids=m.particle_ids + [pid], x0=np.vstack([m.x0, pos]), v0=np.vstack([m.v0, [0, 0]]),
-            own_mass=own, radius=np.append(m.radius, 0.0), support=np.vstack([m.support, [False, False]]),
+            particle_ids=m.particle_ids + [pid], x0=np.vstack([m.x0, pos]), v0=np.vstack([m.v0, np.zeros(m.dim)]),
+            own_mass=own, radius=np.append(m.radius, 0.0), support=np.vstack([m.support, np.zeros(m.dim, bool)]),
             mass=lumped_mass(m.n_particles + 1, own, m.rod_nodes, m.rod_mass))
-        st2 = State(np.vstack([st.x, pos]), np.vstack([st.v, [0, 0]]), st.eps_p, st.t)
+        st2 = State(np.vstack([st.x, pos]), np.vstack([st.v, np.zeros(m.dim)]), st.eps_p, st.t)
         self._apply("add_particle", new, st2, id=pid, pos=list(map(float, pos)))
         return new.n_particles - 1
 
@@ -305,7 +313,8 @@ class Session:
         if dup is not None:
             raise CommandError(f"no rod added: {m.rod_ids[dup]} already joins "
                                f"{m.particle_ids[i]} and {m.particle_ids[j]}")
-        L0 = float(np.hypot(*(st.x[j] - st.x[i])))
+        d = st.x[j] - st.x[i]
+        L0 = float(np.hypot(*d)) if m.dim == 2 else float(np.linalg.norm(d))
         if L0 <= 0:
             raise CommandError("the two particles are at the same place")
         EA_new = EA or (float(np.median(m.EA)) if m.n_rods else 1e7)
@@ -369,7 +378,7 @@ class Session:
     # -- drag (kinematic grab) ----------------------------------------------------------------
     def grab_start(self, i):
         self.grab = (i, self.model.support[i].copy())
-        self._drag_v = np.zeros(2)          # [m/s], the hand's velocity at release
+        self._drag_v = np.zeros(self.model.dim)   # [m/s], the hand's velocity at release
         sup = self.model.support.copy()
         sup[i] = True
         self.model = self.model.with_changes(support=sup)
