@@ -107,14 +107,17 @@ def test_arrays_take_n_by_3_positions(tmp_path):
         load_scene(str(tmp_path / "s.yaml"))
 
 
-def test_fpm_run_refuses_3d_with_one_line(tmp_path, capsys):
+def test_fpm_run_takes_a_3d_scene(tmp_path):
+    """The engine steps 3D scenes (the plan's dim): every vector of the result has x, y, z."""
+    import json
     import yaml
     doc = copy.deepcopy(TRIPOD)
     doc["simulation"] = {"duration": 0.01}
     p = tmp_path / "tripod.yaml"
     p.write_text(yaml.safe_dump(doc))
     out = tmp_path / "r.json"
-    assert cli.main(["run", str(p), "-o", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "dimension: 3" in err[0] and "Traceback" not in err[0]
-    assert not out.exists()
+    assert cli.main(["run", str(p), "-o", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["status"] == "completed"
+    for rec in res["particles"].values():
+        assert all(len(rec[k]) == 3 for k in ("pos", "vel", "displacement", "reaction"))
