@@ -4,13 +4,15 @@ Stage 0: the original structure under the load. Stage 1: the base structure (the
 released: the rod removed, or the support component freed) under the load. Stage 2: the base
 structure under the unit action: for a rod, the pair of forces a unit tension exerts on its end
 particles (+e on the first, −e on the second); for a support component, a unit force along
-+x/+y. Each stage runs the engine to static equilibrium in the linear range (its loads scaled so
++x/+y (+z in 3D). Each stage runs the engine to static equilibrium in the linear range (its loads scaled so
 the largest strain is about 1e-5, results scaled back), in the engine's static mode (dynamic
 relaxation with kinetic damping): it settles a slender truss as fast as a stiff one. Δ is the rod's elongation (change of
 distance between its end particles) or the support component's displacement. Then
     Δ0 = Δ1 + X·Δ2   →   X = (Δ0 − Δ1) / Δ2,
 and superposition N0 = N1 + X·N2 is checked. `X_exact` is the direct-stiffness value.
 Loads act at their full value (ramps and schedules at factor 1); gravity is left out.
+Planar and spatial alike: every vector has the model's `dim` components (a support redundant
+names x, y or z in 3D), and a rod's length is `model.row_norm` (np.hypot in 2D, bit for bit).
 """
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ import numpy as np
 
 from . import statics
 from .effects import infer_effects
-from .model import State
+from .model import State, row_norm
 from .relaxation import NotConverged
 from .runner import RunSettings, make_simulation, run
 from .subset import rod_subset
@@ -34,7 +36,9 @@ class ForceMethodError(ValueError):
 
 
 def parse_redundant(model, text):
-    """'rod:CD' → ("rod", r); 'support:D.x' → ("support", (i, c))."""
+    """'rod:CD' → ("rod", r); 'support:D.x' → ("support", (i, c)); c in x, y (z in 3D)."""
+    axes = _axes(model)
+    choice = "|".join(axes)
     kind, _, name = text.partition(":")
     if kind == "rod":
         if name not in model.rod_ids:
@@ -42,13 +46,23 @@ def parse_redundant(model, text):
         return "rod", model.rod_ids.index(name)
     if kind == "support":
         node, _, comp = name.rpartition(".")
-        if node not in model.particle_ids or comp not in ("x", "y"):
-            raise ForceMethodError(f"--redundant {text}: expected support:NODE.x or support:NODE.y")
-        i, c = model.particle_ids.index(node), "xy".index(comp)
+        if node not in model.particle_ids or comp not in axes:
+            raise ForceMethodError(f"--redundant {text}: expected support:NODE.{choice}")
+        i, c = model.particle_ids.index(node), axes.index(comp)
         if not model.support[i, c]:
             raise ForceMethodError(f"--redundant {text}: {node}.{comp} is not restrained, so it is no redundant")
         return "support", (i, c)
-    raise ForceMethodError(f"--redundant {text}: expected rod:ID or support:NODE.x|y")
+    raise ForceMethodError(f"--redundant {text}: expected rod:ID or support:NODE.{choice}")
+
+
+def _axes(model):
+    """The component names of the model's vectors: 'xy' or 'xyz'."""
+    return "xyz"[:model.x0.shape[1]]
+
+
+def _length(d):
+    """|d| of one vector (2 or 3 components)."""
+    return float(row_norm(np.asarray(d, float)[None, :])[0])
 
 
 def _release(model, kind, which):
@@ -62,11 +76,11 @@ def _release(model, kind, which):
 
 
 def _unit_action(model, kind, which):
-    F = np.zeros((model.n_particles, 2))
+    F = np.zeros(model.x0.shape)
     if kind == "rod":
         i, j = model.rod_nodes[which]
         d = model.x0[j] - model.x0[i]
-        e = d / np.hypot(*d)
+        e = d / _length(d)
         F[i] += e            # a unit tension pulls its end particles towards each other
         F[j] -= e
     else:
@@ -78,7 +92,7 @@ def _unit_action(model, kind, which):
 def _delta(model, kind, which, x):
     if kind == "rod":
         i, j = model.rod_nodes[which]
-        return float(np.hypot(*(x[j] - x[i])) - np.hypot(*(model.x0[j] - model.x0[i])))
+        return _length(x[j] - x[i]) - _length(model.x0[j] - model.x0[i])
     i, c = which
     return float(x[i, c] - model.x0[i, c])
 
@@ -88,7 +102,7 @@ def _stage_model(model, rods, support, F):
     elastic (no yield, no buckling), with dynamic-relaxation damping where the scene has none;
     the particle masses of the whole structure."""
     sel = np.asarray(rods, int)
-    nodes = np.flatnonzero(np.hypot(*F.T) > 0)
+    nodes = np.flatnonzero(np.any(F != 0, axis=1))
     kept = rod_subset(model, sel)
     m = np.maximum(model.mass, 1e-12)
     mpair = 0.5 * (m[kept["rod_nodes"][:, 0]] + m[kept["rod_nodes"][:, 1]])
@@ -100,7 +114,7 @@ def _stage_model(model, rods, support, F):
         load_node=nodes.astype(np.int32), load_force=F[nodes],
         load_ramp=np.zeros(len(nodes)), load_sched_start=np.full(len(nodes), -1, np.int32),
         load_sched_len=np.zeros(len(nodes), np.int32), sched_t=np.zeros(0), sched_f=np.zeros(0),
-        gravity=np.zeros(2))
+        gravity=np.zeros(model.x0.shape[1]))
 
 
 def not_settled(what, out, duration=None):
@@ -132,15 +146,22 @@ def run_to_equilibrium(sim, st, what, error):
     return out
 
 
-def _run_stage(model, rods, support, F, tolerance=1e-10):
-    """Scale F so the linear peak strain is TARGET_STRAIN, run to equilibrium, scale back."""
+def _run_stage(model, rods, support, F, tolerance=1e-10, shared=None):
+    """Scale F so the linear peak strain is TARGET_STRAIN, run to equilibrium, scale back.
+    `shared`: {"capacity": …} for the three stages of one method: the first stage compiles a
+    simulation of that capacity (kept there as "sim"), the others upload into it (building
+    the kernels, not running them, was most of a small truss's time: 3 × ~1.2 s)."""
     lin = statics.solve(model, F=F, rods=rods, support=support)
     strain = np.abs(lin["N"][rods] / model.EA[rods]) if len(rods) else np.zeros(1)
     peak = float(strain.max()) if strain.size else 0.0
     k = TARGET_STRAIN / peak if peak > 0 else 1.0
     sm = _stage_model(model, rods, support, F * k)
     st = stage_settings(sm, tolerance)
-    sim = make_simulation(sm, st)
+    if shared is None:
+        sim = make_simulation(sm, st)
+    else:
+        sim = make_simulation(sm, st, capacity=shared["capacity"], reuse=shared.get("sim"))
+        shared["sim"] = sim
     out = run_to_equilibrium(sim, st, "a stage", ForceMethodError)
     N = np.zeros(model.n_rods)
     N[rods] = out.derived["rod_force"] / k
@@ -159,12 +180,12 @@ class Stage:
     index: int              # 0 original, 1 base + load, 2 base + unit action
     name: str
     rods: np.ndarray        # the rods present, indices into the model's rods
-    support: np.ndarray     # (particle_count, 2) bool, the restraints present
-    loads: np.ndarray       # (particle_count, 2) [N], the nodal loads acting as drawn (stage 2: unit × X)
+    support: np.ndarray     # (particle_count, dim) bool, the restraints present
+    loads: np.ndarray       # (particle_count, dim) [N], the nodal loads acting as drawn (stage 2: unit × X)
     N: np.ndarray           # (rod_count,) [N], 0 on absent rods
-    R: np.ndarray           # (particle_count, 2) [N], zero on free components
-    x: np.ndarray           # (particle_count, 2) [m]
-    x0: np.ndarray          # (particle_count, 2) [m], the model's rest positions
+    R: np.ndarray           # (particle_count, dim) [N], zero on free components
+    x: np.ndarray           # (particle_count, dim) [m]
+    x0: np.ndarray          # (particle_count, dim) [m], the model's rest positions
     delta: float            # Δ of the redundant [m] (stage 2: [m/N])
     factor: float
     steps: int              # steps of the run to equilibrium
@@ -220,7 +241,7 @@ class ForceMethodResult:
 
         def stage_json(s):
             return {"rods": {rid: float(s.N[r]) for r, rid in enumerate(model.rod_ids)},
-                    "reactions": {model.particle_ids[i]: [float(s.R[i, 0]), float(s.R[i, 1])] for i in sup_nodes}}
+                    "reactions": {model.particle_ids[i]: [float(v) for v in s.R[i]] for i in sup_nodes}}
         return {
             "format": FORMAT, "scene": model.name, "redundant": self.redundant, "X": self.X, "X_exact": self.X_exact,
             "relative_error": self.relative_error,
@@ -235,7 +256,7 @@ STAGE_NAMES = ("original structure", "base structure under the load", "base stru
 
 
 def redundant_label(model, kind, which):
-    return model.rod_ids[which] if kind == "rod" else f"{model.particle_ids[which[0]]}.{'xy'[which[1]]}"
+    return model.rod_ids[which] if kind == "rod" else f"{model.particle_ids[which[0]]}.{_axes(model)[which[1]]}"
 
 
 def force_method(model, redundant: str) -> ForceMethodResult:
@@ -260,10 +281,12 @@ def force_method(model, redundant: str) -> ForceMethodResult:
         raise ForceMethodError(f"{label} joins supports that hold both its ends along it: its unit action "
                                "moves nothing (Δ2 = 0), so the force method cannot find X; "
                                "choose another rod or support component")
-    F = _loads(model)
-    runs = (_run_stage(model, all_rods, model.support, F),
-            _run_stage(model, base_rods, base_sup, F),
-            _run_stage(model, base_rods, base_sup, _unit_action(model, kind, which)))
+    F, unit = _loads(model), _unit_action(model, kind, which)
+    loaded = max(int(np.any(F != 0, axis=1).sum()), int(np.any(unit != 0, axis=1).sum()))
+    shared = {"capacity": {"particles": model.n_particles, "rods": model.n_rods, "loads": loaded}}
+    runs = (_run_stage(model, all_rods, model.support, F, shared=shared),
+            _run_stage(model, base_rods, base_sup, F, shared=shared),
+            _run_stage(model, base_rods, base_sup, unit, shared=shared))
     X_exact = float(exact0["N"][which]) if kind == "rod" else float(exact0["reaction"][which])
     return assemble(model, redundant, runs, X_exact, exact0["N"])
 
@@ -298,7 +321,7 @@ def assemble(model, redundant, runs, X_exact, exact_N) -> ForceMethodResult:
 
 
 def _loads(model):
-    F = np.zeros((model.n_particles, 2))
+    F = np.zeros(model.x0.shape)
     if model.n_loads:
         np.add.at(F, model.load_node, model.load_force)
     return F

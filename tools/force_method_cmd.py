@@ -9,7 +9,7 @@ def add_parser(sub):
     r = sub.add_parser("force-method", help="the three stages of the adapted force method",
                        epilog="example: fpm force-method scenes/hyperstatic_square.yaml --redundant rod:CD --png stages.png")
     r.add_argument("scene")
-    r.add_argument("--redundant", required=True, help="rod:ID or support:NODE.x|y")
+    r.add_argument("--redundant", required=True, help="rod:ID or support:NODE.x|y (|z in 3D)")
     r.add_argument("-o", "--output", help="JSON file (default: stdout)")
     r.add_argument("--png", help="three-panel figure of the stages")
     r.add_argument("--scale", type=float, help="displacement magnification in the figure")
@@ -67,7 +67,13 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     note = f" (reduced from × {view.scale:g}: the base structure moves far more)" if sc != view.scale else ""
     view.scale = sc
     drawn = [model.x0 + view.scale * (s.x_drawn - model.x0) for s in st]
-    cam = fit_camera(model, view, drawn, layout=lay)
+    cam3d = None
+    if model.dim == 3:                  # a space truss: the scene's 3D camera, rods in depth order
+        from render.camera3d import Camera3D, fit
+        cam3d = Camera3D.for_model(model, view.camera3d)
+        cam = fit(model, view, cam3d, drawn)
+    else:
+        cam = fit_camera(model, view, drawn, layout=lay)
     bar_w = 110
     out = Image.new("RGB", (panel[0] * 3 + bar_w, panel[1] + 96), (255, 255, 255))
     dunit = ("m", "m", "m/N")          # Δ2: the response to a unit action, per newton
@@ -77,13 +83,19 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     for k, s in enumerate(st):
         state, derived = s.frame_state()
         view.title = titles[k]
-        fr = build_frame(s.frame_model(model), state, derived, view, cam, fmax, 0.0, effects=("loads",), layout=lay)
+        if cam3d is not None:
+            from render.camera3d import build_frame3d
+            fr = build_frame3d(s.frame_model(model), state, derived, view, cam, cam3d, fmax, 0.0,
+                               effects=("loads",), layout=lay)
+        else:
+            fr = build_frame(s.frame_model(model), state, derived, view, cam, fmax, 0.0, effects=("loads",), layout=lay)
         fr.colourbar, fr.subtitle = None, ""
         fr.legend = f"Δ{k} = {s.delta:.4g} {dunit[k]}  ({what}" + (", per newton of X)" if k == 2 else ")")
         im = draw_geometry(fr)
         if k > 0 and kind == "rod":             # the released rod, dashed
             i, j = model.rod_nodes[which]
-            P = cam.px(model.x0 + view.scale * (s.x_drawn - model.x0))
+            P = model.x0 + view.scale * (s.x_drawn - model.x0)
+            P = cam.px(cam3d.project(P) if cam3d is not None else P)
             _dashed(ImageDraw.Draw(im), P[i], P[j], (120, 120, 120), 3)
         im = draw_overlay(im, fr)
         ImageDraw.Draw(im).line([(panel[0] - 1, 10), (panel[0] - 1, panel[1] - 10)], fill=(225, 225, 225))
