@@ -153,8 +153,13 @@ def build_frame3d(model, state, derived, view, camera, cam, fmax, t, frac=0.0, *
     fr.nodes = [(c, GLYPH * r) for c, r in fr.nodes]     # a projection crowds its joints
     P = camera.px(cam.project(xd, frac))
     tri = _support_size(fr, pm, P)
-    fr.supports = [_pin_glyph(model, cam, camera, frac, xd[i], model.support[i], tri)
-                   for i in np.flatnonzero(model.support.any(axis=1))]
+    held = np.flatnonzero(model.support.any(axis=1))
+    fr.supports = [_pin_glyph(model, cam, camera, frac, xd[i], model.support[i], tri) for i in held]
+    # a support's glyph in the depth order too: after the rods farther than its joint, before
+    # the nearer ones (drawn last, a far support's white glyph covered the rods in front of it)
+    if model.n_rods:
+        zr = 0.5 * (z[model.rod_nodes[order, 0]] + z[model.rod_nodes[order, 1]])     # descending
+        fr.support_slots = [int(np.searchsorted(-zr, -cam.depth(xd[i], frac), side="right")) for i in held]
     fr.walls += _box_edges(model, cam, camera, frac)
     x0, y0, x1, y1 = fr.layout.drawing
     for p0, p1, name in axis_triad(cam, frac, (x0 + 34, y1 - 34), length=0.9 * fr.layout.text_px + 14):

@@ -196,6 +196,7 @@ class Frame:
     notes: list = field(default_factory=list)     # what the frame leaves out, said in the legend
     n_rods: int = 0                               # rods in the model (for the "labels on k of n" note)
     depth_order: bool = False                     # 3D: rods farthest first, each halo just under its rod, more label spots
+    support_slots: list | None = None             # 3D: per support, how many (depth-ordered) rods are drawn before it
 
 
 @dataclass

@@ -12,8 +12,11 @@ def draw_geometry(fr, image=None):
         d.line([tuple(p0), tuple(p1)], fill=WALL, width=3)
     for p0, p1 in fr.ghost:
         d.line([tuple(p0), tuple(p1)], fill=GHOST, width=2)
+    slots = fr.support_slots if fr.depth_order and fr.rods and fr.supports else None
     if fr.depth_order:                      # depth order (3D): a rod's halo just under it
-        for p0, p1, rgb, w, halo in fr.rods:
+        for k, (p0, p1, rgb, w, halo) in enumerate(fr.rods):
+            for s in ([s for s, at in enumerate(slots) if at == k] if slots else ()):
+                _support(d, *fr.supports[s])     # a support amid the rods, at its depth
             if halo:
                 d.line([tuple(p0), tuple(p1)], fill=halo_colour(halo), width=w + (4 if halo == 1 else 8))
             d.line([tuple(p0), tuple(p1)], fill=rgb, width=w)
@@ -23,19 +26,24 @@ def draw_geometry(fr, image=None):
                 d.line([tuple(p0), tuple(p1)], fill=halo_colour(halo), width=w + (4 if halo == 1 else 8))
         for p0, p1, rgb, w, halo in fr.rods:
             d.line([tuple(p0), tuple(p1)], fill=rgb, width=w)
-    for pts, wheels in fr.supports:
-        # fill, then the outline as a closed line (polygon(width=2) builds a frame-sized mask each call)
-        q = [tuple(p) for p in pts]
-        d.polygon(q, fill=(255, 255, 255))
-        d.line(q + [q[0]], fill=NODE, width=2, joint="curve")
-        for c, r in wheels:
-            d.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], outline=NODE, width=2)
+    for s, (pts, wheels) in enumerate(fr.supports):
+        if slots is None or slots[s] >= len(fr.rods):
+            _support(d, pts, wheels)
     for c, r, rgb in fr.discs:
         d.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], fill=rgb, outline=NODE,
                   width=1 if r < 6 else 2)
     for c, r in fr.nodes:
         d.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], fill=NODE)
     return im
+
+
+def _support(d, pts, wheels):
+    # fill, then the outline as a closed line (polygon(width=2) builds a frame-sized mask each call)
+    q = [tuple(p) for p in pts]
+    d.polygon(q, fill=(255, 255, 255))
+    d.line(q + [q[0]], fill=NODE, width=2, joint="curve")
+    for c, r in wheels:
+        d.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], outline=NODE, width=2)
 
 
 def draw_arrays(fr, image=None):

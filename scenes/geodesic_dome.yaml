@@ -115,4 +115,4 @@ loads:
   - {node: N303, force: [0.0, 0.0, -32670], ramp: 2.0}
   - {node: N304, force: [0.0, 0.0, -23700], ramp: 2.0}
   - {node: N305, force: [0.0, 0.0, -1520.0], ramp: 2.0}
-view: {scale: 60, force_unit: kN, size: 800x560, camera: {azimuth: 60, elevation: 25}}
+view: {scale: 60, force_unit: kN, size: 800x560, camera: {azimuth: 0, elevation: 25, orbit: 45}}

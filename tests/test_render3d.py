@@ -109,3 +109,27 @@ def test_check_png_of_a_3d_mechanism(tmp_path):
     a = np.asarray(Image.open(png).convert("RGB")).astype(int)
     orange = (a[..., 0] > 180) & (a[..., 1] > 60) & (a[..., 1] < 140) & (a[..., 2] < 80)
     assert orange.sum() > 50
+
+
+def test_far_supports_are_drawn_under_nearer_rods():
+    """A support's glyph takes its place in the depth order: after the rods farther than its
+    joint, before the nearer ones (drawn last, the dome's far-side pins hid the front rods)."""
+    from render.software import draw_geometry
+    m, s, r, ims = solved_frames("geodesic_dome.yaml", n=2)
+    fr = r.last_frame
+    xd = m.x0 + r.view.scale * s["u"]
+    frac = 1.0 if r.cam3d.orbit else 0.0
+    z = r.cam3d.depth(xd, frac)
+    held = np.flatnonzero(m.support.any(axis=1))
+    drawn = sorted(range(m.n_rods), key=lambda k: -(z[m.rod_nodes[k, 0]] + z[m.rod_nodes[k, 1]]))
+    zr = np.array([0.5 * (z[m.rod_nodes[k, 0]] + z[m.rod_nodes[k, 1]]) for k in drawn])
+    assert len(fr.support_slots) == len(held) == 10
+    for i, slot in zip(held, fr.support_slots):
+        assert (zr[:slot] >= z[i]).all() and (zr[slot:] < z[i]).all()
+    assert sum(0 < k < m.n_rods for k in fr.support_slots) >= 5            # amid the rods
+    new = np.asarray(draw_geometry(fr)).astype(int)
+    fr.support_slots = None                                   # the old order: every glyph last
+    old = np.asarray(draw_geometry(fr)).astype(int)
+    diff = np.abs(new - old).sum(axis=2) > 0
+    assert diff.sum() > 100
+    assert (new[diff].min(axis=1) < 235).mean() > 0.5         # where they differ: rods now, not a white glyph
