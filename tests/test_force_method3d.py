@@ -1,7 +1,5 @@
 """The adapted force method (SPEC §5) and influence lines (SPEC §7) on a space truss: a tripod
 with a fourth leg (m + r − 3j = 4 + 12 − 15 = 1), against the 3D direct-stiffness solution."""
-import json
-
 import numpy as np
 import pytest
 
@@ -10,7 +8,6 @@ from engine.force_method import ForceMethodError, force_method
 from engine.influence import influence
 from engine.model import build_model
 from engine.scene import load_scene
-from tools import cli
 
 # the shipped tripod's legs, a fourth (stiffer) leg to an uneven foot E, a sideways pull on D:
 # nothing symmetric, so no force is a guess
@@ -44,15 +41,20 @@ def four_legs(tmp_path_factory):
     return str(p), build_model(load_scene(str(p)))
 
 
+@pytest.fixture(scope="module")
+def ed(four_legs):
+    return force_method(four_legs[1], "rod:ED")
+
+
 def _load(m):
     F = np.zeros((m.n_particles, 3))
     F[m.particle_ids.index("D")] = [2.0e3, 0.7e3, -20.0e3]
     return F
 
 
-def test_rod_redundant_against_direct_stiffness(four_legs):
+def test_rod_redundant_against_direct_stiffness(four_legs, ed):
     _, m = four_legs
-    res = force_method(m, "rod:ED")
+    res = ed
     exact = statics.solve(m, F=_load(m))
     r = m.rod_ids.index("ED")
     assert res.X_exact == pytest.approx(exact["N"][r], rel=1e-12) and abs(res.X_exact) > 1e3
@@ -98,11 +100,15 @@ def test_influence_engine_values_3d(four_legs):
     assert np.abs(eng - ex).max() <= 5e-3 * np.abs(ex).max()    # the 2D test's tolerance
 
 
-def test_cli_3d_json_and_png(four_legs, tmp_path):
+def test_three_panels_3d(four_legs, ed, tmp_path):
+    """The three-panel figure through the scene's 3D camera (what `fpm force-method --png` draws)."""
+    from engine.scene import load_scene
+    from tools.force_method_cmd import three_panels
     path, m = four_legs
-    out, png = tmp_path / "fm.json", tmp_path / "fm.png"
-    assert cli.main(["force-method", path, "--redundant", "rod:ED", "-o", str(out), "--png", str(png)]) == 0
-    js = json.loads(out.read_text())
+    png = tmp_path / "fm.png"
+    drawn = three_panels(load_scene(path), m, ed, str(png))
+    assert drawn["text"] == "Δ0 = Δ1 + X·Δ2"
+    js = ed.to_json()
     assert js["stages"]["2"]["rods"]["ED"] == 1.0 and len(js["stages"]["0"]["reactions"]["E"]) == 3
     from PIL import Image
     im = np.asarray(Image.open(png).convert("L"))

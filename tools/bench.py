@@ -4,6 +4,7 @@ Reports, with medians of several runs:
   * lattices of ~1e3, 3e4, 1e6, 3e6 rods (plasticity, damping, loads): rod-updates/s (one rod
     force + its share of integration per rod per step), the layout that ran, the NumPy reference
     step in the same run and the ratio, bytes of field memory per rod, scene load time;
+  * a 3D braced space lattice of ~1e6 rods beside the 2D one, interleaved (tools/bench3d.py);
   * disc boxes of 1e3, 1e4, 1e5 particles with collisions and walls: particle-steps/s;
   * the cost of each effect (on/off) on a lattice;
   * start-up (import + first step, warm cache) in a fresh process;
@@ -42,6 +43,8 @@ def add_parser(sub):
     r.add_argument("--repeats", type=int, default=5)
     r.add_argument("--only-end-to-end", action="store_true",
                    help="only the end-to-end table (fpm run against in-process and plain C)")
+    r.add_argument("--only-3d", action="store_true",
+                   help="only the space-lattice table (3D against 2D rod-updates/s, ~1e6 rods each)")
     r.set_defaults(func=cmd_bench)
 
 
@@ -486,6 +489,8 @@ def markdown(res):
     for r in res["lattices"]:
         out.append(f"| {r['rods']:,} | {r['particles']:,} | {r['layout']} | {r['rod_updates_per_s'] / 1e6:.1f} | "
                    f"{r['numpy_rod_updates_per_s'] / 1e6:.1f} | {r['ratio_vs_numpy']:.1f} | {r['bytes_per_rod']:.0f} | {r['load_s']:.2f} |")
+    from tools.bench3d import markdown_3d
+    out += markdown_3d(res.get("lattice3d") or [])
     out += ["", "| discs | layout | M particle-steps/s | candidate pairs per step |", "|---:|---|---:|---:|"]
     out += [f"| {r['particles']:,} | {r['layout']} | {r['particle_steps_per_s'] / 1e6:.2f} | {r['pairs_per_step']:,} |"
             for r in res["discs"]]
@@ -540,7 +545,17 @@ def cmd_bench(args):
                 json.dump(res, fh, indent=1)
             log(f"fpm bench: wrote {args.output}/bench_end_to_end.json and .md")
             return 0
+        from tools import bench3d
+        if args.only_3d:
+            res["lattice3d"] = bench3d.bench_3d(bench3d.QUICK if args.quick else bench3d.SIZES, rep, tmp, log)
+            with open(os.path.join(args.output, "bench_3d.md"), "w") as fh:
+                fh.write("\n".join(bench3d.markdown_3d(res["lattice3d"])).lstrip() + "\n")
+            with open(os.path.join(args.output, "bench_3d.json"), "w") as fh:
+                json.dump(res, fh, indent=1)
+            log(f"fpm bench: wrote {args.output}/bench_3d.json and .md")
+            return 0
         res["lattices"] = bench_lattices(sizes, rep, tmp, log)
+        res["lattice3d"] = bench3d.bench_3d(bench3d.QUICK if args.quick else bench3d.SIZES, rep, tmp, log)
         res["discs"] = bench_discs(discs, rep, log)
         res["effects"] = bench_effects(18, 18, rep, tmp, log)
         if not args.quick:

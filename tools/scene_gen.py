@@ -2,6 +2,7 @@
 
     python -m tools.scene_gen disc-box scenes/disc_box.npz --n 1000
     python -m tools.scene_gen lattice out/lattice.npz --nx 500 --ny 500
+    python -m tools.scene_gen lattice3d out/lattice3d.npz --nx 55 --ny 55 --nz 55
 """
 import argparse
 import sys
@@ -43,15 +44,43 @@ def lattice(nx, ny, spacing=1.0):
             "rod_nodes": np.concatenate(rods).astype(np.int64)}
 
 
+def lattice3d(nx, ny, nz, spacing=1.0):
+    """A braced cubic space lattice (dimension: 3): (nx+1)·(ny+1)·(nz+1) nodes, the edges along
+    x, y and z and one diagonal on every face of every cell, boundary faces included (≈ 6·nx·ny·nz
+    rods): each cell a polyhedron with triangulated faces, so the whole is rigid; the bottom
+    layer (z = 0) is pinned."""
+    shape = (nx + 1, ny + 1, nz + 1)
+    ix, iy, iz = np.meshgrid(*(np.arange(n) for n in shape), indexing="ij")
+    pos = np.stack([ix.ravel(), iy.ravel(), iz.ravel()], axis=1).astype(float) * spacing
+    idx = lambda i, j, k: (i * shape[1] + j) * shape[2] + k
+
+    def grid(ni, nj, nk):
+        return np.meshgrid(np.arange(ni), np.arange(nj), np.arange(nk), indexing="ij")
+
+    rods = []
+    for (a, b, c), (di, dj, dk) in (
+            (grid(nx, ny + 1, nz + 1), (1, 0, 0)), (grid(nx + 1, ny, nz + 1), (0, 1, 0)),
+            (grid(nx + 1, ny + 1, nz), (0, 0, 1)),                              # edges
+            (grid(nx, ny, nz + 1), (1, 1, 0)), (grid(nx, ny + 1, nz), (1, 0, 1)),
+            (grid(nx + 1, ny, nz), (0, 1, 1))):                                  # face diagonals
+        rods.append(np.stack([idx(a, b, c).ravel(), idx(a + di, b + dj, c + dk).ravel()], 1))
+    support = np.zeros((len(pos), 3), bool)
+    support[iz.ravel() == 0] = True
+    return {"particle_pos": pos, "particle_support": support,
+            "rod_nodes": np.concatenate(rods).astype(np.int64)}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m tools.scene_gen")
-    p.add_argument("kind", choices=("disc-box", "lattice"))
+    p.add_argument("kind", choices=("disc-box", "lattice", "lattice3d"))
     p.add_argument("output")
     p.add_argument("--n", type=int, default=1000)
     p.add_argument("--nx", type=int, default=10)
     p.add_argument("--ny", type=int, default=10)
+    p.add_argument("--nz", type=int, default=10)
     a = p.parse_args(argv)
-    data = disc_box(a.n) if a.kind == "disc-box" else lattice(a.nx, a.ny)
+    data = (disc_box(a.n) if a.kind == "disc-box" else lattice(a.nx, a.ny) if a.kind == "lattice"
+            else lattice3d(a.nx, a.ny, a.nz))
     np.savez(a.output, **data)
     return 0
 
