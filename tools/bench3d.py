@@ -1,7 +1,7 @@
 """`fpm bench`'s space-lattice table: rod-updates per second of a 3D braced lattice beside the 2D
 lattice of about as many rods, the same effects (rods, loads, plasticity, damping) and each
-layout, timed in one process with their blocks taken in turn (tools/bench.time_interleaved), so
-that a slow spell of a shared machine falls on both alike. `fpm bench --only-3d` runs it alone.
+layout, timed in one process, a 2D and a 3D block back to back in every round, so that a slow
+spell of a shared machine falls on both alike. `fpm bench --only-3d` runs it alone.
 """
 import os
 import time
@@ -41,9 +41,10 @@ loads:
 
 def bench_3d(sizes, repeats, tmp, log, layouts=LAYOUTS):
     """Rows {layout, rods_2d, rods_3d, rate_2d, rate_3d, ratio, ratio_range} [rod-updates/s]:
-    every simulation of both lattices timed round-robin, block by block; the rates are medians
-    over the rounds, `ratio` the median of each round's 3D/2D ratio (a 2D and a 3D block back
-    to back, so a slow spell of the shared machine cancels), `ratio_range` its spread."""
+    every simulation of both lattices timed block by block, each round taking the 2D and the 3D
+    block of one layout back to back (2D first in even rounds, 3D first in odd ones); the rates
+    are medians over the rounds, `ratio` the median of each round's 3D/2D ratio (so a slow spell
+    of the shared machine falls on both), `ratio_range` its spread."""
     import statistics
     from engine.effects import infer_effects
     from engine.simulation import Simulation
@@ -65,9 +66,13 @@ def bench_3d(sizes, repeats, tmp, log, layouts=LAYOUTS):
             chosen[(model.dim, name)] = len(sims) - 1
     lengths = [calibrate(sim, steps_for(max(m2.n_rods, m3.n_rods))) for sim in sims]
     times = [[] for _ in sims]
-    for _ in range(max(1, repeats)):
-        for k, sim in enumerate(sims):
-            times[k].append(time_block(sim, lengths[k]))
+    # each round: the pairs (2D, 3D) of one layout back to back, in turn 2D first and 3D first
+    pairs = list(dict.fromkeys((chosen[(2, name)], chosen[(3, name)]) for name in layouts))
+    for r in range(max(1, repeats)):
+        for k2, k3 in pairs:
+            for k in ((k2, k3) if r % 2 == 0 else (k3, k2)):
+                if len(times[k]) == r:          # a simulation in two pairs: once a round
+                    times[k].append(time_block(sims[k], lengths[k]))
     rows, seen = [], set()
     for name in layouts:
         k2, k3 = chosen[(2, name)], chosen[(3, name)]
