@@ -56,7 +56,7 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     st = res.stages
     kind, which, X, label = res.kind, res.which, res.X, res.label
     view = make_view(scene, model, scale, panel)
-    view.node_ids = True
+    view.node_ids = True if model.dim == 2 else None     # 3D: ids only on small structures (camera3d)
     unit = view.force_unit
     fmax = colour_scale_for(model)
     lay = Layout.of(panel[0], panel[1], colourbar=False, legend_lines=2)
@@ -72,6 +72,13 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
         from render.camera3d import Camera3D, fit
         cam3d = Camera3D.for_model(model, view.camera3d)
         cam = fit(model, view, cam3d, drawn)
+        # room above the loaded joints for an arrow pushing down into them and its value
+        # (the fit keeps 100 px around the structure; a vertical load's value above its
+        # arrow's tail fell into the title band and was left out): a second fit
+        _, up, _ = cam3d.basis()
+        loaded = np.flatnonzero(np.any(np.abs(np.concatenate([s.loads for s in st], axis=1)) > 0, axis=1))
+        lift = [d[loaded] + up * 2.0 * lay.text_px / cam.scale for d in drawn]
+        cam = fit(model, view, cam3d, drawn + lift)
     else:
         cam = fit_camera(model, view, drawn, layout=lay)
     bar_w = 110
