@@ -18,7 +18,7 @@ import numpy as np
 from .commands_run import RunControl
 from .commands_scene import SceneWriteError, scene_document, write_scene
 from .effects import infer_effects
-from .model import Model, State, lumped_mass
+from .model import Model, State, lumped_mass, row_norm
 from .scene import SceneError, _Ctx, _rod_prop
 from .subset import rod_subset
 
@@ -122,7 +122,7 @@ class Session:
         x = self.state().x if positions is None else positions
         p = np.asarray(point, float)
         if self.model.n_particles:
-            d = np.hypot(*(x - p).T)
+            d = row_norm(x - p)             # any dimension (hypot bit for bit in 2D)
             i = int(np.argmin(d))
             if d[i] <= max(tolerance, self.model.radius[i]):
                 return ("particle", i)
@@ -130,7 +130,7 @@ class Session:
             a, b = x[self.model.rod_nodes[:, 0]], x[self.model.rod_nodes[:, 1]]
             ab = b - a
             t = np.clip(((p - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-300), 0, 1)
-            d = np.hypot(*(a + t[:, None] * ab - p).T)
+            d = row_norm(a + t[:, None] * ab - p)
             r = int(np.argmin(d))
             if d[r] <= tolerance:
                 return ("rod", r)
