@@ -126,7 +126,9 @@ class Device:
             k.w = S(real, N)              # inverse mass for contacts (0: immovable)
             k.idx = S(ti.i32, N)          # the colliding particles
             k.n = S(ti.i32, ())
-            k.cell_capacity = 4 * N + 16
+            # the grid's coarsening loop (contacts.build_grid) ends once the cells fit: with at
+            # least 3^dim + 1 of them it always does (a grid of one cell and its padding)
+            k.cell_capacity = 4 * N + 16 if D == 2 else 8 * N + 64
             k.pair_capacity = 8 * N + 16
             # as a field: a serial loop with a compile-time bound runs only its first few
             # iterations on Taichi's Vulkan backend (measured on lavapipe; run-time bounds work)

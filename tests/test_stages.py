@@ -210,7 +210,7 @@ def test_oblique_sphere_collision_in_3d():
     e, m = 0.6, np.array([2.0, 1.0])
     x_prev = np.array([[0.0, 0.0, 0.0], [1.4, 0.3, -0.2]])
     v = np.array([[1.0, 0.2, 0.1], [-1.5, 0.0, 0.3]])
-    x = x_prev + 0.1 * v                     # overlapping by the end of the step
+    x = x_prev + 0.2 * v                     # overlapping by the end of the step (|d1| = 0.95 < 1)
     P, d = contact_device(x, x_prev, v, [0.5, 0.5], m, dim=3, restitution=e)
     run(P, d, Loop("solve_collisions", contacts.collisions_loop))
     # the line of centres at contact: |d0 + τ(d1 − d0)| = 1
