@@ -5,6 +5,8 @@ loops it already has (the engine's stage list says where: engine/stages.py):
   opening(i)  before the forces (velocity Verlet: the half kick and the drift; the others: none)
   closing(i)  once particle i's acceleration is known (Verlet: the closing half kick; taylor2 and
               euler: the whole update of x and v)
+  open/close  the same arithmetic on values held in registers (the two-pass gather's particle
+              pass: one load and one store of x and v per particle)
 
   taylor2 — the paper's eq. 1 as published: x += v·dt + a·dt²/2, v += a·dt, a at step n. Gains
             energy on an undamped oscillator: amplitude × √(1 + (ω dt)²/2) per step.
@@ -29,6 +31,17 @@ def _save_prev(P: ti.template(), st: ti.template(), i):
 class Verlet:
     name = "verlet"
     forces_after_opening = True    # forces at the drifted positions x_{n+1}
+    closing_moves_x = False        # the closing half is a kick only
+
+    @ti.func
+    def open(self, x, v, a, dt):
+        """The half kick and the drift, on values in registers: returns (x, v)."""
+        v1 = v + 0.5 * dt * a
+        return x + dt * v1, v1
+
+    @ti.func
+    def close(self, x, v, a, dt):
+        return x, v + 0.5 * dt * a
 
     @ti.func
     def opening(self, P: ti.template(), st: ti.template(), i, dt):
@@ -45,6 +58,11 @@ class Verlet:
 class Taylor2:
     name = "taylor2"
     forces_after_opening = False   # forces at the step's start, then the update
+    closing_moves_x = True
+
+    @ti.func
+    def close(self, x, v, a, dt):
+        return x + (dt * v + 0.5 * dt * dt * a), v + dt * a     # eq. 1
 
     @ti.func
     def opening(self, P: ti.template(), st: ti.template(), i, dt):
@@ -61,6 +79,12 @@ class Taylor2:
 class Euler:
     name = "euler"
     forces_after_opening = False
+    closing_moves_x = True
+
+    @ti.func
+    def close(self, x, v, a, dt):
+        v1 = v + dt * a
+        return x + dt * v1, v1
 
     @ti.func
     def opening(self, P: ti.template(), st: ti.template(), i, dt):

@@ -233,6 +233,15 @@ def support_particle(P: ti.template(), pt: ti.template(), st: ti.template(), out
     """Particle i under the net force ftot: restrained components get zero acceleration and
     velocity and the reaction −(net force); free ones a = F/m (their reaction stays the 0 of
     upload_model)."""
+    a, v = supported(P, pt, st, out, i, ftot)
+    if ti.static(write):
+        st.a[i] = a
+        st.v[i] = v
+
+
+@ti.func
+def supported(P: ti.template(), pt: ti.template(), st: ti.template(), out: ti.template(), i, ftot):
+    """`support_particle` on values in registers: writes the reactions, returns (a, v)."""
     a = ti.Vector.zero(P.real, P.dim)
     v = st.v[i]
     for c in ti.static(range(P.dim)):
@@ -241,9 +250,7 @@ def support_particle(P: ti.template(), pt: ti.template(), st: ti.template(), out
             v[c] = 0.0
         else:
             a[c] = ftot[c] * pt.inv_mass[i]
-    if ti.static(write):
-        st.a[i] = a
-        st.v[i] = v
+    return a, v
 
 
 # -- the stages: loops over particles or rods (engine/stages.py composes them) ----------------
@@ -327,12 +334,25 @@ def gather_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.t
                 ftot += d.out.rod_fvec[r]
             for k in range(d.rods.end_start[i], d.rods.end_start[i + 1]):    # the rods i ends: −
                 ftot -= d.out.rod_fvec[d.rods.adj_end[k]]
-        support_particle(P, d.pt, d.st, d.out, i, ftot, True)
+        a, v = supported(P, d.pt, d.st, d.out, i, ftot)
+        d.st.a[i] = a
         if ti.static(opt.closing):
-            P.integrator.closing(P, d.st, i, ti.cast(dt, P.real))
-            if ti.static(opt.merge):
-                if drift_next:
-                    P.integrator.opening(P, d.st, i, ti.cast(dt, P.real))
+            # the integrator's closing (and, merged, the next step's opening) in registers; the
+            # same operations as its field form (`closing`), so the same bits
+            dtr = ti.cast(dt, P.real)
+            if ti.static(P.integrator.closing_moves_x):
+                x = d.st.x[i]
+                if ti.static(P.has_collisions):
+                    d.st.x_prev[i] = x
+                x, v = P.integrator.close(x, v, a, dtr)
+                d.st.x[i] = x
+            else:
+                _, v = P.integrator.close(v, v, a, dtr)
+                if ti.static(opt.merge):
+                    if drift_next:
+                        x, v = P.integrator.open(d.st.x[i], v, a, dtr)
+                        d.st.x[i] = x
+        d.st.v[i] = v
 
 
 @ti.func
