@@ -310,6 +310,7 @@ def wall_particle(P: ti.template(), st: ti.template(), pt: ti.template(), cs: ti
     """Reflect particle i off the ground and the box; returns 1 when it crossed one. The ground
     is a level of the last axis (y in 2D, z in 3D)."""
     e = cs.wall_e[None]
+    box = ti.Vector([cs.wall_box[k] for k in ti.static(range(2 * P.dim))])   # lo then hi corner
     r = pt.radius[i]
     crossed = 0
     for c in ti.static(range(P.dim)):
@@ -317,8 +318,8 @@ def wall_particle(P: ti.template(), st: ti.template(), pt: ti.template(), cs: ti
             xv = ti.Vector([st.x[i][c], st.v[i][c]])
             xv0 = xv
             if ti.static(P.has_box):
-                xv = _reflect(xv[0], xv[1], cs.wall_box[c] + r, e, 1)
-                xv = _reflect(xv[0], xv[1], cs.wall_box[c + P.dim] - r, e, -1)
+                xv = _reflect(xv[0], xv[1], box[c] + r, e, 1)
+                xv = _reflect(xv[0], xv[1], box[c + P.dim] - r, e, -1)
             if ti.static(P.has_ground and c == P.dim - 1):
                 xv = _reflect(xv[0], xv[1], cs.wall_ground[None] + r, e, 1)
             if xv[0] != xv0[0] or xv[1] != xv0[1]:
