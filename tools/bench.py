@@ -33,6 +33,8 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+from tools.bench_common import _sync, calibrate, lattice_model, steps_for, time_block  # noqa: E402,F401
+
 
 def add_parser(sub):
     r = sub.add_parser("bench", help="throughput against the NumPy reference in the same run",
@@ -46,61 +48,6 @@ def add_parser(sub):
     r.add_argument("--only-3d", action="store_true",
                    help="only the space-lattice table (3D against 2D rod-updates/s, ~1e6 rods each)")
     r.set_defaults(func=cmd_bench)
-
-
-def lattice_model(nx, ny, folder, load=1.0, fy=2.0e3, damping=50.0):
-    """A braced lattice scene written as .npz + YAML and loaded through the scene loader; `load`
-    scales the nodal loads and `fy` is the yield force (the end-to-end runs are long: at full load
-    and fy the lattice yields into a mechanism)."""
-    from engine.model import build_model
-    from engine.scene import load_scene
-    from tools.scene_gen import lattice
-    np.savez(os.path.join(folder, "lat.npz"), **lattice(nx, ny))
-    top = ny * (nx + 1)
-    loads = "\n".join(f"  - {{node: p{top + i}, force: [{300.0 * load!r}, {-500.0 * load!r}]}}"
-                      for i in range(0, nx + 1, max(1, nx // 8)))
-    with open(os.path.join(folder, "lat.yaml"), "w") as fh:
-        fh.write(f"""format: fpm-scene/1
-name: lattice {nx}x{ny}
-arrays: lat.npz
-materials:
-  m: {{EA: 1.0e7, yield_tension: {fy!r}, yield_compression: {fy!r}, damping: {damping!r}, mass_per_length: 1.0}}
-loads:
-{loads}
-""")
-    t0 = time.perf_counter()
-    scene = load_scene(os.path.join(folder, "lat.yaml"))
-    model = build_model(scene)
-    return scene, model, time.perf_counter() - t0
-
-
-def calibrate(sim, steps, budget=0.25):
-    """Warm up (compile) and return the block length: `steps`, fewer when a probe shows a block
-    would take over 2× `budget` (a slow backend, e.g. Vulkan on a software device)."""
-    sim.advance(1)
-    _sync()               # a GPU backend returns before the work is done: time to the sync
-    t0 = time.perf_counter()
-    probe = max(1, min(steps, 4))
-    sim.advance(probe)
-    _sync()
-    per = (time.perf_counter() - t0) / probe
-    steps = max(1, min(steps, int(2 * budget / max(per, 1e-12))))
-    sim.advance(max(1, steps // 4))
-    _sync()
-    return steps
-
-
-def time_block(sim, steps):
-    """Seconds per step over one block of `steps` steps."""
-    t0 = time.perf_counter()
-    sim.advance(steps)
-    _sync()
-    return (time.perf_counter() - t0) / steps
-
-
-def _sync():
-    import taichi as ti
-    ti.sync()
 
 
 def time_steps(sim, steps, repeats, budget=0.25):
@@ -135,10 +82,6 @@ def numpy_step_time(model, effects, repeats, budget=0.5):
             st, a, _, _ = reference.step(model, st, a, 1e-5, "verlet", effects)
         times.append((time.perf_counter() - t0) / n)
     return statistics.median(times)
-
-
-def steps_for(size, budget=0.25, rate=1.5e8):
-    return int(max(5, min(20000, budget * rate / max(size, 1))))
 
 
 def bench_lattices(sizes, repeats, tmp, log):

@@ -49,7 +49,7 @@ def bench_3d(sizes, repeats, tmp, log, layouts=LAYOUTS):
     from engine.effects import infer_effects
     from engine.simulation import Simulation
     from engine.stability import auto_dt
-    from tools.bench import calibrate, lattice_model, steps_for, time_block
+    from tools.bench_common import calibrate, lattice_model, steps_for, time_block
     (nx, ny), n = sizes
     _, m2, _ = lattice_model(nx, ny, tmp)
     m3, load_s = lattice3d_model(n, tmp)
