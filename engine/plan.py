@@ -24,8 +24,15 @@ from .integrators import INTEGRATORS
 FUSED_MAX = 200_000     # particles + rods up to which the fused (serial, many-steps) layout runs
                         # (fpm bench: at 3e4 rods serial-fused ≈ 117 M rod-updates/s, parallel ≈ 20–40 M)
 GATHER_MIN_RODS = 50_000  # rods from which the deterministic gather beats atomics (FACTS.md)
-LEDGER_BLOCK = 2048     # parallel layouts: rods (or particles) per ledger block (fixed: reproducible)
-MEASURE_BLOCK = 4096    # elements per partial sum of `measure` (fixed: reproducible)
+# Parallel layouts: rods (or particles) per ledger block, and elements per partial sum of
+# `measure`. Fixed (never from the thread count), so the sums are bit-reproducible. Small,
+# because Taichi's CPU backend hands out a parallel loop in tasks of at least 512 iterations
+# (codegen_cpu.cpp, `cpu_block_dim_adaptive`): with 2,048-rod blocks a 1e6-rod pass had 489
+# iterations, ONE task, and ran on one thread (measured: 6.9 ms per pass on 1 thread and on 2;
+# 64-rod blocks, 3.9 ms on 2).
+LEDGER_BLOCK = 64
+MEASURE_BLOCK = 256
+MEASURE_BLOCK_FUSED = 4096   # the serial layout: one thread anyway
 LAYOUTS = ("auto", "fused", "gather", "atomic")
 
 
@@ -43,6 +50,7 @@ class Plan:
     has_ground: bool
     ledger_block: int       # rods (or particles) per block of the damping/plastic ledgers
     n_ledger: int           # blocks of the ledgers
+    measure_block: int      # elements per partial sum of `measure`
     n_measure: int          # blocks of `measure`'s partial sums
 
     # -- what the effects switch on (compile time) ------------------------------------------
@@ -115,9 +123,11 @@ def choose_plan(model, effects, integrator="verlet", precision="f64", layout="au
     cap = capacity or {}
     biggest = max(1, cap.get("particles", model.n_particles), cap.get("rods", model.n_rods))
     block = biggest + 1 if layout == "fused" else LEDGER_BLOCK    # one block in the serial layout
+    mblock = MEASURE_BLOCK_FUSED if layout == "fused" else MEASURE_BLOCK
     return Plan(dim=int(getattr(model, "dim", 2)), precision=precision, effects=frozenset(effects),
                 integrator=INTEGRATORS[integrator], layout=layout, rods_by=rods_by,
                 track_residual=track, static=bool(static),
                 has_box=walls is not None and walls.get("box") is not None,
                 has_ground=walls is not None and walls.get("ground") is not None,
-                ledger_block=block, n_ledger=-(-biggest // block), n_measure=-(-biggest // MEASURE_BLOCK))
+                ledger_block=block, n_ledger=-(-biggest // block),
+                measure_block=mblock, n_measure=-(-biggest // mblock))

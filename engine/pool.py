@@ -50,7 +50,7 @@ def _key(model, effects, integrator, precision, stop_equilibrium, layout, static
     """What a simulation is compiled for: its plan (engine/plan.py), less the ledger blocks that
     follow from the capacity ("auto" and "fused" on the CPU are the same plan)."""
     P = choose_plan(model, effects, integrator, precision, layout, stop_equilibrium, static)
-    return dataclasses.replace(P, ledger_block=0, n_ledger=0, n_measure=0)
+    return dataclasses.replace(P, ledger_block=0, n_ledger=0, measure_block=0, n_measure=0)
 
 
 def _switches(sim):

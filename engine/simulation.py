@@ -22,7 +22,7 @@ from .device import Device
 from .effects import infer_effects
 from .kernels import contacts, forces
 from .model import State
-from .plan import MEASURE_BLOCK, choose_plan
+from .plan import choose_plan
 
 def reference_origin(x0):
     """The origin of the engine's coordinates: the centre of the model's bounding box, rounded to
@@ -468,7 +468,7 @@ def measure(P: ti.template(), ctl: ti.template(), pt: ti.template(), rods: ti.te
     """The body of Simulation._measure (see there)."""
     for k in ti.static(range(10)):
         led.energy[k] = 0.0
-    B = ti.static(MEASURE_BLOCK)
+    B = ti.static(P.measure_block)
     n, nr = ctl.n_particles[None], ctl.n_rods[None]
     for b in range((n + B - 1) // B):
         kin, pot, d2, dmax = ti.cast(0.0, ti.f64), ti.cast(0.0, ti.f64), ti.cast(0.0, ti.f64), ti.cast(0.0, ti.f64)
