@@ -302,8 +302,11 @@ def write_c_input(model, path):
             fh.write(np.ascontiguousarray(a).tobytes())
 
 
-def c_step_time(exe, data, steps, integrator, dt, threads):
-    env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+def c_step_time(exe, data, steps, integrator, dt, threads, wait="active"):
+    """Seconds per step of the plain C reference. `wait`: how OpenMP's idle workers wait between
+    the two loops of a step — "active" (spinning: libgomp's default for a while) or "passive"
+    (asleep on a futex: the way Taichi's CPU thread pool waits)."""
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), OMP_WAIT_POLICY=wait.upper())
     p = subprocess.run([exe, data, str(steps), integrator, repr(dt)], capture_output=True, text=True,
                        env=env, timeout=600)
     return float(p.stdout.split()[0]) if p.returncode == 0 else float("nan")
@@ -344,8 +347,16 @@ def fpm_run_wall(scene, dt, steps, integrator):
     return wall, res
 
 
-def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0):
-    """`fpm run` end to end against in-process and plain C, back to back per row."""
+def _median_range(values):
+    v = [x for x in values if x == x]
+    return (statistics.median(v), min(v), max(v)) if v else (float("nan"),) * 3
+
+
+def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3):
+    """`fpm run` end to end against in-process and plain C. Per row, `rounds` rounds, each one
+    in-process block, the short and the long `fpm run`, and the C reference, taken in turn: every
+    rate and ratio of the row is the median over the rounds (a slow spell of a shared host falls
+    on one round, not on one column), with its range."""
     from engine.effects import infer_effects
     from engine.runner import make_simulation, settings_for
     from engine.stability import auto_dt
@@ -364,30 +375,46 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0):
         for integ in ("verlet", "taylor2", "euler"):
             st = settings_for(scene, model, dt=dt, integrator=integ)
             sim = make_simulation(model, st)
-            t_in = time_steps(sim, steps_for(model.n_rods), repeats)
-            t_adv, t_run = runner_overhead(sim, model, st, max(short, delta // 2))
             layout = sim.layout
-            del sim
-            # each length twice, the faster kept (a shared host's slow spells only add time)
-            w1 = min(fpm_run_wall(path, dt, short, integ)[0] for _ in range(2))
-            w2 = min(fpm_run_wall(path, dt, short + delta, integ)[0] for _ in range(2))
-            t_e2e = (w2 - w1) / delta
             threads = 1 if layout == "fused" else C_THREADS
-            t_c = min(c_step_time(exe, data, max(short, delta // 2), integ, dt, threads)
-                      for _ in range(2)) if exe else float("nan")
+            t_adv, t_run = runner_overhead(sim, model, st, max(short, delta // 2))
+            block = calibrate(sim, steps_for(model.n_rods), 0.25)
+            per = {k: [] for k in ("in", "e2e", "c", "c_passive", "run_in", "run_c", "run_cp")}
+            for _ in range(rounds):
+                sim.set_state(model.state())
+                t_in = min(time_block(sim, block) for _ in range(2))
+                w1 = fpm_run_wall(path, dt, short, integ)[0]
+                w2 = fpm_run_wall(path, dt, short + delta, integ)[0]
+                t_e2e = (w2 - w1) / delta
+                c_steps = max(short, delta // 2)
+                t_c = c_step_time(exe, data, c_steps, integ, dt, threads) if exe else float("nan")
+                t_cp = (c_step_time(exe, data, c_steps, integ, dt, threads, "passive")
+                        if exe and threads > 1 else float("nan"))
+                for k, v in (("in", t_in), ("e2e", t_e2e), ("c", t_c), ("c_passive", t_cp)):
+                    per[k].append(model.n_rods / v if v > 0 else float("nan"))
+                per["run_in"].append(t_in / t_e2e)
+                per["run_c"].append(t_c / t_e2e)
+                per["run_cp"].append(t_cp / t_e2e)
+            del sim
+            med = {k: _median_range(v) for k, v in per.items()}
             row = {"rods": model.n_rods, "particles": model.n_particles, "integrator": integ,
-                   "layout": layout, "steps_short": short, "steps_long": short + delta,
-                   "wall_short_s": w1, "wall_long_s": w2,
-                   "in_process_rod_updates_per_s": model.n_rods / t_in,
+                   "layout": layout, "steps_short": short, "steps_long": short + delta, "rounds": rounds,
+                   "in_process_rod_updates_per_s": med["in"][0],
                    "runner_overhead": t_run / t_adv - 1.0,
-                   "fpm_run_rod_updates_per_s": model.n_rods / t_e2e,
-                   "c_rod_updates_per_s": model.n_rods / t_c, "c_note": note, "c_threads": threads,
-                   "run_vs_in_process": t_in / t_e2e, "run_vs_c": t_c / t_e2e}
+                   "fpm_run_rod_updates_per_s": med["e2e"][0],
+                   "c_rod_updates_per_s": med["c"][0], "c_passive_rod_updates_per_s": med["c_passive"][0],
+                   "c_note": note, "c_threads": threads,
+                   "run_vs_in_process": med["run_in"][0], "run_vs_in_process_range": med["run_in"][1:],
+                   "run_vs_c": med["run_c"][0], "run_vs_c_range": med["run_c"][1:],
+                   "run_vs_c_passive": med["run_cp"][0], "per_round": per}
             rows.append(row)
             log(f"end to end {model.n_rods:>9,} rods {integ:7s} {layout:6s} fpm run "
                 f"{row['fpm_run_rod_updates_per_s'] / 1e6:7.1f}  in-process {row['in_process_rod_updates_per_s'] / 1e6:7.1f}"
-                f"  C {row['c_rod_updates_per_s'] / 1e6:7.1f} M rod-updates/s  (run/in-process {row['run_vs_in_process']:.2f}, "
-                f"run/C {row['run_vs_c']:.2f}; runner bookkeeping in-process {100 * row['runner_overhead']:+.1f}%)")
+                f"  C {row['c_rod_updates_per_s'] / 1e6:7.1f} M rod-updates/s  (medians of {rounds} rounds: run/in-process "
+                f"{row['run_vs_in_process']:.2f} [{med['run_in'][1]:.2f}–{med['run_in'][2]:.2f}], run/C "
+                f"{row['run_vs_c']:.2f} [{med['run_c'][1]:.2f}–{med['run_c'][2]:.2f}]"
+                + (f", run/C-passive {row['run_vs_c_passive']:.2f}" if threads > 1 else "")
+                + f"; runner bookkeeping in-process {100 * row['runner_overhead']:+.1f}%)")
     return rows
 
 
@@ -407,18 +434,30 @@ def machine():
     return info
 
 
+def _num(x, fmt=".1f"):
+    return "–" if x != x else format(x, fmt)
+
+
 def markdown_end_to_end(res) -> list:
     out = []
     if res.get("end_to_end"):
         rows = res["end_to_end"]
         out += ["", f"End to end: `fpm run --brief` from the difference of two runs ({rows[0]['c_note']} "
-                "for the plain C step, 1 thread beside the serial fused layout; run back to back). Runner "
-                "bookkeeping: `run()` (its start and result included) against `advance()` alone over the same steps, in-process:", "",
-                "| rods | integrator | layout | fpm run M/s | in-process M/s | plain C M/s (threads) | run / in-process | run / C | runner bookkeeping |",
-                "|---:|---|---|---:|---:|---:|---:|---:|---:|"]
+                "for the plain C step, 1 thread beside the serial fused layout). Each row: "
+                f"{rows[0].get('rounds', 1)} rounds of in-process block, short run, long run and C taken in turn; "
+                "medians over the rounds, the ratios' range in brackets. C-passive: the same C with OpenMP's "
+                "workers asleep between the loops (OMP_WAIT_POLICY=passive), the way Taichi's thread pool waits. "
+                "Runner bookkeeping: `run()` (its start and result included) against `advance()` alone over the same steps, in-process:", "",
+                "| rods | integrator | layout | fpm run M/s | in-process M/s | plain C M/s (threads) | C-passive M/s | run / in-process | run / C | runner bookkeeping |",
+                "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+        def rng(r, key):
+            lo_hi = r.get(key + "_range")
+            return f" [{lo_hi[0]:.2f}–{lo_hi[1]:.2f}]" if lo_hi else ""
         out += [f"| {r['rods']:,} | {r['integrator']} | {r['layout']} | {r['fpm_run_rod_updates_per_s'] / 1e6:.1f} | "
                 f"{r['in_process_rod_updates_per_s'] / 1e6:.1f} | {r['c_rod_updates_per_s'] / 1e6:.1f} ({r['c_threads']}) | "
-                f"{r['run_vs_in_process']:.2f} | {r['run_vs_c']:.2f} | {100 * r.get('runner_overhead', float('nan')):+.1f}% |"
+                f"{_num(r.get('c_passive_rod_updates_per_s', float('nan')) / 1e6)} | "
+                f"{r['run_vs_in_process']:.2f}{rng(r, 'run_vs_in_process')} | {r['run_vs_c']:.2f}{rng(r, 'run_vs_c')} | "
+                f"{100 * r.get('runner_overhead', float('nan')):+.1f}% |"
                 for r in rows]
     return out
 
