@@ -126,6 +126,7 @@ class Device:
             k.w = S(real, N)              # inverse mass for contacts (0: immovable)
             k.idx = S(ti.i32, N)          # the colliding particles
             k.n = S(ti.i32, ())
+            k.live = S(ti.i32, ())        # of them in this step's grid: n, or 0 when a position is not finite
             # the grid's coarsening loop (contacts.build_grid) ends once the cells fit: with at
             # least 3^dim + 1 of them it always does (a grid of one cell and its padding)
             k.cell_capacity = 4 * N + 16 if D == 2 else 8 * N + 64

@@ -250,3 +250,30 @@ def test_grid_broad_phase_finds_every_near_pair(dim, layout):
     near = D < (r[:, None] + r[None]) * (1 + d.cs.margin)
     want = {(i, j) for i, j in zip(*np.nonzero(np.triu(near, 1)))}
     assert len(want) > 20 and got == want and k == len(got)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, 1e300])
+def test_broad_phase_with_a_position_that_is_not_finite_finds_no_pairs_and_stays_in_bounds(bad):
+    """A run that blows up between two of the runner's checks (taylor2 on the Newton's cradle
+    did, then wrote past the grid's cells: a segmentation fault) reaches the contact pass
+    with positions that are NaN, infinite or far beyond any grid: no pair, no cell index out of
+    bounds, and the next step's grid is whole again once the positions are."""
+    rng = np.random.default_rng(7)
+    x = rng.uniform(0, 2.0, (40, 2))
+    P, d = contact_device(x, x, np.zeros((40, 2)), np.full(40, 0.1), np.ones(40), dim=2)
+    xb = x.copy()
+    xb[3] = [bad, 0.5]
+    d.st.x.from_numpy(xb)
+    run(P, d, Loop("broad_phase", broad_phase))
+    k = int(d.cs.n_pairs[None])
+    assert 3 not in set(d.cs.pair_i.to_numpy()[:k]) | set(d.cs.pair_j.to_numpy()[:k])
+    if bad != bad:      # NaN: the bounding box skips it, its cell index is clamped into the grid
+        assert int(d.cs.live[None]) == 40
+    else:               # an extent beyond 1e30: no grid this step
+        assert int(d.cs.live[None]) == 0 and k == 0
+    d.cs.n_pairs[None] = 0
+    d.st.x.from_numpy(x)                                  # finite again: every near pair back
+    run(P, d, Loop("broad_phase", broad_phase))
+    D = np.linalg.norm(x[:, None] - x[None], axis=-1)
+    want = int(np.triu(D < 0.2 * (1 + d.cs.margin), 1).sum())
+    assert int(d.cs.live[None]) == 40 and int(d.cs.n_pairs[None]) == want > 0

@@ -56,6 +56,17 @@ def build_grid(P: ti.template(), st: ti.template(), pt: ti.template(), cs: ti.te
     for _ in range(1):
         lo = ti.Vector([cs.bb[c] for c in ti.static(range(D))])
         ext = ti.Vector([cs.bb[D + c] for c in ti.static(range(D))]) - lo
+        # a position that is not finite (a run blowing up between two of the runner's checks):
+        # no grid and no pairs this step, never a cell index out of bounds; the next check
+        # reports the divergence
+        live = cs.n[None]
+        for c in ti.static(range(D)):
+            if not (ext[c] >= 0 and ext[c] <= 1e30):     # NaN fails both
+                live = 0
+        if live == 0:
+            lo = ti.Vector.zero(P.real, D)
+            ext = ti.Vector.zero(P.real, D)
+        cs.live[None] = live
         h = ti.max(cs.h_min[None], ti.cast(1e-12, P.real))
         while cells(P, ext, h) >= cs.cell_capacity:
             h *= 2
@@ -73,6 +84,7 @@ def build_grid(P: ti.template(), st: ti.template(), pt: ti.template(), cs: ti.te
         ncell *= cs.nc[c]
     for c in range(ncell):
         cs.cell_count[c] = 0
+    nc = cs.live[None]
     for k in range(nc):
         c = cell_of(P, cs, st.x[cs.idx[k]])
         cs.cell_of[k] = c
@@ -106,10 +118,11 @@ def build_grid(P: ti.template(), st: ti.template(), pt: ti.template(), cs: ti.te
 
 @ti.func
 def cells(P: ti.template(), ext, h):
-    """Cells of a grid of spacing h over the extent ext, with a cell of padding on every side."""
-    n = 1
+    """Cells of a grid of spacing h over the extent ext, with a cell of padding on every side
+    (counted in f64: a wide extent over a fine spacing would overflow an i32)."""
+    n = ti.cast(1.0, ti.f64)
     for c in ti.static(range(P.dim)):
-        n *= ti.cast(ext[c] / h, ti.i32) + 3
+        n *= ti.floor(ti.cast(ext[c], ti.f64) / ti.cast(h, ti.f64)) + 3.0
     return n
 
 
@@ -184,19 +197,19 @@ def find_pairs(P: ti.template(), rods: ti.template(), cs: ti.template()):
     ones count per slot, take a prefix sum and write at the offsets (deterministic, and no
     shared counter: with one, Taichi's Vulkan backend lost ~6% of the pairs, measured)."""
     if ti.static(P.fused):
-        for a in range(cs.n[None]):
+        for a in range(cs.live[None]):
             _scan_slot(P, rods, cs, a, 2, 0)
     else:
-        for a in range(cs.n[None]):
+        for a in range(cs.live[None]):
             cs.pair_start[a] = _scan_slot(P, rods, cs, a, 0, 0)
         for _ in range(1):  # exclusive prefix sum, serial
             acc = 0
-            for a in range(cs.n[None]):
+            for a in range(cs.live[None]):
                 n = cs.pair_start[a]
                 cs.pair_start[a] = acc
                 acc += n
             cs.n_pairs[None] = acc
-        for a in range(cs.n[None]):
+        for a in range(cs.live[None]):
             _scan_slot(P, rods, cs, a, 1, cs.pair_start[a])
 
 
