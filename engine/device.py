@@ -2,7 +2,7 @@
 
     ctl   counts and run control       n_particles, n_rods, gravity, stop_flag, load_level, …
     pt    particles (the model)        mass, inv_mass, fixed, x0, radius, weight
-    rods  rods and their adjacency     i, j, L0, inv_L0, eps_t, eps_c, EA, C, begin, end_start, adj_end
+    rods  rods and their adjacency     i, j, L0, inv_L0, [mat], eps_t, eps_c, EA, C, begin, end_start, adj_end
     loads nodal and moving loads       node, force, ramp, schedules, paths
     st    the integrated state         x, v, a, eps_p, x_prev
     out   derived from the state       f, fd, reaction, rod_force, rod_fvec, fext
@@ -74,10 +74,15 @@ class Device:
         r.i, r.j = S(ti.i32, R), S(ti.i32, R)
         r.L0 = S(real, R)                 # rest length [m]
         r.inv_L0 = S(real, R)             # 1/L0 [1/m] (no division in the step)
-        r.eps_t = S(real, R)              # elastic strain range in tension Fy_t/EA [-]
-        r.eps_c = S(real, R)              # elastic strain range in compression Fy_c/EA [-]
-        r.EA = S(real, R)                 # axial stiffness [N]
-        r.C = S(real, R)                  # damping coefficient [N s/m]
+        # the material table: rows (εt, εc, EA, C), row m of rod r = forces.material_of(P, rods, r)
+        # (the rod itself on the serial layout; `mat[r]` on the parallel ones, P.shared_materials)
+        RM = caps.get("materials", R)
+        if P.shared_materials:
+            r.mat = S(ti.i32, R)
+        r.eps_t = S(real, RM)             # elastic strain range in tension Fy_t/EA [-]
+        r.eps_c = S(real, RM)             # elastic strain range in compression Fy_c/EA [-]
+        r.EA = S(real, RM)                # axial stiffness [N]
+        r.C = S(real, RM)                 # damping coefficient [N s/m]
         # adjacency (rods sorted by first node): particle i begins rods begin[i] .. begin[i + 1] − 1
         # and ends rods adj_end[end_start[i] .. end_start[i + 1] − 1]
         r.begin, r.end_start = S(ti.i32, N + 1), S(ti.i32, N + 1)

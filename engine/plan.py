@@ -76,6 +76,14 @@ class Plan:
         return self.layout == "fused"
 
     @property
+    def shared_materials(self):
+        """(Compile time.) The parallel layouts keep each rod's constants EA, C, εt, εc in a table
+        of distinct rows that rods index (`rods.mat`): 4 bytes a rod instead of 32 where memory
+        bandwidth bounds the step (fpm bench, 1e6 rods). The serial layout indexes the table by
+        the rod itself (no extra load: lecture scenes live in the cache)."""
+        return self.layout != "fused"
+
+    @property
     def clear_in_opening(self):
         """Scatter layouts whose integrator opens the step: the opening loop also starts the
         force buffers (f = m·g), saving a loop."""

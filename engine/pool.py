@@ -87,8 +87,8 @@ def acquire(model, effects=None, integrator="verlet", precision="f64", dt=1e-4,
     exact = "collisions" in effects
     for k, entry in enumerate(_kept):
         if entry[0] != key or any((entry[1][n] != v) if exact else (entry[1][n] < v)
-                                  for n, v in need.items()):
-            continue
+                                  for n, v in need.items()) or not entry[2].fits(model):
+            continue      # (fits: also the rows of a parallel layout's material table)
         if _switches(entry[2]) != entry[3]:
             del _kept[k]          # changed by its user: never hand it out again
             break

@@ -42,6 +42,18 @@ def reference_origin(x0):
     return np.round(0.5 * (lo + hi) / grid) * grid + 0.0      # + 0.0: no −0
 
 
+def material_rows(model, order, dtype=np.float64):
+    """The rods' material rows (εt = Fy_t/EA, εc = Fy_c/EA, EA, C) in the given rod order, and,
+    for the parallel layouts' shared table, the distinct rows and each rod's row index."""
+    if not model.n_rods:
+        rows = np.zeros((0, 4), dtype)
+        return rows, rows, np.zeros(0, np.int32)
+    rows = np.stack([(model.yield_tension / model.EA)[order], (model.yield_compression / model.EA)[order],
+                     model.EA[order], model.damping[order]], axis=1).astype(dtype)
+    table, index = np.unique(rows, axis=0, return_inverse=True)
+    return rows, table, index.reshape(-1).astype(np.int32)
+
+
 def _pad(a, n, fill=0):
     a = np.asarray(a)
     out = np.full((n,) + a.shape[1:], fill, dtype=a.dtype)
@@ -73,6 +85,10 @@ class Simulation:
                      "schedule": max(1, cap.get("schedule", len(model.sched_t))),
                      "moving": max(1, cap.get("moving", model.n_moving)),
                      "path": max(2, cap.get("path", len(model.path_node)))}
+        # rows of the material table: one per rod on the serial layout; the distinct ones (and
+        # room for `capacity["materials"]`) on the parallel layouts
+        self.caps["materials"] = (max(1, cap.get("materials", 0), self._n_materials(model))
+                                  if P.shared_materials else self.caps["rods"])
         self.d = Device(P, self.caps)
         self._loops = tuple(stages.step_loops(P))
         self._loops_after_opening = tuple(stages.step_loops(P, opening_done=True))
@@ -96,7 +112,12 @@ class Simulation:
         return (model.n_particles <= c["particles"] and model.n_rods <= c["rods"]
                 and model.n_loads <= c["loads"] and len(model.sched_t) <= c["schedule"]
                 and model.n_moving <= c["moving"] and len(model.path_node) <= c["path"]
-                and int(getattr(model, "dim", 2)) == self.plan.dim)
+                and int(getattr(model, "dim", 2)) == self.plan.dim
+                and (not self.plan.shared_materials or self._n_materials(model) <= c["materials"]))
+
+    def _n_materials(self, model) -> int:
+        order = np.lexsort((model.rod_nodes[:, 1], model.rod_nodes[:, 0])) if model.n_rods else np.zeros(0, int)
+        return len(material_rows(model, order, self.np_real)[1])
 
     # ---------------------------------------------------------------------------------------
     def upload_model(self, model):
@@ -125,10 +146,14 @@ class Simulation:
         rods.j.from_numpy(_pad(nodes[o, 1].astype(np.int32), R))
         rods.L0.from_numpy(_pad(model.rest_length[o].astype(r), R, 1))
         rods.inv_L0.from_numpy(_pad((1.0 / model.rest_length[o]).astype(r), R, 1))
-        rods.eps_t.from_numpy(_pad((model.yield_tension / model.EA)[o].astype(r), R, np.inf))
-        rods.eps_c.from_numpy(_pad((model.yield_compression / model.EA)[o].astype(r), R, np.inf))
-        rods.EA.from_numpy(_pad(model.EA[o].astype(r), R, 1))
-        rods.C.from_numpy(_pad(model.damping[o].astype(r), R))
+        # the material rows in rod order; the parallel layouts keep the distinct ones (the same
+        # values, so bit-identical results) and each rod's row index
+        rows, table, index = material_rows(model, o, r)
+        if P.shared_materials:
+            rows = table
+            rods.mat.from_numpy(_pad(index, R))
+        for k, (field, fill) in enumerate(((rods.eps_t, np.inf), (rods.eps_c, np.inf), (rods.EA, 1), (rods.C, 0))):
+            field.from_numpy(_pad(np.ascontiguousarray(rows[:, k]), caps["materials"], fill))
         first, second = nodes[o, 0], nodes[o, 1]
         csr = lambda ends: np.concatenate([[0], np.cumsum(np.bincount(ends, minlength=N))]).astype(np.int32)
         rods.begin.from_numpy(csr(first))
@@ -494,7 +519,7 @@ def measure(P: ti.template(), ctl: ti.template(), pt: ti.template(), rods: ti.te
             L0 = ti.cast(rods.L0[r], ti.f64)
             eps = (ti.sqrt(dx.dot(dx)) - L0) / L0
             el = eps - ti.cast(st.eps_p[r], ti.f64)
-            strain += 0.5 * ti.cast(rods.EA[r], ti.f64) * L0 * el * el
+            strain += 0.5 * ti.cast(rods.EA[forces.material_of(P, rods, r)], ti.f64) * L0 * el * el
             emax = ti.max(emax, ti.abs(eps))
         led.energy_blk[4 * b + 3] = strain
         ti.atomic_max(led.energy[4], emax)

@@ -42,6 +42,8 @@ def set_rods(d, L0, EA, fy=(np.inf, np.inf), C=(0.0, 0.0)):
     d.rods.eps_t.from_numpy(np.asarray(fy, float) / EA)
     d.rods.eps_c.from_numpy(np.asarray(fy, float) / EA)
     d.rods.C.from_numpy(np.asarray(C, float))
+    if hasattr(d.rods, "mat"):                  # parallel layouts: rod r uses material row r here
+        d.rods.mat.from_numpy(np.arange(len(L0), dtype=np.int32))
 
 
 def run(P, d, *loops, t=0.0, dt=1e-3):
@@ -64,6 +66,20 @@ def test_rod_stage_alone_is_hookes_law():
     np.testing.assert_allclose(f[1], [-F0, F1], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(f[2], [0.0, -F1], atol=1e-12)
     assert abs(f.sum(axis=0)).max() < 1e-12                   # internal forces balance
+
+
+def test_rod_store_stage_reads_each_rods_row_of_the_shared_material_table():
+    """Parallel layouts: rods index a table of distinct (εt, εc, EA, C) rows (`rods.mat`).
+    Rows swapped against the rods: each rod takes the other's stiffness."""
+    P, d = tiny({"rods"}, layout="gather")
+    assert P.shared_materials
+    set_rods(d, L0=[1.0, 2.0], EA=[100.0, 300.0])
+    d.rods.mat.from_numpy(np.array([1, 0], np.int32))        # rod 0 → row 1 (EA 300), rod 1 → row 0
+    d.st.x.from_numpy(np.array([[0.0, 0.0], [1.1, 0.0], [1.1, 1.8]]))
+    run(P, d, Loop("eval_rods_store", forces.rods_store_loop))
+    fv = d.out.rod_fvec.to_numpy()
+    np.testing.assert_allclose(fv[0], [300.0 * 0.1, 0.0], rtol=1e-12)       # its force on its first node
+    np.testing.assert_allclose(fv[1], [0.0, 100.0 * -0.1], atol=1e-12)   # compression pushes node 1 along −e
 
 
 def test_plasticity_alone_loading_and_unloading():

@@ -114,37 +114,48 @@ def moving_load_into(P: ti.template(), ld: ti.template(), ctl: ti.template(), st
 
 # -- rods -----------------------------------------------------------------------------------
 @ti.func
-def return_map(P: ti.template(), rods: ti.template(), st: ti.template(), r, eps,
+def material_of(P: ti.template(), rods: ti.template(), r):
+    """The row of rod r in the material table (εt, εc, EA, C): the rod's own row on the serial
+    layout, a shared row (`rods.mat[r]`) on the parallel ones (P.shared_materials)."""
+    m = r
+    if ti.static(P.shared_materials):
+        m = rods.mat[r]
+    return m
+
+
+@ti.func
+def return_map(P: ti.template(), rods: ti.template(), st: ti.template(), r, m, eps,
                write: ti.template(), owner):
     """Paper eqs. 2–5: F = EA(ε − εp); the elastic range is [−εc, εt] around εp, and εp follows ε
     when the elastic strain leaves it (elastic–perfectly plastic, loading and unloading).
-    εt = Fy_t/EA and εc = Fy_c/EA are precomputed per rod. Only the `owner` evaluation (one per
+    εt = Fy_t/EA and εc = Fy_c/EA are precomputed (material row m). Only the `owner` evaluation (one per
     rod per step) writes the plastic strain; the return map is idempotent, so an evaluation that
     sees the updated εp computes the same force. Returns [F, plastic work of this update]."""
     el = eps - st.eps_p[r]
     wp = ti.cast(0.0, ti.f64)
     if ti.static(P.has_plasticity):
         new_p = st.eps_p[r]
-        if el > rods.eps_t[r]:
-            new_p = eps - rods.eps_t[r]
-        elif el < -rods.eps_c[r]:
-            new_p = eps + rods.eps_c[r]
+        if el > rods.eps_t[m]:
+            new_p = eps - rods.eps_t[m]
+        elif el < -rods.eps_c[m]:
+            new_p = eps + rods.eps_c[m]
         if ti.static(write):
             dp = new_p - st.eps_p[r]
             if owner and dp != 0:
                 # plastic work: the yield force (EA·ε-range) times the plastic elongation
-                fy = rods.EA[r] * ti.select(dp > 0, rods.eps_t[r], rods.eps_c[r])
+                fy = rods.EA[m] * ti.select(dp > 0, rods.eps_t[m], rods.eps_c[m])
                 wp = ti.cast(fy * ti.abs(dp) * rods.L0[r], ti.f64)
                 st.eps_p[r] = new_p
         el = eps - new_p
-    return ti.Vector([ti.cast(rods.EA[r] * el, ti.f64), wp])
+    return ti.Vector([ti.cast(rods.EA[m] * el, ti.f64), wp])
 
 
 @ti.func
-def rod_damping(P: ti.template(), rods: ti.template(), st: ti.template(), r, i, j, e, owner):
-    """Eq. 6: F_d = C·(relative axial velocity), and its power F_d·v_rel (owner evaluation only)."""
+def rod_damping(P: ti.template(), rods: ti.template(), st: ti.template(), m, i, j, e, owner):
+    """Eq. 6: F_d = C·(relative axial velocity) (C of material row m), and its power F_d·v_rel
+    (owner evaluation only)."""
     vrel = (st.v[j] - st.v[i]).dot(e)
-    Fd = rods.C[r] * vrel
+    Fd = rods.C[m] * vrel
     power = ti.cast(0.0, P.real)
     if owner:
         power = Fd * vrel
@@ -165,11 +176,12 @@ def rod_axial(P: ti.template(), rods: ti.template(), st: ti.template(), out: ti.
     length = ti.sqrt(d.dot(d))
     e = d * (1.0 / length)
     eps = (length - rods.L0[r]) * rods.inv_L0[r]
-    Fw = return_map(P, rods, st, r, eps, write, owner)
+    m = material_of(P, rods, r)
+    Fw = return_map(P, rods, st, r, m, eps, write, owner)
     F = ti.cast(Fw[0], P.real)
     dmp = ti.Vector([0.0, 0.0], P.real)
     if ti.static(P.has_damping):
-        dmp = rod_damping(P, rods, st, r, i, j, e, owner)
+        dmp = rod_damping(P, rods, st, m, i, j, e, owner)
     if ti.static(not write):
         if owner:
             out.rod_force[r] = F
