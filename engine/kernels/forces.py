@@ -347,7 +347,11 @@ def gather_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.t
             for k in range(d.rods.end_start[i], d.rods.end_start[i + 1]):    # the rods i ends: −
                 ftot -= d.out.rod_fvec[d.rods.adj_end[k]]
         a, v = supported(P, d.pt, d.st, d.out, i, ftot)
-        d.st.a[i] = a
+        if ti.static(opt.merge):
+            if not drift_next:
+                d.st.a[i] = a     # merged: the next opening took a in registers; only the last step stores it
+        else:
+            d.st.a[i] = a
         if ti.static(opt.closing):
             # the integrator's closing (and, merged, the next step's opening) in registers; the
             # same operations as its field form (`closing`), so the same bits
