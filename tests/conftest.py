@@ -1,4 +1,5 @@
 """Test set-up: Taichi initialised once per process on the CPU (FACTS.md: never per test)."""
+import gc
 import os
 import sys
 
@@ -48,15 +49,39 @@ def scaled_loads(model, factor):
     return model.with_changes(load_force=model.load_force * factor)
 
 
-def pytest_sessionfinish(session):
-    """Taichi writes its offline kernel cache as the process ends, and skips it (a warning, the
-    kernels lost) when another process holds the cache's lock: the two xdist workers end
-    together, and each run lost one worker's kernels. Write it here, one process at a time."""
+@pytest.fixture(scope="module", autouse=True)
+def fresh_taichi_per_module():
+    """Each test module starts on a fresh Taichi program, as its own process would. Taichi's offline
+    kernel cache keys a kernel by its IR, which names fields by the ids of their SNodes: ids
+    that depend on every field the process allocated before. Without this, a module's kernels
+    hit the cache only when the same modules ran before it on the same worker in the same order,
+    and xdist hands files to its two workers in whatever order they finish (a "warm" suite run
+    recompiled most of its kernels; a module run alone never reused the suite's). The pool's
+    simulations go with the program they were compiled in."""
+    from engine import pool
+    import tools.backend as backend
+    pool.clear()
+    gc.collect()
+    _end_program()
+    backend._ARCH = None          # tools.backend.init runs ti.init once per process: once more
+    init("cpu", threads=2)
+    yield
+
+
+def _end_program():
+    """Taichi writes its offline kernel cache as a program ends (`ti.reset()`, process exit) and
+    skips it (a warning, the kernels lost) when another process holds the cache's lock: the two
+    xdist workers end modules and the session at the same moments. Write it one process at a time."""
     import fcntl
     import taichi
     cfg = taichi.lang.impl.current_cfg()
     if not cfg.offline_cache:
+        taichi.reset()
         return
     with open(cfg.offline_cache_file_path.rstrip("/") + ".fpm-tests.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         taichi.reset()
+
+
+def pytest_sessionfinish(session):
+    _end_program()
