@@ -1,13 +1,13 @@
 # FPM Studio — the two set-up commands on a fresh machine:
 #   make demo   renders the lecture animation of the hyperstatic square (headless) into out/
-#   make test   runs the test suite
+#   make test   runs the test suite (all but the heavy tier; make test-heavy runs that tier)
 # Each creates/reuses the virtual environment .venv and installs what it needs.
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 FPM    := $(VENV)/bin/fpm
 PYTHON ?= python3
 
-.PHONY: demo test system-deps bench accuracy clean
+.PHONY: demo test test-heavy system-deps bench accuracy clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,7 +25,10 @@ demo: $(VENV)/.installed
 	@echo "wrote out/hyperstatic_square.gif, its PNG frames, the result JSON and the history CSV"
 
 test: $(VENV)/.installed system-deps
-	$(PY) -m pytest -q -n 2 --dist loadfile
+	$(PY) -m pytest -q -n 2 --dist loadfile -m "not heavy"
+
+test-heavy: $(VENV)/.installed system-deps
+	$(PY) -m pytest -q -n 2 --dist loadfile -m heavy
 
 bench: $(VENV)/.installed
 	$(FPM) bench -o out/bench

@@ -17,6 +17,7 @@ from render.ggui import vulkan_available
 from tests.conftest import ROOT
 
 
+@pytest.mark.heavy     # a second process compiles every layout for Vulkan on the software device
 @pytest.mark.skipif(not vulkan_available(), reason="this Taichi has no Vulkan")
 def test_vulkan_backend_matches_the_numpy_reference():
     p = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "backend_check.py"), "vulkan"],

@@ -15,8 +15,10 @@ import yaml
 
 from tests.conftest import ROOT, scene_path
 
-pytestmark = pytest.mark.skipif(not (shutil.which("Xvfb") and shutil.which("xdotool")),
-                                reason="needs Xvfb and xdotool (apt-get install xvfb xdotool)")
+# the heavy tier (make test-heavy): each test starts Xvfb and a real `fpm view` and waits on it
+pytestmark = [pytest.mark.heavy,
+              pytest.mark.skipif(not (shutil.which("Xvfb") and shutil.which("xdotool")),
+                                 reason="needs Xvfb and xdotool (apt-get install xvfb xdotool)")]
 
 FPS_LINE = re.compile(r"^fpm view: (\d+) frames in ([\d.]+) s, ([\d.]+) fps \(median frame ([\d.]+) ms: "
                       r"simulation ([\d.]+) ms, drawing ([\d.]+) ms\)$")

@@ -122,6 +122,7 @@ def test_pick_drag_pin_load_undo_and_save_in_3d(tmp_path):
     assert math.isfinite(float(np.abs(back.x0).sum()))
 
 
+@pytest.mark.heavy     # Xvfb and a real `fpm view` (tests/test_window.py's tier)
 def test_the_3d_window_opens_orbits_and_shows_the_structure(tmp_path):
     """Xvfb + xdotool: the tripod's window opens, an xdotool drag on empty canvas turns the
     azimuth by 0.4°/px (the camera event), a click on the apex selects it, Esc writes a
