@@ -1,4 +1,5 @@
-"""Test set-up: Taichi initialised once per process on the CPU (FACTS.md: never per test)."""
+"""Test set-up: Taichi on the CPU with 2 threads, a fresh program for each test module (never per
+test: FACTS.md)."""
 import gc
 import os
 import sys
@@ -49,39 +50,38 @@ def scaled_loads(model, factor):
     return model.with_changes(load_force=model.load_force * factor)
 
 
+# Each test module's kernels are cached in a folder of its own (Taichi's offline cache): under
+# $TI_OFFLINE_CACHE_FILE_PATH when it is set (an empty folder there gives a cold run), else beside
+# Taichi's own cache.
+KERNEL_CACHE = os.environ.get("TI_OFFLINE_CACHE_FILE_PATH") or os.path.join(
+    os.path.expanduser("~"), ".cache", "taichi", "fpm-tests")
+
+
 @pytest.fixture(scope="module", autouse=True)
-def fresh_taichi_per_module():
-    """Each test module starts on a fresh Taichi program, as its own process would. Taichi's offline
-    kernel cache keys a kernel by its IR, which names fields by the ids of their SNodes: ids
-    that depend on every field the process allocated before. Without this, a module's kernels
-    hit the cache only when the same modules ran before it on the same worker in the same order,
-    and xdist hands files to its two workers in whatever order they finish (a "warm" suite run
-    recompiled most of its kernels; a module run alone never reused the suite's). The pool's
-    simulations go with the program they were compiled in."""
-    from engine import pool
-    import tools.backend as backend
-    pool.clear()
-    gc.collect()
-    _end_program()
-    backend._ARCH = None          # tools.backend.init runs ti.init once per process: once more
-    init("cpu", threads=2)
-    yield
-
-
-def _end_program():
-    """Taichi writes its offline kernel cache as a program ends (`ti.reset()`, process exit) and
-    skips it (a warning, the kernels lost) when another process holds the cache's lock: the two
-    xdist workers end modules and the session at the same moments. Write it one process at a time."""
+def fresh_taichi_per_module(request):
+    """Each test module runs on a fresh Taichi program with its own kernel cache folder, as its
+    own process would. Taichi keys a cached kernel by IR that names fields by SNode ids, and
+    those depend on every field the process allocated before: without a fresh program a module's
+    kernels hit the cache only when the same modules ran before it on the same worker in the same
+    order (xdist hands out files in whatever order the workers finish them, so a "warm" suite
+    run recompiled most kernels). With one folder per module, written by one process at a time
+    (the lock: two runs of the suite at once wait for each other module by module), no process
+    reads a cache file another one is rewriting. The pool's simulations go with their program."""
     import fcntl
     import taichi
-    cfg = taichi.lang.impl.current_cfg()
-    if not cfg.offline_cache:
-        taichi.reset()
-        return
-    with open(cfg.offline_cache_file_path.rstrip("/") + ".fpm-tests.lock", "w") as lock:
+    import tools.backend as backend
+    from engine import pool
+    path = os.path.join(KERNEL_CACHE, request.module.__name__.rsplit(".", 1)[-1])
+    os.makedirs(path, exist_ok=True)
+    with open(path + ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        taichi.reset()
-
-
-def pytest_sessionfinish(session):
-    _end_program()
+        pool.clear()
+        gc.collect()
+        taichi.reset()                          # the program of the collection (or none)
+        os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = path    # read by ti.init and by `fpm` subprocesses
+        backend._ARCH = None                    # tools.backend.init runs ti.init once: once more
+        init("cpu", threads=2)
+        yield
+        pool.clear()
+        gc.collect()
+        taichi.reset()                          # writes this module's kernels into its folder
