@@ -105,6 +105,7 @@ print("CORR", np.corrcoef(a.ravel(), b.ravel())[0, 1], "STD", b.std())
 """
 
 
+@pytest.mark.heavy     # the GGUI renderer on Vulkan (lavapipe), in a second process
 def test_ggui_and_software_backends_agree():
     from render.ggui import vulkan_available
     if not vulkan_available():
