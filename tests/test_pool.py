@@ -6,6 +6,7 @@ import json
 import weakref
 
 import numpy as np
+import pytest
 
 from engine import pool
 from engine.model import build_model
@@ -33,6 +34,7 @@ def result_bytes(name, duration):
     return dumps(build_result(model, st, out, scene.name)), json.dumps(rows), sim.layout
 
 
+@pytest.mark.heavy     # six builds (three fresh at exact sizes, three pooled): the suite's slowest test
 def test_pooled_results_are_byte_identical_to_fresh():
     with pool.disabled():
         fresh = {k: result_bytes(*SCENES[k]) for k in COMPARED}
