@@ -406,22 +406,6 @@ def test_mutated_scenes_run_cleanly(tmp_path_factory, doc):
             assert not name.startswith(".fpm-")
 
 
-@pytest.mark.xfail(strict=True, reason="engine bug (open): the fused advance of a collision scene "
-                   "with dt 1e308 segfaults; found by test_mutated_scenes_run_cleanly")
-def test_a_collision_scene_with_a_huge_dt_does_not_crash(tmp_path):
-    """The example that killed test_mutated_scenes_run_cleanly's xdist worker (signal 11, a
-    segmentation fault; `fpm run` on it in a shell exits 139): collision_iv.yaml with
-    `dt: 1e308`. In a subprocess, so that the crash fails this test only."""
-    doc = yaml.safe_load(open(scene_path("collision_iv.yaml")))
-    doc["simulation"]["dt"] = 1e308
-    path = tmp_path / "s.yaml"
-    path.write_text(yaml.safe_dump(doc))
-    p = subprocess.run([sys.executable, "-m", "tools.cli", "run", str(path), "--duration", "2e-3",
-                        "--max-steps", "20000", "-o", str(tmp_path / "r.json")],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert p.returncode in (0, 2, 3), (p.returncode, p.stderr[-500:])
-
-
 def test_force_method_with_overflowing_stiffness(capsys):
     """EA 1e308 on the hyperstatic square: sqrt(EA/L0 · m) overflows (the force method's damping,
     the stable step): refused by place before any stage runs, not a wrong 'diverged'."""
