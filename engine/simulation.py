@@ -23,6 +23,7 @@ from .effects import infer_effects
 from .kernels import contacts, forces
 from .model import State
 from .plan import choose_plan
+from .upload import Batch
 
 def reference_origin(x0):
     """The origin of the engine's coordinates: the centre of the model's bounding box, rounded to
@@ -126,6 +127,8 @@ class Simulation:
         if not self.fits(model):
             raise ValueError("model exceeds the simulation's capacity (or has another dimension)")
         self.model = model
+        batch = Batch()           # the arrays, copied in one launch per dtype at the end
+        put = batch.put
         d, r = self.d, self.np_real
         N, R, L = caps["particles"], caps["rods"], caps["loads"]
         self._rebase(reference_origin(model.x0))
@@ -133,58 +136,58 @@ class Simulation:
         d.ctl.n_rods[None] = model.n_rods if P.has_rods else 0
         d.ctl.n_loads[None] = model.n_loads if P.has_loads else 0
         pt = d.pt
-        pt.mass.from_numpy(_pad(model.mass.astype(r), N))
+        put(pt.mass, _pad(model.mass.astype(r), N))
         with np.errstate(divide="ignore"):
             inv = np.where(model.mass > 0, 1.0 / np.where(model.mass > 0, model.mass, 1), 0.0)
-        pt.inv_mass.from_numpy(_pad(inv.astype(r), N))
-        pt.fixed.from_numpy(_pad(model.support.astype(np.int32), N))
+        put(pt.inv_mass, _pad(inv.astype(r), N))
+        put(pt.fixed, _pad(model.support.astype(np.int32), N))
         d.out.reaction.fill(0)
-        pt.x0.from_numpy(_pad(self._to_engine(model.x0).astype(r), N))
+        put(pt.x0, _pad(self._to_engine(model.x0).astype(r), N))
         rods, nodes = d.rods, model.rod_nodes
         o = self.rod_order = np.lexsort((nodes[:, 1], nodes[:, 0])) if model.n_rods else np.zeros(0, int)
-        rods.i.from_numpy(_pad(nodes[o, 0].astype(np.int32), R))
-        rods.j.from_numpy(_pad(nodes[o, 1].astype(np.int32), R))
-        rods.L0.from_numpy(_pad(model.rest_length[o].astype(r), R, 1))
-        rods.inv_L0.from_numpy(_pad((1.0 / model.rest_length[o]).astype(r), R, 1))
+        put(rods.i, _pad(nodes[o, 0].astype(np.int32), R))
+        put(rods.j, _pad(nodes[o, 1].astype(np.int32), R))
+        put(rods.L0, _pad(model.rest_length[o].astype(r), R, 1))
+        put(rods.inv_L0, _pad((1.0 / model.rest_length[o]).astype(r), R, 1))
         # the material rows in rod order; the parallel layouts keep the distinct ones (the same
         # values, so bit-identical results) and each rod's row index
         rows, table, index = material_rows(model, o, r)
         if P.shared_materials:
             rows = table
-            rods.mat.from_numpy(_pad(index, R))
+            put(rods.mat, _pad(index, R))
         for k, (field, fill) in enumerate(((rods.eps_t, np.inf), (rods.eps_c, np.inf), (rods.EA, 1), (rods.C, 0))):
-            field.from_numpy(_pad(np.ascontiguousarray(rows[:, k]), caps["materials"], fill))
+            put(field, _pad(np.ascontiguousarray(rows[:, k]), caps["materials"], fill))
         first, second = nodes[o, 0], nodes[o, 1]
         csr = lambda ends: np.concatenate([[0], np.cumsum(np.bincount(ends, minlength=N))]).astype(np.int32)
-        rods.begin.from_numpy(csr(first))
-        rods.end_start.from_numpy(csr(second))
-        rods.adj_end.from_numpy(_pad(np.argsort(second, kind="stable").astype(np.int32), R))
+        put(rods.begin, csr(first))
+        put(rods.end_start, csr(second))
+        put(rods.adj_end, _pad(np.argsort(second, kind="stable").astype(np.int32), R))
         ld = d.loads
-        ld.node.from_numpy(_pad(model.load_node, L))
-        ld.force.from_numpy(_pad(model.load_force.astype(r), L))
-        ld.ramp.from_numpy(_pad(model.load_ramp, L))
-        ld.sched_start.from_numpy(_pad(np.maximum(model.load_sched_start, 0), L))
-        ld.sched_len.from_numpy(_pad(model.load_sched_len, L))
-        ld.sched_t.from_numpy(_pad(model.sched_t, caps["schedule"]))
-        ld.sched_f.from_numpy(_pad(model.sched_f, caps["schedule"]))
-        self.upload_moving_loads(model)
+        put(ld.node, _pad(model.load_node, L))
+        put(ld.force, _pad(model.load_force.astype(r), L))
+        put(ld.ramp, _pad(model.load_ramp, L))
+        put(ld.sched_start, _pad(np.maximum(model.load_sched_start, 0), L))
+        put(ld.sched_len, _pad(model.load_sched_len, L))
+        put(ld.sched_t, _pad(model.sched_t, caps["schedule"]))
+        put(ld.sched_f, _pad(model.sched_f, caps["schedule"]))
+        self.upload_moving_loads(model, batch)
         d.ctl.gravity[None] = model.gravity.astype(r) if P.has_gravity else np.zeros(P.dim, r)
         if P.static and P.has_gravity:
             body = model.mass if model.body_mass is None else model.body_mass   # relaxation_model
-            pt.weight.from_numpy(_pad((body[:, None] * model.gravity[None, :]).astype(r), N))
+            put(pt.weight, _pad((body[:, None] * model.gravity[None, :]).astype(r), N))
         d.ctl.settle_time[None] = model.settle_time
         if P.has_collisions or P.has_walls:
-            pt.radius.from_numpy(_pad(model.radius.astype(r), N))
+            put(pt.radius, _pad(model.radius.astype(r), N))
         cs = d.cs
         if P.has_collisions:
             coll = np.flatnonzero(model.radius > 0).astype(np.int32)
-            cs.idx.from_numpy(_pad(coll, N))
+            put(cs.idx, _pad(coll, N))
             cs.n[None] = len(coll)
             w = np.where(model.support.any(axis=1), 0.0, inv)
-            cs.w.from_numpy(_pad(w.astype(r), N))
+            put(cs.w, _pad(w.astype(r), N))
             # cells at least as large as the widest candidate distance: 2·r_max·(1 + margin)
             cs.h_min[None] = 2.0 * float(model.radius.max()) * (1 + cs.margin) if len(coll) else 1.0
-            cs.bb.from_numpy(np.array([1e30] * P.dim + [-1e30] * P.dim, r))
+            put(cs.bb, np.array([1e30] * P.dim + [-1e30] * P.dim, r))
             cs.restitution[None] = model.restitution
             cs.max_sweeps[None] = Device.CONTACT_SWEEPS
         if P.has_walls:
@@ -194,26 +197,32 @@ class Simulation:
             cs.wall_ground[None] = w["ground"] - o_[-1] if w.get("ground") is not None else -1e30
             box = (np.subtract(w["box"], np.concatenate([o_, o_])) if w.get("box") is not None
                    else np.array([-1e30] * P.dim + [1e30] * P.dim))
-            cs.wall_box.from_numpy(np.asarray(box, r))
+            put(cs.wall_box, np.asarray(box, r))
+        batch.flush()
         self._primed = False
         self._rod_force_fresh = False
 
-    def upload_moving_loads(self, model):
+    def upload_moving_loads(self, model, batch=None):
         """The moving loads' tables (SPEC §2); the loads stage loops over them after the fixed
         loads (a run-time count: a live session adds one without recompiling)."""
         M, PP, ld, on = self.caps["moving"], self.caps["path"], self.d.loads, self.plan.has_loads
+        own = batch is None
+        batch = batch or Batch()
+        put = batch.put
         self.d.ctl.n_moving[None] = model.n_moving if on else 0
         self.d.ctl.n_path[None] = len(model.path_node) if on else 0
-        ld.move_force.from_numpy(_pad(model.move_force.astype(self.np_real), M))
-        ld.move_speed.from_numpy(_pad(model.move_speed, M, 1.0))
-        ld.move_start.from_numpy(_pad(model.move_start, M))
-        ld.move_ramp.from_numpy(_pad(model.move_ramp, M))
-        ld.move_sched_start.from_numpy(_pad(np.maximum(model.move_sched_start, 0).astype(np.int32), M))
-        ld.move_sched_len.from_numpy(_pad(model.move_sched_len.astype(np.int32), M))
-        ld.move_path_start.from_numpy(_pad(model.move_path_start.astype(np.int32), M))
-        ld.move_path_len.from_numpy(_pad(model.move_path_len.astype(np.int32), M))
-        ld.path_node.from_numpy(_pad(model.path_node.astype(np.int32), PP))
-        ld.path_s.from_numpy(_pad(model.path_s, PP))
+        put(ld.move_force, _pad(model.move_force.astype(self.np_real), M))
+        put(ld.move_speed, _pad(model.move_speed, M, 1.0))
+        put(ld.move_start, _pad(model.move_start, M))
+        put(ld.move_ramp, _pad(model.move_ramp, M))
+        put(ld.move_sched_start, _pad(np.maximum(model.move_sched_start, 0).astype(np.int32), M))
+        put(ld.move_sched_len, _pad(model.move_sched_len.astype(np.int32), M))
+        put(ld.move_path_start, _pad(model.move_path_start.astype(np.int32), M))
+        put(ld.move_path_len, _pad(model.move_path_len.astype(np.int32), M))
+        put(ld.path_node, _pad(model.path_node.astype(np.int32), PP))
+        put(ld.path_s, _pad(model.path_s, PP))
+        if own:
+            batch.flush()
 
     def _rebase(self, origin):
         """Move the engine's frame to a new origin, carrying the positions held (live edits)."""
