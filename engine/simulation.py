@@ -117,8 +117,16 @@ class Simulation:
                 and (not self.plan.shared_materials or self._n_materials(model) <= c["materials"]))
 
     def _n_materials(self, model) -> int:
-        order = np.lexsort((model.rod_nodes[:, 1], model.rod_nodes[:, 0])) if model.n_rods else np.zeros(0, int)
-        return len(material_rows(model, order, self.np_real)[1])
+        return len(self._materials(model)[2])
+
+    def _materials(self, model):
+        """(rod order, material_rows(...)) of `model`, kept for the last model asked: building a
+        simulation asks three times (capacity, fits, upload), a 1e6-rod np.unique costs ~0.3 s."""
+        if getattr(self, "_mat_model", None) is not model:
+            nodes = model.rod_nodes
+            order = np.lexsort((nodes[:, 1], nodes[:, 0])) if model.n_rods else np.zeros(0, int)
+            self._mat_model, self._mat = model, (order,) + material_rows(model, order, self.np_real)
+        return self._mat
 
     # ---------------------------------------------------------------------------------------
     def upload_model(self, model):
@@ -144,14 +152,14 @@ class Simulation:
         d.out.reaction.fill(0)
         put(pt.x0, _pad(self._to_engine(model.x0).astype(r), N))
         rods, nodes = d.rods, model.rod_nodes
-        o = self.rod_order = np.lexsort((nodes[:, 1], nodes[:, 0])) if model.n_rods else np.zeros(0, int)
+        o, rows, table, index = self._materials(model)
+        self.rod_order = o
         put(rods.i, _pad(nodes[o, 0].astype(np.int32), R))
         put(rods.j, _pad(nodes[o, 1].astype(np.int32), R))
         put(rods.L0, _pad(model.rest_length[o].astype(r), R, 1))
         put(rods.inv_L0, _pad((1.0 / model.rest_length[o]).astype(r), R, 1))
         # the material rows in rod order; the parallel layouts keep the distinct ones (the same
         # values, so bit-identical results) and each rod's row index
-        rows, table, index = material_rows(model, o, r)
         if P.shared_materials:
             rows = table
             put(rods.mat, _pad(index, R))
