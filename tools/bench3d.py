@@ -15,28 +15,15 @@ def lattice3d_model(n, folder, load=1.0, fy=2.0e3, damping=50.0):
     """The n×n×n braced space lattice (tools/scene_gen.lattice3d) as .npz + YAML, through the
     scene loader, with the 2D bench lattice's material and loads on a grid of top-layer joints
     (a sideways and a downward part, as in 2D, plus one along y)."""
-    import numpy as np
-    from engine.model import build_model
-    from engine.scene import load_scene
+    from tools.bench_common import lattice_scene
     from tools.scene_gen import lattice3d
-    np.savez(os.path.join(folder, "lat3d.npz"), **lattice3d(n, n, n))
     top = lambda i, j: (i * (n + 1) + j) * (n + 1) + n
     step = max(1, n // 8)
-    loads = "\n".join(f"  - {{node: p{top(i, j)}, force: [{300.0 * load!r}, {200.0 * load!r}, {-500.0 * load!r}]}}"
-                      for i in range(0, n + 1, step) for j in range(0, n + 1, step))
-    with open(os.path.join(folder, "lat3d.yaml"), "w") as fh:
-        fh.write(f"""format: fpm-scene/1
-name: space lattice {n}x{n}x{n}
-dimension: 3
-arrays: lat3d.npz
-materials:
-  m: {{EA: 1.0e7, yield_tension: {fy!r}, yield_compression: {fy!r}, damping: {damping!r}, mass_per_length: 1.0}}
-loads:
-{loads}
-""")
-    t0 = time.perf_counter()
-    model = build_model(load_scene(os.path.join(folder, "lat3d.yaml")))
-    return model, time.perf_counter() - t0
+    loads = [(top(i, j), (300.0 * load, 200.0 * load, -500.0 * load))
+             for i in range(0, n + 1, step) for j in range(0, n + 1, step)]
+    _, model, seconds = lattice_scene(folder, "lat3d", lattice3d(n, n, n), f"space lattice {n}x{n}x{n}",
+                                      loads, fy, damping, extra="dimension: 3\n")
+    return model, seconds
 
 
 def bench_3d(sizes, repeats, tmp, log, layouts=LAYOUTS):

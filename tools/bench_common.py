@@ -7,30 +7,37 @@ import numpy as np
 
 
 
+def lattice_scene(folder, stem, arrays, name, loads, fy, damping, extra=""):
+    """Write arrays as STEM.npz and a scene STEM.yaml around them (the bench lattices' material:
+    EA 1e7 N, yield ±fy, the damping, 1 kg/m; `loads` as (node, force) pairs), then load it
+    through the scene loader: (scene, model, seconds to load)."""
+    from engine.model import build_model
+    from engine.scene import load_scene
+    np.savez(os.path.join(folder, f"{stem}.npz"), **arrays)
+    lines = "\n".join(f"  - {{node: p{k}, force: [{', '.join(repr(float(c)) for c in f)}]}}" for k, f in loads)
+    with open(os.path.join(folder, f"{stem}.yaml"), "w") as fh:
+        fh.write(f"""format: fpm-scene/1
+name: {name}
+{extra}arrays: {stem}.npz
+materials:
+  m: {{EA: 1.0e7, yield_tension: {fy!r}, yield_compression: {fy!r}, damping: {damping!r}, mass_per_length: 1.0}}
+loads:
+{lines}
+""")
+    t0 = time.perf_counter()
+    scene = load_scene(os.path.join(folder, f"{stem}.yaml"))
+    model = build_model(scene)
+    return scene, model, time.perf_counter() - t0
+
+
 def lattice_model(nx, ny, folder, load=1.0, fy=2.0e3, damping=50.0):
     """A braced lattice scene written as .npz + YAML and loaded through the scene loader; `load`
     scales the nodal loads and `fy` is the yield force (the end-to-end runs are long: at full load
     and fy the lattice yields into a mechanism)."""
-    from engine.model import build_model
-    from engine.scene import load_scene
     from tools.scene_gen import lattice
-    np.savez(os.path.join(folder, "lat.npz"), **lattice(nx, ny))
     top = ny * (nx + 1)
-    loads = "\n".join(f"  - {{node: p{top + i}, force: [{300.0 * load!r}, {-500.0 * load!r}]}}"
-                      for i in range(0, nx + 1, max(1, nx // 8)))
-    with open(os.path.join(folder, "lat.yaml"), "w") as fh:
-        fh.write(f"""format: fpm-scene/1
-name: lattice {nx}x{ny}
-arrays: lat.npz
-materials:
-  m: {{EA: 1.0e7, yield_tension: {fy!r}, yield_compression: {fy!r}, damping: {damping!r}, mass_per_length: 1.0}}
-loads:
-{loads}
-""")
-    t0 = time.perf_counter()
-    scene = load_scene(os.path.join(folder, "lat.yaml"))
-    model = build_model(scene)
-    return scene, model, time.perf_counter() - t0
+    loads = [(top + i, (300.0 * load, -500.0 * load)) for i in range(0, nx + 1, max(1, nx // 8))]
+    return lattice_scene(folder, "lat", lattice(nx, ny), f"lattice {nx}x{ny}", loads, fy, damping)
 
 
 def calibrate(sim, steps, budget=0.25):
