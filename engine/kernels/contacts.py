@@ -147,13 +147,37 @@ def joined(rods: ti.template(), i, j):
 
 
 @ti.func
-def _scan_run(P: ti.template(), rods: ti.template(), cs: ti.template(), a, s0, n, mode: ti.template(),
-              first, found):
-    """The candidates of slot a among the slots s0 .. s0 + n − 1 (see `_scan_slot`)."""
+def _scan_slot(P: ti.template(), rods: ti.template(), cs: ti.template(), a, mode: ti.template(), first):
+    """The candidates of slot a: the later particles of its own cell and its east neighbour, the
+    three cells of the row above (and in 3D the nine cells of the layer above): a half stencil,
+    every pair of cells once; in cell order each is one contiguous run of slots, and the runs are
+    scanned as ONE loop (a loop per run made the serial disc step 9% slower: fpm bench
+    --against, disc_box). mode 0 counts them; mode 1 writes them from pair slot `first` on;
+    mode 2 takes pair slots from the global counter (serial layout)."""
     grow = 1 + cs.margin  # near pairs too: a correction elsewhere may push them together
+    R = ti.static(2 if P.dim == 2 else 5)
+    nx = cs.nc[0]
+    c = cs.slot_cell[a]
+    s = ti.Vector.zero(ti.i32, R)          # the runs: first slot, length
+    n = ti.Vector.zero(ti.i32, R)
+    s[0], n[0] = a + 1, cs.cell_start[c + 2] - (a + 1)
+    s[1] = cs.cell_start[c + nx - 1]
+    n[1] = cs.cell_start[c + nx + 2] - s[1]
+    if ti.static(P.dim == 3):
+        layer = nx * cs.nc[1]
+        for k in ti.static(range(3)):
+            c0 = c + layer + (k - 1) * nx
+            s[2 + k] = cs.cell_start[c0 - 1]
+            n[2 + k] = cs.cell_start[c0 + 2] - s[2 + k]
     pa, ra = cs.slot_x[a], cs.slot_r[a]
-    for t in range(n):
-        b = s0 + t
+    found = 0
+    for t in range(n.sum()):
+        b = s[0] + t                        # the t-th slot of the runs, in order
+        u = t - n[0]
+        for k in ti.static(range(1, R)):
+            if u >= 0:
+                b = s[k] + u
+                u -= n[k]
         d = cs.slot_x[b] - pa
         rr = (ra + cs.slot_r[b]) * grow
         if d.dot(d) < rr * rr:
@@ -167,27 +191,6 @@ def _scan_run(P: ti.template(), rods: ti.template(), cs: ti.template(), a, s0, n
                         cs.pair_i[slot] = i
                         cs.pair_j[slot] = j
                 found += 1
-    return found
-
-
-@ti.func
-def _scan_slot(P: ti.template(), rods: ti.template(), cs: ti.template(), a, mode: ti.template(), first):
-    """The candidates of slot a: the later particles of its own cell and its east neighbour, the
-    three cells of the row above (and in 3D the nine cells of the layer above): a half stencil,
-    every pair of cells once; in cell order each is one contiguous run of slots. mode 0 counts
-    them; mode 1 writes them from pair slot `first` on; mode 2 takes pair slots from the global
-    counter (serial layout)."""
-    nx = cs.nc[0]
-    c = cs.slot_cell[a]
-    found = _scan_run(P, rods, cs, a, a + 1, cs.cell_start[c + 2] - (a + 1), mode, first, 0)
-    found = _scan_run(P, rods, cs, a, cs.cell_start[c + nx - 1],
-                      cs.cell_start[c + nx + 2] - cs.cell_start[c + nx - 1], mode, first, found)
-    if ti.static(P.dim == 3):
-        layer = nx * cs.nc[1]
-        for dy in ti.static(range(-1, 2)):
-            c0 = c + layer + dy * nx
-            found = _scan_run(P, rods, cs, a, cs.cell_start[c0 - 1],
-                              cs.cell_start[c0 + 2] - cs.cell_start[c0 - 1], mode, first, found)
     return found
 
 
