@@ -38,7 +38,8 @@ from tools.bench_common import _sync, calibrate, lattice_model, steps_for, time_
 
 def add_parser(sub):
     r = sub.add_parser("bench", help="throughput against the NumPy reference in the same run",
-                       epilog="example: fpm bench -o out/bench   (fpm bench --quick for a short run)")
+                       epilog="example: fpm bench -o out/bench   (fpm bench --quick for a short run; "
+                              "git worktree add /tmp/old HEAD~5 && fpm bench --against /tmp/old)")
     r.add_argument("-o", "--output", default="out/bench", help="output folder (default out/bench)")
     r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
     r.add_argument("--quick", action="store_true", help="small sizes only (a minute)")
@@ -47,6 +48,12 @@ def add_parser(sub):
                    help="only the end-to-end table (fpm run against in-process and plain C)")
     r.add_argument("--only-3d", action="store_true",
                    help="only the space-lattice table (3D against 2D rod-updates/s, ~1e6 rods each)")
+    r.add_argument("--against", metavar="CHECKOUT",
+                   help="only this engine against the one in another checkout (a git worktree of an "
+                        "older commit, say), each in a process of its own, block by block in turn")
+    r.add_argument("--rounds", type=int, default=40,
+                   help="rounds of blocks taken in turn per row, for --against and the end-to-end "
+                        "table's interleaved C column (default 40)")
     r.set_defaults(func=cmd_bench)
 
 
@@ -268,16 +275,19 @@ E2E_QUICK = [(18, 18), (100, 100)]
 C_THREADS = 2            # where the engine runs its parallel layout; 1 where it runs the serial fused one
 
 
-def compile_c(tmp):
-    """tools/c_step.c compiled into tmp (OpenMP if the compiler has it): (path, note)."""
+def compile_c(tmp, shared=False):
+    """tools/c_step.c compiled into tmp (OpenMP if the compiler has it), as a program or, with
+    `shared`, as a library (tools/bench_turns.py): (path, note)."""
     import shutil
     cc = shutil.which("gcc") or shutil.which("cc")
     if cc is None:
         return None, "no C compiler found: plain C reference skipped"
-    src, exe = os.path.join(ROOT, "tools", "c_step.c"), os.path.join(tmp, "c_step")
+    src = os.path.join(ROOT, "tools", "c_step.c")
+    exe = os.path.join(tmp, "libc_step.so" if shared else "c_step")
+    lib = ["-shared", "-fPIC"] if shared else []
     for flags, note in ((["-fopenmp"], f"gcc -O3 -march=native -fopenmp, {C_THREADS} threads"),
                         ([], "gcc -O3 -march=native, no OpenMP: 1 thread")):
-        p = subprocess.run([cc, "-O3", "-march=native", *flags, "-o", exe, src, "-lm"],
+        p = subprocess.run([cc, "-O3", "-march=native", *lib, *flags, "-o", exe, src, "-lm"],
                            capture_output=True, text=True)
         if p.returncode == 0:
             return exe, note
@@ -352,15 +362,19 @@ def _median_range(values):
     return (statistics.median(v), min(v), max(v)) if v else (float("nan"),) * 3
 
 
-def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3):
+def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
     """`fpm run` end to end against in-process and plain C. Per row, `rounds` rounds, each one
     in-process block, the short and the long `fpm run`, and the C reference, taken in turn: every
     rate and ratio of the row is the median over the rounds (a slow spell of a shared host falls
-    on one round, not on one column), with its range."""
+    on one round, not on one column), with its range. Where the engine runs in parallel, also
+    the engine against the C library in `turns` rounds of ~0.1 s blocks, each side in a worker
+    process (tools/bench_turns.py): the ratio this machine's drift cannot blur."""
     from engine.effects import infer_effects
     from engine.runner import make_simulation, settings_for
     from engine.stability import auto_dt
+    from tools import bench_turns
     exe, note = compile_c(tmp)
+    lib = compile_c(tmp, shared=True)[0] if exe else None
     log(f"end to end: C reference: {note}")
     rows = []
     for nx, ny in sizes:
@@ -396,6 +410,8 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3):
                 per["run_c"].append(t_c / t_e2e)
                 per["run_cp"].append(t_cp / t_e2e)
             del sim
+            turn = (bench_turns.against_c(lib, data, {"lattice": [nx, ny], "integrator": integ, "dt": dt},
+                                          turns, threads) if lib and threads > 1 else None)
             med = {k: _median_range(v) for k, v in per.items()}
             row = {"rods": model.n_rods, "particles": model.n_particles, "integrator": integ,
                    "layout": layout, "steps_short": short, "steps_long": short + delta, "rounds": rounds,
@@ -407,6 +423,11 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3):
                    "run_vs_in_process": med["run_in"][0], "run_vs_in_process_range": med["run_in"][1:],
                    "run_vs_c": med["run_c"][0], "run_vs_c_range": med["run_c"][1:],
                    "run_vs_c_passive": med["run_cp"][0], "per_round": per}
+            if turn:
+                row["in_turn_vs_c"] = turn["ratio"]
+                row["in_turn_vs_c_quartiles"] = turn["ratio_quartiles"]
+                row["in_turn_rounds"] = turn["rounds"]
+                row["run_vs_c_via_in_turn"] = row["run_vs_in_process"] * turn["ratio"]
             rows.append(row)
             log(f"end to end {model.n_rods:>9,} rods {integ:7s} {layout:6s} fpm run "
                 f"{row['fpm_run_rod_updates_per_s'] / 1e6:7.1f}  in-process {row['in_process_rod_updates_per_s'] / 1e6:7.1f}"
@@ -414,6 +435,8 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3):
                 f"{row['run_vs_in_process']:.2f} [{med['run_in'][1]:.2f}–{med['run_in'][2]:.2f}], run/C "
                 f"{row['run_vs_c']:.2f} [{med['run_c'][1]:.2f}–{med['run_c'][2]:.2f}]"
                 + (f", run/C-passive {row['run_vs_c_passive']:.2f}" if threads > 1 else "")
+                + (f"; engine/C in turn {turn['ratio']:.3f} [{turn['ratio_quartiles'][0]:.3f}–"
+                   f"{turn['ratio_quartiles'][1]:.3f}]" if turn else "")
                 + f"; runner bookkeeping in-process {100 * row['runner_overhead']:+.1f}%)")
     return rows
 
@@ -438,6 +461,13 @@ def _num(x, fmt=".1f"):
     return "–" if x != x else format(x, fmt)
 
 
+def _in_turn(r):
+    if "in_turn_vs_c" not in r:
+        return "–"
+    q = r["in_turn_vs_c_quartiles"]
+    return f"{r['in_turn_vs_c']:.3f} [{q[0]:.3f}–{q[1]:.3f}]"
+
+
 def markdown_end_to_end(res) -> list:
     out = []
     if res.get("end_to_end"):
@@ -447,9 +477,12 @@ def markdown_end_to_end(res) -> list:
                 f"{rows[0].get('rounds', 1)} rounds of in-process block, short run, long run and C taken in turn; "
                 "medians over the rounds, the ratios' range in brackets. C-passive: the same C with OpenMP's "
                 "workers asleep between the loops (OMP_WAIT_POLICY=passive), the way Taichi's thread pool waits. "
-                "Runner bookkeeping: `run()` (its start and result included) against `advance()` alone over the same steps, in-process:", "",
-                "| rods | integrator | layout | fpm run M/s | in-process M/s | plain C M/s (threads) | C-passive M/s | run / in-process | run / C | runner bookkeeping |",
-                "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+                "Runner bookkeeping: `run()` (its start and result included) against `advance()` alone over the same steps, in-process. "
+                "Engine / C in turn: the engine's `advance` against the C step built as a library, each in a worker process, "
+                f"{rows[0].get('in_turn_rounds', 0)} rounds of ~0.1 s blocks taken in turn (tools/bench_turns.py), the median "
+                "of the per-round ratios with quartiles; run / C via it: run / in-process × that ratio:", "",
+                "| rods | integrator | layout | fpm run M/s | in-process M/s | plain C M/s (threads) | C-passive M/s | run / in-process | run / C | runner bookkeeping | engine / C in turn | run / C via it |",
+                "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         def rng(r, key):
             lo_hi = r.get(key + "_range")
             return f" [{lo_hi[0]:.2f}–{lo_hi[1]:.2f}]" if lo_hi else ""
@@ -457,7 +490,8 @@ def markdown_end_to_end(res) -> list:
                 f"{r['in_process_rod_updates_per_s'] / 1e6:.1f} | {r['c_rod_updates_per_s'] / 1e6:.1f} ({r['c_threads']}) | "
                 f"{_num(r.get('c_passive_rod_updates_per_s', float('nan')) / 1e6)} | "
                 f"{r['run_vs_in_process']:.2f}{rng(r, 'run_vs_in_process')} | {r['run_vs_c']:.2f}{rng(r, 'run_vs_c')} | "
-                f"{100 * r.get('runner_overhead', float('nan')):+.1f}% |"
+                f"{100 * r.get('runner_overhead', float('nan')):+.1f}% | {_in_turn(r)} | "
+                f"{_num(r.get('run_vs_c_via_in_turn', float('nan')), '.2f')} |"
                 for r in rows]
     return out
 
@@ -518,9 +552,24 @@ def cmd_bench(args):
     discs = [1000, 10000] if args.quick else [1000, 10000, 100000]
     with tempfile.TemporaryDirectory() as tmp:
         res = {"arch": args.arch, "ran_on": ran_on, "repeats": rep, "machine": machine()}
+        if args.against:
+            from tools import bench_turns
+            if not os.path.isfile(os.path.join(args.against, "engine", "simulation.py")):
+                print(f"fpm bench: --against {args.against}: not a checkout of FPM Studio "
+                      "(no engine/simulation.py there)", file=sys.stderr)
+                return 2
+            rows = bench_turns.AGAINST_QUICK if args.quick else bench_turns.AGAINST_ROWS
+            res["against"] = {"other": os.path.abspath(args.against),
+                              "rows": bench_turns.against(args.against, rows, max(2, args.rounds), log)}
+            with open(os.path.join(args.output, "bench_against.md"), "w") as fh:
+                fh.write("\n".join(bench_turns.markdown_against(res["against"]["rows"], args.against)).lstrip() + "\n")
+            with open(os.path.join(args.output, "bench_against.json"), "w") as fh:
+                json.dump(res, fh, indent=1)
+            log(f"fpm bench: wrote {args.output}/bench_against.json and .md")
+            return 0
         if args.only_end_to_end:
             res["end_to_end"] = bench_end_to_end(E2E_QUICK if args.quick else E2E_SIZES, rep, tmp, log,
-                                                 seconds=1.5 if args.quick else 4.0)
+                                                 seconds=1.5 if args.quick else 4.0, turns=max(2, args.rounds))
             with open(os.path.join(args.output, "bench_end_to_end.md"), "w") as fh:
                 fh.write("\n".join(markdown_end_to_end(res)) + "\n")
             with open(os.path.join(args.output, "bench_end_to_end.json"), "w") as fh:
@@ -544,7 +593,7 @@ def cmd_bench(args):
             res["effects_large"] = bench_effects(577, 577, rep, tmp, log)
         res["startup"] = bench_startup(log)
         res["end_to_end"] = bench_end_to_end(E2E_QUICK if args.quick else E2E_SIZES, rep, tmp, log,
-                                             seconds=1.5 if args.quick else 4.0)
+                                             seconds=1.5 if args.quick else 4.0, turns=max(2, args.rounds))
         res["realtime"] = bench_realtime(rep, log)
         from tools import accuracy
         res["accuracy"] = accuracy.bench_row(log, quick=args.quick)

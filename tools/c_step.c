@@ -9,6 +9,10 @@
    OpenMP when compiled with -fopenmp (OMP_NUM_THREADS threads).
 
    usage: c_step FILE STEPS INTEGRATOR DT      (INTEGRATOR: verlet | taylor2 | euler)
+   or, compiled with -shared -fPIC, a library (fpm bench times it in turn with the engine, block by
+   block, in one process): c_step_load(FILE) once, then c_step_run(STEPS, INTEGRATOR, DT) per
+   block — each block as the engine's `Simulation.advance(STEPS)`: Verlet's opening kick and drift
+   at its start, the closing half kick without the next opening at its end.
    FILE: int32 n, nr; then f64 x[2n], v[2n], inv_m[n], fext[2n]; int32 fixed[2n];
          int32 rod_i[nr], rod_j[nr]; f64 L0[nr], EA[nr], C[nr], eps_t[nr], eps_c[nr];
          int32 rod_begin[n+1], end_start[n+1], adj_end[nr]     (rods sorted by first node)
@@ -34,31 +38,37 @@ static double now(void) {
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
-int main(int argc, char **argv) {
-    if (argc != 5) { fprintf(stderr, "usage: c_step FILE STEPS verlet|taylor2|euler DT\n"); return 2; }
-    FILE *fh = fopen(argv[1], "rb");
-    if (!fh) { perror(argv[1]); return 2; }
-    long steps = atol(argv[2]);
-    int integ = !strcmp(argv[3], "verlet") ? 0 : !strcmp(argv[3], "taylor2") ? 1 : 2;
-    double dt = atof(argv[4]);
+static long n, nr;
+static double *x, *v, *inv_m, *fext, *L0, *EA, *C, *et, *ec, *invL0, *ep, *fv, *a;
+static int *fixed, *ri, *rj, *rb, *es, *ae;
+double c_step_dissipated = 0.0;    /* the damping energy of every step so far [J] */
+
+/* Reads FILE (the format above); 0 on success. */
+int c_step_load(const char *path) {
+    FILE *fh = fopen(path, "rb");
+    if (!fh) { perror(path); return 2; }
     int hdr[2];
-    if (fread(hdr, sizeof(int), 2, fh) != 2) return 2;
-    long n = hdr[0], nr = hdr[1];
-    double *x = take(fh, 16 * n), *v = take(fh, 16 * n), *inv_m = take(fh, 8 * n), *fext = take(fh, 16 * n);
-    int *fixed = take(fh, 8 * n), *ri = take(fh, 4 * nr), *rj = take(fh, 4 * nr);
-    double *L0 = take(fh, 8 * nr), *EA = take(fh, 8 * nr), *C = take(fh, 8 * nr);
-    double *et = take(fh, 8 * nr), *ec = take(fh, 8 * nr);
-    int *rb = take(fh, 4 * (n + 1)), *es = take(fh, 4 * (n + 1)), *ae = take(fh, 4 * nr);
+    if (fread(hdr, sizeof(int), 2, fh) != 2) { fclose(fh); return 2; }
+    n = hdr[0]; nr = hdr[1];
+    x = take(fh, 16 * n); v = take(fh, 16 * n); inv_m = take(fh, 8 * n); fext = take(fh, 16 * n);
+    fixed = take(fh, 8 * n); ri = take(fh, 4 * nr); rj = take(fh, 4 * nr);
+    L0 = take(fh, 8 * nr); EA = take(fh, 8 * nr); C = take(fh, 8 * nr);
+    et = take(fh, 8 * nr); ec = take(fh, 8 * nr);
+    rb = take(fh, 4 * (n + 1)); es = take(fh, 4 * (n + 1)); ae = take(fh, 4 * nr);
     fclose(fh);
-    double *invL0 = malloc(8 * nr), *ep = calloc(nr, 8), *fv = calloc(2 * nr, 8), *a = calloc(2 * n, 8);
+    invL0 = malloc(8 * nr); ep = calloc(nr, 8); fv = calloc(2 * nr, 8); a = calloc(2 * n, 8);
     for (long r = 0; r < nr; r++) invL0[r] = 1.0 / L0[r];
-    double diss = 0.0;
+    return 0;
+}
+
+/* STEPS steps (INTEGRATOR 0 verlet, 1 taylor2, 2 euler); returns seconds per step. */
+double c_step_run(long steps, int integ, double dt) {
     double t0 = now();
+    if (integ == 0 && steps > 0) {            /* the block's opening kick + drift */
+        for (long i = 0; i < n; i++)
+            for (int c = 0; c < 2; c++) { v[2*i+c] += 0.5 * dt * a[2*i+c]; x[2*i+c] += dt * v[2*i+c]; }
+    }
     for (long s = 0; s < steps; s++) {
-        if (integ == 0 && s == 0) {           /* the first opening kick + drift (a = 0 here) */
-            for (long i = 0; i < n; i++)
-                for (int c = 0; c < 2; c++) { v[2*i+c] += 0.5 * dt * a[2*i+c]; x[2*i+c] += dt * v[2*i+c]; }
-        }
         double power = 0.0;
         #pragma omp parallel for reduction(+:power) schedule(static)
         for (long r = 0; r < nr; r++) {
@@ -77,7 +87,7 @@ int main(int argc, char **argv) {
             fv[2*r] = (F + Fd) * ex;
             fv[2*r+1] = (F + Fd) * ey;
         }
-        diss += power * dt;
+        c_step_dissipated += power * dt;
         int last = s == steps - 1;
         #pragma omp parallel for schedule(static)
         for (long i = 0; i < n; i++) {
@@ -102,7 +112,18 @@ int main(int argc, char **argv) {
             }
         }
     }
-    double t1 = now();
-    printf("%.9g %.9g %.9g\n", (t1 - t0) / (steps > 0 ? steps : 1), diss, x[0]);
+    return (now() - t0) / (steps > 0 ? steps : 1);
+}
+
+int c_step_integrator(const char *name) {
+    return !strcmp(name, "verlet") ? 0 : !strcmp(name, "taylor2") ? 1 : !strcmp(name, "euler") ? 2 : -1;
+}
+
+int main(int argc, char **argv) {
+    if (argc != 5) { fprintf(stderr, "usage: c_step FILE STEPS verlet|taylor2|euler DT\n"); return 2; }
+    int integ = c_step_integrator(argv[3]);
+    if (integ < 0 || c_step_load(argv[1]) != 0) return 2;
+    double per = c_step_run(atol(argv[2]), integ, atof(argv[4]));
+    printf("%.9g %.9g %.9g\n", per, c_step_dissipated, x[0]);
     return 0;
 }
