@@ -12,7 +12,7 @@ per-round ratios, with their quartiles, and each side's median rate.
 
 Workers (`python tools/bench_turns.py --worker KIND ARG`, one JSON object per line each way):
   engine ROOT  the engine of the checkout at ROOT, through the API that checkouts since 7f015dc
-               share (tools.bench.lattice_model, engine.runner.settings_for / make_simulation,
+               share (lattice_model, engine.runner.settings_for / make_simulation,
                engine.scene.load_scene, engine.model.build_model, Simulation.advance)
   c LIBRARY    the plain C reference built as a shared library, on a file from
                tools.bench.write_c_input
@@ -149,6 +149,19 @@ def _serve(build, reply):
             reply({"error": f"{type(e).__name__}: {e}"})
 
 
+def _lattice_writer():
+    """The target checkout's lattice writer, looked up by name at run time (in a worker the
+    `tools` package is the target checkout's, not necessarily this one): tools.bench_common from
+    the fifth session on, tools.bench before it (7f015dc)."""
+    import importlib
+    for name in ("tools.bench_common", "tools.bench"):
+        try:
+            return importlib.import_module(name).lattice_model
+        except (ImportError, AttributeError):
+            pass
+    raise RuntimeError("no lattice_model in this checkout's tools")
+
+
 def engine_worker(root, reply):
     sys.path[0] = root               # the other checkout's packages, not this script's folder
     import engine
@@ -162,7 +175,7 @@ def engine_worker(root, reply):
     from engine.model import build_model
     from engine.runner import make_simulation, settings_for
     from engine.scene import load_scene
-    from tools.bench import lattice_model
+    lattice_model = _lattice_writer()
     tmp = tempfile.mkdtemp()
 
     def build(row):
