@@ -364,7 +364,8 @@ def _median_range(values):
 
 def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
     """`fpm run` end to end against in-process and plain C. Per row, `rounds` rounds, each one
-    in-process block, the short and the long `fpm run`, and the C reference, taken in turn: every
+    in-process block of as many steps as the long run has beyond the short one (from the initial
+    state, as the runs start), the short and the long `fpm run`, and the C reference, taken in turn: every
     rate and ratio of the row is the median over the rounds (a slow spell of a shared host falls
     on one round, not on one column), with its range. Where the engine runs in parallel, also
     the engine against the C library in `turns` rounds of ~0.1 s blocks, each side in a worker
@@ -392,11 +393,14 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
             layout = sim.layout
             threads = 1 if layout == "fused" else C_THREADS
             t_adv, t_run = runner_overhead(sim, model, st, max(short, delta // 2))
-            block = calibrate(sim, steps_for(model.n_rods), 0.25)
+            calibrate(sim, steps_for(model.n_rods), 0.25)      # compiled and warm
             per = {k: [] for k in ("in", "e2e", "c", "c_passive", "run_in", "run_c", "run_cp")}
             for _ in range(rounds):
                 sim.set_state(model.state())
-                t_in = min(time_block(sim, block) for _ in range(2))
+                sim.reset_ledgers()
+                # in-process over as many steps as the two runs differ by, from the same start:
+                # a long average beside a long average (a best-of-two short block read ~15% high)
+                t_in = time_block(sim, delta)
                 w1 = fpm_run_wall(path, dt, short, integ)[0]
                 w2 = fpm_run_wall(path, dt, short + delta, integ)[0]
                 t_e2e = (w2 - w1) / delta
@@ -474,7 +478,7 @@ def markdown_end_to_end(res) -> list:
         rows = res["end_to_end"]
         out += ["", f"End to end: `fpm run --brief` from the difference of two runs ({rows[0]['c_note']} "
                 "for the plain C step, 1 thread beside the serial fused layout). Each row: "
-                f"{rows[0].get('rounds', 1)} rounds of in-process block, short run, long run and C taken in turn; "
+                f"{rows[0].get('rounds', 1)} rounds of in-process block (as many steps as the long run's extra ones), short run, long run and C taken in turn; "
                 "medians over the rounds, the ratios' range in brackets. C-passive: the same C with OpenMP's "
                 "workers asleep between the loops (OMP_WAIT_POLICY=passive), the way Taichi's thread pool waits. "
                 "Runner bookkeeping: `run()` (its start and result included) against `advance()` alone over the same steps, in-process. "
