@@ -27,18 +27,19 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAUSE_S = 0.02            # between two blocks
-BLOCK_S = 0.12            # the length of a block, from a probe of side A
+BLOCK_S = 0.12            # the length of a block [s], from a probe of side B (this engine)
 
-# the rows `fpm bench --against` times: (label, row spec); lattices with the end-to-end table's
-# material (long runs stay elastic-plastic, no mechanism), scenes as shipped
+# the rows `fpm bench --against` times: lattices ({"lattice": [nx, ny], "integrator": …}, the
+# end-to-end table's material: long runs stay elastic-plastic, no mechanism) and shipped scenes
+# ({"scene": path}, their own integrator and dt); a row may also give "dt"
 LATTICE = {"load": 0.1, "fy": 2.0e5, "damping": 2.0e3}
-AGAINST_ROWS = [({"lattice": [18, 18], "integrator": "verlet"}),
-                ({"lattice": [100, 100], "integrator": "verlet"}),
-                ({"lattice": [577, 577], "integrator": "verlet"}),
-                ({"lattice": [577, 577], "integrator": "taylor2"}),
-                ({"lattice": [577, 577], "integrator": "euler"}),
-                ({"scene": "scenes/disc_box.yaml"}),
-                ({"scene": "scenes/newtons_cradle.yaml"})]
+AGAINST_ROWS = [{"lattice": [18, 18], "integrator": "verlet"},
+                {"lattice": [100, 100], "integrator": "verlet"},
+                {"lattice": [577, 577], "integrator": "verlet"},
+                {"lattice": [577, 577], "integrator": "taylor2"},
+                {"lattice": [577, 577], "integrator": "euler"},
+                {"scene": "scenes/disc_box.yaml"},
+                {"scene": "scenes/newtons_cradle.yaml"}]
 AGAINST_QUICK = [AGAINST_ROWS[0], AGAINST_ROWS[1], AGAINST_ROWS[5]]
 
 
@@ -71,8 +72,9 @@ class Worker:
 
 
 def in_turn(a, b, row, rounds, block_s=BLOCK_S):
-    """Build `row` on both workers, then `rounds` rounds of one block each, A then B (B is this
-    checkout's engine: the row's label, count and block length are its). Returns
+    """Build `row` on both workers, then `rounds` rounds of one block on each side, in turn (A B,
+    then B A, …; B is this checkout's engine: the row's label, count and block length are its).
+    Returns
     {per_step_a, per_step_b: medians [s], ratio: median of t_a/t_b (B's speed over A's),
     quartiles, steps}."""
     ra, rb = a.ask(cmd="build", row=row), b.ask(cmd="build", row=row)
