@@ -164,5 +164,12 @@ def diagnose(model, effects, dt, integrator, state, reason, strain_bound=False) 
             parts.append(f"stiffness or damping too low for the load: rod '{model.rod_ids[r]}' "
                          f"reached a strain of {strain[r]:.2g}")
     if not parts:
-        parts.append(f"dt = {dt:.3g} s (stable limit {cs.dt:.3g} s); try a smaller dt")
+        ct = collision_dt(model, None) if {"collisions", "walls"} & set(effects or ()) else math.inf
+        if math.isfinite(cs.dt):
+            parts.append(f"dt = {dt:.3g} s (stable limit {cs.dt:.3g} s); try a smaller dt")
+        elif math.isfinite(ct):     # no rod bounds the step: the contacts' step does
+            parts.append(f"dt = {dt:.3g} s: no rod limits the step, but particles must move at most "
+                         f"{TUNNEL_FRACTION:g} of a radius a step (dt: auto would use {ct:.3g} s)")
+        else:
+            parts.append(f"dt = {dt:.3g} s: no rod limits the step; try a smaller dt")
     return f"{reason}: " + "; ".join(parts)
