@@ -174,7 +174,8 @@ class Model:
         """Largest |external force| on a particle, gravity included [N] (full loads if t is None)."""
         t = self.settle_time if t is None else t
         F = self.external_force(max(t, self.settle_time) if t is None else t)
-        scale = float(np.sqrt((F ** 2).sum(axis=1)).max()) if self.n_particles else 0.0
+        with np.errstate(over="ignore"):    # |F| > 1e154 N: inf, as before, without a warning
+            scale = float(np.sqrt((F ** 2).sum(axis=1)).max()) if self.n_particles else 0.0
         if self.n_moving:                    # a moving load has left its path by the settle time
             top = [max(1.0, float(self.sched_f[s0:s0 + n].max())) if s0 >= 0 else 1.0
                    for s0, n in zip(self.move_sched_start, self.move_sched_len)]

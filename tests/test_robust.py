@@ -438,3 +438,27 @@ def test_an_output_never_overwrites_the_scene_or_another_output(tmp_path, capsys
     refused(capsys, ["run", s, "-o", str(tmp_path / "r.json"), "--history", str(tmp_path / "r.json")],
             "--history", "also given to -o")
     assert open(s).read() == text and sorted(os.listdir(tmp_path)) == ["s.yaml"]
+
+
+def test_a_load_beyond_1e154_newtons_scales_to_inf_without_a_numpy_warning():
+    """|F|² overflows past 1e154 N: the load scale is inf (the energy floor then treats it as
+    no scale), with no RuntimeWarning printed to the user."""
+    import warnings
+    import yaml
+    from engine.model import build_model
+    from engine.scene import parse_scene
+    doc = yaml.safe_load("""
+format: fpm-scene/1
+name: huge load
+particles:
+  - {id: A, pos: [0, 0], support: [x, y]}
+  - {id: B, pos: [1, 0], mass: 1}
+rods:
+  - {id: AB, nodes: [A, B], EA: 1.0e7}
+loads:
+  - {node: B, force: [1.0e300, 1.0e300]}
+""")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = build_model(parse_scene(doc, "huge.yaml"))
+        assert model.load_scale() == float("inf")
