@@ -1,6 +1,10 @@
 """The colour scale of every picture (render, window, force method, lesson): one rule, one place.
 
-    F_max = the largest yield force of any rod, if a rod has one;
+    F_max = the largest yield force of any rod, if a rod has one — or, where that is larger, the
+                 largest |N| of the linear solution (below) in a rod and direction that no finite
+                 yield force limits (an elastic member beside yielding ones: scaled to the yield
+                 force alone it saturated; a square pyramid with one weak leg, Fy 30 kN, drew its
+                 elastic legs at −44 kN as −30);
             else the largest |N| of the linear (small-displacement) solution over the whole load
                  history: every ramp end and schedule point (the solution is linear in the loads and
                  the loads piecewise linear in time, so its extremes sit on those points), of the
@@ -216,6 +220,20 @@ def yield_force(model):
     return float(fy.max()) if len(fy) else 0.0
 
 
+def unlimited_linear_peak(model):
+    """Largest |N| [N] of the linear envelope in the rods and directions with no finite yield
+    force (tension of a rod without Fy_t, compression of one without Fy_c); 0 when every rod
+    yields both ways (no solve then) or there is no envelope."""
+    open_t, open_c = ~np.isfinite(model.yield_tension), ~np.isfinite(model.yield_compression)
+    if not model.n_rods or not (open_t.any() or open_c.any()):
+        return 0.0
+    env = linear_envelope(model)
+    if env is None or not env["N"].size:
+        return 0.0
+    N = env["N"]
+    return float(max(np.where(open_t[None, :], N, 0.0).max(), np.where(open_c[None, :], -N, 0.0).max(), 0.0))
+
+
 def colour_scale_for(model, seen=None, explain=False):
     """F_max [N] of the symmetric colour scale, by the module's rule. `seen`: the largest |N| seen
     so far (a run's frames), used only when there is neither a yield force nor a linear solution.
@@ -225,6 +243,9 @@ def colour_scale_for(model, seen=None, explain=False):
     fy = yield_force(model)
     if fy > 0:
         val, src = fy, "yield"
+        elastic = unlimited_linear_peak(model)
+        if elastic > fy:
+            val, src = elastic, "linear"
     else:
         env = linear_envelope(model)
         nmax = float(np.abs(env["N"]).max()) if env is not None and env["N"].size else 0.0

@@ -372,3 +372,37 @@ def test_a_moving_load_sets_the_colour_scale_without_frames():
         want = max(want, float(np.abs(statics.solve(model, F=F)["N"]).max()))
     assert want > 1e5      # the top chord at mid-span: 100 kN · 16 m / 4 / 4 m plus self-weight
     assert colour_scale_for(model, seen=3.0e3, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
+
+
+MIXED = """format: fpm-scene/1
+name: weak brace beside an elastic leg
+simulation: {{duration: 1.0}}
+particles:
+  - {{id: A, pos: [0.0, 0.0], support: [x, y]}}
+  - {{id: B, pos: [4.0, 0.0], support: [x, y]}}
+  - {{id: C, pos: [1.0, 3.0], mass: 10}}
+rods:
+  - {{id: AC, nodes: [A, C], EA: 2.0e8{weak}}}
+  - {{id: BC, nodes: [B, C], EA: 2.0e8{other}}}
+loads:
+  - {{node: C, force: [0.0, -60000.0], ramp: 0.5}}
+"""
+
+
+def test_an_elastic_rod_beside_a_yielding_one_is_not_saturated(tmp_path):
+    """One rod yields at 10 kN, the other has no yield force: scaled to the yield force alone the
+    elastic rod (tens of kN in the linear solution) saturated. The scale is the larger of the two:
+    the elastic rod's linear peak, from the independent solver; with both rods yielding it stays
+    the yield force."""
+    path = tmp_path / "mixed.yaml"
+    path.write_text(MIXED.format(weak=", yield_tension: 1.0e4, yield_compression: 1.0e4", other=""))
+    model = build_model(load_scene(str(path)))
+    N = statics.solve(model, F=model.external_force(1.0))["N"]
+    bc = list(model.rod_ids).index("BC")
+    assert abs(N[bc]) > 2e4                       # far beyond the other rod's 10 kN
+    fmax, src = colour_scale_for(model, explain=True)
+    assert src == "linear" and fmax == pytest.approx(abs(N[bc]), rel=1e-6)
+    path.write_text(MIXED.format(weak=", yield_tension: 1.0e4, yield_compression: 1.0e4",
+                                 other=", yield_tension: 2.0e4, yield_compression: 2.0e4"))
+    both = build_model(load_scene(str(path)))
+    assert colour_scale_for(both, explain=True) == (2.0e4, "yield")
