@@ -1,10 +1,12 @@
 """The colour scale of every picture (render, window, force method, lesson): one rule, one place.
 
     F_max = the largest yield force of any rod, if a rod has one — or, where that is larger, the
-                 largest |N| of the linear solution (below) in a rod and direction that no finite
-                 yield force limits (an elastic member beside yielding ones: scaled to the yield
+                 largest |N| in a rod and direction that no finite yield force limits, of the
+                 linear solution (below) and, for models of up to DENSE_MAX_PARTICLES, of the
+                 elastic–plastic path of the nodal loads up to their full value (an elastic member
+                 beside yielding ones, which takes their share once they yield: scaled to the yield
                  force alone it saturated; a square pyramid with one weak leg, Fy 30 kN, drew its
-                 elastic legs at −44 kN as −30);
+                 elastic leg at −45.7 kN as −30);
             else the largest |N| of the linear (small-displacement) solution over the whole load
                  history: every ramp end and schedule point (the solution is linear in the loads and
                  the loads piecewise linear in time, so its extremes sit on those points), of the
@@ -231,7 +233,34 @@ def unlimited_linear_peak(model):
     if env is None or not env["N"].size:
         return 0.0
     N = env["N"]
+    if model.n_loads and model.n_particles <= DENSE_MAX_PARTICLES:
+        N = np.concatenate([N, _plastic_path(model)])
     return float(max(np.where(open_t[None, :], N, 0.0).max(), np.where(open_c[None, :], -N, 0.0).max(), 0.0))
+
+
+def _plastic_path(model):
+    """(K, R) rod forces [N] along the elastic–perfectly-plastic path of the nodal loads up to
+    their full value (engine.collapse.event_to_event: at each yield event up to load factor 1,
+    and at 1 unless the structure collapsed first): after a rod yields, the others carry its
+    share, beyond their linear values (the pyramid with a weak leg: −45.7 kN in an elastic leg
+    whose linear peak is −37.8 kN)."""
+    from engine import collapse, statics
+    try:
+        path = collapse.event_to_event(model)
+    except (statics.Mechanism, np.linalg.LinAlgError):
+        return np.zeros((0, model.n_rods))
+    events = [e for e in path["events"] if e["lambda"] <= 1.0]
+    out = [e["N"] for e in events]
+    last = events[-1]
+    if last["lambda"] < 1.0:
+        m = collapse._unstrained(model)
+        yielded = np.isin(model.rod_ids, [r for e in events for r in e["yielded"]])
+        try:
+            inc = statics.solve(m, F=collapse._loads(m), rods=np.flatnonzero(~yielded))["N"]
+            out.append(last["N"] + (1.0 - last["lambda"]) * inc)
+        except statics.Mechanism:
+            pass                                     # collapsed before the full load
+    return np.array(out).reshape(-1, model.n_rods)
 
 
 def colour_scale_for(model, seen=None, explain=False):

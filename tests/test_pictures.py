@@ -406,3 +406,48 @@ def test_an_elastic_rod_beside_a_yielding_one_is_not_saturated(tmp_path):
                                  other=", yield_tension: 2.0e4, yield_compression: 2.0e4"))
     both = build_model(load_scene(str(path)))
     assert colour_scale_for(both, explain=True) == (2.0e4, "yield")
+
+
+PYRAMID = """format: fpm-scene/1
+name: Pyramid with one weak leg
+dimension: 3
+simulation: {dt: auto, integrator: verlet, duration: 3.0}
+materials:
+  tube: {EA: 1.54e8, damping: 2.0e3, mass_per_length: 5.75}
+  weak: {EA: 1.54e8, damping: 2.0e3, mass_per_length: 5.75, yield_compression: 3.0e4, yield_tension: 3.0e4}
+particles:
+  - {id: A, pos: [2.0, 2.0, 0.0], support: [x, y, z]}
+  - {id: B, pos: [-2.0, 2.0, 0.0], support: [x, y, z]}
+  - {id: C, pos: [-2.0, -2.0, 0.0], support: [x, y, z]}
+  - {id: D, pos: [2.0, -2.0, 0.0], support: [x, y, z]}
+  - {id: E, pos: [0.0, 0.0, 3.0], mass: 5.0}
+rods:
+  - {id: AE, nodes: [A, E], material: weak}
+  - {id: BE, nodes: [B, E], material: tube}
+  - {id: CE, nodes: [C, E], material: tube}
+  - {id: DE, nodes: [D, E], material: tube}
+loads:
+  - {node: E, force: [20.0e3, 0.0, -80.0e3], ramp: 1.5}
+"""
+
+
+def test_an_elastic_rod_that_takes_a_yielded_rods_share_is_not_saturated(tmp_path):
+    """Four legs to one apex, one yielding at 30 kN. Once it yields, the other three are
+    statically determinate with its 30 kN applied: the apex's equilibrium (a 3×3 solve here, not
+    the engine's event-to-event code) gives them more than their linear values, and the colour
+    scale covers that (it stopped at the linear peak, then at the yield force, before)."""
+    path = tmp_path / "pyramid.yaml"
+    path.write_text(PYRAMID)
+    model = build_model(load_scene(str(path)))
+    x, ids = model.x0, list(model.rod_ids)
+    e = {r: (x[4] - x[ids.index(r)]) / np.linalg.norm(x[4] - x[ids.index(r)]) for r in ids}
+    # rod force N (tension +) pulls the apex towards the foot: Σ −N_r e_r + P = 0
+    P = np.array([20.0e3, 0.0, -80.0e3])
+    assert statics.solve(model, F=model.external_force(2.0))["N"][0] < -3.0e4   # the weak leg yields
+    rest = ["BE", "CE", "DE"]
+    A = np.column_stack([-e[r] for r in rest])
+    N_rest = np.linalg.solve(A, -(P - (-3.0e4) * e["AE"]))
+    linear_peak = np.abs(statics.solve(model, F=model.external_force(2.0))["N"][1:]).max()
+    assert np.abs(N_rest).max() > linear_peak * 1.1
+    fmax, src = colour_scale_for(model, explain=True)
+    assert fmax == pytest.approx(np.abs(N_rest).max(), rel=1e-6)
