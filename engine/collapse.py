@@ -77,6 +77,26 @@ def event_to_event(model, max_events=None):
             "mechanism": mechanism}
 
 
+def forces_along_path(model, lam_max=1.0):
+    """(K, R) rod forces [N] along the event-to-event path up to load factor lam_max: at every
+    event up to it, and at lam_max itself unless the structure collapsed first (N is linear in
+    the load factor between events, so these hold its extremes). The nodal loads only, at their
+    full values (gravity, schedules and moving loads are not in the path)."""
+    path = event_to_event(model)
+    events = [e for e in path["events"] if e["lambda"] <= lam_max]
+    out = [e["N"] for e in events]
+    last = events[-1]
+    if last["lambda"] < lam_max:
+        m = _unstrained(model)
+        yielded = np.isin(model.rod_ids, [r for e in events for r in e["yielded"]])
+        try:
+            inc = statics.solve(m, F=_loads(m), rods=np.flatnonzero(~yielded))["N"]
+            out.append(last["N"] + (lam_max - last["lambda"]) * inc)
+        except statics.Mechanism:
+            pass                                     # collapsed before lam_max
+    return np.array(out).reshape(-1, model.n_rods)
+
+
 def residual_forces(model, lam_max):
     """Rod forces after loading to lam_max (past first yield, before collapse) and unloading to
     zero elastically: N(λmax) − λmax·N_elastic. Self-equilibrated."""

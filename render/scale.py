@@ -222,10 +222,13 @@ def yield_force(model):
     return float(fy.max()) if len(fy) else 0.0
 
 
-def unlimited_linear_peak(model):
-    """Largest |N| [N] of the linear envelope in the rods and directions with no finite yield
-    force (tension of a rod without Fy_t, compression of one without Fy_c); 0 when every rod
-    yields both ways (no solve then) or there is no envelope."""
+def unlimited_peak(model):
+    """Largest |N| [N] in the rods and directions with no finite yield force (tension of a rod
+    without Fy_t, compression of one without Fy_c), of the linear envelope and, up to
+    DENSE_MAX_PARTICLES, of the elastic–plastic path of the nodal loads to their full value
+    (engine.collapse.forces_along_path: once a rod yields the others carry its share, beyond
+    their linear values — the pyramid with a weak leg: −45.7 kN in an elastic leg whose linear
+    peak is −37.8 kN); 0 when every rod yields both ways (no solve then) or there is no envelope."""
     open_t, open_c = ~np.isfinite(model.yield_tension), ~np.isfinite(model.yield_compression)
     if not model.n_rods or not (open_t.any() or open_c.any()):
         return 0.0
@@ -234,33 +237,9 @@ def unlimited_linear_peak(model):
         return 0.0
     N = env["N"]
     if model.n_loads and model.n_particles <= DENSE_MAX_PARTICLES:
-        N = np.concatenate([N, _plastic_path(model)])
+        from engine.collapse import forces_along_path
+        N = np.concatenate([N, forces_along_path(model, 1.0)])
     return float(max(np.where(open_t[None, :], N, 0.0).max(), np.where(open_c[None, :], -N, 0.0).max(), 0.0))
-
-
-def _plastic_path(model):
-    """(K, R) rod forces [N] along the elastic–perfectly-plastic path of the nodal loads up to
-    their full value (engine.collapse.event_to_event: at each yield event up to load factor 1,
-    and at 1 unless the structure collapsed first): after a rod yields, the others carry its
-    share, beyond their linear values (the pyramid with a weak leg: −45.7 kN in an elastic leg
-    whose linear peak is −37.8 kN)."""
-    from engine import collapse, statics
-    try:
-        path = collapse.event_to_event(model)
-    except (statics.Mechanism, np.linalg.LinAlgError):
-        return np.zeros((0, model.n_rods))
-    events = [e for e in path["events"] if e["lambda"] <= 1.0]
-    out = [e["N"] for e in events]
-    last = events[-1]
-    if last["lambda"] < 1.0:
-        m = collapse._unstrained(model)
-        yielded = np.isin(model.rod_ids, [r for e in events for r in e["yielded"]])
-        try:
-            inc = statics.solve(m, F=collapse._loads(m), rods=np.flatnonzero(~yielded))["N"]
-            out.append(last["N"] + (1.0 - last["lambda"]) * inc)
-        except statics.Mechanism:
-            pass                                     # collapsed before the full load
-    return np.array(out).reshape(-1, model.n_rods)
 
 
 def colour_scale_for(model, seen=None, explain=False):
@@ -272,7 +251,7 @@ def colour_scale_for(model, seen=None, explain=False):
     fy = yield_force(model)
     if fy > 0:
         val, src = fy, "yield"
-        elastic = unlimited_linear_peak(model)
+        elastic = unlimited_peak(model)
         if elastic > fy:
             val, src = elastic, "linear"
     else:
