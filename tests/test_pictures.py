@@ -449,5 +449,9 @@ def test_an_elastic_rod_that_takes_a_yielded_rods_share_is_not_saturated(tmp_pat
     N_rest = np.linalg.solve(A, -(P - (-3.0e4) * e["AE"]))
     linear_peak = np.abs(statics.solve(model, F=model.external_force(2.0))["N"][1:]).max()
     assert np.abs(N_rest).max() > linear_peak * 1.1
+    from engine.collapse import forces_along_path
+    path = forces_along_path(model, 1.0)          # λ = 0, the weak leg's yield, full load
+    assert len(path) == 3
+    assert path[-1] == pytest.approx(np.concatenate([[-3.0e4], N_rest]), rel=1e-9)
     fmax, src = colour_scale_for(model, explain=True)
     assert fmax == pytest.approx(np.abs(N_rest).max(), rel=1e-6)
