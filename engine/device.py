@@ -101,6 +101,8 @@ class Device:
         ld.move_path_start, ld.move_path_len = S(ti.i32, M), S(ti.i32, M)
         ld.path_node = S(ti.i32, PP)      # particle index
         ld.path_s = S(ti.f64, PP)         # distance along the path from its first particle [m]
+        if P.precision == "f32":          # where each load's point was at the last force evaluation
+            ld.x_eval, ld.path_x_eval = V(L), V(PP)    # (f32: the work by displacement, forces.work_of)
 
         self.st = s = Group("st")
         s.x, s.v, s.a = V(N), V(N), V(N)  # [m], [m/s], [m/s²]

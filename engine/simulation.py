@@ -207,6 +207,7 @@ class Simulation:
                    else np.array([-1e30] * P.dim + [1e30] * P.dim))
             put(cs.wall_box, np.asarray(box, r))
         batch.flush()
+        self._sync_work_points()
         self._primed = False
         self._rod_force_fresh = False
 
@@ -271,6 +272,7 @@ class Simulation:
 
     def _after_state_change(self):
         self.d.st.a.fill(0)
+        self._sync_work_points()
         self._primed = False
         self._rod_force_fresh = False
         self.d.ctl.eq_count[None] = 0
@@ -376,6 +378,21 @@ class Simulation:
                 stages.run_loops(self.plan, self.d, loops, t, 0.0, 0)
         else:
             stages.run_loops(self.plan, self.d, loops, t, 0.0, 0)
+
+    def _sync_work_points(self):
+        """f32: the loads' points of the last force evaluation are where their particles are now
+        (a new state, a moved frame or changed loads do no work; forces.work_of)."""
+        if self.plan.precision == "f32" and self.plan.has_loads:
+            self._sync_work_points_kernel()
+
+    @ti.kernel
+    def _sync_work_points_kernel(self):
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            for k in range(self.d.ctl.n_loads[None]):
+                self.d.loads.x_eval[k] = self.d.st.x[self.d.loads.node[k]]
+            for p in range(self.d.ctl.n_path[None]):
+                self.d.loads.path_x_eval[p] = self.d.st.x[self.d.loads.path_node[p]]
 
     @ti.kernel
     def _eval_forces(self, t: ti.f64):

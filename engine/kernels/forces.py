@@ -72,14 +72,42 @@ def scaling(ld: ti.template(), ramp, s0, n, t):
 
 
 @ti.func
+def work_of(P: ti.template(), st: ti.template(), ld: ti.template(), F, node, s, on_path: ti.template(), dt):
+    """The work [J] of the force F on particle `node` over the step: F·v·dt (v as this force
+    evaluation sees it) in f64; in f32 F·Δx, Δx the particle's displacement since the last force
+    evaluation (ld.x_eval[s] for a nodal load, ld.path_x_eval[s] on a path; then set to x): in f32 a velocity that round-off has frozen (x + v·dt
+    rounds to x) kept adding F·v·dt while nothing moved, and a resting run's supplied energy drifted
+    until the divergence check called it diverged (hyperstatic square, f32, dt = 0.1 × the limit:
+    "diverged" at t = 7.1 s). In exact arithmetic the two agree for velocity Verlet; for taylor2 and
+    euler Δx counts a step's motion at the next evaluation."""
+    w = ti.cast(0.0, ti.f64)
+    if ti.static(P.precision == "f32"):
+        x = st.x[node]
+        if ti.static(on_path):
+            w = _displacement_work(F, x, ld.path_x_eval, s)
+        else:
+            w = _displacement_work(F, x, ld.x_eval, s)
+    else:
+        w = ti.cast(F.dot(st.v[node]), ti.f64) * dt
+    return w
+
+
+@ti.func
+def _displacement_work(F, x, x_eval: ti.template(), s):
+    w = ti.cast(F, ti.f64).dot(ti.cast(x, ti.f64) - ti.cast(x_eval[s], ti.f64))
+    x_eval[s] = x
+    return w
+
+
+@ti.func
 def load_at(P: ti.template(), ld: ti.template(), ctl: ti.template(), st: ti.template(),
             led: ti.template(), k, t, dt):
-    """Load k at time t; external work W += F·v·dt (v as seen by this force evaluation)."""
+    """Load k at time t; external work W += `work_of` it."""
     fac = scaling(ld, ld.ramp[k], ld.sched_start[k], ld.sched_len[k], t)
     if ti.static(P.static):
         fac *= ctl.load_level[None]
     F = ld.force[k] * ti.cast(fac, P.real)
-    led.work_loads[None] += ti.cast(F.dot(st.v[ld.node[k]]), ti.f64) * dt
+    led.work_loads[None] += work_of(P, st, ld, F, ld.node[k], k, False, dt)
     return F
 
 
@@ -90,7 +118,8 @@ def moving_load_into(P: ti.template(), ld: ti.template(), ctl: ti.template(), st
     along its path, on the segment a → b a fraction w of the way, a carries (1 − w)·P and b
     carries w·P (a simply supported stringer); nothing before the start or beyond the path's
     end. A point on an interior particle belongs to the segment ending there (as
-    `model.path_share`). External work W += (P_a·v_a + P_b·v_b)·dt."""
+    `model.path_share`). External work W += (P_a·v_a + P_b·v_b)·dt (f32: by displacement, see
+    `work_of`)."""
     s = ld.move_speed[m] * (t - ld.move_start[m])
     p0 = ld.move_path_start[m]
     n = ld.move_path_len[m]
@@ -109,7 +138,14 @@ def moving_load_into(P: ti.template(), ld: ti.template(), ctl: ti.template(), st
         a, b = ld.path_node[p0 + q], ld.path_node[p0 + q + 1]
         buf[a] += Pa
         buf[b] += Pb
-        led.work_loads[None] += ti.cast(Pa.dot(st.v[a]) + Pb.dot(st.v[b]), ti.f64) * dt
+        if ti.static(P.precision == "f32"):
+            led.work_loads[None] += work_of(P, st, ld, Pa, a, p0 + q, True, dt) + \
+                work_of(P, st, ld, Pb, b, p0 + q + 1, True, dt)
+        else:
+            led.work_loads[None] += ti.cast(Pa.dot(st.v[a]) + Pb.dot(st.v[b]), ti.f64) * dt
+    if ti.static(P.precision == "f32"):     # every point of the path follows its particle
+        for k in range(n):
+            ld.path_x_eval[p0 + k] = st.x[ld.path_node[p0 + k]]
 
 
 # -- rods -----------------------------------------------------------------------------------
