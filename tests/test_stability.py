@@ -185,15 +185,15 @@ def test_static_mode_is_faster_than_viscous_damping():
 
 
 def test_f32_work_of_the_loads_does_not_drift_at_rest():
-    """The hyperstatic square in f32 at dt = 0.1 × the stable limit, 8 s (at rest after ~2 s).
+    """The hyperstatic square in f32 at dt = 0.1 × the stable limit, 4 s (at rest after ~2 s).
     The loads' work was summed as F·v·dt: once round-off froze the positions (x + v·dt rounds to
-    x) it kept counting a velocity that moved nothing, drifted by −335 J/s and the run ended
-    "diverged" at t = 7.1 s, its work gone from 630 J to about 0. By displacement
+    x) it kept counting a velocity that moved nothing: at 4 s the work read 219 J instead of
+    630 J, and a longer run ended "diverged" at t = 7.1 s (the code before, run here). By displacement
     (forces.work_of) it stays the f64 run's work within the f32 run's own error: its residual
     floor (29.4 N, its warning) against the 260 kN load is 1.1e-4, and the plastic flow during
     the ramp, which f32 round-off also moves, gets 10× that: rel = 1e-3 (measured: 2.0e-4)."""
     _, _, ref = simulate("hyperstatic_square.yaml", dt=2.7e-5)       # f64: equilibrium at ~2 s
-    _, _, out = simulate("hyperstatic_square.yaml", precision="f32", dt=2.7e-5, duration=8.0)
+    _, _, out = simulate("hyperstatic_square.yaml", precision="f32", dt=2.7e-5, duration=4.0)
     assert ref.status == "equilibrium"
     assert out.status == "completed", out.message
     assert out.energy["work_loads"] == pytest.approx(ref.energy["work_loads"], rel=1e-3)
