@@ -230,8 +230,9 @@ class Simulation:
         put(ld.move_path_len, _pad(model.move_path_len.astype(np.int32), M))
         put(ld.path_node, _pad(model.path_node.astype(np.int32), PP))
         put(ld.path_s, _pad(model.path_s, PP))
-        if own:
+        if own:                   # (within upload_model, its own flush and sync follow)
             batch.flush()
+            self._sync_work_points()
 
     def _rebase(self, origin):
         """Move the engine's frame to a new origin, carrying the positions held (live edits)."""

@@ -1,9 +1,9 @@
 #!/bin/sh
 # Debian packages the tests use: Vulkan (Mesa lavapipe) for the GGUI backend and window, Xvfb and
-# xdotool for the real-window test. Installed when missing and we are root; otherwise those
-# tests skip with a reason.
+# xdotool for the real-window test, gcc for the plain C reference (tools/c_step.c, the bench's
+# in-turn tests). Installed when missing and we are root; otherwise those tests skip with a reason.
 need=""
-for p in libvulkan1 mesa-vulkan-drivers xvfb xdotool; do
+for p in libvulkan1 mesa-vulkan-drivers xvfb xdotool gcc; do
   dpkg -s "$p" >/dev/null 2>&1 || need="$need $p"
 done
 [ -z "$need" ] && exit 0

@@ -75,11 +75,12 @@ def scaling(ld: ti.template(), ramp, s0, n, t):
 def work_of(P: ti.template(), st: ti.template(), ld: ti.template(), F, node, s, on_path: ti.template(), dt):
     """The work [J] of the force F on particle `node` over the step: F·v·dt (v as this force
     evaluation sees it) in f64; in f32 F·Δx, Δx the particle's displacement since the last force
-    evaluation (ld.x_eval[s] for a nodal load, ld.path_x_eval[s] on a path; then set to x): in f32 a velocity that round-off has frozen (x + v·dt
-    rounds to x) kept adding F·v·dt while nothing moved, and a resting run's supplied energy drifted
-    until the divergence check called it diverged (hyperstatic square, f32, dt = 0.1 × the limit:
-    "diverged" at t = 7.1 s). In exact arithmetic the two agree for velocity Verlet; for taylor2 and
-    euler Δx counts a step's motion at the next evaluation."""
+    evaluation (ld.x_eval[s] for a nodal load, ld.path_x_eval[s] on a path; then set to x). In
+    f32 a velocity that round-off has frozen (x + v·dt rounds to x) kept adding F·v·dt while
+    nothing moved, and a resting run's supplied energy drifted until the divergence check called
+    it diverged (hyperstatic square, f32, dt = 0.1 × the limit: "diverged" at t = 7.1 s). In exact
+    arithmetic the two agree for velocity Verlet; for taylor2 and euler Δx counts a step's motion
+    at the next evaluation."""
     w = ti.cast(0.0, ti.f64)
     if ti.static(P.precision == "f32"):
         x = st.x[node]
