@@ -216,13 +216,42 @@ def _name_list(ids, k=4):
     return ", ".join(ids[:k]) + (f" and {len(ids) - k} more" if len(ids) > k else "")
 
 
+# ---------------------------------------------------------------------------- tie rules
+# Every name a description prints is chosen by a rule that round-off cannot flip (see
+# docs/numerics.md, "Structure check: tie rules"): values within TIE of the largest count as
+# equal, and among equals the first in scene order (x before y before z) wins.
+TIE = 1e-6
+
+
+def _first_max(a):
+    """Index of the first entry of |a| within TIE (relative) of its largest."""
+    a = np.abs(np.asarray(a, float)).ravel()
+    return int(np.flatnonzero(a >= a.max() * (1.0 - TIE))[0]) if a.size else 0
+
+
+def _pivots(W, k):
+    """k row indices of W chosen as a pivoted QR would (largest remaining norm first), with ties
+    to the first row: a Gram–Schmidt on the rows, so the choice is round-off free."""
+    R = np.array(W, float, copy=True)
+    piv = []
+    for _ in range(k):
+        n = np.linalg.norm(R, axis=1)
+        n[piv] = -1.0
+        i = _first_max(np.maximum(n, 0.0))
+        piv.append(i)
+        q = R[i] / np.linalg.norm(R[i])
+        R = R - np.outer(R @ q, q)
+    return np.array(piv, int)
+
+
 def _axis_words(v):
     v = v / np.abs(v).max()
     names = "xyz"
     nz = np.flatnonzero(np.abs(v) > 1e-9)
     if len(nz) == 1:
         return names[nz[0]]
-    return "(" + ", ".join(f"{c:.3g}" for c in v / np.linalg.norm(v)) + ")"
+    v = np.where(np.abs(v) > 1e-9, v, 0.0)       # round-off components print as 0
+    return "(" + ", ".join(f"{c + 0.0:.3g}" for c in v / np.linalg.norm(v)) + ")"
 
 
 def _rigid_modes(model, jid, sup, parts, max_modes):
@@ -269,9 +298,9 @@ def _rigid_modes(model, jid, sup, parts, max_modes):
             # rotation axes along the coordinate axes where they can be (pivoted QR on the
             # rotation parts: each mode turns about one pivot axis and not the others)
             W = coefs[nt:, :]
-            piv = sla.qr(W.T, pivoting=True, mode="economic")[2]
-            coefs = coefs @ np.linalg.inv(W[piv[:n_rot], :])
-            coefs = coefs[:, np.argsort(np.argmax(np.abs(coefs[nt:, :]), axis=0), kind="stable")]
+            piv = _pivots(W, n_rot)
+            coefs = coefs @ np.linalg.inv(W[piv, :])
+            coefs = coefs[:, np.argsort([_first_max(col) for col in coefs[nt:, :].T], kind="stable")]
             for c in coefs.T:
                 found.append(_rotation(model, jid, J, x, R, c, T, d, size, prefix))
         for v, w in found:
@@ -290,7 +319,7 @@ def _canonical(T):
         return np.eye(T.shape[0])
     out = []
     for t in T.T:
-        k = int(np.argmax(np.abs(t)))
+        k = _first_max(t)
         out.append(t / t[k] * np.sign(t[k]) if t[k] else t)
     return np.stack([o / np.linalg.norm(o) for o in out], axis=1) if out else T
 
@@ -312,7 +341,8 @@ def _rotation(model, jid, J, x, R, c, T, d, size, prefix):
             pq = p.copy()
             for n in dirs:
                 pq = pq + ((x[q] - pq) @ n) * n
-            key = (round(float(np.linalg.norm(x[q] - pq)) / size, 9), float(np.linalg.norm(x[q] - p)))
+            key = (round(float(np.linalg.norm(x[q] - pq)) / size, 9),
+                   round(float(np.linalg.norm(x[q] - p)) / size, 9))
             if key < best:
                 best, best_q, best_p = key, q, pq
         best = best[0] * size
@@ -323,9 +353,12 @@ def _rotation(model, jid, J, x, R, c, T, d, size, prefix):
         return v, f"{prefix}free to rotate about {at}"
     w = c[nt:]
     v = R @ c
-    # the joint that moves least is nearest the axis
+    # the joint that moves least is nearest the axis; joints on it (within TIE of the least
+    # motion) tie: a supported one first, then the first in scene order
     amp = np.linalg.norm(v.reshape(-1, d), axis=1)
-    q = int(np.argmin(amp))
+    near = np.flatnonzero(amp <= amp.min() + TIE * amp.max())
+    held = [k for k in near if model.support[jid[J[k]]].any()]
+    q = int(held[0] if held else near[0])
     name = model.particle_ids[jid[J[q]]]
     where = "through" if amp[q] <= 1e-6 * amp.max() else "near"
     return v, f"{prefix}free to rotate about an axis along {_axis_words(w)} {where} {name}"
@@ -345,8 +378,8 @@ def _internal_modes(full, rigid):
     if k == 0:
         return []
     U = U[:, :k]
-    _, _, piv = sla.qr(U.T, pivoting=True, mode="economic")
-    local = U @ np.linalg.inv(U[piv[:k], :])
+    piv = _pivots(U, k)
+    local = U @ np.linalg.inv(U[piv, :])
     local[np.abs(local) < 1e-10 * np.abs(local).max()] = 0.0
     return [local[:, i] for i in range(k)]
 
@@ -356,7 +389,7 @@ def _describe_internal(model, jid, index, rods, vec):
     u = vec.reshape(-1, d)
     amp = np.linalg.norm(u, axis=1)
     ids = [model.particle_ids[i] for i in jid]
-    top = int(np.argmax(amp))
+    top = _first_max(amp)
     if amp[top] ** 2 >= 0.9 * (amp ** 2).sum():
         return f"node {ids[top]} can move without stretching a rod"
     panel = _racking_panel(model, jid, index, rods, u, amp)
@@ -398,7 +431,7 @@ def _racking_panel(model, jid, index, rods, u, amp, limit=4000):
 # ---------------------------------------------------------------------------- output
 def _normalised(vec, d):
     u = vec.reshape(-1, d)
-    k = int(np.argmax(np.abs(u)))
+    k = _first_max(u)
     big = u.flat[k]
     return u / big if big else u
 
