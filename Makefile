@@ -1,18 +1,23 @@
 # FPM Studio — the two set-up commands on a fresh machine:
-#   make demo   renders the lecture animation of the hyperstatic square (headless) into out/
+#   make demo   renders the labelled lecture animation of the hyperstatic square (headless) into out/
 #   make test   runs the test suite (all but the heavy tier; make test-heavy runs that tier)
-# Each creates/reuses the virtual environment .venv and installs what it needs.
+# Each creates the virtual environment .venv when it is missing or older than pyproject.toml or
+# the lock, and installs into it exactly the versions the suite passed with (tools/constraints.txt,
+# also for the build backend, through PIP_CONSTRAINT). make test-latest tries the newest instead.
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 FPM    := $(VENV)/bin/fpm
 PYTHON ?= python3
+LOCK   := tools/constraints.txt
+PINNED := PIP_CONSTRAINT=$(abspath $(LOCK)) PIP_DISABLE_PIP_VERSION_CHECK=1
 
-.PHONY: demo test test-heavy system-deps bench accuracy clean
+.PHONY: demo test test-heavy test-latest lock system-deps bench accuracy clean
 
-$(VENV)/.installed: pyproject.toml
+$(VENV)/.installed: pyproject.toml $(LOCK)
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]'
+	$(PINNED) $(PY) -m pip install -q pip
+	$(PINNED) $(PY) -m pip install -q -e '.[test]'
 	touch $@
 
 system-deps:
@@ -30,6 +35,15 @@ test: $(VENV)/.installed system-deps
 test-heavy: $(VENV)/.installed system-deps
 	$(PY) -m pytest -q -n 2 --dist loadfile -m heavy
 
+# the newest release of every dependency, in its own venv: what breaks shows before it is locked
+# (not part of CI's pass/fail; writes out/test-latest.txt)
+test-latest: system-deps
+	@sh tools/test_latest.sh "$(PYTHON)" "$(LOCK)"
+
+# rewrite the lock from a fresh resolve (then run make test, and commit the lock with its result)
+lock:
+	@sh tools/lock.sh "$(PYTHON)" "$(LOCK)"
+
 bench: $(VENV)/.installed
 	$(FPM) bench -o out/bench
 
@@ -37,4 +51,4 @@ accuracy: $(VENV)/.installed
 	$(FPM) accuracy -o out/accuracy
 
 clean:
-	rm -rf out .pytest_cache .hypothesis
+	rm -rf out .pytest_cache .hypothesis .venv-latest .venv-lock

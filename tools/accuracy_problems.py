@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from tools.shipped import scene_dir
+
 EFFECTS = frozenset({"rods", "loads", "damping", "plasticity"})   # what the built-in trusses need
 
 
@@ -94,7 +95,7 @@ def _truss(name, factor, key, title):
     from engine import statics
     from engine.model import build_model
     from engine.scene import load_scene
-    scene = load_scene(os.path.join(ROOT, "scenes", name))
+    scene = load_scene(os.path.join(scene_dir(), name))
     model = build_model(scene)
     model = model.with_changes(load_force=model.load_force * factor)
     N = statics.solve(model)["N"]

@@ -33,6 +33,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+from tools.shipped import scene_dir  # noqa: E402
 from tools.bench_common import _sync, calibrate, lattice_model, steps_for, time_block  # noqa: E402,F401
 
 
@@ -180,7 +181,7 @@ def bench_startup(log):
             "from engine.runner import settings_for, make_simulation\n"
             "sc = load_scene(%r); m = build_model(sc); st = settings_for(sc, m)\n"
             "sim = make_simulation(m, st); sim.advance(1); print(time.perf_counter() - t0)") % (
-        ROOT, os.path.join(ROOT, "scenes", "two_bar.yaml"))
+        ROOT, os.path.join(scene_dir(), "two_bar.yaml"))
     times = []
     for _ in range(3):
         t0 = time.perf_counter()
@@ -200,7 +201,7 @@ def bench_realtime(repeats, log):
     from render.animation import FrameRenderer, make_view
     rows = []
     for name in ("two_bar.yaml", "hyperstatic_square.yaml", "pratt_bridge.yaml", "newtons_cradle.yaml"):
-        scene = load_scene(os.path.join(ROOT, "scenes", name))
+        scene = load_scene(os.path.join(scene_dir(), name))
         model = build_model(scene)
         st = settings_for(scene, model)
         st.stop_equilibrium = False

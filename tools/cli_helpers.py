@@ -42,6 +42,9 @@ FOLDER_OUTPUT = {"lesson", "accuracy", "bench"}
 
 def validate_args(args):
     """Check every number and output path of the parsed command line before any work starts."""
+    if isinstance(getattr(args, "scene", None), str):     # a shipped scene by its short name
+        from tools.shipped import resolve_scene
+        args.scene = resolve_scene(args.scene)
     for name, (opt, integer, lo, hi) in NUMBER_RULES.items():
         v = getattr(args, name, None)
         if v is None or isinstance(v, bool):
