@@ -11,7 +11,7 @@ PYTHON ?= python3
 LOCK   := tools/constraints.txt
 PINNED := PIP_CONSTRAINT=$(abspath $(LOCK)) PIP_DISABLE_PIP_VERSION_CHECK=1
 
-.PHONY: demo test test-heavy test-latest lock system-deps bench accuracy clean
+.PHONY: demo test test-heavy test-latest lock system-deps bench perf-doc accuracy clean
 
 $(VENV)/.installed: pyproject.toml $(LOCK)
 	rm -rf $(VENV)
@@ -46,6 +46,10 @@ lock:
 
 bench: $(VENV)/.installed
 	$(FPM) bench -o out/bench
+
+# docs/performance.md is written by fpm bench (machine, commit, load), never by hand
+perf-doc: $(VENV)/.installed
+	$(FPM) bench --quick -o out/bench --doc docs/performance.md
 
 accuracy: $(VENV)/.installed
 	$(FPM) accuracy -o out/accuracy

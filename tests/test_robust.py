@@ -1,4 +1,4 @@
-"""Robust on every input (issue 12): bad or hostile scenes, arrays and command lines end with exit 2
+"""Robust on every input: bad or hostile scenes, arrays and command lines end with exit 2
 and one line naming the file and the place; no crash, hang, runaway memory or half-written file."""
 import json
 import os

@@ -81,7 +81,7 @@ def test_engine_never_imports_render_or_tools():
 
 def test_no_import_cycles_in_tools_and_render():
     # engine/ still has two, both through lazy imports: statics ↔ stiffness_sparse (Mechanism)
-    # and scene ↔ limits (_Ctx); they are in files of another issue's area this session
+    # and scene ↔ limits (_Ctx), both lazy; they are not broken up yet
     g = import_graph()
     for pkg in ("tools", "render"):
         assert cycles(g, pkg) == [], pkg

@@ -45,6 +45,8 @@ def add_parser(sub):
     r.add_argument("--arch", default="cpu", choices=("cpu", "cuda", "vulkan", "gpu"))
     r.add_argument("--quick", action="store_true", help="small sizes only (a minute)")
     r.add_argument("--repeats", type=int, default=5)
+    r.add_argument("--doc", metavar="FILE", help="also write the Markdown report to FILE "
+                   "(make perf-doc: docs/performance.md)")
     r.add_argument("--only-end-to-end", action="store_true",
                    help="only the end-to-end table (fpm run against in-process and plain C)")
     r.add_argument("--only-3d", action="store_true",
@@ -459,7 +461,27 @@ def machine():
         pass
     import taichi
     info["taichi"] = taichi.__version__
+    info["commit"] = _commit()
+    info["date"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    try:
+        info["load_average"] = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        pass
     return info
+
+
+def _commit():
+    """The checkout's commit (with '+changes' when the tree differs from it), or 'unknown'."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=ROOT, capture_output=True,
+                              text=True, timeout=10)
+        if head.returncode:
+            return "unknown"
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return head.stdout.strip() + ("+changes" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
 
 
 def _num(x, fmt=".1f"):
@@ -503,7 +525,12 @@ def markdown_end_to_end(res) -> list:
 
 def markdown(res):
     m = res["machine"]
-    out = [f"Machine: {m.get('cpu', '?')}, {m['cores']} cores, {m.get('memory_gib', '?')} GiB, "
+    load = m.get("load_average")
+    out = ["# Performance", "",
+           f"Written by `{res.get('command', 'fpm bench')}` on {m.get('date', '?')} at commit {m.get('commit', '?')}"
+           + (f"; load average at the start {load[0]:.2f} (1 min)" if load else "") + ". Every number below is "
+           "from that one run: rerun it on your machine rather than compare with these.", "",
+           f"Machine: {m.get('cpu', '?')}, {m['cores']} cores, {m.get('memory_gib', '?')} GiB, "
            f"Python {m['python']}, Taichi {m['taichi']}, arch {res['arch']} (ran on {res.get('ran_on', '?')}), f64. Medians of {res['repeats']} runs.", "",
            "| rods | particles | layout | M rod-updates/s | NumPy M/s | × NumPy | bytes/rod | scene load [s] |",
            "|---:|---:|---|---:|---:|---:|---:|---:|"]
@@ -606,7 +633,12 @@ def cmd_bench(args):
             res["render"], res["gif"] = bench_render(rep, tmp, log)
     with open(os.path.join(args.output, "bench.json"), "w") as fh:
         json.dump(res, fh, indent=1)
+    res["command"] = "fpm bench" + (" --quick" if args.quick else "") + (f" --repeats {rep}" if rep != 5 else "")
     with open(os.path.join(args.output, "bench.md"), "w") as fh:
         fh.write(markdown(res))
+    if args.doc:
+        from engine.result import write_atomic
+        write_atomic(args.doc, markdown(res))
+        log(f"fpm bench: wrote {args.doc}")
     log(f"fpm bench: wrote {args.output}/bench.json and bench.md")
     return 0

@@ -153,8 +153,8 @@ def _serve(build, reply):
 
 def _lattice_writer():
     """The target checkout's lattice writer, looked up by name at run time (in a worker the
-    `tools` package is the target checkout's, not necessarily this one): tools.bench_common from
-    the fifth session on, tools.bench before it (7f015dc)."""
+    `tools` package is the target checkout's, not necessarily this one): tools.bench_common in
+    newer checkouts, tools.bench in older ones."""
     import importlib
     for name in ("tools.bench_common", "tools.bench"):
         try:

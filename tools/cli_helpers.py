@@ -63,7 +63,8 @@ def validate_args(args):
     scene = getattr(args, "scene", None)
     seen = {os.path.realpath(scene): "the scene file"} if isinstance(scene, str) and scene else {}
     for name, opt in (("output", "-o"), ("history", "--history"), ("png", "--png"),
-                      ("screenshot", "--screenshot"), ("log", "--log"), ("frames_dir", "--frames-dir")):
+                      ("screenshot", "--screenshot"), ("log", "--log"), ("frames_dir", "--frames-dir"),
+                      ("doc", "--doc")):
         path = getattr(args, name, None)
         if isinstance(path, str):
             folder = name == "frames_dir" or (name == "output" and cmd in FOLDER_OUTPUT)
