@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .beams import build_beams
 from .scene import Scene
 
 
@@ -64,6 +65,7 @@ class Model:
     path_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (P,) distance along the path
                                                                      # from its first particle [m] (reference positions)
     dim: int = 2              # 2 (planar) or 3 (spatial), the scene's `dimension`
+    beams: object = None      # frames: engine/beams.py `Beams` (bending, rotations), None without
 
     def __post_init__(self):
         if self.move_force.size == 0 and self.move_force.shape[-1:] != (self.dim,):
@@ -98,7 +100,8 @@ class Model:
 
     def state(self) -> "State":
         return State(x=self.x0.copy(), v=np.where(self.support, 0.0, self.v0),
-                     eps_p=np.zeros(self.n_rods), t=0.0)
+                     eps_p=np.zeros(self.n_rods), t=0.0,
+                     rot=None if self.beams is None else new_rotation_state(self))
 
     def load_factor(self, t: float) -> np.ndarray:
         """(L,) load factor at time t: ramp min(t/T, 1), piecewise-linear schedule, else 1."""
@@ -214,9 +217,18 @@ class State:
     v: np.ndarray      # (N, dim) [m/s]
     eps_p: np.ndarray  # (R,) plastic strain [-]
     t: float           # [s]
+    rot: dict | None = None   # frames: theta (N,) [rad], omega (N,) [rad/s], beta_p (R, 2) [rad]
 
     def copy(self):
-        return State(self.x.copy(), self.v.copy(), self.eps_p.copy(), self.t)
+        rot = None if self.rot is None else {k: v.copy() for k, v in self.rot.items()}
+        return State(self.x.copy(), self.v.copy(), self.eps_p.copy(), self.t, rot)
+
+
+def new_rotation_state(model):
+    """A frame's rotational state at rest: particle rotations θ and angular velocities ω, and the
+    beams' plastic end rotations βp (engine/beams.py)."""
+    n, R = model.n_particles, model.n_rods
+    return {"theta": np.zeros(n), "omega": np.zeros(n), "beta_p": np.zeros((R, 2))}
 
 
 def path_share(nodes, s_nodes, s):
@@ -271,6 +283,9 @@ def build_model(scene: Scene) -> Model:
     dim = getattr(scene, "dim", 2)
     mv = _moving_tables(scene, st, sf, dim)
     fyc, pe = _compression_limits(scene)
+    frame = build_beams(scene, scene.rod_mass.astype(float), scene.rod_rest_length.astype(float))
+    if frame is not None and pe is not None:     # a beam buckles by its own bending, not by a cap
+        fyc, pe = np.where(frame.is_beam, scene.rod_yield_compression, fyc), np.where(frame.is_beam, np.inf, pe)
     return Model(
         name=scene.name, particle_ids=list(scene.particle_ids), rod_ids=list(scene.rod_ids),
         x0=scene.particle_pos.astype(float), v0=scene.particle_vel.astype(float),
@@ -288,7 +303,7 @@ def build_model(scene: Scene) -> Model:
         load_sched_len=np.array(lens, np.int32).reshape(L),
         sched_t=np.array(st, float), sched_f=np.array(sf, float),
         gravity=np.array(scene.gravity if scene.gravity else (0.0,) * dim, float),
-        restitution=float(scene.restitution), walls=scene.walls, dim=dim, **mv)
+        restitution=float(scene.restitution), walls=scene.walls, dim=dim, beams=frame, **mv)
 
 
 def _compression_limits(scene):

@@ -15,14 +15,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import limits
+from . import beams, limits
 
 FORMAT = "fpm-scene/1"
 INTEGRATORS = ("taylor2", "verlet", "euler")
 PRECISIONS = ("f64", "f32")
 EFFECTS = ("gravity", "loads", "rods", "plasticity", "damping", "collisions", "walls")
 ROD_PROPS = ("EA", "yield_tension", "yield_compression", "damping", "mass_per_length", "mass",
-             "rest_length", "EI", "buckling_k")
+             "rest_length", "EI", "buckling_k") + beams.ROD_KEYS
 NODE_QUANTITIES = ("displacement", "position", "velocity", "reaction")
 ROD_QUANTITIES = ("force", "strain", "plastic_strain", "length")
 
@@ -76,6 +76,7 @@ class Scene:
     rod_EI: np.ndarray | None = None        # (R,) bending stiffness [N m²], inf = not given (no buckling)
     rod_buckling_k: np.ndarray | None = None  # (R,) effective-length factor k [-] (default 1)
     dim: int = 2                    # 2 (planar) or 3 (spatial): the width of every vector above
+    beams: dict | None = None       # frames (engine/beams.py.scene_arrays), None without beams
 
     @property
     def particle_index(self):
@@ -224,10 +225,10 @@ TOP_KEYS = ("format", "name", "description", "dimension", "simulation", "effects
             "materials", "particles", "rods", "loads", "collisions", "walls", "history", "view",
             "arrays")
 SIM_KEYS = ("dt", "integrator", "precision", "duration", "stop", "tolerance", "mode")
-PARTICLE_KEYS = ("id", "pos", "vel", "mass", "radius", "support")
+PARTICLE_KEYS = ("id", "pos", "vel", "mass", "radius", "support", "inertia")
 ROD_KEYS = ("id", "nodes", "material") + ROD_PROPS
-MATERIAL_KEYS = tuple(k for k in ROD_PROPS if k != "rest_length")
-LOAD_KEYS = ("node", "force", "ramp", "schedule", "moving")
+MATERIAL_KEYS = tuple(k for k in ROD_PROPS if k not in ("rest_length", "release"))
+LOAD_KEYS = ("node", "force", "moment", "ramp", "schedule", "moving")
 MOVING_KEYS = ("path", "speed", "start")
 VIEW_KEYS = ("scale", "force_unit", "labels", "ghost", "title", "size", "fps", "frames", "camera")
 AXES = "xyz"
@@ -268,6 +269,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
     every, probes = _history(ctx, doc.get("history"), p["pindex"], r["ids"])
     view = _view(ctx, doc.get("view"))
     _check_masses(ctx, p, r, gravity)
+    frame = beams.scene_arrays(ctx, p, r, loads, p["n0"])
     return Scene(path=path, name=name, description=description, **sim,
                  effects=effects, gravity=gravity, particle_ids=p["ids"], particle_pos=p["pos"],
                  particle_vel=p["vel"], particle_mass=p["mass"], particle_radius=p["radius"],
@@ -276,7 +278,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
                  rod_damping=r["damping"], rod_mass=r["mass"], rod_rest_length=r["rest"],
                  loads=loads, restitution=restitution, walls=walls, history_every=every,
                  probes=probes, view=view, materials=mats, raw=doc, moving_loads=moving,
-                 rod_EI=r["EI"], rod_buckling_k=r["k"], dim=ctx.dim)
+                 rod_EI=r["EI"], rod_buckling_k=r["k"], dim=ctx.dim, beams=frame)
 
 
 def _header(ctx, doc, path):
@@ -345,6 +347,7 @@ def _particles(ctx, plist, arr):
     ids = [f"p{i}" for i in range(n0)]
     pos = np.zeros((n, d)); vel = np.zeros((n, d)); mass = np.zeros(n); rad = np.zeros(n)
     sup = np.zeros((n, d), bool)
+    rz, inertia = np.zeros(n, bool), np.zeros(n)     # frames: rotational support and inertia
     if n0:
         pos[:n0] = arr["pos"]; vel[:n0] = arr["vel"]; mass[:n0] = arr["mass"]
         rad[:n0] = arr["radius"]; sup[:n0] = arr["support"]
@@ -367,9 +370,12 @@ def _particles(ctx, plist, arr):
         if "radius" in p:
             rad[i] = ctx.number(p["radius"], f"{place}.radius", nonneg=True)
         if "support" in p:
-            sup[i] = _support(ctx, p["support"], f"{place}.support")
+            v, rz[i] = beams.take_rz(ctx, p["support"], f"{place}.support")
+            sup[i] = _support(ctx, v, f"{place}.support")
+        if "inertia" in p:
+            inertia[i] = ctx.number(p["inertia"], f"{place}.inertia", nonneg=True)
     limits.check_positions(ctx, pos, n0)
-    return dict(ids=ids, pos=pos, vel=vel, mass=mass, radius=rad, support=sup, n0=n0,
+    return dict(ids=ids, pos=pos, vel=vel, mass=mass, radius=rad, support=sup, n0=n0, rz=rz, inertia=inertia,
                 pindex={pid: i for i, pid in enumerate(ids)})
 
 
@@ -445,7 +451,8 @@ def _rod_properties(ctx, props, nodes, pos, rod_ids, r0, ids):
         fyc=np.where(np.isnan(props["yield_compression"]), np.inf, props["yield_compression"]),
         damping=np.nan_to_num(props["damping"], nan=0.0),
         EI=np.where(np.isnan(props["EI"]), np.inf, props["EI"]),
-        k=np.where(np.isnan(props["buckling_k"]), 1.0, props["buckling_k"]))
+        k=np.where(np.isnan(props["buckling_k"]), 1.0, props["buckling_k"]),
+        beam=beams.rod_arrays(ctx, props, rod_ids, r0))
 
 
 def _loads(ctx, llist, p, mode):
@@ -458,12 +465,16 @@ def _loads(ctx, llist, p, mode):
         if "moving" in ld:
             moving.append(_moving_load(ctx, ld, place, ids, pindex, pos, mode))
             continue
-        ctx.keys(ld, place, LOAD_KEYS, required=("node", "force"))
+        ctx.keys(ld, place, LOAD_KEYS, required=("node",) if "moment" in ld else ("node", "force"))
         nid = ctx.ident(ld["node"], f"{place}.node")
         if nid not in pindex:
             ctx.fail(f"{place}.node", f"unknown particle '{nid}'")
-        item = {"node": pindex[nid], "force": ctx.vec(ld["force"], f"{place}.force"),
-                "ramp": None, "schedule": None}
+        item = {"node": pindex[nid], "ramp": None, "schedule": None,
+                "force": ctx.vec(ld["force"], f"{place}.force") if "force" in ld else (0.0,) * ctx.dim}
+        if "moment" in ld:
+            if ctx.dim != 2:
+                ctx.fail(f"{place}.moment", "a nodal moment belongs to a planar (dimension: 2) frame")
+            item["moment"] = ctx.number(ld["moment"], f"{place}.moment")
         _load_scaling(ctx, ld, place, item)
         loads.append(item)
     return loads, moving
@@ -603,6 +614,8 @@ def _load_scaling(ctx, ld, place, item):
 
 
 def _rod_prop(ctx, key, v, place):
+    if key in beams.ROD_KEYS:
+        return beams.rod_prop(ctx, key, v, place)
     if key in ("EI", "buckling_k"):
         return ctx.number(v, place, positive=True)
     if key in ("yield_tension", "yield_compression"):
