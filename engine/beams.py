@@ -6,10 +6,13 @@ here, once:
   rotational inertia  J_i = own `inertia` + Σ over the beams at i of m_b·L0²/24 (each end takes
                       the half of the beam next to it, a rod of mass m_b/2 and length L0/2
                       turning about its end: (m_b/2)(L0/2)²/3)
-  bending damping     a beam's axial dashpot C [N s/m] defines its damping time τ = C·L0/EA [s];
-                      the bending dashpot is the same multiple of the bending stiffness:
-                      M_d = τ·(EI/L0)·(4β̇_a + 2β̇_b) at the start, (2β̇_a + 4β̇_b) at the end
-                      (stiffness-proportional: every mode gets ζ = τω/2, axial and bending alike)
+  bending damping     a beam's dashpot C [N s/m] acts on the transverse motion of its ends as on
+                      the axial one: the bending dashpot is the bending law with EI/L0 replaced
+                      by C·L0²/12, M_d = (C·L0²/12)(4β̇_a + 2β̇_b) at the start and
+                      (C·L0²/12)(2β̇_a + 4β̇_b) at the end (β̇ the end rotation rates relative
+                      to the chord; a released end as the law, 3β̇). So a transverse relative
+                      velocity w of the ends meets the force C·w (12EI/L0³ → C), as the axial
+                      one does (EA/L0 → C)
 """
 from __future__ import annotations
 
@@ -113,9 +116,9 @@ def lumped_inertia(n, own, rod_nodes, is_beam, rod_mass, rest_length):
     return J
 
 
-def damping_time(damping, rest_length, EA):
-    """(R,) τ = C·L0/EA [s]: the bending dashpot is τ × the bending stiffness."""
-    return damping * rest_length / EA
+def bending_dashpot(damping, rest_length):
+    """(R,) C·L0²/12 [N m s]: what EI/L0 is to the bending law, this is to its dashpot."""
+    return damping * rest_length ** 2 / 12.0
 
 
 @dataclass
@@ -162,3 +165,91 @@ def build_beams(scene, rod_mass, rest_length):
                  own_inertia=b["inertia"].astype(float),
                  inertia=lumped_inertia(n, b["inertia"], scene.rod_nodes, b["is_beam"], rod_mass, rest_length),
                  load_moment=b["load_moment"].astype(float))
+
+
+# -- stable step and static mode (the frame's own stiffness, engine/frame_statics.py) --------
+DENSE_DOFS = 1500        # free degrees of freedom up to which the exact ω_max is computed
+
+
+def _frame_matrices(model):
+    """(K, dofs, mass) of the frame at its initial geometry: the free, active degrees of freedom
+    (indices into the 3N vector) and their masses (m for translations, J for rotations)."""
+    from .frame_statics import assemble
+    b = model.beams
+    K, _ = assemble(model.x0, model.rod_nodes, model.EA, b.EI, b.is_beam, b.release)
+    n = model.n_particles
+    active = np.ones((n, 3), bool)
+    active[:, 2] = b.rotation_dof(model)
+    sup = np.concatenate([model.support, b.rz[:, None]], axis=1)
+    dofs = np.flatnonzero((active & ~sup).reshape(-1))
+    mass = np.stack([model.mass, model.mass, b.inertia], axis=1).reshape(-1)
+    return K, dofs, mass
+
+
+def omega_max(model):
+    """(ω_max [rad/s], the dof where its mode is largest) of the frame's free vibration:
+    the largest eigenvalue of M^-1/2 K M^-1/2 (exact up to DENSE_DOFS free dofs, else the
+    Gershgorin row bound, never below it)."""
+    K, dofs, mass = _frame_matrices(model)
+    if not len(dofs):
+        return 0.0, -1
+    m = mass[dofs]
+    with np.errstate(divide="ignore"):
+        s = 1.0 / np.sqrt(np.where(m > 0, m, np.inf))
+    A = K[np.ix_(dofs, dofs)] * s[:, None] * s[None, :]
+    if len(dofs) <= DENSE_DOFS:
+        w, V = np.linalg.eigh(A)
+        return float(np.sqrt(max(w[-1], 0.0))), int(dofs[np.argmax(np.abs(V[:, -1]))])
+    rows = np.abs(A).sum(axis=1)
+    return float(np.sqrt(rows.max())), int(dofs[np.argmax(rows)])
+
+
+def critical_dt(model, effects=None):
+    """The frame's stable step for the central-difference family: dt ≤ (2/ω)(√(1+ξ²) − ξ) with
+    ω the highest frequency (bending, rotation and axial together) and ξ = c/(2ω), c the
+    Gershgorin row bound of M^-1/2 C M^-1/2 (C the damping matrix: the stiffness matrix with
+    EA → C and EI/L0 → C·L0²/12, the rule above), as engine/stability.py does for trusses.
+    Returns (dt [s], particle, rod)."""
+    w, dof = omega_max(model)
+    if w <= 0:
+        return np.inf, -1, -1
+    c = 0.0
+    if (effects is None or "damping" in effects) and np.any(model.damping > 0):
+        from .frame_statics import assemble
+        b = model.beams
+        # assemble's axial term is EA/L and its transverse one 12EI/L³: C·L0 and C·L0³/12 give C
+        Cm, _ = assemble(model.x0, model.rod_nodes, model.damping * model.rest_length,
+                         np.where(b.is_beam, bending_dashpot(model.damping, model.rest_length) * model.rest_length, 0.0),
+                         b.is_beam & (model.damping > 0), b.release)
+        _, dofs, mass = _frame_matrices(model)
+        s = 1.0 / np.sqrt(np.where(mass[dofs] > 0, mass[dofs], np.inf))
+        c = float((np.abs(Cm[np.ix_(dofs, dofs)]) * s[:, None] * s[None, :]).sum(axis=1).max())
+    xi = c / (2.0 * w)
+    dt = (2.0 / w) * (np.sqrt(1.0 + xi * xi) - xi)
+    i = dof // 3
+    at = np.flatnonzero((model.rod_nodes == i).any(axis=1))
+    k = np.maximum(model.EA / model.rest_length, np.where(model.beams.is_beam, 12 * model.beams.EI / model.rest_length ** 3, 0))
+    r = int(at[np.argmax(k[at])]) if len(at) else -1
+    return float(dt), int(i), r
+
+
+RELAX_OMEGA_DT = 0.5     # static mode: ω·dt of the fastest mode (the truss rule uses 1.0)
+
+
+def relaxation_model(model, omega_dt=RELAX_OMEGA_DT):
+    """Static mode's fictitious masses for a frame: each free dof's mass is its row sum of |K|
+    over (ω·dt)², so that Gershgorin's bound on M⁻¹K keeps ω·dt ≤ omega_dt at dt = 1 (the truss
+    rule 2S/ω² is this row sum for axial rods); translations take the larger of their x and y
+    rows, rotations their own row (J). Frames take ω·dt = 0.5, not the trusses' 1.0: on a portal
+    frame (fastest mode at ω·dt = 0.9993) the kinetic-energy peaks came every 3 iterations and
+    the residual stayed at 3% of the load after 20,000 iterations; at 0.5 it was below 1e-6 of
+    it within 2,000 (and at 0.25 within 4,000)."""
+    from dataclasses import replace
+    K, _, _ = _frame_matrices(model)
+    rows = np.abs(K).sum(axis=1).reshape(-1, 3) / omega_dt ** 2
+    m = np.maximum(rows[:, 0], rows[:, 1])
+    m = np.where(m > 0, m, np.maximum(model.mass, 1.0))
+    J = np.where(rows[:, 2] > 0, rows[:, 2], 1.0)
+    return model.with_changes(mass=m, damping=np.zeros(model.n_rods),
+                              body_mass=model.mass if model.body_mass is None else model.body_mass,
+                              beams=replace(model.beams, inertia=J))

@@ -96,7 +96,8 @@ class Model:
 
     @property
     def has_yield(self):
-        return bool(np.isfinite(self.yield_tension).any() or np.isfinite(self.yield_compression).any())
+        return bool(np.isfinite(self.yield_tension).any() or np.isfinite(self.yield_compression).any()
+                    or (self.beams is not None and self.beams.has_plasticity))
 
     def state(self) -> "State":
         return State(x=self.x0.copy(), v=np.where(self.support, 0.0, self.v0),

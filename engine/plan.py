@@ -52,6 +52,7 @@ class Plan:
     n_ledger: int           # blocks of the ledgers
     measure_block: int      # elements per partial sum of `measure`
     n_measure: int          # blocks of `measure`'s partial sums
+    beams: bool = False     # frames: particle rotations and bending (engine/kernels/beams.py)
 
     # -- what the effects switch on (compile time) ------------------------------------------
     @property
@@ -130,6 +131,12 @@ def choose_plan(model, effects, integrator="verlet", precision="f64", layout="au
     walls = model.walls if "walls" in effects else None
     cap = capacity or {}
     biggest = max(1, cap.get("particles", model.n_particles), cap.get("rods", model.n_rods))
+    beams = getattr(model, "beams", None) is not None and "rods" in effects
+    if beams and layout != "fused":
+        # the beam stages sum moments into the particles serially; the parallel layouts would
+        # need their own adjacency for the end moments (not built): frames run fused
+        raise ValueError(f"frames (type: beam) run in the fused layout on the CPU only, not '{layout}'"
+                         + (" (the model is beyond the fused layout's size)" if size > FUSED_MAX else ""))
     block = biggest + 1 if layout == "fused" else LEDGER_BLOCK    # one block in the serial layout
     mblock = MEASURE_BLOCK_FUSED if layout == "fused" else MEASURE_BLOCK
     return Plan(dim=int(getattr(model, "dim", 2)), precision=precision, effects=frozenset(effects),
@@ -138,4 +145,4 @@ def choose_plan(model, effects, integrator="verlet", precision="f64", layout="au
                 has_box=walls is not None and walls.get("box") is not None,
                 has_ground=walls is not None and walls.get("ground") is not None,
                 ledger_block=block, n_ledger=-(-biggest // block),
-                measure_block=mblock, n_measure=-(-biggest // mblock))
+                measure_block=mblock, n_measure=-(-biggest // mblock), beams=beams)

@@ -33,6 +33,9 @@ class NotConverged(RuntimeError):
 def relaxation_model(model):
     """The model the relaxation integrates: fictitious masses, no viscous damping, the physical
     mass kept for gravity."""
+    if getattr(model, "beams", None) is not None:      # frames: rotations too (engine/beams.py)
+        from .beams import relaxation_model as frame_relaxation
+        return frame_relaxation(model)
     S = np.zeros(model.n_particles)
     k = model.EA / model.rest_length
     for e in (0, 1):

@@ -20,7 +20,7 @@ import taichi as ti
 from . import stages
 from .device import Device
 from .effects import infer_effects
-from .kernels import contacts, forces
+from .kernels import beams as beam_kernels, contacts, forces
 from .model import State
 from .plan import choose_plan
 from .upload import Batch
@@ -91,6 +91,8 @@ class Simulation:
         self.caps["materials"] = (max(1, cap.get("materials", 0), self._n_materials(model))
                                   if P.shared_materials else self.caps["rods"])
         self.d = Device(P, self.caps)
+        if P.beams:
+            self.d.bm = beam_kernels.BeamFields(P, self.caps)
         self._loops = tuple(stages.step_loops(P))
         self._loops_after_opening = tuple(stages.step_loops(P, opening_done=True))
         self._prime_loops = tuple(stages.force_loops(P, "prime")) if P.has_forces else ()
@@ -114,6 +116,7 @@ class Simulation:
                 and model.n_loads <= c["loads"] and len(model.sched_t) <= c["schedule"]
                 and model.n_moving <= c["moving"] and len(model.path_node) <= c["path"]
                 and int(getattr(model, "dim", 2)) == self.plan.dim
+                and (getattr(model, "beams", None) is not None) == self.plan.beams
                 and (not self.plan.shared_materials or self._n_materials(model) <= c["materials"]))
 
     def _n_materials(self, model) -> int:
@@ -179,6 +182,8 @@ class Simulation:
         put(ld.sched_t, _pad(model.sched_t, caps["schedule"]))
         put(ld.sched_f, _pad(model.sched_f, caps["schedule"]))
         self.upload_moving_loads(model, batch)
+        if P.beams:
+            beam_kernels.upload(self, model, batch)
         d.ctl.gravity[None] = model.gravity.astype(r) if P.has_gravity else np.zeros(P.dim, r)
         if P.static and P.has_gravity:
             body = model.mass if model.body_mass is None else model.body_mass   # relaxation_model
@@ -256,6 +261,8 @@ class Simulation:
         st.eps_p.from_numpy(_pad(state.eps_p[self.rod_order].astype(r), R))
         if self.plan.has_collisions:
             st.x_prev.from_numpy(_pad(xe.astype(r), N))
+        if self.plan.beams:
+            beam_kernels.set_state(self, state)
         self.t = float(state.t)
         self._after_state_change()
 
@@ -284,7 +291,8 @@ class Simulation:
         x = st.x.to_numpy()[:n].astype(float)
         if self.origin.any():
             x += self.origin
-        return State(x=x, v=st.v.to_numpy()[:n].astype(float), eps_p=self.plastic_strain(), t=self.t)
+        return State(x=x, v=st.v.to_numpy()[:n].astype(float), eps_p=self.plastic_strain(), t=self.t,
+                     rot=beam_kernels.get_state(self) if self.plan.beams else None)
 
     def plastic_strain(self):
         """Plastic strain per rod in the model's order [-], (n_rods,): one copy of one field."""
@@ -321,6 +329,8 @@ class Simulation:
         led.work_loads[None] = 0.0
         led.diss_damping.fill(0)
         led.diss_plastic.fill(0)
+        if self.plan.beams:
+            beam_kernels.reset_ledgers(self)
 
     def snapshot(self):
         """The integrated state and ledgers, raw (engine order), for `restore`: what a divergence
@@ -328,7 +338,8 @@ class Simulation:
         st, led = self.d.st, self.d.led
         return {"x": st.x.to_numpy(), "v": st.v.to_numpy(), "eps_p": st.eps_p.to_numpy(),
                 "t": (self._t_base, self._k), "work_loads": float(led.work_loads[None]),
-                "diss_damping": led.diss_damping.to_numpy(), "diss_plastic": led.diss_plastic.to_numpy()}
+                "diss_damping": led.diss_damping.to_numpy(), "diss_plastic": led.diss_plastic.to_numpy(),
+                "beams": beam_kernels.snapshot(self) if self.plan.beams else None}
 
     def restore(self, snap):
         st, led = self.d.st, self.d.led
@@ -341,6 +352,8 @@ class Simulation:
         led.work_loads[None] = snap["work_loads"]
         led.diss_damping.from_numpy(snap["diss_damping"])
         led.diss_plastic.from_numpy(snap["diss_plastic"])
+        if self.plan.beams:
+            beam_kernels.restore(self, snap["beams"])
         self._after_state_change()
 
     # -- the step -----------------------------------------------------------------------------
@@ -505,10 +518,11 @@ class Simulation:
         self._measure()
         self.launches["measure"] += 1
         e = self.d.led.energy.to_numpy()
-        return {"kinetic": float(e[0]), "strain": float(e[1]), "gravity_potential": float(e[2]),
-                "max_displacement": float(e[3]), "max_strain": float(e[4]),
-                "sum_displacement2": float(e[5]), "work_loads": float(e[6]),
-                "dissipated_damping": float(e[7]), "dissipated_plastic": float(e[8])}
+        out = {"kinetic": float(e[0]), "strain": float(e[1]), "gravity_potential": float(e[2]),
+               "max_displacement": float(e[3]), "max_strain": float(e[4]),
+               "sum_displacement2": float(e[5]), "work_loads": float(e[6]),
+               "dissipated_damping": float(e[7]), "dissipated_plastic": float(e[8])}
+        return beam_kernels.add_energy(self, out) if self.plan.beams else out
 
     def derived(self) -> dict:
         """Reactions [N] (N, dim) from the last force evaluation and rod forces [N] (R,) at the
@@ -519,7 +533,10 @@ class Simulation:
             self.launches["rod_forces_now"] += 1
             self._rod_force_fresh = True
         rf = self._model_order(self.d.out.rod_force.to_numpy()[:nr]) if self.plan.has_rods else np.zeros(nr)
-        return {"reaction": self.d.out.reaction.to_numpy()[:n].astype(float), "rod_force": rf}
+        out = {"reaction": self.d.out.reaction.to_numpy()[:n].astype(float), "rod_force": rf}
+        if self.plan.beams:
+            out.update(beam_kernels.derived(self))
+        return out
 
 
 @ti.func

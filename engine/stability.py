@@ -66,6 +66,10 @@ def critical_dt(model, effects=None) -> StableStep:
     best = StableStep(math.inf, -1, -1, "none")
     if model.n_rods == 0 or (effects is not None and "rods" not in effects):
         return best
+    if getattr(model, "beams", None) is not None:      # frames: bending and rotation as well
+        from .beams import critical_dt as frame_dt
+        dt, i, r = frame_dt(model, effects)
+        return StableStep(dt, i, r, "rods") if math.isfinite(dt) else best
     k = model.EA / model.rest_length
     with np.errstate(divide="ignore", invalid="ignore"):
         w2 = _row_bound(model, k)

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import taichi as ti
 
-from .kernels import contacts, forces
+from .kernels import beams, contacts, forces
 
 
 class Opt(NamedTuple):
@@ -72,6 +72,8 @@ def kinetic_damping_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, 
     d.ctl.ke[None] = 0.0
     for i in range(d.ctl.n_particles[None]):
         d.ctl.ke[None] += ti.cast(d.pt.mass[i] * d.st.v[i].dot(d.st.v[i]), ti.f64)
+    if ti.static(P.beams):
+        beams.add_rotational_ke(P, d)
     for _ in range(1):
         if d.ctl.ke[None] < d.ctl.ke_prev[None]:
             d.ctl.ke_prev[None] = 0.0
@@ -82,6 +84,8 @@ def kinetic_damping_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, 
     for i in range(d.ctl.n_particles[None]):
         if d.ctl.ke[None] < 0:
             d.st.v[i] = ti.Vector.zero(P.real, P.dim)
+            if ti.static(P.beams):
+                d.bm.omega[i] = 0.0
 
 
 @ti.func
@@ -135,7 +139,11 @@ def force_loops(P, mode="step"):
             loops.append(Loop("eval_loads", forces.loads_loop))
         if P.has_rods:
             loops.append(Loop(_join("eval_rod_forces", _rod_parts(P)), forces.scatter_loop, Opt(write)))
+    if P.beams:                                   # frames: moments and shear, then rotations
+        loops.append(Loop(beams.loop_names(P)[0], beams.beams_loop, Opt(write, closing)))
     loops.append(Loop(_join("apply_supports", close), forces.supports_loop, Opt(write, closing)))
+    if P.beams:
+        loops.append(Loop(_join(beams.loop_names(P)[1], ["turn"] if closing else []), beams.turn_loop, Opt(write, closing)))
     return loops
 
 
