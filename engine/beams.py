@@ -121,6 +121,23 @@ def bending_dashpot(damping, rest_length):
     return damping * rest_length ** 2 / 12.0
 
 
+def hinges(beams, moment):
+    """(R, 2) bool: beam ends on their plastic moment, |M| ≥ (1 − 1e-6)·Mp (the rods' rule)."""
+    mp = beams.plastic_moment[:, None]
+    return beams.is_beam[:, None] & np.isfinite(mp) & (np.abs(moment) >= (1 - 1e-6) * mp)
+
+
+def plastic_names(model):
+    """What can yield, in the collapse watch's order: the rods, then each beam's two ends
+    ('AB at A')."""
+    names = list(model.rod_ids)
+    if model.beams is not None:
+        for r, rid in enumerate(model.rod_ids):
+            for e in (0, 1):
+                names.append(f"{rid} at {model.particle_ids[model.rod_nodes[r, e]]}")
+    return names
+
+
 @dataclass
 class Beams:
     """The frame part of a model (None on a model without beams). R rods, N particles, L loads."""

@@ -85,10 +85,14 @@ def structure_joints(model):
     return mask
 
 
-def check_structure(model, max_modes=MAX_MODES, rods=None, joints=None) -> StructureCheck:
+def check_structure(model, max_modes=MAX_MODES, rods=None, joints=None, hinges=None) -> StructureCheck:
     """The structure check of `model` (only the rods in `rods`, an index array or bool mask, if
     given; `joints` overrides which particles are joints — the collapse check keeps the joints of
-    the intact structure when it removes rods)."""
+    the intact structure when it removes rods). A frame (beams) counts rotations too, with
+    `hinges` (R, 2) its plastic hinges (engine/frame_check.py)."""
+    if getattr(model, "beams", None) is not None:
+        from .frame_check import check_frame
+        return check_frame(model, max_modes, rods, joints, hinges)
     d = model.x0.shape[1]
     rods = np.arange(model.n_rods) if rods is None else np.asarray(rods)
     if rods.dtype == bool:

@@ -150,10 +150,14 @@ class CollapseWatch:
         self.armed = False
         self.grid = self.coarse if self.active else 1 << 62
         self.start_steps = start_steps
-        self.order = []                       # groups of rod indices, in the order they yielded
-        self.seen = np.zeros(model.n_rods, bool)
-        self._eps_prev = np.zeros(model.n_rods)
-        self.flowing = np.zeros(model.n_rods, bool)
+        from .beams import plastic_names
+        self.names = plastic_names(model)      # rods, then (frames) beam ends: what can yield
+        self.frame = model.beams is not None
+        nq = len(self.names)
+        self.order = []                       # groups of indices into names, in the order they yielded
+        self.seen = np.zeros(nq, bool)
+        self._eps_prev = np.zeros(nq)
+        self.flowing = np.zeros(nq, bool)
         self.collapse_time = None
         # a look copies the state: at every grid point up to 1e5 rods, every 10th above
         self.look_every = 1 if model.n_rods <= 100_000 else 10
@@ -206,20 +210,29 @@ class CollapseWatch:
         if not self.armed and (plastic is None or plastic > 0):
             self.armed, self.grid = True, self.fine     # something yielded: look closely from now
         if plastic is not None and plastic == self._plastic_seen:
-            self.flowing = np.zeros(self.model.n_rods, bool)    # no plastic flow since the last look
+            self.flowing = np.zeros(len(self.names), bool)    # no plastic flow since the last look
         else:                                 # something flowed: copy the plastic strains
             self._plastic_seen = plastic
-            self._look(sim.plastic_strain())
+            eps = sim.plastic_strain()
+            if self.frame:                    # and the beams' plastic end rotations
+                eps = np.concatenate([eps, sim.get_state().rot["beta_p"].reshape(-1)])
+            self._look(eps)
         if not big:
             return False
         from .check import check_structure
         from .result import yielded
-        on_limit = yielded(self.model, sim.derived()["rod_force"]) | self.flowing
+        der = sim.derived()
+        on_limit = yielded(self.model, der["rod_force"])
+        if self.frame:                        # plastic hinges count as on their limit too
+            on_limit = np.concatenate([on_limit, der["hinge"].reshape(-1)])
+        on_limit = on_limit | self.flowing
         if not on_limit.any():
             return False                      # an elastic snap-through is not a collapse
         key = tuple(np.flatnonzero(on_limit))
         if key not in self._cache:
-            c = check_structure(self.model, max_modes=1, rods=~on_limit, joints=self.joints)
+            R = self.model.n_rods
+            hinges = on_limit[R:].reshape(R, 2) if self.frame else None
+            c = check_structure(self.model, max_modes=1, rods=~on_limit[:R], joints=self.joints, hinges=hinges)
             self._cache[key] = c.count > self.base
         if self._cache[key]:
             self.collapse_time = sim.t
@@ -228,13 +241,16 @@ class CollapseWatch:
 
     @property
     def message(self) -> str:
-        ids = self.model.rod_ids
+        ids = self.names
         groups = [(", ".join(ids[r] for r in g[:-1]) + " and " + ids[g[-1]]) if len(g) > 1 else ids[g[0]]
                   for g in self.order]
         limit = ", ".join(ids[r] for r in self.on_limit)
         one = len(self.order) == 1 and len(self.order[0]) == 1
-        reached = (f"rod {groups[0]} reached its limit" if one else
-                   f"rods {', then '.join(groups)} reached their limits")
-        return (f"collapse at t = {self.collapse_time:.4g} s: {reached}; without the rods on their "
-                f"limits ({limit}) the structure is a mechanism, and "
+        what = ("hinge", "hinges") if self.frame and all(r >= self.model.n_rods for g in self.order for r in g) else \
+            ("rod", "rods") if not self.frame else ("rod or hinge", "rods and hinges")
+        reached = (f"{what[0]} {groups[0]} reached its limit" if one else
+                   f"{what[1]} {', then '.join(groups)} reached their limits")
+        limits = (f"with the hinges and without the rods on their limits ({limit})" if self.frame else
+                  f"without the rods on their limits ({limit})")
+        return (f"collapse at t = {self.collapse_time:.4g} s: {reached}; {limits} the structure is a mechanism, and "
                 f"the largest displacement passed {COLLAPSE_DISPLACEMENT:.0%} of its size ({self.size:.3g} m)")

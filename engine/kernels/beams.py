@@ -384,7 +384,9 @@ def derived(sim):
     d = st.x[sim.model.rod_nodes[:, 1]] - st.x[sim.model.rod_nodes[:, 0]]
     L = np.sqrt((d ** 2).sum(axis=1))
     rm = bm.reaction_m.to_numpy()[:n].astype(float)
-    return {"moment": M, "shear": (M[:, 0] + M[:, 1]) / L, "reaction_moment": np.where(sim.model.beams.rz, rm, 0.0)}
+    from ..beams import hinges
+    return {"moment": M, "shear": (M[:, 0] + M[:, 1]) / L, "reaction_moment": np.where(sim.model.beams.rz, rm, 0.0),
+            "hinge": hinges(sim.model.beams, M)}
 
 
 def _pad(a, n, fill=0):
