@@ -184,6 +184,27 @@ def build_beams(scene, rod_mass, rest_length):
                  load_moment=b["load_moment"].astype(float))
 
 
+# -- results ----------------------------------------------------------------------------------
+def add_results(res, model, state, derived):
+    """A frame's entries in the result file: each beam's `moment` [M_start, M_end] (counter-
+    clockwise on its ends) [N m], `shear` (M_start + M_end)/L [N] and `hinge` [bool, bool]; each
+    particle's `rotation` [rad]; the reaction's third component (the moment) where rz is
+    supported."""
+    f = lambda v: float(v) + 0.0
+    b = model.beams
+    theta = state.rot["theta"] if state.rot is not None else np.zeros(model.n_particles)
+    for i, pid in enumerate(model.particle_ids):
+        p = res["particles"][pid]
+        p["rotation"] = f(theta[i])
+        if b.rz[i]:
+            p["reaction"] = p["reaction"] + [f(derived["reaction_moment"][i])]
+    for r in np.flatnonzero(b.is_beam):
+        e = res["rods"][model.rod_ids[r]]
+        e["moment"] = [f(derived["moment"][r, 0]), f(derived["moment"][r, 1])]
+        e["shear"] = f(derived["shear"][r])
+        e["hinge"] = [bool(derived["hinge"][r, 0]), bool(derived["hinge"][r, 1])]
+
+
 # -- stable step and static mode (the frame's own stiffness, engine/frame_statics.py) --------
 DENSE_DOFS = 1500        # free degrees of freedom up to which the exact ω_max is computed
 

@@ -70,6 +70,9 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
             rid: {"force": _f(force[j]), "strain": _f(strain[j]), "plastic_strain": _f(st.eps_p[j]),
                   "yielded": bool(yl[j]), "buckled": bool(bk[j]), "length": _f(length[j])}
             for j, rid in enumerate(model.rod_ids)}
+        if getattr(model, "beams", None) is not None:
+            from .beams import add_results
+            add_results(res, model, st, outcome.derived)
     else:
         res["particles"], res["rods"] = {}, {}
         res["summary"] = {"particles": model.n_particles, "rods": model.n_rods,

@@ -93,12 +93,14 @@ class FrameRenderer:
         from engine.model import State
         if self._itemsize() == 4:    # float32 displacements (not positions: small motions survive)
             dt = np.float32
-            st = State((state.x - self.model.x0).astype(dt), state.v.astype(dt), state.eps_p.astype(dt), t)
+            st = State((state.x - self.model.x0).astype(dt), state.v.astype(dt), state.eps_p.astype(dt), t,
+                       getattr(state, "rot", None))
         else:
             dt = np.float64
-            st = State(state.x.copy(), state.v.copy(), state.eps_p.copy(), t)
+            st = State(state.x.copy(), state.v.copy(), state.eps_p.copy(), t, getattr(state, "rot", None))
         d = {"rod_force": np.asarray(derived["rod_force"]).astype(dt),
              "reaction": np.asarray(derived["reaction"]).astype(dt)}
+        d.update({k: np.array(derived[k]) for k in ("moment", "hinge") if k in derived})   # frames
         self.frames.append((st, d, t))
 
     def _frames(self):
@@ -107,7 +109,7 @@ class FrameRenderer:
         from engine.model import State
         for st, d, t in self.frames:
             if st.x.dtype == np.float32:
-                st = State(self.model.x0 + st.x, st.v.astype(float), st.eps_p.astype(float), t)
+                st = State(self.model.x0 + st.x, st.v.astype(float), st.eps_p.astype(float), t, st.rot)
                 d = {k: np.asarray(v, float) for k, v in d.items()}
             yield st, d, t
 

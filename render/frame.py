@@ -303,6 +303,9 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
             fr.rods.append((P[i], P[j], cols[r], rod_px * (2 if yl[r] else 1), int(halo[r])))
     if model.n_rods and view.labels:
         _label_requests(fr, model, P, F, yl, view)
+    if getattr(model, "beams", None) is not None and not vector:     # frames: curves, moments, hinges
+        from .beams_draw import add_beams
+        add_beams(fr, model, state, derived, view, camera, rod_px)
     structural = np.zeros(model.n_particles, bool)
     if model.n_rods:
         structural[model.rod_nodes.ravel()] = True
@@ -331,6 +334,10 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     for i in np.flatnonzero(model.support.any(axis=1)):
         c = P[i]
         sx, sy = model.support[i]
+        if getattr(model, "beams", None) is not None and model.beams.rz[i]:    # a clamp (rz too)
+            from .beams_draw import clamp_glyph
+            fr.supports.append(clamp_glyph(c, tri, model.support[i]))
+            continue
         if sy or (sx and sy):
             pts = [(c[0], c[1]), (c[0] - tri, c[1] + 1.6 * tri), (c[0] + tri, c[1] + 1.6 * tri)]
             wheels = [] if sx else [((c[0] - tri * 0.55, c[1] + 1.6 * tri + tri * 0.3), tri * 0.28),

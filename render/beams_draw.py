@@ -1,0 +1,130 @@
+"""Frames in the pictures: beams drawn as the cubic their end rotations give, the bending moment
+diagram on the tension side with its end values, plastic hinges as circles (see docs/frames.md).
+
+All of it goes into the Frame's existing primitives (rod segments, discs, rod-label requests),
+so every backend that draws a Frame draws frames too. Reads the model and state, writes nothing.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .frame import NODE, format_force
+
+SEGMENTS = 16                 # straight pieces per drawn beam and per diagram
+DIAGRAM = (176, 96, 16)       # the bending moment diagram's colour (brown-orange)
+HINGE_FILL = (255, 255, 255)
+DIAGRAM_DEPTH = 0.3           # the largest moment is drawn this fraction of the median beam long
+_SCALE = {}                   # id(model) → the moment that maps to DIAGRAM_DEPTH (one per model)
+
+
+def moment_scale(model) -> float:
+    """The moment [N m] drawn DIAGRAM_DEPTH × the median beam length deep: the largest end moment
+    of the linear solution under the full loads, or the largest plastic moment if smaller —
+    the same for every frame of an animation."""
+    key = id(model)
+    if key not in _SCALE:
+        b = model.beams
+        top = 0.0
+        try:
+            from engine.frame_statics import solve
+            top = float(np.abs(solve(model)["moment"]).max())
+        except Exception:                       # a mechanism: no linear answer
+            top = 0.0
+        mp = b.plastic_moment[b.is_beam & np.isfinite(b.plastic_moment)]
+        if len(mp):
+            top = min(top, float(mp.max())) if top > 0 else float(mp.max())
+        _SCALE[key] = top if top > 0 else 1.0
+    return _SCALE[key]
+
+
+def add_beams(fr, model, state, derived, view, camera, rod_px):
+    """Replace each beam's straight segment in fr.rods by its deformed curve; add the moment
+    diagram, its end values (label requests, first in line) and the hinges."""
+    b = model.beams
+    beams = np.flatnonzero(b.is_beam)
+    if not len(beams) or len(fr.rods) != model.n_rods:
+        return
+    x0 = model.x0
+    xd = x0 + view.scale * (state.x - x0)          # drawn positions, as build_frame's
+    theta = state.rot["theta"] if state.rot is not None else np.zeros(model.n_particles)
+    M = derived.get("moment", np.zeros((model.n_rods, 2)))
+    hinge = derived.get("hinge", np.zeros((model.n_rods, 2), bool))
+    L0 = model.rest_length[beams]
+    depth = DIAGRAM_DEPTH * float(np.median(L0)) / moment_scale(model)
+    s = np.linspace(0.0, 1.0, SEGMENTS + 1)
+    rods = list(fr.rods)
+    labels = []
+    unit = view.force_unit
+    for r in beams:
+        i, j = model.rod_nodes[r]
+        d0 = x0[j] - x0[i]
+        d = state.x[j] - state.x[i]
+        psi = np.arctan2(d0[0] * d[1] - d0[1] * d[0], d0 @ d)       # the chord's rotation
+        beta = [_wrap(theta[i] - psi), _wrap(theta[j] - psi)]
+        if b.release[r, 0] or not _turns(model, i):
+            beta[0] = _free_end(beta, 0, b.release[r])
+        if b.release[r, 1] or not _turns(model, j):
+            beta[1] = _free_end(beta, 1, b.release[r])
+        a, c = xd[i], xd[j]
+        dd = c - a
+        Ld = float(np.hypot(*dd))
+        e = dd / Ld
+        n = np.array([-e[1], e[0]])
+        ba, bb = view.scale * beta[0], view.scale * beta[1]
+        w = Ld * (ba * s * (1 - s) ** 2 - bb * s ** 2 * (1 - s))      # Hermite, end slopes β
+        curve = camera.px(a[None] + s[:, None] * dd[None] + w[:, None] * n[None])
+        p0, p1, rgb, width, halo = rods[r]
+        rods[r] = (curve[0], curve[1], rgb, width, halo)
+        rods += [(curve[k], curve[k + 1], rgb, width, halo) for k in range(1, SEGMENTS)]
+        # the moment diagram: sagging m(s) = −M_a(1 − s) + M_b·s, drawn on the tension side
+        # (sagging: below the chord, −n)
+        m = -M[r, 0] * (1 - s) + M[r, 1] * s
+        base = a[None] + s[:, None] * dd[None]
+        dia = camera.px(base - (depth * m)[:, None] * n[None])
+        on = camera.px(base)
+        thin = max(1, rod_px // 2)
+        rods += [(dia[k], dia[k + 1], DIAGRAM, thin, 0) for k in range(SEGMENTS)]
+        for k in (0, SEGMENTS):
+            if abs(m[k]) > 1e-9 * moment_scale(model):
+                rods.append((on[k], dia[k], DIAGRAM, thin, 0))
+                # the side shows the sign (tension side): the value as a magnitude
+                labels.append((dia[k], dia[k], f"{format_force(abs(m[k]), unit).lstrip('+')} {unit}·m",
+                               10.0 + abs(m[k])))
+        for e_, k in ((0, 0), (1, SEGMENTS)):
+            if hinge[r, e_] or b.release[r, e_]:
+                c_ = curve[k] + (curve[1 if k == 0 else SEGMENTS - 1] - curve[k]) * 0.25
+                fr.discs.append((c_, max(3.0, 1.6 * rod_px), HINGE_FILL))
+    fr.rods = rods
+    labels.sort(key=lambda q: -q[3])
+    fr.rod_labels[:0] = labels
+    fr.notes.append("brown: bending moments, drawn on the tension side; open circles: hinges")
+
+
+def clamp_glyph(c, tri, support):
+    """A support that also holds the rotation: a block under the node (fixed), or beside it
+    when only x is held with rz; a sliding clamp (y and rz) keeps the roller's wheels."""
+    x, y = float(c[0]), float(c[1])
+    if not support[1]:                                   # x (and rz): a block on the left
+        pts = [(x, y - 1.3 * tri), (x, y + 1.3 * tri), (x - 0.9 * tri, y + 1.3 * tri), (x - 0.9 * tri, y - 1.3 * tri)]
+        return pts, []
+    pts = [(x - 1.3 * tri, y), (x + 1.3 * tri, y), (x + 1.3 * tri, y + 0.9 * tri), (x - 1.3 * tri, y + 0.9 * tri)]
+    wheels = [] if support[0] else [((x - 0.7 * tri, y + 1.2 * tri), 0.28 * tri), ((x + 0.7 * tri, y + 1.2 * tri), 0.28 * tri)]
+    return pts, wheels
+
+
+def _turns(model, i):
+    return bool(model.beams.rotation_dof(model)[i])
+
+
+def _free_end(beta, end, release):
+    """A released end's slope relative to the chord: the condensed beam's, −β_other/2 (zero
+    moment there), or 0 when both ends are free."""
+    other = beta[1 - end]
+    return 0.0 if release.all() else -0.5 * other
+
+
+def _wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+__all__ = ["add_beams", "clamp_glyph", "moment_scale", "NODE"]
