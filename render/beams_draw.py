@@ -13,12 +13,12 @@ from .frame import NODE, format_force
 SEGMENTS = 16                 # straight pieces per drawn beam and per diagram
 DIAGRAM = (176, 96, 16)       # the bending moment diagram's colour (brown-orange)
 HINGE_FILL = (255, 255, 255)
-DIAGRAM_DEPTH = 0.3           # the largest moment is drawn this fraction of the median beam long
+DIAGRAM_DEPTH = 0.12          # the largest moment is drawn this fraction of the structure's size deep
 _SCALE = {}                   # id(model) → the moment that maps to DIAGRAM_DEPTH (one per model)
 
 
 def moment_scale(model) -> float:
-    """The moment [N m] drawn DIAGRAM_DEPTH × the median beam length deep: the largest end moment
+    """The moment [N m] drawn DIAGRAM_DEPTH × the structure's size deep: the largest end moment
     of the linear solution under the full loads, or the largest plastic moment if smaller —
     the same for every frame of an animation."""
     key = id(model)
@@ -49,18 +49,24 @@ def add_beams(fr, model, state, derived, view, camera, rod_px):
     theta = state.rot["theta"] if state.rot is not None else np.zeros(model.n_particles)
     M = derived.get("moment", np.zeros((model.n_rods, 2)))
     hinge = derived.get("hinge", np.zeros((model.n_rods, 2), bool))
-    L0 = model.rest_length[beams]
-    depth = DIAGRAM_DEPTH * float(np.median(L0)) / moment_scale(model)
+    size = float(np.ptp(x0, axis=0).max()) or 1.0
+    depth = DIAGRAM_DEPTH * size / moment_scale(model)
     s = np.linspace(0.0, 1.0, SEGMENTS + 1)
     rods = list(fr.rods)
     labels = []
     unit = view.force_unit
+    joint = member_ends(model)
+    corner = member_ends(model, supports=False)
+    peak = _peaks(model, M)
     for r in beams:
         i, j = model.rod_nodes[r]
         d0 = x0[j] - x0[i]
         d = state.x[j] - state.x[i]
         psi = np.arctan2(d0[0] * d[1] - d0[1] * d[0], d0 @ d)       # the chord's rotation
-        beta = [_wrap(theta[i] - psi), _wrap(theta[j] - psi)]
+        # the curve bends by the elastic end rotations; a plastic hinge's rotation is a kink at
+        # the end, between this curve and its neighbour
+        bp = state.rot["beta_p"][r] if state.rot is not None else (0.0, 0.0)
+        beta = [_wrap(theta[i] - psi) - bp[0], _wrap(theta[j] - psi) - bp[1]]
         if b.release[r, 0] or not _turns(model, i):
             beta[0] = _free_end(beta, 0, b.release[r])
         if b.release[r, 1] or not _turns(model, j):
@@ -84,20 +90,77 @@ def add_beams(fr, model, state, derived, view, camera, rod_px):
         on = camera.px(base)
         thin = max(1, rod_px // 2)
         rods += [(dia[k], dia[k + 1], DIAGRAM, thin, 0) for k in range(SEGMENTS)]
-        for k in (0, SEGMENTS):
-            if abs(m[k]) > 1e-9 * moment_scale(model):
+        for k, p in ((0, i), (SEGMENTS, j)):
+            if abs(m[k]) <= 1e-9 * moment_scale(model) or not (joint[p] or peak[r, k // SEGMENTS]):
+                continue                      # inside a member the diagram runs on: no tick, no value
+            if corner[p]:
                 rods.append((on[k], dia[k], DIAGRAM, thin, 0))
-                # the side shows the sign (tension side): the value as a magnitude
-                labels.append((dia[k], dia[k], f"{format_force(abs(m[k]), unit).lstrip('+')} {unit}·m",
-                               10.0 + abs(m[k])))
+            # the value as a magnitude (the side shows the sign), in spots beyond the diagram
+            u = dia[k] - on[k]
+            u = u / max(float(np.hypot(*u)), 1e-9)
+            t = (on[-1] - on[0]) / max(float(np.hypot(*(on[-1] - on[0]))), 1e-9)
+            c = dia[k] + 16 * u
+            labels.append((c - 60 * t, c + 60 * t,
+                           f"{format_force(abs(m[k]), unit).lstrip('+')} {unit}·m", 10.0 + abs(m[k])))
         for e_, k in ((0, 0), (1, SEGMENTS)):
             if hinge[r, e_] or b.release[r, e_]:
                 c_ = curve[k] + (curve[1 if k == 0 else SEGMENTS - 1] - curve[k]) * 0.25
                 fr.discs.append((c_, max(3.0, 1.6 * rod_px), HINGE_FILL))
     fr.rods = rods
     labels.sort(key=lambda q: -q[3])
-    fr.rod_labels[:0] = labels
+    # a beam's axial force label only where it carries one (a beam's "0.0" is noise)
+    P = camera.px(xd)
+    ends = {(tuple(np.round(P[i], 6)), tuple(np.round(P[j], 6))) for i, j in model.rod_nodes[beams]}
+    fr.rod_labels[:] = labels + [q for q in fr.rod_labels if not (
+        q[2] == "0.0" and (tuple(np.round(q[0], 6)), tuple(np.round(q[1], 6))) in ends)]
+    fr.n_rods = 0       # (the overlay's "labels on k of n rods" note counts axial labels only)
     fr.notes.append("brown: bending moments, drawn on the tension side; open circles: hinges")
+
+
+def member_ends(model, supports=True):
+    """(N,) bool: particles where a member ends — not exactly two beams meeting in line (a
+    continuation inside one member), or (`supports`) supported, or with a release there."""
+    b = model.beams
+    n = model.n_particles
+    out = (model.support.any(axis=1) | b.rz) if supports else np.zeros(n, bool)
+    deg = np.zeros(n, int)
+    dirs = [[] for _ in range(n)]
+    for r in np.flatnonzero(b.is_beam):
+        i, j = model.rod_nodes[r]
+        d = model.x0[j] - model.x0[i]
+        d = d / np.hypot(*d)
+        deg[i] += 1
+        deg[j] += 1
+        dirs[i].append(d)
+        dirs[j].append(-d)
+        out[i] |= b.release[r, 0]
+        out[j] |= b.release[r, 1]
+    for p in range(n):
+        if deg[p] != 2 or abs(float(np.dot(dirs[p][0], dirs[p][1])) + 1.0) > 1e-6:
+            out[p] |= deg[p] > 0
+    for r in np.flatnonzero(~b.is_beam):      # a truss rod meeting the beam there
+        out[model.rod_nodes[r]] = True
+    return out
+
+
+def _peaks(model, M):
+    """(R, 2) bool: beam ends inside a member where the moment is a local extreme (the value
+    under a point load): larger in size than at both neighbouring nodes along the member."""
+    b = model.beams
+    out = np.zeros((model.n_rods, 2), bool)
+    sag = np.stack([-M[:, 0], M[:, 1]], axis=1)         # the sagging moment at each end
+    at = {}
+    for r in np.flatnonzero(b.is_beam):
+        for e in (0, 1):
+            at.setdefault(int(model.rod_nodes[r, e]), []).append((r, e))
+    for p, ends in at.items():
+        if len(ends) != 2:
+            continue
+        here = abs(sag[ends[0]])
+        far = [abs(sag[r, 1 - e]) for r, e in ends]
+        if here > 0 and all(here >= f for f in far):
+            out[ends[0]] = True               # one value per node: the first beam's end
+    return out
 
 
 def clamp_glyph(c, tri, support):
