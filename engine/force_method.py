@@ -37,6 +37,8 @@ class ForceMethodError(ValueError):
 
 def parse_redundant(model, text):
     """'rod:CD' → ("rod", r); 'support:D.x' → ("support", (i, c)); c in x, y (z in 3D)."""
+    if getattr(model, "beams", None) is not None:    # (docs/frames.md: what frames do not have yet)
+        raise ForceMethodError("the force method takes trusses only so far: this scene has beams (type: beam)")
     axes = _axes(model)
     choice = "|".join(axes)
     kind, _, name = text.partition(":")

@@ -103,6 +103,8 @@ def engine_forces(model, path, F, N_exact, tolerance=1e-10, progress=None):
 
 
 def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False, progress=None) -> dict:
+    if getattr(model, "beams", None) is not None:    # (docs/frames.md: what frames do not have yet)
+        raise InfluenceError("influence lines take trusses only so far: this scene has beams (type: beam)")
     if rod not in model.rod_ids:
         raise InfluenceError(f"--rod: no rod '{rod}' in the scene")
     r = model.rod_ids.index(rod)

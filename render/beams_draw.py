@@ -58,6 +58,7 @@ def add_beams(fr, model, state, derived, view, camera, rod_px):
     joint = member_ends(model)
     corner = member_ends(model, supports=False)
     peak = _peaks(model, M)
+    said = set()
     for r in beams:
         i, j = model.rod_nodes[r]
         d0 = x0[j] - x0[i]
@@ -91,16 +92,19 @@ def add_beams(fr, model, state, derived, view, camera, rod_px):
         thin = max(1, rod_px // 2)
         rods += [(dia[k], dia[k + 1], DIAGRAM, thin, 0) for k in range(SEGMENTS)]
         for k, p in ((0, i), (SEGMENTS, j)):
-            if abs(m[k]) <= 1e-9 * moment_scale(model) or not (joint[p] or peak[r, k // SEGMENTS]):
+            if abs(m[k]) <= 1e-3 * moment_scale(model) or not (joint[p] or peak[r, k // SEGMENTS]):
                 continue                      # inside a member the diagram runs on: no tick, no value
             if corner[p]:
                 rods.append((on[k], dia[k], DIAGRAM, thin, 0))
+            if not corner[p] and (p, round(abs(m[k]), 6)) in said:
+                continue                      # the same value across a support inside a member
+            said.add((p, round(abs(m[k]), 6)))
             # the value as a magnitude (the side shows the sign), in spots beyond the diagram
             u = dia[k] - on[k]
             u = u / max(float(np.hypot(*u)), 1e-9)
             t = (on[-1] - on[0]) / max(float(np.hypot(*(on[-1] - on[0]))), 1e-9)
             c = dia[k] + 16 * u
-            labels.append((c - 60 * t, c + 60 * t,
+            labels.append((c - 130 * t, c + 130 * t,
                            f"{format_force(abs(m[k]), unit).lstrip('+')} {unit}·m", 10.0 + abs(m[k])))
         for e_, k in ((0, 0), (1, SEGMENTS)):
             if hinge[r, e_] or b.release[r, e_]:
@@ -145,7 +149,8 @@ def member_ends(model, supports=True):
 
 def _peaks(model, M):
     """(R, 2) bool: beam ends inside a member where the moment is a local extreme (the value
-    under a point load): larger in size than at both neighbouring nodes along the member."""
+    under a point load): the sagging moment there at least (or at most) that at both
+    neighbouring nodes along the member."""
     b = model.beams
     out = np.zeros((model.n_rods, 2), bool)
     sag = np.stack([-M[:, 0], M[:, 1]], axis=1)         # the sagging moment at each end
@@ -156,9 +161,9 @@ def _peaks(model, M):
     for p, ends in at.items():
         if len(ends) != 2:
             continue
-        here = abs(sag[ends[0]])
-        far = [abs(sag[r, 1 - e]) for r, e in ends]
-        if here > 0 and all(here >= f for f in far):
+        here = sag[ends[0]]
+        far = [sag[r, 1 - e] for r, e in ends]
+        if here != 0 and (all(here >= f for f in far) or all(here <= f for f in far)):
             out[ends[0]] = True               # one value per node: the first beam's end
     return out
 

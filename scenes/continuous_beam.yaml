@@ -2,8 +2,8 @@ format: fpm-scene/1
 name: Continuous beam over three supports
 description: >-
   Two 5 m spans (a pin at A, rollers at B and C), 40 kN at each mid-span. The beam hogs over the
-  middle support: M_B = 3PL/16 = 37.5 kN m (tension on top), 25.8 kN m of sagging under each
-  load (13PL/64), the reactions 5P/16 = 12.5 kN at the ends and 22P/16 = 55 kN in the middle.
+  middle support: M_B = 3PL/16 = 37.5 kN m (tension on top), 31.25 kN m of sagging under each
+  load (5PL/32), the reactions 5P/16 = 12.5 kN at the ends and 22P/16 = 55 kN in the middle.
 simulation: {dt: auto, duration: 3.0, stop: equilibrium, tolerance: 1.0e-7}
 materials:
   ipe300: {type: beam, EA: 1.13e9, EI: 1.756e7, mass_per_length: 42.2, damping: 2.0e5}
