@@ -118,7 +118,14 @@ def test_no_two_labels_overlap_on_the_shipped_scenes(name):
     r = FrameRenderer(model, view, infer_effects(model), "software")
     st = model.state()
     st.x = x
-    r.image(st, {"rod_force": N, "reaction": R}, 100.0)
+    derived = {"rod_force": N, "reaction": R}
+    if model.beams is not None:         # a frame: its own linear solution, moments drawn
+        from engine import frame_statics
+        lin = frame_statics.solve(model)
+        st.x, st.rot["theta"] = model.x0 + lin["u"][:, :2], lin["u"][:, 2]
+        derived = {"rod_force": lin["N"], "reaction": lin["reaction"][:, :2], "moment": lin["moment"],
+                   "hinge": np.zeros((model.n_rods, 2), bool)}
+    r.image(st, derived, 100.0)
     fr = r.last_frame
     if model.n_rods and view.labels:
         assert fr.labels, "no rod label shown"
