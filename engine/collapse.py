@@ -241,16 +241,17 @@ class CollapseWatch:
 
     @property
     def message(self) -> str:
-        ids = self.names
+        ids = getattr(self, "names", None) or self.model.rod_ids
+        frame = getattr(self, "frame", False)
         groups = [(", ".join(ids[r] for r in g[:-1]) + " and " + ids[g[-1]]) if len(g) > 1 else ids[g[0]]
                   for g in self.order]
         limit = ", ".join(ids[r] for r in self.on_limit)
         one = len(self.order) == 1 and len(self.order[0]) == 1
-        what = ("hinge", "hinges") if self.frame and all(r >= self.model.n_rods for g in self.order for r in g) else \
-            ("rod", "rods") if not self.frame else ("rod or hinge", "rods and hinges")
+        what = ("hinge", "hinges") if frame and all(r >= len(self.model.rod_ids) for g in self.order for r in g) else \
+            ("rod", "rods") if not frame else ("rod or hinge", "rods and hinges")
         reached = (f"{what[0]} {groups[0]} reached its limit" if one else
                    f"{what[1]} {', then '.join(groups)} reached their limits")
-        limits = (f"with the hinges and without the rods on their limits ({limit})" if self.frame else
+        limits = (f"with the hinges and without the rods on their limits ({limit})" if frame else
                   f"without the rods on their limits ({limit})")
         return (f"collapse at t = {self.collapse_time:.4g} s: {reached}; {limits} the structure is a mechanism, and "
                 f"the largest displacement passed {COLLAPSE_DISPLACEMENT:.0%} of its size ({self.size:.3g} m)")
