@@ -211,41 +211,31 @@ class RunMonitor:
             return
         scale = max(abs(e["work_loads"] - work0), mech, abs(mech0), 1e-12)
         self.balance = (self._ledger(e) - self_led0) / scale
-        has_limits = m.has_yield          # yield limits, or (frames) plastic moments
+        has_limits = np.isfinite(m.yield_tension).any() or np.isfinite(m.yield_compression).any()
         if m.n_rods and has_limits and self.status != "collapsed":    # elastic: no collapse to find
             self._collapse(e)
 
     def _collapse(self, e):
         s, m = self.s, self.s.model
-        der = s.sim.derived()
-        yl = yielded(m, der["rod_force"])
+        yl = yielded(m, s.sim.derived()["rod_force"])
         for r in np.flatnonzero(yl):
             self.first_yield.setdefault(m.rod_ids[r], s.sim.t)
-        hinge = der.get("hinge")              # frames: ends on their plastic moment
-        if hinge is not None:
-            for r, end in zip(*np.nonzero(hinge)):
-                self.first_yield.setdefault(f"{m.rod_ids[r]} at {m.particle_ids[m.rod_nodes[r, end]]}", s.sim.t)
         size = float(np.ptp(m.x0, axis=0).max()) if m.n_particles > 1 else 1.0
-        if not (yl.any() or (hinge is not None and hinge.any())) or e["max_displacement"] <= COLLAPSE_DISP * size:
+        if not yl.any() or e["max_displacement"] <= COLLAPSE_DISP * size:
             return
         keep = np.flatnonzero(~yl)
         if m.n_particles > CHECK_MAX:
             return
-        if hinge is not None:                 # the frame check with its hinges (engine/frame_check.py)
-            from engine.check import check_structure
-            if not check_structure(m, max_modes=1, rods=keep, hinges=hinge).count:
-                return
-        else:
-            try:
-                statics.solve(m, rods=keep)
-                return                      # the rods left still carry the load: not a mechanism
-            except statics.Mechanism:
-                pass
+        try:
+            statics.solve(m, rods=keep)
+            return                      # the rods left still carry the load: not a mechanism
+        except statics.Mechanism:
+            pass
         order = sorted(self.first_yield, key=self.first_yield.get)
         self.status = "collapsed"
         self.message = (f"collapsed at t = {s.sim.t:.3f} s: rods {', '.join(order)} yielded (in this order) "
                         "and the rest is a mechanism under the loads")
-        self.marked = [m.rod_ids.index(r.split(" at ")[0]) for r in order]
+        self.marked = [m.rod_ids.index(r) for r in order]
         self.collapsed_now = True          # the window shows it at true scale
         self.diag_t = s.sim.t
         s.running = False
