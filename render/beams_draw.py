@@ -3,12 +3,11 @@ diagram on the tension side with its end values, plastic hinges as circles (see 
 
 All of it goes into the Frame's existing primitives (rod segments, discs, rod-label requests),
 so every backend that draws a Frame draws frames too. Reads the model and state, writes nothing.
+render/frame.py calls it (and hands it its number format): this module imports nothing of it.
 """
 from __future__ import annotations
 
 import numpy as np
-
-from .frame import NODE, format_force
 
 SEGMENTS = 16                 # straight pieces per drawn beam and per diagram
 DIAGRAM = (176, 96, 16)       # the bending moment diagram's colour (brown-orange)
@@ -37,9 +36,10 @@ def moment_scale(model) -> float:
     return _SCALE[key]
 
 
-def add_beams(fr, model, state, derived, view, camera, rod_px):
+def add_beams(fr, model, state, derived, view, camera, rod_px, format_force):
     """Replace each beam's straight segment in fr.rods by its deformed curve; add the moment
-    diagram, its end values (label requests, first in line) and the hinges."""
+    diagram, its end values (label requests, first in line; `format_force(value [N], unit)`
+    writes them) and the hinges."""
     b = model.beams
     beams = np.flatnonzero(b.is_beam)
     if not len(beams) or len(fr.rods) != model.n_rods:
@@ -195,4 +195,4 @@ def _wrap(a):
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-__all__ = ["add_beams", "clamp_glyph", "moment_scale", "NODE"]
+__all__ = ["add_beams", "clamp_glyph", "moment_scale"]

@@ -305,7 +305,7 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         _label_requests(fr, model, P, F, yl, view)
     if getattr(model, "beams", None) is not None and not vector:     # frames: curves, moments, hinges
         from .beams_draw import add_beams
-        add_beams(fr, model, state, derived, view, camera, rod_px)
+        add_beams(fr, model, state, derived, view, camera, rod_px, format_force)
     structural = np.zeros(model.n_particles, bool)
     if model.n_rods:
         structural[model.rod_nodes.ravel()] = True
