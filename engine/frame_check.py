@@ -49,7 +49,8 @@ def compatibility(model, rods, hinges):
 
 def check_frame(model, max_modes=MAX_MODES, rods=None, joints=None, hinges=None) -> StructureCheck:
     """check.check_structure for a model with beams; `hinges` (R, 2) bool: beam ends that turn
-    freely besides the releases (plastic hinges in the collapse check)."""
+    freely besides the releases (plastic hinges in the collapse check). A mechanism's `mode` is
+    [ux, uy, θ] per joint, its largest displacement component 1 (θ [rad] per that unit)."""
     b = model.beams
     rods = np.arange(model.n_rods) if rods is None else np.asarray(rods)
     if rods.dtype == bool:
@@ -83,7 +84,9 @@ def check_frame(model, max_modes=MAX_MODES, rods=None, joints=None, hinges=None)
             full = np.zeros(3 * model.n_particles)
             full[free] = vec
             m3 = full.reshape(-1, 3)
-            m3 /= np.abs(m3).max()
+            # a largest displacement component of 1 (rotations only: the largest ℓθ of 1)
+            top = np.abs(m3[:, :2]).max()
+            m3 /= top if top > 1e-9 * np.abs(m3).max() else np.abs(m3).max()
             kind, words = _describe(model, m3, turn, jmask)
             mode = {model.particle_ids[i]: [float(m3[i, 0]), float(m3[i, 1]), float(m3[i, 2] / size)]
                     for i in np.flatnonzero(jmask)}

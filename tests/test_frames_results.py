@@ -149,3 +149,26 @@ def test_pictures_draw_the_moment_diagram_curves_and_hinges():
     # the values shown are the solve's end moments, as magnitudes
     top = max(abs(float(t.split()[0])) for t in texts if t.endswith("kN·m"))
     assert top == pytest.approx(np.abs(lin["moment"]).max() / 1e3, rel=1e-2)
+
+
+def test_fpm_check_on_a_frame(tmp_path, capsys):
+    from tests.conftest import scene_path
+    from tools.cli import main
+    out = tmp_path / "c.json"
+    assert main(["check", scene_path("portal_frame.yaml"), "-o", str(out)]) == 0
+    c = json.loads(out.read_text())
+    assert (c["joints"], c["rods"], c["restraints"], c["indeterminacy"], c["stable"]) == (5, 4, 6, 3, True)
+    # a hinge in the girder and pinned bases: a mechanism, its mode with rotations
+    d = yaml.safe_load(open(scene_path("portal_frame.yaml")))
+    for p in d["particles"]:
+        if "support" in p:
+            p["support"] = ["x", "y"]
+    d["rods"][1]["release"] = ["end"]
+    d["rods"][2]["release"] = ["end"]
+    f = tmp_path / "m.yaml"
+    f.write_text(yaml.safe_dump(d))
+    assert main(["check", str(f), "-o", str(out)]) == 0
+    c = json.loads(out.read_text())
+    assert c["stable"] is False and c["indeterminacy"] == -1 and len(c["mechanisms"]) == 1
+    mode = c["mechanisms"][0]["mode"]
+    assert len(mode["B"]) == 3 and max(abs(v) for p in mode.values() for v in p[:2]) == pytest.approx(1.0)
