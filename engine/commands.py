@@ -219,6 +219,7 @@ class Session:
                     load=k, force=[float(v) for v in base[k]])
 
     def add_load(self, i, force):
+        self._not_on_frames("adding a load")
         m = self.model
         base = np.vstack([self.base_load_force, np.asarray(force, float)[None, :]])
         self.base_load_force = base
@@ -287,7 +288,14 @@ class Session:
         self.log.append(("effect", {"name": name, "on": bool(on), "passes": list(self.sim.passes)}))
 
     # -- building -----------------------------------------------------------------------------
+    def _not_on_frames(self, what):
+        """Frames (beams) keep per-rod and per-particle tables (engine/beams.py) that the
+        window's building does not carry yet: refused in one line (docs/frames.md)."""
+        if getattr(self.model, "beams", None) is not None:
+            raise CommandError(f"{what}: not on a frame yet (a scene with beams is edited in its file)")
+
     def add_particle(self, pos, mass=1.0, pid=None):
+        self._not_on_frames("adding a particle")
         m, st = self.model, self.state()
         pid = pid or fresh_id(m.particle_ids, "N")
         own = np.append(m.own_mass, mass)
@@ -306,6 +314,7 @@ class Session:
         return int(hit[0]) if len(hit) else None
 
     def add_rod(self, i, j, EA=None, rid=None, **props):
+        self._not_on_frames("adding a rod")
         m, st = self.model, self.state()
         if i == j:
             raise CommandError("a rod needs two different particles")
@@ -340,6 +349,7 @@ class Session:
         return new.n_rods - 1
 
     def delete(self, item):
+        self._not_on_frames("deleting")
         kind, k = item
         m, st = self.model, self.state()
         if kind == "rod":
