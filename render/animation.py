@@ -100,7 +100,7 @@ class FrameRenderer:
             st = State(state.x.copy(), state.v.copy(), state.eps_p.copy(), t, getattr(state, "rot", None))
         d = {"rod_force": np.asarray(derived["rod_force"]).astype(dt),
              "reaction": np.asarray(derived["reaction"]).astype(dt)}
-        d.update({k: np.array(derived[k]) for k in ("moment", "hinge") if k in derived})   # frames
+        d.update({k: np.array(derived[k]) for k in ("moment", "hinge", "reaction_moment") if k in derived})   # frames
         self.frames.append((st, d, t))
 
     def _frames(self):

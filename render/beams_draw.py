@@ -94,11 +94,11 @@ def add_beams(fr, model, state, derived, view, camera, rod_px, format_force):
         for k, p in ((0, i), (SEGMENTS, j)):
             if abs(m[k]) <= 1e-3 * moment_scale(model) or not (joint[p] or peak[r, k // SEGMENTS]):
                 continue                      # inside a member the diagram runs on: no tick, no value
-            if corner[p]:
+            if corner[p] or peak[r, k // SEGMENTS]:          # the ordinate at ends, peaks, jumps
                 rods.append((on[k], dia[k], DIAGRAM, thin, 0))
-            if not corner[p] and (p, round(abs(m[k]), 6)) in said:
+            if not corner[p] and (p, round(m[k], 6)) in said:
                 continue                      # the same value across a support inside a member
-            said.add((p, round(abs(m[k]), 6)))
+            said.add((p, round(m[k], 6)))
             # the value as a magnitude (the side shows the sign), in spots beyond the diagram
             u = dia[k] - on[k]
             u = u / max(float(np.hypot(*u)), 1e-9)
@@ -110,6 +110,7 @@ def add_beams(fr, model, state, derived, view, camera, rod_px, format_force):
             if hinge[r, e_] or b.release[r, e_]:
                 c_ = curve[k] + (curve[1 if k == 0 else SEGMENTS - 1] - curve[k]) * 0.25
                 fr.discs.append((c_, max(3.0, 1.6 * rod_px), HINGE_FILL))
+    _moment_arcs(fr, model, derived, camera, rods, labels, rod_px, format_force, unit)
     fr.rods = rods
     labels.sort(key=lambda q: -q[3])
     # a beam's axial force label only where it carries one (a beam's "0.0" is noise)
@@ -119,6 +120,42 @@ def add_beams(fr, model, state, derived, view, camera, rod_px, format_force):
         q[2] == "0.0" and (tuple(np.round(q[0], 6)), tuple(np.round(q[1], 6))) in ends)]
     fr.n_rods = 0       # (the overlay's "labels on k of n rods" note counts axial labels only)
     fr.notes.append("brown: bending moments, drawn on the tension side; open circles: hinges")
+
+
+REACTION_ARC = (150, 40, 170)  # the reactions' purple (render/frame.py's REACTION)
+LOAD_ARC = (20, 140, 20)       # the loads' green (render/frame.py's LOAD)
+
+
+def _moment_arcs(fr, model, derived, camera, rods, labels, rod_px, format_force, unit):
+    """Reaction moments of rz supports (and moment loads, green) as arcs of 3/4 turn around the
+    particle with an arrowhead: counter-clockwise for a positive moment. A moment load's value
+    is written beside it; a reaction moment's is the diagram's value at the support."""
+    b = model.beams
+    P = camera.px(model.x0)
+    rm = derived.get("reaction_moment")
+    items = []
+    if rm is not None:
+        items += [(i, float(rm[i]), REACTION_ARC) for i in np.flatnonzero(b.rz) if abs(rm[i]) > 1e-3 * moment_scale(model)]
+    if model.n_loads:
+        M = b.external_moment(model, np.inf)
+        items += [(i, float(M[i]), LOAD_ARC) for i in np.flatnonzero(M != 0)]
+    R = max(14.0, 6.0 * rod_px)
+    w = max(2, rod_px // 2 + 1)
+    for i, mval, rgb in items:
+        c = P[i]
+        a = np.linspace(0.25 * np.pi, 1.75 * np.pi, 19) * np.sign(mval)   # screen angles, y down
+        pts = c[None] + R * np.stack([np.cos(a), -np.sin(a)], axis=1)
+        rods += [(pts[k], pts[k + 1], rgb, w, 0) for k in range(len(pts) - 1)]
+        tip, prev = pts[-1], pts[-2]
+        u = (tip - prev) / max(float(np.hypot(*(tip - prev))), 1e-9)
+        n = np.array([-u[1], u[0]])
+        head = 0.5 * R
+        rods += [(tip, tip - head * u + 0.5 * head * n, rgb, w, 0), (tip, tip - head * u - 0.5 * head * n, rgb, w, 0)]
+        if rgb != LOAD_ARC:
+            continue
+        out = (pts[9] - c) / R
+        labels.append((c + (R + 14) * out, c + (R + 44) * out,
+                       f"{format_force(abs(mval), unit).lstrip('+')} {unit}·m", 20.0 + abs(mval)))
 
 
 def member_ends(model, supports=True):
@@ -162,6 +199,9 @@ def _peaks(model, M):
         if len(ends) != 2:
             continue
         here = sag[ends[0]]
+        if not np.isclose(here, sag[ends[1]], rtol=1e-6, atol=1e-9 * moment_scale(model)):
+            out[ends[0]] = out[ends[1]] = True    # a jump (a moment load): both sides' values
+            continue
         far = [sag[r, 1 - e] for r, e in ends]
         if here != 0 and (all(here >= f for f in far) or all(here <= f for f in far)):
             out[ends[0]] = True               # one value per node: the first beam's end
