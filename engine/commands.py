@@ -34,19 +34,33 @@ class CommandError(ValueError):
 
 class Session:
     def __init__(self, model: Model, integrator="verlet", precision="f64", requested_effects=None,
-                 base_load_force=None, slack=256):
+                 base_load_force=None, slack=256, settings=None, fixed_dt=None):
+        """`settings`, `fixed_dt`: the scene's run settings and its own dt, if a number
+        (`Session.for_scene` passes both): the live run then reaches `fpm run`'s verdict."""
         self.integrator, self.precision = integrator, precision
         self.requested = None if requested_effects is None else set(requested_effects)
         self.model = model
         self.base_load_force = (model.load_force.copy() if base_load_force is None else base_load_force)
         self.load_factor = 1.0
-        self.run = RunControl(integrator, precision, slack)
+        self.run = RunControl(integrator, precision, slack, settings=settings, fixed_dt=fixed_dt)
         self.selection = None          # ("particle", i) | ("rod", r) | None
         self.grab = None               # (i, saved support row)
         self.undo_stack, self.redo_stack = [], []
         self.log = []                  # (command, details) applied, for the window's event log
         self._initial = (model, model.state())
         self._make_sim(model.state())
+
+    @classmethod
+    def for_scene(cls, scene, model=None, **options):
+        """A session on `scene` with `fpm run`'s settings for it (dt, duration, stop, tolerance)."""
+        from .model import build_model
+        from .runner import settings_for
+        model = model or build_model(scene)
+        fixed = None if scene.dt in (None, "auto") else float(scene.dt)
+        # a static-mode scene runs in physical time here (relaxation has no motion to watch)
+        settings = settings_for(scene, model) if scene.mode != "static" else None
+        return cls(model, integrator=scene.integrator, precision=scene.precision,
+                   requested_effects=scene.effects, settings=settings, fixed_dt=fixed, **options)
 
     # -- run control (engine/commands_run.py) -------------------------------------------------
     @property

@@ -1,20 +1,16 @@
-"""Run control: duration, `stop: equilibrium`, history, progress, divergence (SPEC §1).
+"""Run control: duration, `stop: equilibrium`, history, progress (docs/numerics.md).
 
 The steps run in chunks whose ends are fixed by the scene and the options, never by the clock:
-a check every `check_every(model)` steps (sized so that a check costs at most ~2.5% of the
-steps between), at every animation frame and at the end; a history row stops the steps too, but
-checks nothing (so `--history` changes no result). A chunk is one launch on
-the fused layout (`max_chunk` splits it further: the results do not change by a bit). A check
-(`_check`) reads one small ledger (`Simulation.measure`): a non-finite state brings back the
-state of the last check (the last finite one) and stops with status `diverged`; so does a
-mechanical energy above ten times the energy supplied (initial energy + external work) plus a
-floor set by the scene's own energy scale (never an absolute number of joules), or a rod
-stretched beyond STRAIN_BOUND. Progress is shown between launches, by the clock, and changes
-nothing else.
+the stops of the run's watch (engine/watch.py: a check every `check_every(model)` steps, sized
+so that a check costs at most ~2.5% of the steps between, the collapse watch's grid, the end),
+every animation frame; a history row stops the steps too, but checks nothing (so `--history`
+changes no result). A chunk is one launch on the fused layout (`max_chunk` splits it further:
+the results do not change by a bit). The verdict at each stop — diverged, collapsed,
+equilibrium, completed — is the watch's, the same one the window uses. Progress is shown
+between launches, by the clock, and changes nothing else.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -24,13 +20,8 @@ from . import limits, stability
 from .effects import infer_effects
 from .model import Model, State, build_model, row_norm
 from .simulation import Simulation, reference_origin
+from .watch import STRAIN_BOUND, RunWatch, check_every, energy_scale, total_steps  # noqa: F401
 
-ENERGY_FACTOR = 10.0     # SPEC: mechanical energy above ten times the energy supplied → diverged
-ENERGY_FLOOR = 1e-6      # ... plus this fraction of the scene's energy scale (`energy_scale`)
-STRAIN_BOUND = 0.5       # a rod stretched or squashed by half its length: a mechanism or too soft
-CHECK_WORK = 20_000_000  # (particles + rods) × steps between two checks (measured: a check costs
-                         # ~1.2 steps at 1e6 rods, 3.4 at 1e5, ~230 at 1e3: ≤ 2.5% at every size)
-CHECK_MIN, CHECK_MAX = 100, 1 << 18   # steps between checks
 LAUNCH_MAX = 1 << 16     # steps per launch at most (an interrupt or progress waits for a launch)
 PROGRESS_SECONDS = 0.2   # progress display interval (wall clock; it changes nothing else)
 
@@ -221,71 +212,14 @@ def probe_row(model, state, derived, probes):
     return row
 
 
-def check_every(model) -> int:
-    """Steps between divergence checks: a function of the scene's size only (reproducible)."""
-    size = max(1, model.n_particles + model.n_rods)
-    return int(min(CHECK_MAX, max(CHECK_MIN, -(-CHECK_WORK // size))))
-
-
-def energy_scale(model, energy0) -> float:
-    """The scene's own energy scale [J]: the largest external force (gravity included, loads at
-    their full value) times the structure's size, plus its initial mechanical energy."""
-    size = float(np.ptp(model.x0, axis=0).max()) if model.n_particles > 1 else 0.0
-    if model.n_rods:
-        size = max(size, float(model.rest_length.max()))
-    if size <= 0:
-        size = float(model.radius.max()) if model.n_particles else 1.0
-    with np.errstate(all="ignore"):
-        scale = model.load_scale() * size + abs(energy0)
-    return float(scale) if math.isfinite(scale) else 0.0
-
-
-@dataclass
-class _Ledger:
-    """What the divergence check compares against: the energy at the start and the floor."""
-    energy0: float
-    floor: float
-
-
-def _check(sim, e, ledger, since):
-    """One check at the current step (`e`: sim.measure() there): None (carry on) or
-    (status, message, keep) with keep
-    "last" (restore the last checked state: this one is not finite), "now" (keep this one) or
-    "strain" (keep this one; diagnosed as a strain-bound stop)."""
-    mech = e["kinetic"] + e["strain"]
-    supplied = ledger.energy0 + e["work_loads"] - e["gravity_potential"]
-    if not all(math.isfinite(v) for v in (mech, supplied, e["max_displacement"], e["sum_displacement2"])):
-        return "diverged", f"the state became non-finite between t = {since:.4g} s and {sim.t:.4g} s", "last"
-    if mech > ENERGY_FACTOR * max(supplied, 0.0) + ledger.floor:
-        return "diverged", (f"mechanical energy {mech:.3g} J exceeds {ENERGY_FACTOR:g}× the energy supplied "
-                            f"({max(supplied, 0.0):.3g} J) by more than the scene's round-off floor "
-                            f"({ledger.floor:.3g} J) at t = {sim.t:.4g} s"), "now"
-    if e["max_strain"] > STRAIN_BOUND:
-        return "diverged", (f"a rod's strain reached {e['max_strain']:.2g} (bound {STRAIN_BOUND:g}) "
-                            f"at t = {sim.t:.4g} s"), "strain"
-    return None
-
-
-def _next_stop(done, total, every, history_every, frame_every):
-    """The next step at which the run stops to check, record or draw (fixed by the scene)."""
-    stop = min(total, (done // every + 1) * every)
-    for k in (history_every, frame_every):
-        if k:
-            stop = min(stop, (done // k + 1) * k)
-    return stop
-
-
 def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=None,
         frame_every=0, on_frame=None, max_chunk=None) -> Outcome:
     """Advance `sim` for the settings' duration (or to equilibrium / divergence). `on_frame(sim)`
     is called at t = 0 and every `frame_every` steps (animations). `max_chunk` caps the steps
     per launch (tests: the results must not depend on it)."""
     model = sim.model
-    total = max(1, math.ceil(st.duration / st.dt * (1 - 1e-12)))
     t_start = time.perf_counter()
     sim.prime()
-    e0 = sim.measure()
-    energy0 = e0["kinetic"] + e0["strain"]
     history, header = [], probe_header(probes, getattr(model, "dim", 2)) if probes else []
 
     def record():
@@ -316,61 +250,36 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
                        wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
                        energy=sim.measure(), derived=sim.derived(), history=history,
                        history_header=header, engine=engine_report(sim))
-    ledger = _Ledger(energy0, ENERGY_FLOOR * energy_scale(model, energy0))
-    every = check_every(model)
-    from .collapse import CollapseWatch
-    watch = CollapseWatch(model, total, sim.steps_taken, every)     # status `collapsed` (SPEC §1)
+    watch = RunWatch(sim, st)        # the stops and the verdict (engine/watch.py)
     piece = max(1, min(int(max_chunk or LAUNCH_MAX), LAUNCH_MAX))
     history_every = history_every if probes else 0
     frame_every = frame_every if on_frame else 0
-    done, status, message = 0, "completed", ""
-    good, good_t, good_done = sim.snapshot(), sim.t, 0      # the last checked (finite) state
     last_report = time.perf_counter()
-    while done < total:
-        stop = min(_next_stop(done, total, every, history_every, frame_every),
-                   done + watch.steps_to_next(done))
-        while done < stop and not sim.reached_equilibrium:
-            done += sim.advance(min(piece, stop - done))
+    while not watch.ended:
+        stop = watch.next_stop(history_every, frame_every)
+        while watch.done < stop and not sim.reached_equilibrium:
+            watch.stepped(sim.advance(min(piece, stop - watch.done)))
             if progress and time.perf_counter() - last_report > PROGRESS_SECONDS:
-                progress(done / total, sim.t)
+                progress(watch.done / watch.total, sim.t)
                 last_report = time.perf_counter()
-        checking = done % every == 0 or frame_every or done == total or sim.reached_equilibrium
-        watching = watch.due(sim)
-        e = sim.measure() if checking or watching else None
-        verdict = _check(sim, e, ledger, good_t) if checking else None
-        # a mechanism after yielding is a collapse (physics), not a divergence: looked at before
-        # the strain bound, never on a non-finite or energy-runaway state
-        if (verdict is None or verdict[2] == "strain") and watching and watch.update(sim, e):
-            status, message = "collapsed", watch.message
+        watch.at_stop(drawing=bool(frame_every))
+        done = watch.done
+        if watch.status == "collapsed":
             if frame_every:
                 on_frame(sim)
             break
-        if verdict:
-            status, message, keep = verdict
-            state = None
-            if keep == "last":
-                sim.restore(good)
-                done = good_done
-                history = [row for row in history if row[0] <= good_t]
-            else:
-                state = sim.get_state()
-            message = stability.diagnose(model, st.effects, st.dt, st.integrator, state, message,
-                                         strain_bound=keep == "strain")
+        if watch.status == "diverged":
+            history = [row for row in history if row[0] <= watch.kept_time]
             break
-        if checking and done < total and not sim.reached_equilibrium:
-            good, good_t, good_done = sim.snapshot(), sim.t, done
         if history_every and done % history_every == 0:
             record()
-        if frame_every and (done % frame_every == 0 or done == total):
+        if frame_every and (done % frame_every == 0 or done == watch.total):
             on_frame(sim)
-        if sim.reached_equilibrium:
-            status = "equilibrium"
-            break
     if progress:
         progress(1.0, sim.t)
     sim.refresh()
     energy = sim.measure()
-    return Outcome(status=status, message=message, steps=done, time=sim.t,
+    return Outcome(status=watch.status, message=watch.message, steps=watch.done, time=sim.t,
                    wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
                    energy=energy, derived=sim.derived(), history=history, history_header=header,
                    engine=engine_report(sim))

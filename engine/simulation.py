@@ -435,7 +435,12 @@ class Simulation:
 
     # -- driver -------------------------------------------------------------------------------
     def set_equilibrium_threshold(self, value):
-        self.d.ctl.eq_threshold[None] = float(value)
+        """The residual [N] under which `stop: equilibrium` counts steps (negative: never); the
+        count starts again."""
+        ctl = self.d.ctl
+        ctl.eq_threshold[None] = float(value)
+        ctl.eq_count[None] = 0
+        ctl.stop_flag[None] = 0
 
     def set_load_level(self, value):
         """Static mode: the factor on every external force for the next load increment; restarts

@@ -159,6 +159,8 @@ class TextLayer:
             l, t, r, b = d.textbbox((0, 0), txt, font=f)
             w, h = r - l, b - t
             x, y = xy
+            if not (abs(x) < 1e6 and abs(y) < 1e6):   # off the canvas by far (a state running
+                continue                                # away): nothing to draw, and Pillow overflows
             if anchor == "c":
                 x, y = x - w / 2, y - h / 2
             elif anchor == "r":

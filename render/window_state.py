@@ -1,9 +1,14 @@
-"""What the window knows about the live run besides the picture: real-time pacing, the health
-of the run (divergence, collapse), the structure check and the accuracy readout.
+"""What the window knows about the live run besides the picture: real-time pacing, the
+verdict of the run, the structure check and the accuracy readout.
 
 Real time: each frame advances the simulation by speed × (wall time of the last frame), in
 whole steps of dt (the remainder carries over), but never spends more than SIM_BUDGET seconds
 stepping; when that cap bites the indicator says how far behind real time the run is.
+
+The verdict (diverged, collapsed, equilibrium, completed) is the engine's run watch
+(engine/watch.py), the one `fpm run` uses: the frame's steps stop at the watch's stops, so the
+window reaches the same status at the same simulated time as `fpm run` on the same scene. An edit,
+a reset or a dt change starts a new watch from where the run stands.
 """
 from __future__ import annotations
 
@@ -13,12 +18,9 @@ import time
 import numpy as np
 
 from engine import stability, statics
-from engine.result import yielded
+from engine.watch import RunWatch
 
 SIM_BUDGET = 0.018        # [s] of stepping per frame at most (keeps the window responsive)
-ENERGY_FACTOR = 10.0      # SPEC §1: mechanical energy above 10× the energy supplied → diverged
-STRAIN_BOUND = 0.5        # a rod stretched by half its length: not a state the model means
-COLLAPSE_DISP = 0.10      # SPEC §1: collapse once the largest displacement exceeds 10% of the size
 CHECK_MAX = 400           # particles: above this the dense structure check would stall the window
 AT_REST = 1e-6            # at rest: kinetic energy below this fraction of the strain energy ...
 REST_SAMPLES = 3          # ... at this many different times in a row
@@ -90,7 +92,7 @@ def force_error(forces, linear):
 
 
 class RunMonitor:
-    """Real-time pacing plus divergence / collapse detection for the window's live run."""
+    """Real-time pacing plus the run's verdict (the engine's RunWatch) for the window's live run."""
 
     def __init__(self, session):
         self.s = session
@@ -99,14 +101,27 @@ class RunMonitor:
         self.step_cost = None          # [s] per step, smoothed
         self._sim_seen = None
         self.ratio = 1.0               # simulated / requested time, smoothed
-        self.status, self.message, self.marked = "", "", []
-        self.first_yield = {}          # rod id → time it first sat on a limit
+        self.watch = None
+        self.first = None              # (status, time) of the first verdict since the last edit
+        self.message, self.marked = "", []
         self._base_key = None
         self.check_key = None
         self.check = ("", [], True)
         self.balance = 0.0
         self.collapsed_now = False
-        self.diag_t, self.diag_topo = math.inf, None
+
+    @property
+    def status(self) -> str:
+        """The verdict of the run now: "" while it runs (or after an edit), else one of
+        completed, equilibrium, collapsed, diverged."""
+        return self.watch.status if self.watch is not None and self.watch.ended else ""
+
+    def closing_line(self) -> str:
+        """`status STATUS at t = T s`, the first verdict since the last edit (`fpm view` prints
+        it on closing); `status running at t = …` when the run has not ended."""
+        if self.first is not None:
+            return f"status {self.first[0]} at t = {self.first[1]:.6g} s"
+        return f"status running at t = {self.s.sim.t:.6g} s"
 
     # -- baselines ------------------------------------------------------------------------------
     def _key(self):
@@ -118,19 +133,23 @@ class RunMonitor:
                 + e["dissipated_damping"] + e["dissipated_plastic"])
 
     def rebase(self):
-        e = self.s.sim.measure()
-        self.base = (e["kinetic"] + e["strain"], e["work_loads"], e["gravity_potential"], self._ledger(e))
+        """A new run from where the live one stands (the start, or after an edit): its watch and
+        the energy balance's baseline. A diagnosis goes with it."""
+        s = self.s
+        s.run.arm_equilibrium()
+        self.watch = RunWatch(s.sim, s.run.settings_now())
+        e = s.sim.measure()
+        self.base = (e["work_loads"], e["kinetic"] + e["strain"], self._ledger(e))
         self._base_key = self._key()
-        m = self.s.model
-        topo = (m.n_particles, m.n_rods)
-        # a diagnosis stays until time goes back (reset, undo) or the structure itself changes;
-        # a load or property edit after a collapse does not make it go away
-        # (a divergence goes with any edit: the user is changing what made it diverge)
-        if self.s.sim.t < self.diag_t - 1e-12 or topo != self.diag_topo or self.status == "diverged":
-            self.status, self.message, self.marked = "", "", []
-            self.first_yield = {}
-            self.diag_t = math.inf
-        self.diag_topo = topo
+        self.first, self.message, self.marked = None, "", []
+
+    def go_on(self):
+        """Run on past a verdict that leaves the state usable (completed, equilibrium): a new
+        watch from here; the closing line keeps the first verdict."""
+        first = self.first
+        self.rebase()
+        self.s.run.arm_equilibrium(False)      # at rest already: the stop would end it again at once
+        self.first = first
 
     def structure(self):
         """The structure check, recomputed after every edit (model changes)."""
@@ -146,13 +165,20 @@ class RunMonitor:
 
     # -- one frame -------------------------------------------------------------------------------
     def advance(self, frame_dt):
-        """Step the live run for one frame; returns the number of steps taken."""
+        """Step the live run for one frame, stopping at the watch's stops to check; returns the
+        number of steps taken."""
         s = self.s
         if self._key() != self._base_key:
             self.rebase()
-        if not s.running or self.status == "diverged":
+        if not s.running:
             self.debt = 0.0
             return 0
+        if self.watch.ended:
+            if self.watch.status in ("diverged", "collapsed"):
+                s.running = False
+                self.debt = 0.0
+                return 0
+            self.go_on()                       # space after completed / equilibrium: run on
         dt = s.sim.dt
         want = self.speed * min(max(frame_dt, 0.0), 0.1)
         self.debt += want
@@ -161,9 +187,20 @@ class RunMonitor:
         n_run = min(n, cap, 1_000_000)
         if n_run <= 0:
             return 0
-        saved = s.state()
         t0 = time.perf_counter()
-        done = s.sim.advance(n_run)
+        done = 0
+        w = self.watch
+        while done < n_run and not w.ended:
+            stop = w.next_stop()
+            ask = min(n_run - done, stop - w.done)
+            k = s.sim.advance(ask)
+            w.stepped(k)
+            done += k
+            if s.grab is None and (w.done == stop or s.sim.reached_equilibrium):
+                w.at_stop()            # the hand does work the ledger does not know: no check
+            if k < ask:                # equilibrium reached inside the launch
+                break
+        w.guard()                      # never draw a state that is no longer finite
         wall = time.perf_counter() - t0
         warm = self._sim_seen == id(s.sim)         # a simulation's first advance compiles kernels
         self._sim_seen = id(s.sim)
@@ -173,69 +210,34 @@ class RunMonitor:
         self.debt = self.debt - done * dt if n <= cap else 0.0
         if frame_dt > 0:                            # honest: against the wall clock, unclamped
             self.ratio = 0.85 * self.ratio + 0.15 * min(1.0, done * dt / (self.speed * frame_dt))
-        self._health(saved)
+        if w.ended:
+            self._verdict(w)
+        else:
+            self._balance()
         return done
 
-    def _health(self, saved):
-        s, m = self.s, self.s.model
-        if s.grab is not None:          # the hand does work the ledger does not know
-            return
-        e = s.sim.measure()
-        mech0, work0, pot0, self_led0 = self.base
-        mech = e["kinetic"] + e["strain"]
-        supplied = mech0 + (e["work_loads"] - work0) - (e["gravity_potential"] - pot0)
-        finite = all(math.isfinite(v) for v in (mech, e["max_displacement"], supplied))
-        reason = None
-        if not finite:
-            s.sim.set_state(saved)
-            reason = f"the state became non-finite near t = {s.sim.t:.4g} s"
-        elif mech > ENERGY_FACTOR * max(supplied, 0.0) + 1e-9:
-            reason = (f"mechanical energy {mech:.3g} J exceeds {ENERGY_FACTOR:g}× the energy supplied "
-                      f"({supplied:.3g} J) at t = {s.sim.t:.4g} s")
-        elif e["max_strain"] > STRAIN_BOUND:
-            reason = f"a rod's strain reached {e['max_strain']:.2g} at t = {s.sim.t:.4g} s"
-        if reason:
-            st = s.state() if finite else saved
-            self.status = "diverged"
-            self.message = stability.diagnose(m, s.effects, s.sim.dt, s.integrator, st, reason,
-                                              strain_bound=e["max_strain"] > STRAIN_BOUND if finite else False)
-            cs = stability.critical_dt(m, s.effects)
-            self.marked = [cs.rod] if cs.rod >= 0 else []
-            s.running = False
-            self.diag_t = s.sim.t
-            s.log.append(("diverged", {"message": self.message}))
-            return
-        scale = max(abs(e["work_loads"] - work0), mech, abs(mech0), 1e-12)
-        self.balance = (self._ledger(e) - self_led0) / scale
-        has_limits = np.isfinite(m.yield_tension).any() or np.isfinite(m.yield_compression).any()
-        if m.n_rods and has_limits and self.status != "collapsed":    # elastic: no collapse to find
-            self._collapse(e)
-
-    def _collapse(self, e):
-        s, m = self.s, self.s.model
-        yl = yielded(m, s.sim.derived()["rod_force"])
-        for r in np.flatnonzero(yl):
-            self.first_yield.setdefault(m.rod_ids[r], s.sim.t)
-        size = float(np.ptp(m.x0, axis=0).max()) if m.n_particles > 1 else 1.0
-        if not yl.any() or e["max_displacement"] <= COLLAPSE_DISP * size:
-            return
-        keep = np.flatnonzero(~yl)
-        if m.n_particles > CHECK_MAX:
-            return
-        try:
-            statics.solve(m, rods=keep)
-            return                      # the rods left still carry the load: not a mechanism
-        except statics.Mechanism:
-            pass
-        order = sorted(self.first_yield, key=self.first_yield.get)
-        self.status = "collapsed"
-        self.message = (f"collapsed at t = {s.sim.t:.3f} s: rods {', '.join(order)} yielded (in this order) "
-                        "and the rest is a mechanism under the loads")
-        self.marked = [m.rod_ids.index(r) for r in order]
-        self.collapsed_now = True          # the window shows it at true scale
-        self.diag_t = s.sim.t
+    def _verdict(self, w):
+        s = self.s
         s.running = False
-        s.log.append(("collapsed", {"message": self.message, "rods": order}))
+        self.debt = 0.0
+        if self.first is None:
+            self.first = (w.status, w.time)
+        if w.status in ("diverged", "collapsed"):
+            self.message = w.message
+            self.marked = w.rods_named
+            self.collapsed_now = w.status == "collapsed"     # the window shows it at true scale
+        else:
+            self.message = (f"{w.status} at t = {w.time:.4g} s"
+                            + (" (the scene's duration)" if w.status == "completed" else "")
+                            + ": space runs on")
+        s.log.append((w.status, {"message": w.message, "t": w.time}))
+        self._balance()
+
+    def _balance(self):
+        e = self.s.sim.measure()
+        work0, mech0, led0 = self.base
+        scale = max(abs(e["work_loads"] - work0), e["kinetic"] + e["strain"], abs(mech0), 1e-12)
+        self.balance = (self._ledger(e) - led0) / scale
 
     # -- readouts ---------------------------------------------------------------------------------
     def real_time_text(self):
@@ -284,7 +286,8 @@ class RunMonitor:
             self._rest_seen = []
         elif s.sim.t not in self._rest_seen:
             self._rest_seen = (self._rest_seen + [s.sim.t])[-REST_SAMPLES:]
-        # still at REST_SAMPLES different times: not an oscillation's turning point
-        if len(self._rest_seen) < REST_SAMPLES:
+        # still at REST_SAMPLES different times (not an oscillation's turning point), or the
+        # run's own equilibrium stop reached
+        if len(self._rest_seen) < REST_SAMPLES and self.status != "equilibrium":
             return "force error vs linear solution: once at rest"
         return f"force error vs linear solution {100 * force_error(s.sim.derived()['rod_force'], N):.3g} % (at rest)"

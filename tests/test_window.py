@@ -207,8 +207,9 @@ def test_lecture_scene_select_and_fps_line(tmp_path):
         assert w.wait("labels", where=lambda e: e["on"] is False)
         out, err = w.app.communicate(timeout=60)
         assert w.app.returncode == 0, err[-2000:]
-        m = FPS_LINE.match(out.strip().splitlines()[-1])
+        m = next(filter(None, map(FPS_LINE.match, out.strip().splitlines())), None)
         assert m, out
+        assert out.strip().splitlines()[-1].startswith("fpm view: status ")
         assert int(m.group(1)) > 5 and float(m.group(3)) > 0
         from PIL import Image
         im = np.asarray(Image.open(w.shot).convert("RGB"), float)
@@ -216,5 +217,29 @@ def test_lecture_scene_select_and_fps_line(tmp_path):
         # the selection is drawn in the highlight colour (cyan), which no legend entry uses
         cyan = (np.abs(im - np.array([0, 190, 215])).sum(axis=2) < 40).sum()
         assert cyan > 50
+    finally:
+        w.close()
+
+
+@pytest.mark.parametrize("case", ["equilibrium", "collapsed", "diverged"])
+def test_view_run_ends_with_fpm_runs_status_and_time(tmp_path, case):
+    """`fpm view SCENE --run` prints on closing the status and time `fpm run` reports for the
+    scene: a run to equilibrium, a collapse (2.04 s of simulated time) and a divergence."""
+    from engine.model import build_model
+    from engine.runner import make_simulation, run, settings_for
+    from engine.scene import load_scene
+    from tests.test_one_verdict import CASES
+    path = tmp_path / f"{case}.yaml"
+    path.write_text(yaml.safe_dump(CASES[case]()))
+    scene = load_scene(str(path))
+    model = build_model(scene)
+    st = settings_for(scene, model)
+    out = run(make_simulation(model, st), st)
+    assert out.status == case
+    w = Window(tmp_path, [str(path), "--run", "--exit-after", "30"])
+    try:
+        text, err = w.app.communicate(timeout=120)
+        assert w.app.returncode == 0, err[-2000:]
+        assert text.strip().splitlines()[-1] == f"fpm view: status {out.status} at t = {out.time:.6g} s", text
     finally:
         w.close()

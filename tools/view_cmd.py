@@ -13,6 +13,7 @@ def add_parser(sub):
     r.add_argument("--size", default="1280x720", help="window size WIDTHxHEIGHT")
     r.add_argument("--log", help="append the applied commands as JSON lines to this file")
     r.add_argument("--exit-after", type=float, help="close after this many seconds (demos, tests)")
+    r.add_argument("--run", action="store_true", help="start the simulation running as the window opens")
     r.add_argument("--screenshot", help="save the last frame (window and panel) to this PNG when closing (Esc or --exit-after)")
     r.set_defaults(func=cmd_view)
 
@@ -53,6 +54,7 @@ def cmd_view(args):
     init("cpu")
     from engine.commands import Session
     from engine.model import build_model
+    from engine.runner import settings_for
     from engine.scene import parse_scene
     from render.window import ViewerApp
     from render.animation import make_view
@@ -62,8 +64,9 @@ def cmd_view(args):
     from engine.check import run_warnings
     for w in run_warnings(model):
         print(f"fpm: warning: {w}", file=sys.stderr)
-    session = Session(model, integrator=scene.integrator, precision=scene.precision,
-                      requested_effects=scene.effects)
+    settings_for(scene, model)             # a scene fpm run refuses (no stable dt) is refused here too
+    session = Session.for_scene(scene, model)   # fpm run's settings: the same verdict (engine/watch.py)
+    session.running = bool(args.run)
     view = make_view(scene, model, None, (int(size[0] * 0.68), size[1]))
     if model.dim == 3:                     # a GGUI 3D scene with an orbit camera
         from render.window3d import ViewerApp3D as ViewerApp  # noqa: F811
@@ -73,4 +76,5 @@ def cmd_view(args):
     if args.exit_after is not None:
         print(app.summary)                 # SPEC §3: the fps line, for measuring from outside
         print(app.detail, file=sys.stderr)
+    print(f"fpm view: {app.mon.closing_line()}")     # the verdict, as fpm run states it
     return 0

@@ -1,0 +1,74 @@
+"""One verdict everywhere (docs/numerics.md, "One verdict"): the window's live run, stepped frame
+by frame at whatever pace the clock gives, ends with the status and the simulated time that
+`fpm run` reports for the same scene: a run to equilibrium, a collapse and a divergence."""
+import copy
+import math
+
+import pytest
+import yaml
+
+from engine import stability
+from engine.commands import Session
+from engine.effects import infer_effects
+from engine.model import build_model
+from engine.runner import make_simulation, run, settings_for
+from engine.scene import parse_scene
+from tests.conftest import SCENES
+
+
+def scene_doc(name):
+    with open(f"{SCENES}/{name}") as f:
+        return yaml.safe_load(f)
+
+
+def diverging_doc():
+    """The two-bar truss at a fixed dt of 1.2 × its stable limit."""
+    doc = scene_doc("two_bar.yaml")
+    model = build_model(parse_scene(copy.deepcopy(doc), "two_bar.yaml"))
+    limit = stability.critical_dt(model, infer_effects(model, None)).dt
+    doc["simulation"]["dt"] = 1.2 * limit
+    doc["simulation"].pop("stop", None)
+    return doc
+
+
+CASES = {"equilibrium": lambda: scene_doc("two_bar.yaml"),
+         "collapsed": lambda: scene_doc("hard/mechanism_after_yield.yaml"),
+         "diverged": diverging_doc}
+
+
+def window_verdict(scene, frame_dt):
+    """Drive the window's run monitor (no window) until its run ends; (status, time, line)."""
+    from render.window_state import RunMonitor
+    session = Session.for_scene(scene)
+    mon = RunMonitor(session)
+    session.running = True
+    for _ in range(200_000):
+        mon.advance(frame_dt)
+        if mon.status:
+            break
+    return mon.status, session.sim.t, mon.closing_line()
+
+
+@pytest.mark.parametrize("expected", list(CASES))
+def test_the_window_ends_as_fpm_run_does(expected):
+    doc = CASES[expected]()
+    scene = parse_scene(copy.deepcopy(doc), "case.yaml")
+    model = build_model(scene)
+    st = settings_for(scene, model)
+    out = run(make_simulation(model, st), st)
+    assert out.status == expected, out.message
+    for frame_dt in (1 / 60, 0.1):           # a fast and a slow machine's frames
+        status, t, line = window_verdict(parse_scene(copy.deepcopy(doc), "case.yaml"), frame_dt)
+        assert (status, t) == (out.status, out.time), (frame_dt, status, t, out.status, out.time)
+        assert line == f"status {out.status} at t = {out.time:.6g} s"
+    assert math.isfinite(out.time)
+
+
+def test_an_unfinished_run_says_running():
+    from render.window_state import RunMonitor
+    session = Session.for_scene(parse_scene(scene_doc("hyperstatic_lesson.yaml"), "l.yaml"))
+    mon = RunMonitor(session)
+    session.running = True
+    for _ in range(3):
+        mon.advance(1 / 60)
+    assert mon.status == "" and mon.closing_line() == f"status running at t = {session.sim.t:.6g} s"
