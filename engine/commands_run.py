@@ -9,6 +9,7 @@ effect back is instant."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from . import pool, stability
 from .model import Model, State
@@ -17,7 +18,8 @@ from .model import Model, State
 class RunControl:
     def __init__(self, integrator="verlet", precision="f64", slack=256, settings=None, fixed_dt=None):
         """`settings`: the scene's RunSettings (fpm run's); `fixed_dt`: the scene's own dt when it
-        gives a number (None: `dt: auto`). Without settings: dt: auto, 1 s, no equilibrium stop."""
+        gives a number (None: `dt: auto`). Without settings: dt: auto, an open-ended run, no
+        equilibrium stop."""
         self.integrator, self.precision = integrator, precision
         self.slack = slack
         self.settings = settings
@@ -31,7 +33,7 @@ class RunControl:
 
     @property
     def duration(self) -> float:
-        return self.settings.duration if self.settings is not None else 1.0
+        return self.settings.duration if self.settings is not None else math.inf
 
     @property
     def stop_equilibrium(self) -> bool:
@@ -41,7 +43,7 @@ class RunControl:
         """The settings the live run has now (its dt and effects): what its watch checks with."""
         from .runner import RunSettings
         base = self.settings or RunSettings(dt=self.sim.dt, integrator=self.integrator, precision=self.precision,
-                                            duration=1.0, stop_equilibrium=False, tolerance=1e-6,
+                                            duration=math.inf, stop_equilibrium=False, tolerance=1e-6,
                                             effects=self.effects, layout="fused")
         return dataclasses.replace(base, dt=self.sim.dt, effects=self.effects, integrator=self.integrator,
                                    warnings=[])
@@ -50,7 +52,8 @@ class RunControl:
         """The scene's fixed dt, or dt: auto (as `fpm run` computes it) × dt_fraction / SAFETY."""
         if self.fixed_dt is not None:
             return self.fixed_dt
-        return stability.auto_dt(model, effects, self.duration) * (self.dt_fraction / stability.SAFETY)
+        duration = self.duration if math.isfinite(self.duration) else 1.0
+        return stability.auto_dt(model, effects, duration) * (self.dt_fraction / stability.SAFETY)
 
     def capacity(self, model: Model) -> dict:
         return {"particles": model.n_particles + self.slack, "rods": model.n_rods + 2 * self.slack,

@@ -31,6 +31,8 @@ CHECK_WORK = 20_000_000  # (particles + rods) × steps between two checks (measu
                          # ~1.2 steps at 1e6 rods, 3.4 at 1e5, ~230 at 1e3: ≤ 2.5% at every size)
 CHECK_MIN, CHECK_MAX = 100, 1 << 18   # steps between checks
 ENDED = ("completed", "equilibrium", "collapsed", "diverged")
+OPEN_DURATION = 10.0     # [s] an open-ended run (the window's empty canvas) looks for a collapse
+                         # as a run of this length would
 
 
 def total_steps(duration, dt) -> int:
@@ -97,13 +99,15 @@ class RunWatch:
         from .collapse import CollapseWatch
         model = sim.model
         self.sim, self.st = sim, st
-        self.total = total_steps(st.duration, st.dt)
+        open_ended = not math.isfinite(st.duration)
+        self.total = 1 << 62 if open_ended else total_steps(st.duration, st.dt)
         sim.prime()
         e0 = sim.measure()
         energy0 = e0["kinetic"] + e0["strain"]
         self.ledger = Ledger(energy0, ENERGY_FLOOR * energy_scale(model, energy0))
         self.every = check_every(model)
-        self.collapse = CollapseWatch(model, self.total, sim.steps_taken, self.every)
+        grid_total = total_steps(OPEN_DURATION, st.dt) if open_ended else self.total
+        self.collapse = CollapseWatch(model, grid_total, sim.steps_taken, self.every)
         self.done = 0
         self.good = (sim.snapshot(), sim.t, 0)      # the last checked (finite) state
         self.status, self.message, self.time = "running", "", sim.t

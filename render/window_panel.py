@@ -34,6 +34,8 @@ class ControlPanel:
         gui.text(f"{self.name}")
         self._wrapped(gui, f"t = {s.sim.t:.4f} s   " + (mon.real_time_text() if s.running else "paused (space)"),
                       color=(1.0, 0.8, 0.3) if mon.ratio < 0.95 and s.running else None)
+        if mon.note:                                   # a verdict the live run went on from
+            self._wrapped(gui, mon.note)
         if gui.button("Run / pause"):
             s.toggle_run()
         if gui.button("Step"):

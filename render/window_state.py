@@ -104,6 +104,7 @@ class RunMonitor:
         self.watch = None
         self.first = None              # (status, time) of the first verdict since the last edit
         self.message, self.marked = "", []
+        self.note = ""                 # "equilibrium at t = …": a verdict the live run went on from
         self._base_key = None
         self.check_key = None
         self.check = ("", [], True)
@@ -141,15 +142,15 @@ class RunMonitor:
         e = s.sim.measure()
         self.base = (e["work_loads"], e["kinetic"] + e["strain"], self._ledger(e))
         self._base_key = self._key()
-        self.first, self.message, self.marked = None, "", []
+        self.first, self.message, self.marked, self.note = None, "", [], ""
 
     def go_on(self):
         """Run on past a verdict that leaves the state usable (completed, equilibrium): a new
         watch from here; the closing line keeps the first verdict."""
-        first = self.first
+        first, note = self.first, self.note
         self.rebase()
         self.s.run.arm_equilibrium(False)      # at rest already: the stop would end it again at once
-        self.first = first
+        self.first, self.note = first, note
 
     def structure(self):
         """The structure check, recomputed after every edit (model changes)."""
@@ -178,7 +179,7 @@ class RunMonitor:
                 s.running = False
                 self.debt = 0.0
                 return 0
-            self.go_on()                       # space after completed / equilibrium: run on
+            self.go_on()                       # after completed / equilibrium the live run goes on
         dt = s.sim.dt
         want = self.speed * min(max(frame_dt, 0.0), 0.1)
         self.debt += want
@@ -217,21 +218,23 @@ class RunMonitor:
         return done
 
     def _verdict(self, w):
+        """A diverged or collapsed run stops (and says why); one that completed its duration or
+        reached equilibrium says so and goes on live (the closing line keeps the verdict)."""
         s = self.s
-        s.running = False
-        self.debt = 0.0
         if self.first is None:
             self.first = (w.status, w.time)
+        s.log.append((w.status, {"message": w.message, "t": w.time}))
+        self._balance()
         if w.status in ("diverged", "collapsed"):
+            s.running = False
+            self.debt = 0.0
             self.message = w.message
             self.marked = w.rods_named
             self.collapsed_now = w.status == "collapsed"     # the window shows it at true scale
-        else:
-            self.message = (f"{w.status} at t = {w.time:.4g} s"
-                            + (" (the scene's duration)" if w.status == "completed" else "")
-                            + ": space runs on")
-        s.log.append((w.status, {"message": w.message, "t": w.time}))
-        self._balance()
+            return
+        self.note = (f"{w.status} at t = {w.time:.4g} s"
+                     + (" (the scene's duration; running on)" if w.status == "completed" else ""))
+        self.go_on()
 
     def _balance(self):
         e = self.s.sim.measure()

@@ -44,9 +44,11 @@ def window_verdict(scene, frame_dt):
     session.running = True
     for _ in range(200_000):
         mon.advance(frame_dt)
-        if mon.status:
+        if mon.first is not None:      # the first verdict (after equilibrium the live run goes on)
             break
-    return mon.status, session.sim.t, mon.closing_line()
+    status, t = mon.first
+    assert mon.status == status or status in ("equilibrium", "completed")
+    return status, t, mon.closing_line()
 
 
 @pytest.mark.parametrize("expected", list(CASES))

@@ -54,7 +54,6 @@ def cmd_view(args):
     init("cpu")
     from engine.commands import Session
     from engine.model import build_model
-    from engine.runner import settings_for
     from engine.scene import parse_scene
     from render.window import ViewerApp
     from render.animation import make_view
@@ -64,8 +63,10 @@ def cmd_view(args):
     from engine.check import run_warnings
     for w in run_warnings(model):
         print(f"fpm: warning: {w}", file=sys.stderr)
-    settings_for(scene, model)             # a scene fpm run refuses (no stable dt) is refused here too
-    session = Session.for_scene(scene, model)   # fpm run's settings: the same verdict (engine/watch.py)
+    if args.scene:     # fpm run's settings: the same verdict (engine/watch.py); what it refuses, too
+        session = Session.for_scene(scene, model)
+    else:              # an empty canvas: an open-ended live run
+        session = Session(model, integrator=scene.integrator, precision=scene.precision)
     session.running = bool(args.run)
     view = make_view(scene, model, None, (int(size[0] * 0.68), size[1]))
     if model.dim == 3:                     # a GGUI 3D scene with an orbit camera
