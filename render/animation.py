@@ -48,7 +48,8 @@ class FrameRenderer:
 
     A whole animation: `collect(state, derived, t)` for every frame while running, then
     `images()` — the camera then fits every frame, the colour scale knows every force (render/
-    scale.py), and a collapse that would leave the frame lowers the display scale (frame.collapse_scale)."""
+    scale.py), and a collapse that would leave the frame, or a free body's contact with the structure, lowers
+    the display scale (frame.display_scale)."""
 
     def __init__(self, model, view, effects, backend="auto"):
         from render.frame import colour_scale_for
@@ -114,16 +115,16 @@ class FrameRenderer:
     def fit_to_frames(self):
         """Camera, display scale and colour scale from the collected frames."""
         import numpy as np
-        from render.frame import collapse_scale, colour_scale_for
+        from render.frame import colour_scale_for, display_scale, drawn_positions
         m = self.model
         if not self.frames:
             return
         U = np.array([st.x - m.x0 for st, _, _ in self._frames()])
-        s = collapse_scale(m, self.view.scale, U)
+        s, note = display_scale(m, self.view.scale, U)
         if s != self.view.scale:
-            self.view.scale_note = f"reduced from × {self.view.scale:g} to keep the motion in the frame"
+            self.view.scale_note = note
             self.view.scale = s
-        self.camera = camera_for(m, self.view, [m.x0 + s * u for u in U], cam3d=self.cam3d)
+        self.camera = camera_for(m, self.view, [drawn_positions(m, m.x0 + u, s) for u in U], cam3d=self.cam3d)
         self.t_end = self.frames[-1][2]
         discs = np.flatnonzero(m.radius > 0)
         if 0 < len(discs) <= 6 and not m.n_rods and "collisions" in self.effects:   # before and after, in words

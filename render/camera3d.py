@@ -129,7 +129,8 @@ def build_frame3d(model, state, derived, view, camera, cam, fmax, t, frac=0.0, *
     """The Frame of a 3D model's state, seen through `cam` (at fraction `frac` of its orbit) and
     mapped to pixels by `camera`; the keywords as render.frame.build_frame."""
     from engine.model import State, row_norm
-    xd = model.x0 + view.scale * (state.x - model.x0)
+    from .frame import drawn_positions
+    xd = drawn_positions(model, state.x, view.scale)
     if model.n_rods:
         z = cam.depth(xd, frac)
         order = np.argsort(-(z[model.rod_nodes[:, 0]] + z[model.rod_nodes[:, 1]]), kind="stable")

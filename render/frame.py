@@ -149,6 +149,85 @@ def fit_camera(model, view, drawn=(), layout=None, arrows=True):
     return Camera.fit(lo, hi, view.width, view.height, rect=layout.drawing, pad_px=pad)
 
 
+def structural_mask(model):
+    """(N,) bool: the particles joined by rods (the structure). The others are free bodies."""
+    on = np.zeros(model.n_particles, bool)
+    if model.n_rods:
+        on[np.asarray(model.rod_nodes).ravel()] = True
+    return on
+
+
+def drawn_positions(model, x, scale, mask=None):
+    """Where particles are drawn (the one rule of every picture, see docs/pictures.md): the
+    structure's particles at their rest position plus `scale` × their displacement; free bodies
+    (particles no rod joins: a ball, a disc) at their true positions."""
+    x = np.asarray(x, float)
+    if scale == 1.0:
+        return x.copy()
+    on = structural_mask(model) if mask is None else mask
+    out = x.copy()
+    out[on] = model.x0[on] + scale * (x[on] - model.x0[on])
+    return out
+
+
+CONTACT_READABLE = 0.25     # the magnified structure may shift a contact by this × the body's radius
+
+
+def contact_scale(model, scale, displacements):
+    """The largest of scale, scale/2, scale/5, scale/10, … (never below 1) at which a free body
+    touching the structure still reads as touching it: where a free disc meets a particle of the
+    structure (centres within 1.05 × the sum of the radii) the magnified displacement moves the
+    drawn contact point by (scale − 1)·|u|; that stays within CONTACT_READABLE × the disc's radius
+    (the true gap there is ~0). Returns (scale, touched): touched False when no free body ever
+    touches the structure (the scale is then unchanged)."""
+    if scale <= 1.0 or not model.n_rods or not len(displacements):
+        return scale, False
+    on = structural_mask(model)
+    free = np.flatnonzero(~on & (model.radius > 0))
+    hard = np.flatnonzero(on & (model.radius > 0))
+    if not len(free) or not len(hard):
+        return scale, False
+    rf, rh = model.radius[free], model.radius[hard]
+    reach = 1.05 * (rf[:, None] + rh[None, :])                      # (F, S)
+    worst = 0.0                       # largest |u| of a touched particle over its disc's radius
+    touched = False
+    for u in displacements:
+        x = model.x0 + np.asarray(u, float)
+        d = np.sqrt(((x[free][:, None, :] - x[hard][None, :, :]) ** 2).sum(axis=2))
+        hit = d <= reach
+        if hit.any():
+            touched = True
+            uh = np.sqrt((np.asarray(u, float)[hard] ** 2).sum(axis=1))
+            worst = max(worst, float((np.where(hit, uh[None, :], 0.0) / rf[:, None]).max()))
+    if not touched:
+        return scale, False
+    for d in range(0, 12):
+        for f in (1.0, 0.5, 0.2):
+            c = scale * f / 10 ** d
+            if c <= 1.0:
+                return 1.0, True
+            if (c - 1.0) * worst <= CONTACT_READABLE:
+                return c, True
+    return 1.0, True
+
+
+def display_scale(model, scale, displacements):
+    """The display scale of a whole animation and what the legend says about it: the scene's
+    scale, lowered so that the magnified structure stays in the frame (collapse_scale) and so that
+    a free body's contact with the structure stays readable (contact_scale). (scale, note)."""
+    on = structural_mask(model)
+    U = [np.asarray(u)[on] for u in displacements] if on.any() else []
+    s = collapse_scale(model, scale, U) if len(U) else scale
+    note = ""
+    if s != scale:
+        note = f"reduced from × {scale:g} to keep the motion in the frame"
+    c, touched = contact_scale(model, s, displacements)
+    if touched and c != s:
+        note = f"reduced from × {scale:g} so that the contacts with the structure read true"
+        s = c
+    return s, note
+
+
 def collapse_scale(model, scale, displacements, limit=3.0):
     """The display-scale policy when the magnified motion would leave the frame (a collapse, a large
     deformation): the largest of scale, scale/2, scale/5, scale/10, … (never below 1, true scale)
@@ -215,6 +294,8 @@ class View:
     scale_note: str = ""             # e.g. "reduced from ×100 to keep the collapse in the frame"
     note: str = ""                   # one more legend line (e.g. velocities before and after a collision)
     camera3d: dict | None = None     # a 3D scene's view.camera {azimuth, elevation, distance, orbit}
+    description: str = ""            # the scene's description (the web page shows it)
+    fps: int = 20                    # frames per second of an animation
 
 
 def view_bounds(model, extra=()):
@@ -278,7 +359,7 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     fr = Frame(W, H, title=view.title or model.name, n_rods=model.n_rods)
     fr.layout = layout or Layout.of(W, H, colourbar=model.n_rods > 0, legend_lines=legend_lines(W, H))
     x0 = model.x0
-    xd = x0 + view.scale * (state.x - x0)        # drawn positions: displacements magnified
+    xd = drawn_positions(model, state.x, view.scale)     # the structure magnified, free bodies true
     P = camera.px(xd)
     rod_px = max(2, int(round(min(W, H) / 110)))
     tri = max(9.0, rod_px * 3.5)
@@ -303,9 +384,8 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
             fr.rods.append((P[i], P[j], cols[r], rod_px * (2 if yl[r] else 1), int(halo[r])))
     if model.n_rods and view.labels:
         _label_requests(fr, model, P, F, yl, view)
-    structural = np.zeros(model.n_particles, bool)
+    structural = structural_mask(model)
     if model.n_rods:
-        structural[model.rod_nodes.ravel()] = True
         fr.colourbar = (fmax, view.force_unit)
     node_r = min(max(3.0, rod_px * 1.2), max(1.5, 0.15 * med))
     for i in range(0 if vector else model.n_particles):
@@ -511,8 +591,12 @@ def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0, rect=None, values=None
 def _velocity_arrows(fr, model, state, P, camera):
     v = state.v
     sp = np.hypot(v[:, 0], v[:, 1])
-    vref = float(max(sp.max(), np.hypot(*model.v0.T).max()))
-    moving = np.flatnonzero((sp > 0.02 * vref) & (model.radius > 0))
+    # free bodies only: a joint of the structure that has a radius moves with the structure
+    free = (model.radius > 0) & ~structural_mask(model)
+    if not free.any():
+        return
+    vref = float(max(sp[free].max(), np.hypot(*model.v0[free].T).max()))
+    moving = np.flatnonzero((sp > 0.02 * vref) & free)
     if not len(moving):
         return
     for i in moving:

@@ -264,3 +264,18 @@ def colour_scale_for(model, seen=None, explain=False):
     if not val > floor:
         val, src = floor, "floor"
     return (val, src) if explain else val
+
+
+def yield_marks(model, fmax, most=6):
+    """The yield forces within the scale, signed (tension +, compression −) [N], for the marks on
+    the colour bar: the distinct finite limits with |F_y| ≤ F_max (at most `most`, the largest)."""
+    if not model.n_rods:
+        return []
+    yt = model.yield_tension[np.isfinite(model.yield_tension)]
+    yc = model.yield_compression[np.isfinite(model.yield_compression)]
+    vals = np.concatenate([yt, -yc])
+    vals = vals[np.abs(vals) <= fmax * (1 + 1e-9)]
+    if not len(vals):
+        return []
+    uniq = np.unique(np.round(vals / max(fmax, 1e-300), 4)) * fmax
+    return sorted(uniq[np.argsort(-np.abs(uniq))][:most].tolist())

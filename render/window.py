@@ -24,7 +24,7 @@ import numpy as np
 
 from engine.commands import CommandError, fresh_id
 from engine.result import yielded
-from render.frame import Camera, build_frame, colour_scale, view_bounds
+from render.frame import Camera, build_frame, colour_scale, drawn_positions, view_bounds
 from render.overlay import draw_overlay
 from render.software import draw_geometry
 
@@ -100,7 +100,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
         """Pixel positions of the particles and rod midpoints (for tests and logs)."""
         st = self.s.state()
         m = self.s.model
-        xd = m.x0 + self.view.scale * (st.x - m.x0)
+        xd = drawn_positions(m, st.x, self.view.scale)
         P = self.camera.px(xd)
         return {"particles": {pid: [float(P[i, 0]), float(P[i, 1])] for i, pid in enumerate(m.particle_ids)},
                 "rods": {rid: [float((P[a, 0] + P[b, 0]) / 2), float((P[a, 1] + P[b, 1]) / 2)]
@@ -142,7 +142,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
                 fr.ghost.append((p0, p1))
                 fr.rods[k] = (p0, p1, HIGHLIGHT, w + 3, halo)
             elif kind == "particle" and k < s.model.n_particles:
-                xd = s.model.x0[k] + self.view.scale * (st.x[k] - s.model.x0[k])
+                xd = drawn_positions(s.model, st.x, self.view.scale)[k]
                 c = self.camera.px(xd)
                 fr.discs.append((c, 9.0, HIGHLIGHT))
         fr.subtitle = f"t = {s.sim.t:.3f} s   {'running' if s.running else 'paused'}" + \
@@ -221,7 +221,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
     def _pick_drawn(self, p, tol):
         """Hit-test on the drawn (magnified) positions."""
         m = self.s.model
-        return self.s.pick(p, tol, positions=m.x0 + self.view.scale * (self.s.state().x - m.x0))
+        return self.s.pick(p, tol, positions=drawn_positions(m, self.s.state().x, self.view.scale))
 
     def on_drag(self, cursor):
         if self.s.grab is None:

@@ -61,7 +61,8 @@ class ViewerApp3D(ViewerApp):
 
     def _drawn(self):
         m = self.s.model
-        return m.x0 + self.view.scale * (self.s.state().x - m.x0)
+        from render.frame import drawn_positions
+        return drawn_positions(m, self.s.state().x, self.view.scale)
 
     def layout_record(self):
         m = self.s.model
@@ -220,7 +221,8 @@ class ViewerApp3D(ViewerApp):
         s.sim.refresh()
         st, der = s.state(), s.sim.derived()
         F = np.asarray(der["rod_force"]) if m.n_rods else np.zeros(0)
-        xd = m.x0 + self.view.scale * (st.x - m.x0)
+        from render.frame import drawn_positions
+        xd = drawn_positions(m, st.x, self.view.scale)
         loads = m.external_force(s.sim.t, with_gravity=False) if (m.n_loads or m.n_moving) else None
         R = np.where(m.support, np.asarray(der["reaction"], float), 0.0) if m.support.any() else None
         draw_structure(d, m, xd, F, self._colour_scale(), self.cam, self.size,

@@ -23,7 +23,8 @@ class LiveDrawing:
     # -- live drawing (GGUI primitives, render/live.py) -----------------------------------------
     def _drawn_positions(self, st):
         m = self.s.model
-        return m.x0 + self.view.scale * (st.x - m.x0)
+        from render.frame import drawn_positions
+        return drawn_positions(m, st.x, self.view.scale)
 
     def draw_live(self, prims, text, now):
         """One frame on the GGUI canvas; returns (geometry ms, text ms)."""

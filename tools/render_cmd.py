@@ -1,14 +1,16 @@
-"""`fpm render`: a headless lecture animation (GIF and/or numbered PNGs), no GPU or display needed."""
+"""`fpm render`: a headless lecture animation (GIF, a self-contained web page and/or numbered PNGs),
+no GPU or display needed."""
 import math
 import os
 import sys
 
 
 def add_parser(sub):
-    r = sub.add_parser("render", help="headless animation: GIF and/or numbered PNG frames",
-                       epilog="example: fpm render scenes/hyperstatic_square.yaml -o square.gif --frames-dir frames/")
+    r = sub.add_parser("render", help="headless animation: GIF, web page and/or numbered PNG frames",
+                       epilog="example: fpm render scenes/hyperstatic_square.yaml -o square.gif --frames-dir frames/; "
+                              "fpm render scenes/pratt_bridge.yaml -o pratt.html (one self-contained page)")
     r.add_argument("scene")
-    r.add_argument("-o", "--output", help="GIF file to write")
+    r.add_argument("-o", "--output", help="GIF file (.gif) or web page (.html) to write")
     r.add_argument("--frames-dir", help="also write numbered PNG frames into this folder")
     r.add_argument("--fps", type=_whole, help="frames per second of the GIF (default 20)")
     r.add_argument("--size", help="WIDTHxHEIGHT in pixels (default 800x500)")
@@ -35,9 +37,10 @@ def _whole(text):
 def cmd_render(args):
     from tools.cli_helpers import InputError, load, parse_size, progress_printer
     if not args.output and not args.frames_dir:
-        raise InputError("give -o anim.gif and/or --frames-dir DIR")
-    if args.output and not args.output.lower().endswith(".gif"):
-        raise InputError(f"-o: expected a .gif file name, got '{args.output}'")
+        raise InputError("give -o anim.gif (or page.html) and/or --frames-dir DIR")
+    page = bool(args.output) and args.output.lower().endswith((".html", ".htm"))
+    if args.output and not page and not args.output.lower().endswith(".gif"):
+        raise InputError(f"-o: expected a .gif or .html file name, got '{args.output}'")
     if args.fps is not None and not 1 <= args.fps <= 100:
         raise InputError(f"--fps: expected 1..100, got {args.fps}")
     if args.frames is not None and not 2 <= args.frames <= 2000:
@@ -78,10 +81,17 @@ def cmd_render(args):
     from render.writer import GifWriter, PngWriter
     view = make_view(scene, model, args.scale, size, labels=not args.no_labels)
     view.node_ids = {"auto": None, "on": True, "off": False}[args.node_ids]
+    view.description = scene.description or ""
+    view.fps = fps
+    scale0 = view.scale
     renderer = FrameRenderer(model, view, st.effects, args.backend)
+    recorder = None
+    if page:
+        from render.page import PageRecorder
+        recorder = PageRecorder(model, n_frames)
     writers = []
     try:
-        if args.output:
+        if args.output and not page:
             writers.append(GifWriter(args.output, fps))
         if args.frames_dir:
             writers.append(PngWriter(args.frames_dir))
@@ -90,10 +100,14 @@ def cmd_render(args):
                       f"{args.frames_dir}", file=sys.stderr)
         sim = make_simulation(model, st)
 
-        buffered = renderer.can_buffer(n_frames)
+        buffered = renderer.can_buffer(n_frames) and bool(writers)
 
         def on_frame(s):
             s.refresh()
+            if recorder is not None:
+                recorder.add(s.get_state(), s.derived(), s.t)
+            if not writers:
+                return
             if buffered:
                 renderer.collect(s.get_state(), s.derived(), s.t)
             else:          # too large to keep: draw at once with the envelope camera
@@ -104,6 +118,8 @@ def cmd_render(args):
         out = run(sim, st, frame_every=every, on_frame=on_frame,
                   progress=progress_printer(f"fpm render {os.path.basename(args.scene)}"))
         last = None
+        if recorder is not None and out.status != "diverged" and (not recorder.frames or out.time > recorder.frames[-1][0]):
+            recorder.add(out.state, out.derived, out.time, last=True)
         if buffered:      # the first pass is in memory: camera and scale fit every frame
             if renderer.frames and out.time > renderer.frames[-1][2] and out.status != "diverged":
                 renderer.collect(out.state, out.derived, out.time)       # the state it stopped in
@@ -117,15 +133,34 @@ def cmd_render(args):
                     w.add(last)
         for w in writers:
             w.close()
+        if recorder is not None:
+            _write_page(args.output, model, view, scale0, renderer, recorder)
     except BaseException:           # an error or Ctrl-C: no partial frame set, no temp file left
         for w in writers:
             w.abort()
         raise
-    n = len(writers[0].frames) if args.output else writers[0].count
-    print(f"fpm render: {n} frames ({renderer.backend} backend), t = 0 … {out.time:.3g} s"
+    if page:
+        n, what = len(recorder.frames), "web page"
+    else:
+        n, what = (len(writers[0].frames) if args.output else writers[0].count), f"{renderer.backend} backend"
+    print(f"fpm render: {n} frames ({what}), t = 0 … {out.time:.3g} s"
           + (f" → {args.output}" if args.output else "") + (f" and {args.frames_dir}/" if args.frames_dir else ""),
           file=sys.stderr)
     if out.status == "diverged":
         print(f"fpm: diverged: {out.message}", file=sys.stderr)
         return 3
     return 0
+
+
+def _write_page(path, model, view, scale0, renderer, recorder):
+    """The web page of the recorded frames: the same display scale and colour scale as the frames
+    (the scene's scale before the frames' fit, then the one rule of render/frame.py)."""
+    import copy
+    import numpy as np
+    from render.frame import colour_scale_for
+    from render.page import write_page
+    v = copy.copy(view)
+    v.scale = scale0
+    seen = max((float(np.abs(f).max()) for _, _, f, _, _ in recorder.frames if len(f)), default=0.0)
+    write_page(path, model, v, recorder, colour_scale_for(model, seen=seen),
+               cam3d=view.camera3d if getattr(model, "dim", 2) == 3 else None)

@@ -1,0 +1,35 @@
+"""Scenes a lecturer would write, for the picture tests (docs/pictures.md): a ball dropped on a
+Warren bridge, a truss of a given number of rods, a 3D cantilever boom far from yield."""
+from __future__ import annotations
+
+import os
+
+
+def warren_ball(folder, scale=20, mass=800.0, name="Ball on a Warren bridge", panels=4, drop=2.0):
+    """A Warren bridge of `panels` 3 m panels, 2.5 m deep (pinned left, roller right), its top
+    joints 0.1 m discs; an 800 kg ball of radius 0.3 m dropped from `drop` m above the joint T1;
+    gravity, collisions, damping; view.scale `scale`."""
+    L, h = 3.0, 2.5
+    n = panels
+    ps = [f"  - {{id: B{i}, pos: [{i * L}, 0.0]{', support: [x, y]' if i == 0 else ', support: [y]' if i == n else ''}}}"
+          for i in range(n + 1)]
+    ps += [f"  - {{id: T{i}, pos: [{i * L + L / 2}, {h}], radius: 0.1}}" for i in range(n)]
+    ps.append(f"  - {{id: ball, pos: [{1 * L + L / 2}, {h + 0.1 + 0.3 + drop}], mass: {mass}, radius: 0.3}}")
+    rods = []
+    for i in range(n):
+        rods += [f"  - {{id: B{i}B{i + 1}, nodes: [B{i}, B{i + 1}], material: steel}}",
+                 f"  - {{id: B{i}T{i}, nodes: [B{i}, T{i}], material: steel}}",
+                 f"  - {{id: T{i}B{i + 1}, nodes: [T{i}, B{i + 1}], material: steel}}"]
+        if i < n - 1:
+            rods.append(f"  - {{id: T{i}T{i + 1}, nodes: [T{i}, T{i + 1}], material: steel}}")
+    path = os.path.join(folder, "warren_ball.yaml")
+    with open(path, "w") as fh:
+        fh.write("format: fpm-scene/1\n"
+                 f"name: {name}\n"
+                 "simulation: {dt: auto, integrator: verlet, duration: 1.5}\n"
+                 "gravity: [0, -9.81]\n"
+                 "collisions: {restitution: 0.5}\n"
+                 "materials:\n  steel: {EA: 4.0e8, damping: 2.0e4, mass_per_length: 40.0}\n"
+                 "particles:\n" + "\n".join(ps) + "\nrods:\n" + "\n".join(rods) +
+                 f"\nview: {{scale: {scale}, force_unit: kN}}\n")
+    return path
