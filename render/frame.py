@@ -170,6 +170,31 @@ def drawn_positions(model, x, scale, mask=None):
     return out
 
 
+def model_position(model, i, p, scale):
+    """The model position of particle i drawn at p (drawn_positions inverted: a drag in a window)."""
+    if scale == 1.0 or not structural_mask(model)[i]:
+        return np.asarray(p, float)
+    return model.x0[i] + (np.asarray(p, float) - model.x0[i]) / scale
+
+
+def can_touch(model):
+    """Whether a free body could touch the structure (free discs and structural particles with a
+    radius both exist): only then does contact_scale have anything to check."""
+    on = structural_mask(model)
+    return bool((~on & (model.radius > 0)).any() and (on & (model.radius > 0)).any())
+
+
+def live_contact_scale(model, scale, x):
+    """A live picture (the window), frame by frame: the display scale lowered as contact_scale
+    says once a free body touches the structure in the state x; (scale, message or "")."""
+    if scale <= 1.0 or not can_touch(model):
+        return scale, ""
+    c, touched = contact_scale(model, scale, [np.asarray(x, float) - model.x0])
+    if touched and c != scale:
+        return c, f"displacement scale set to {c:g} so that the contacts with the structure read true"
+    return scale, ""
+
+
 CONTACT_READABLE = 0.25     # the magnified structure may shift a contact by this × the body's radius
 
 

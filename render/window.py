@@ -24,7 +24,8 @@ import numpy as np
 
 from engine.commands import CommandError, fresh_id
 from engine.result import yielded
-from render.frame import Camera, build_frame, colour_scale, drawn_positions, view_bounds
+from render.frame import (Camera, build_frame, can_touch, colour_scale, drawn_positions, live_contact_scale,
+                          model_position, view_bounds)
 from render.overlay import draw_overlay
 from render.software import draw_geometry
 
@@ -230,7 +231,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
         p = self.to_world(cursor)
         m = self.s.model
         # the drawing magnifies displacements: invert it for the model position
-        self.s.grab_move(m.x0[i] + (p - m.x0[i]) / self.view.scale)
+        self.s.grab_move(model_position(m, i, p, self.view.scale))
 
     def on_key(self, key):
         s = self.s
@@ -364,6 +365,10 @@ class ViewerApp(LiveDrawing, ControlPanel):
                 if self.view.scale != 1.0:
                     self.view.scale = 1.0
                     self.message = "displacement scale set to 1 to show the collapse as it is"
+            if self.view.scale > 1.0 and can_touch(self.s.model):      # a free body on the structure
+                k, msg = live_contact_scale(self.s.model, self.view.scale, self.s.state().x)
+                if msg:
+                    self.view.scale, self.message = k, msg
             t1 = time.perf_counter()
             canvas.set_background_color((1.0, 1.0, 1.0))
             if self.fm_result is not None and self.fm_stage is not None:

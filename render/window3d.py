@@ -21,6 +21,7 @@ import numpy as np
 
 from engine.commands import CommandError
 from engine.result import buckled, yielded
+from render.frame import can_touch, live_contact_scale, model_position
 from render.orbit import OrbitCamera
 from render.window import ViewerApp
 from render.window_draw import PANEL, SNAP_PX
@@ -163,7 +164,7 @@ class ViewerApp3D(ViewerApp):
             i = self.s.grab[0]
             m = self.s.model
             p = self.cam.view_plane_point(px, py, self._drawn()[i])
-            self.s.grab_move(m.x0[i] + (p - m.x0[i]) / self.view.scale)
+            self.s.grab_move(model_position(m, i, p, self.view.scale))
             return
         if self.drag is None:
             return
@@ -364,6 +365,10 @@ class ViewerApp3D(ViewerApp):
                 if self.view.scale != 1.0:
                     self.view.scale = 1.0
                     self.message = "displacement scale set to 1 to show the collapse as it is"
+            if self.view.scale > 1.0 and can_touch(self.s.model):      # a free body on the structure
+                k, msg = live_contact_scale(self.s.model, self.view.scale, self.s.state().x)
+                if msg:
+                    self.view.scale, self.message = k, msg
             t1 = time.perf_counter()
             canvas.set_background_color((1.0, 1.0, 1.0))
             self.cam.apply(tcam)

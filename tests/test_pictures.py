@@ -455,3 +455,42 @@ def test_an_elastic_rod_that_takes_a_yielded_rods_share_is_not_saturated(tmp_pat
     assert path[-1] == pytest.approx(np.concatenate([[-3.0e4], N_rest]), rel=1e-9)
     fmax, src = colour_scale_for(model, explain=True)
     assert fmax == pytest.approx(np.abs(N_rest).max(), rel=1e-6)
+
+
+def test_free_ball_drawn_true_structure_magnified_camera_fits_the_drawing(tmp_path):
+    """A ball of 800 kg dropped on a Warren bridge, view.scale 20: the ball is drawn at its true
+    position, the bridge's joints at rest + k × displacement with the display scale k lowered
+    (and said) so that the contact reads true, and the 12 m bridge fills the drawing's width."""
+    from render.frame import structural_mask
+    from tests.picture_scenes import warren_ball
+    scene = load_scene(warren_ball(tmp_path, scale=20))
+    model = build_model(scene)
+    from engine.runner import make_simulation, run, settings_for
+    st = settings_for(scene, model, duration=0.7)            # the ball lands on T1 at ~0.6 s
+    view = make_view(scene, model, size=(800, 500))
+    r = FrameRenderer(model, view, st.effects)
+
+    def keep(s):
+        s.refresh()
+        r.collect(s.get_state(), s.derived(), s.t)
+    out = run(make_simulation(model, st), st, frame_every=max(1, int(0.02 / st.dt)), on_frame=keep)
+    r.collect(out.state, out.derived, out.time)
+    list(r.images())
+    k = r.view.scale
+    assert 1.0 <= k < 20.0 and "contacts" in r.view.scale_note
+    fr = r.last_frame
+    assert f"× {k:g}" in fr.legend and "contacts" in fr.legend
+    x = out.state.x
+    on = structural_mask(model)
+    ball = model.particle_ids.index("ball")
+    cam = r.camera
+    discs = sorted(fr.discs, key=lambda d: -d[1])
+    assert np.allclose(discs[0][0], cam.px(x[ball]), atol=0.01)            # the ball: true place
+    assert abs(discs[0][1] - 0.3 * cam.scale) < 1e-6
+    drawn = cam.px(model.x0[on] + k * (x[on] - model.x0[on]))
+    got = np.array([d[0] for d in fr.nodes] + [d[0] for d in discs[1:]])
+    for p in drawn:                                                          # every joint × k
+        assert np.hypot(*(got - p).T).min() < 0.01
+    x0, y0, x1, y1 = fr.layout.drawing
+    span = cam.scale * float(np.ptp(model.x0[on, 0]))
+    assert span > 0.5 * (x1 - x0)             # the bridge fills the drawing (80 px of 800 before)
