@@ -294,7 +294,7 @@ class Frame:
     title: str = ""
     subtitle: str = ""
     legend: str = ""
-    colourbar: tuple | None = None                # (fmax [N], unit)
+    colourbar: tuple | None = None                # (fmax [N], unit, yield marks [N] within ±fmax)
     arrays: dict | None = None                    # vector=True: rods/nodes/ghost as NumPy arrays
     layout: Layout | None = None
     notes: list = field(default_factory=list)     # what the frame leaves out, said in the legend
@@ -411,7 +411,8 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         _label_requests(fr, model, P, F, yl, view)
     structural = structural_mask(model)
     if model.n_rods:
-        fr.colourbar = (fmax, view.force_unit)
+        from .scale import yield_marks
+        fr.colourbar = (fmax, view.force_unit, tuple(yield_marks(model, fmax)))
     node_r = min(max(3.0, rod_px * 1.2), max(1.5, 0.15 * med))
     for i in range(0 if vector else model.n_particles):
         r_px = model.radius[i] * camera.scale
@@ -471,6 +472,8 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     if model.n_rods:
         parts.append("red tension, blue compression, orange halo yielding (thin: has yielded)"
                      + (", cyan halo buckled" if model.buckling_governs.any() else ""))
+        if fr.colourbar and fr.colourbar[2]:
+            parts.append("orange ticks on the bar yield forces")
         parts.append("green loads, purple reactions")
     if any(a[2] == VELOCITY for a in fr.arrows):
         parts.append("black arrows velocities")

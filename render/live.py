@@ -189,9 +189,10 @@ class TextLayer:
         self.p.circles("text_px", None, None, None, upload=False)
 
 
-def colourbar_geometry(fmax, unit, W, H, size):
+def colourbar_geometry(fmax, unit, W, H, size, marks=()):
     """The lecture colour bar (same place and ticks as render/overlay.py): gradient triangles,
-    outline segments and tick texts."""
+    outline segments and tick texts; the yield forces within the scale (`marks`) as orange "Fy"
+    marks at the bar's left."""
     x0, x1 = W - 80, W - 60
     y0, y1 = int(H * 0.14), int(H * 0.80)
     k = 48
@@ -211,6 +212,9 @@ def colourbar_geometry(fmax, unit, W, H, size):
         seg1.append((x1 + 4, y))
         v = frac * fmax / UNITS[unit]
         items.append(("text", (x1 + 6, y), "0" if frac == 0 else f"{v:+.3g}", (20, 20, 20), size, "l"))
+    for m in marks:
+        y = y1 - (m / fmax + 1) / 2 * (y1 - y0)
+        items.append(("text", (x0 - 4 - 1.3 * size, y), "Fy", (230, 120, 0), size, "l"))
     return np.array(pts), np.array(rgb), np.array(seg0, float), np.array(seg1, float), items
 
 

@@ -9,7 +9,7 @@ from functools import lru_cache
 import numpy as np
 from PIL import ImageDraw, ImageFont
 
-from .frame import UNITS, Layout, colour_table, legend_lines
+from .frame import UNITS, YIELD_HALO, Layout, colour_table, legend_lines
 from .labels import place
 
 
@@ -71,7 +71,8 @@ def draw_overlay(im, fr):
     if legend:
         _legend(d, legend, lay, font(max(9, s - 2)))
     if fr.colourbar and lay.colourbar:
-        bar, pos = _colourbar_image(fr.colourbar[0], fr.colourbar[1], lay.colourbar, s)
+        bar, pos = _colourbar_image(fr.colourbar[0], fr.colourbar[1], lay.colourbar, s,
+                                    tuple(fr.colourbar[2]) if len(fr.colourbar) > 2 else ())
         im.paste(bar, pos, bar)
     return im
 
@@ -144,16 +145,17 @@ def _arrow(d, tail, head, rgb, width):
 
 
 @lru_cache(maxsize=16)
-def _colourbar_image(fmax, unit, rect, s):
-    """The colour bar with its ticks, drawn once per (scale, unit, region) and pasted each frame."""
+def _colourbar_image(fmax, unit, rect, s, marks=()):
+    """The colour bar with its ticks, drawn once per (scale, unit, region, yield marks) and pasted
+    each frame."""
     from PIL import Image
     x0, y0, x1, y1 = rect
     im = Image.new("RGBA", (x1 - x0, y1 - y0), (0, 0, 0, 0))
-    _colourbar(ImageDraw.Draw(im), (fmax, unit), x1 - x0, y1 - y0, font(s))
+    _colourbar(ImageDraw.Draw(im), (fmax, unit), x1 - x0, y1 - y0, font(s), marks)
     return im, (x0, y0)
 
 
-def _colourbar(d, spec, w, h, f):
+def _colourbar(d, spec, w, h, f, marks=()):
     fmax, unit = spec
     bx0 = int(w * 0.18)
     bx1 = bx0 + max(12, int(w * 0.18))
@@ -170,3 +172,6 @@ def _colourbar(d, spec, w, h, f):
         txt = "0" if frac == 0 else f"{v:+.3g}"
         d.line([(bx1, y), (bx1 + 4, y)], fill=(60, 60, 60))
         d.text((bx1 + 6, y - f.size * 0.6), txt, fill=(20, 20, 20), font=f)
+    for m in marks:                          # the yield forces within the scale: orange ticks
+        y = by1 - (m / fmax + 1) / 2 * (by1 - by0)
+        d.line([(max(bx0 - 6, 0), y), (bx1, y)], fill=YIELD_HALO, width=3)

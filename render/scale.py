@@ -1,19 +1,21 @@
 """The colour scale of every picture (render, window, force method, lesson): one rule, one place.
 
-    F_max = the largest yield force of any rod, if a rod has one — or, where that is larger, the
-                 largest |N| in a rod and direction that no finite yield force limits, of the
-                 linear solution (below) and, for models of up to DENSE_MAX_PARTICLES, of the
-                 elastic–plastic path of the nodal loads up to their full value (an elastic member
-                 beside yielding ones, which takes their share once they yield: scaled to the yield
-                 force alone it saturated; a square pyramid with one weak leg, Fy 30 kN, drew its
-                 elastic leg at −45.7 kN as −30);
-            else the largest |N| of the linear (small-displacement) solution over the whole load
-                 history: every ramp end and schedule point (the solution is linear in the loads and
-                 the loads piecewise linear in time, so its extremes sit on those points), of the
-                 structure only: the rod-connected parts that hold a support (free discs and
-                 free-flying rod bodies are no part of it; they stay put in that solution), so a
-                 scene with free balls has the same scale whatever frames are drawn;
-            else (a mechanism, or a model too large for the dense solve) the largest |N| seen;
+    F_max = the largest |N| the scene reaches: the linear (small-displacement) solution over
+                 the whole load history (every ramp end and schedule point: the solution is linear
+                 in the loads and the loads piecewise linear in time, so its extremes sit on
+                 those points), each rod's force capped at its yield force in that direction,
+                 and, for models of up to DENSE_MAX_PARTICLES, the elastic–plastic path of the
+                 nodal loads up to their full value (an elastic member beside yielding ones takes
+                 their share: a square pyramid with one weak leg, Fy 30 kN, has −45.7 kN in an
+                 elastic leg); of the structure only: the rod-connected parts that hold a support
+                 (free discs and free-flying rod bodies are no part of it);
+            or, where larger, the run's largest |N| (an animation's frames: an impact, the
+                 overshoot of a sudden load), so no rod saturates in the pictures of a run;
+            else (a mechanism, or a model too large for the solve) the largest yield force, else
+                 the largest |N| seen;
+            yield forces within ±F_max are marked on the colour bar (yield_marks): a 3D boom
+                 whose chords yield at 900 kN while carrying 141 kN is scaled to 141 kN, not
+                 drawn pale at ±900 kN;
     never below a floor of a quarter of the largest nodal load over the history (1 N without loads).
 
 `colour_scale_for(model, seen=None)` returns F_max [N]; `linear_envelope(model)` the linear
@@ -222,45 +224,44 @@ def yield_force(model):
     return float(fy.max()) if len(fy) else 0.0
 
 
-def unlimited_peak(model):
-    """Largest |N| [N] in the rods and directions with no finite yield force (tension of a rod
-    without Fy_t, compression of one without Fy_c), of the linear envelope and, up to
-    DENSE_MAX_PARTICLES, of the elastic–plastic path of the nodal loads to their full value
-    (engine.collapse.forces_along_path: once a rod yields the others carry its share, beyond
-    their linear values — the pyramid with a weak leg: −45.7 kN in an elastic leg whose linear
-    peak is −37.8 kN); 0 when every rod yields both ways (no solve then) or there is no envelope."""
-    open_t, open_c = ~np.isfinite(model.yield_tension), ~np.isfinite(model.yield_compression)
-    if not model.n_rods or not (open_t.any() or open_c.any()):
-        return 0.0
+def reach_peak(model):
+    """(F, source): the largest |N| [N] the scene's loads reach, or (None, None) without a linear
+    solution. Each rod's force in each direction is the linear envelope's, capped at the rod's
+    yield force in that direction (a rod never carries more), together with, up to
+    DENSE_MAX_PARTICLES, the elastic–plastic path of the nodal loads to their full value
+    (engine.collapse.forces_along_path: once a rod yields the others carry its share). source is
+    "yield" when the peak is a yield force, else "linear"."""
     env = linear_envelope(model)
     if env is None or not env["N"].size:
-        return 0.0
+        return None, None
     N = env["N"]
-    if model.n_loads and model.n_particles <= DENSE_MAX_PARTICLES:
+    limited = np.isfinite(model.yield_tension).any() or np.isfinite(model.yield_compression).any()
+    if limited and model.n_loads and model.n_particles <= DENSE_MAX_PARTICLES:
         from engine.collapse import forces_along_path
         N = np.concatenate([N, forces_along_path(model, 1.0)])
-    return float(max(np.where(open_t[None, :], N, 0.0).max(), np.where(open_c[None, :], -N, 0.0).max(), 0.0))
+    ten = np.minimum(np.maximum(N, 0.0), model.yield_tension[None, :]).max(axis=0)
+    com = np.minimum(np.maximum(-N, 0.0), model.yield_compression[None, :]).max(axis=0)
+    peak = float(max(ten.max(), com.max(), 0.0))
+    at_yield = bool(np.any((ten == peak) & (model.yield_tension == peak))
+                    or np.any((com == peak) & (model.yield_compression == peak)))
+    return peak, ("yield" if at_yield and peak > 0 else "linear")
 
 
 def colour_scale_for(model, seen=None, explain=False):
-    """F_max [N] of the symmetric colour scale, by the module's rule. `seen`: the largest |N| seen
-    so far (a run's frames), used only when there is neither a yield force nor a linear solution.
-    explain=True returns (F_max, source) with source "yield", "linear", "seen" or "floor"."""
+    """F_max [N] of the symmetric colour scale, by the module's rule: the forces the scene reaches
+    (reach_peak: the linear peak over the load history, each rod capped at its yield force, with
+    the elastic-plastic redistribution), or the run's when it reaches more (`seen`, the largest
+    |N| of an animation's frames: an impact, a dynamic overshoot, a collapse); without a linear
+    solution the largest yield force, else what is seen. Never below the floor.
+    explain=True returns (F_max, source), source "linear", "yield", "run", "seen" or "floor"."""
     floor = 0.25 * load_peak(model) if model.n_particles else 0.0
     floor = floor if floor > 0 else 1.0
-    fy = yield_force(model)
-    if fy > 0:
-        val, src = fy, "yield"
-        elastic = unlimited_peak(model)
-        if elastic > fy:
-            val, src = elastic, "linear"
-    else:
-        env = linear_envelope(model)
-        nmax = float(np.abs(env["N"]).max()) if env is not None and env["N"].size else 0.0
-        if nmax > 0:
-            val, src = nmax, "linear"
-        else:
-            val, src = float(seen or 0.0), "seen"
+    val, src = reach_peak(model)
+    if not val:
+        fy = yield_force(model)
+        val, src = (fy, "yield") if fy > 0 else (float(seen or 0.0), "seen")
+    if seen is not None and seen > val * (1 + 1e-9) and src != "seen":
+        val, src = float(seen), "run"
     if not val > floor:
         val, src = floor, "floor"
     return (val, src) if explain else val

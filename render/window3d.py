@@ -270,7 +270,9 @@ class ViewerApp3D(ViewerApp):
                       for k, line in enumerate(lines)]
         m = self.s.model
         if m.n_rods:
-            items += live.colourbar_geometry(self.fmax, self.view.force_unit, self.cw - CBAR_INSET, self.H, sz)[4]
+            from render.scale import yield_marks
+            items += live.colourbar_geometry(self.fmax, self.view.force_unit, self.cw - CBAR_INSET, self.H, sz,
+                                             yield_marks(m, self.fmax))[4]
         if self.view.labels and 0 < m.n_rods <= LABELS_MAX:     # force values at the rod midpoints
             from render.frame import format_force
             P, _ = self.cam.project(self._drawn())

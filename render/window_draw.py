@@ -156,7 +156,8 @@ class LiveDrawing:
         for tail, head, rgb, txt, at_head in fr.arrows if len(fr.arrows) <= 24 else ():   # many: no values
             items.append(("text", live.arrow_text_spot(tail, head, txt, sz, at_head), txt, rgb, sz, "c"))
         if fr.colourbar:
-            items += live.colourbar_geometry(fr.colourbar[0], fr.colourbar[1], self.cw, self.H, sz)[4]
+            items += live.colourbar_geometry(fr.colourbar[0], fr.colourbar[1], self.cw, self.H, sz,
+                                             fr.colourbar[2] if len(fr.colourbar) > 2 else ())[4]
         if self.node_ids:
             items += [("text", (p[0] + 9, p[1] - 12), pid, (70, 70, 70), sz - 3, "l")
                       for pid, p in zip(self.s.model.particle_ids, P)]

@@ -33,3 +33,35 @@ def warren_ball(folder, scale=20, mass=800.0, name="Ball on a Warren bridge", pa
                  "particles:\n" + "\n".join(ps) + "\nrods:\n" + "\n".join(rods) +
                  f"\nview: {{scale: {scale}, force_unit: kN}}\n")
     return path
+
+
+def cantilever_boom(folder, bays=8, load=11.75e3):
+    """A 3D cantilever boom: a 1 m square section, `bays` bays of 1.5 m, fixed at x = 0, two
+    downward loads at the tip. Chords yield at 900 kN, the web at 400 kN; at 11.75 kN per tip
+    joint the root chords carry 141 kN (bays × 1.5 m × 23.5 kN / 1 m / 2)."""
+    L, b = 1.5, 1.0
+    ps, rods = [], []
+    corner = [(0, 0), (b, 0), (b, b), (0, b)]
+    for i in range(bays + 1):
+        for c, (y, z) in enumerate(corner):
+            sup = ", support: [x, y, z]" if i == 0 else ""
+            ps.append(f"  - {{id: N{i}{c}, pos: [{i * L}, {y}, {z}]{sup}}}")
+    for i in range(bays):
+        for c in range(4):
+            rods.append(f"  - {{id: C{i}{c}, nodes: [N{i}{c}, N{i + 1}{c}], material: chord}}")
+            rods.append(f"  - {{id: D{i}{c}, nodes: [N{i}{c}, N{i + 1}{(c + 1) % 4}], material: web}}")
+        for c in range(4):
+            rods.append(f"  - {{id: R{i + 1}{c}, nodes: [N{i + 1}{c}, N{i + 1}{(c + 1) % 4}], material: web}}")
+        rods.append(f"  - {{id: X{i + 1}, nodes: [N{i + 1}0, N{i + 1}2], material: web}}")
+    path = os.path.join(folder, "boom.yaml")
+    with open(path, "w") as fh:
+        fh.write("format: fpm-scene/1\nname: Cantilever boom\ndimension: 3\n"
+                 "simulation: {dt: auto, integrator: verlet, duration: 2.0, stop: equilibrium, tolerance: 1.0e-6}\n"
+                 "materials:\n"
+                 "  chord: {EA: 2.0e9, damping: 4.0e4, mass_per_length: 30.0, yield_tension: 9.0e5, yield_compression: 9.0e5}\n"
+                 "  web: {EA: 8.0e8, damping: 2.0e4, mass_per_length: 12.0, yield_tension: 4.0e5, yield_compression: 4.0e5}\n"
+                 "particles:\n" + "\n".join(ps) + "\nrods:\n" + "\n".join(rods) +
+                 f"\nloads:\n  - {{node: N{bays}0, force: [0, 0, {-load}], ramp: 0.5}}\n"
+                 f"  - {{node: N{bays}1, force: [0, 0, {-load}], ramp: 0.5}}\n"
+                 "view: {scale: 50, force_unit: kN, camera: {azimuth: -60, elevation: 20}}\n")
+    return path

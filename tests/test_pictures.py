@@ -334,17 +334,20 @@ BALLS = """  - {id: ball1, pos: [1.0, 1.6], vel: [0, -3], mass: 5, radius: 0.15}
   - {id: ball3, pos: [0.2, 1.2], mass: 2, radius: 0.1}"""
 
 
-def test_free_balls_leave_the_colour_scale_to_the_structure(tmp_path, monkeypatch):
+def test_free_balls_leave_the_colour_scale_to_the_structure_and_the_run(tmp_path, monkeypatch):
     """Free balls made the linear solve a mechanism: the scale was the largest force in the
-    sampled frames (±0.316 kN at 3 frames, ±4.28 kN at 12, ±3.68 kN at 20). Now it is the
-    linear solution of the supported, rod-connected part, whatever the frames."""
+    sampled frames. Now the model's part is the linear solution of the supported, rod-connected
+    part (the structure alone, from the independent solver); the balls' impacts, which reach far
+    more (kN against 49 N of self-weight), raise it to the run's largest force in the frames."""
     scene = tmp_path / "balls.yaml"
     scene.write_text(BALLS_ON_A_TRUSS % BALLS)
     (tmp_path / "truss.yaml").write_text(BALLS_ON_A_TRUSS % "")
     model = build_model(load_scene(str(scene)))
     truss = build_model(load_scene(str(tmp_path / "truss.yaml")))       # the structure alone
     want = float(np.abs(statics.solve(truss)["N"]).max())
-    assert colour_scale_for(model, seen=4.28e3, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
+    assert colour_scale_for(model, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
+    assert colour_scale_for(model, seen=0.5 * want, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
+    assert colour_scale_for(model, seen=4.28e3, explain=True) == (4.28e3, "run")
     from render import animation
     from tools import cli
     got = []
@@ -352,11 +355,12 @@ def test_free_balls_leave_the_colour_scale_to_the_structure(tmp_path, monkeypatc
 
     def spy(self):
         fit(self)
-        got.append(self.fmax)
+        seen = max(float(np.abs(d["rod_force"]).max()) for _, d, _ in self._frames())
+        got.append((self.fmax, seen))
     monkeypatch.setattr(animation.FrameRenderer, "fit_to_frames", spy)
-    # the render takes it whatever it has seen (3 frames saw 0.316 kN): one render, to keep it short
     assert cli.main(["render", str(scene), "-o", str(tmp_path / "b3.gif"), "--frames", "3"]) == 0
-    assert got == [pytest.approx(want, rel=1e-9)]
+    (fmax, seen), = got
+    assert fmax == pytest.approx(max(want, seen), rel=1e-12)
 
 
 def test_a_moving_load_sets_the_colour_scale_without_frames():
@@ -494,3 +498,40 @@ def test_free_ball_drawn_true_structure_magnified_camera_fits_the_drawing(tmp_pa
     x0, y0, x1, y1 = fr.layout.drawing
     span = cam.scale * float(np.ptp(model.x0[on, 0]))
     assert span > 0.5 * (x1 - x0)             # the bridge fills the drawing (80 px of 800 before)
+
+
+def test_a_boom_far_from_yield_is_scaled_to_its_forces_not_its_yield(tmp_path):
+    """Chords that yield at 900 kN carrying at most 141 kN: the scale is the 141 kN the loads reach
+    (the independent solver's peak), no yield mark on the bar (900 kN is out of reach), and the
+    root chords are drawn in full red / blue, not pale grey. A yield lesson keeps its yield force
+    as the scale, marked on the bar."""
+    from render.scale import yield_marks
+    from tests.picture_scenes import cantilever_boom
+    scene = load_scene(cantilever_boom(tmp_path))
+    model = build_model(scene)
+    N = statics.solve(model, F=model.external_force(1.0))["N"]
+    assert abs(np.abs(N).max() - 141e3) < 1e3
+    fmax, src = colour_scale_for(model, explain=True)
+    assert src == "linear" and fmax == pytest.approx(np.abs(N).max(), rel=1e-6)
+    assert yield_marks(model, fmax) == []
+    view = make_view(scene, model, size=(800, 500), labels=False)
+    r = FrameRenderer(model, view, infer_effects(model), "software")
+    state = model.state()
+    u = statics.solve(model, F=model.external_force(1.0))["u"]
+    state.x[:] = model.x0 + u
+    r.image(state, {"rod_force": N, "reaction": np.zeros_like(model.x0)}, 1.0)
+    rods = r.last_frame.rods
+    root = [k for k, rid in enumerate(model.rod_ids) if rid.startswith("C0")]
+    from render.frame import force_colour
+    # the drawn colours of the root chords (depth-ordered in the frame: match by colour value)
+    want = {force_colour(N[k], fmax) for k in root}
+    drawn = {tuple(c) for _, _, c, _, _ in rods}
+    assert want <= drawn
+    for k in root:
+        c = np.array(force_colour(N[k], fmax))
+        assert np.abs(c - np.array(NEUTRAL)).max() > 100          # full colour, not grey
+    # a yield lesson: the yield force is the scale and it is marked, ± on the bar
+    lesson = build_model(load("hyperstatic_lesson.yaml"))
+    f2, src2 = colour_scale_for(lesson, explain=True)
+    assert src2 == "yield" and f2 == pytest.approx(2.15e5)
+    assert yield_marks(lesson, f2) == pytest.approx([-2.15e5, 2.15e5])
