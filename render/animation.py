@@ -21,9 +21,10 @@ def make_view(scene, model, args_scale=None, size=(800, 500), labels=True):
 def camera_for(model, view, drawn=None, cam3d=None):
     """A fixed camera for the whole animation: the structure, the walls and, when given, every
     drawn configuration of the run (`drawn`, a first pass); otherwise the linear solution's
-    envelope over the load history (× the display scale, ×1.5 for room). No eigenvalue solve.
+    envelope over the load history (× the display scale, ×1.5 for room); room for the arrows as
+    far as their directions reach (frame.arrow_reach). No eigenvalue solve.
     A 3D model: the same, seen through `cam3d` (render/camera3d.py)."""
-    from render.frame import fit_camera
+    from render.frame import arrow_reach, fit_camera
     from render.scale import linear_envelope
     extra = []
     if drawn is not None:
@@ -35,7 +36,7 @@ def camera_for(model, view, drawn=None, cam3d=None):
     if cam3d is not None:
         from render import camera3d
         return camera3d.fit(model, view, cam3d, extra)
-    return fit_camera(model, view, extra)
+    return fit_camera(model, view, extra, reach=arrow_reach(model))
 
 
 RASTER_MIN_RODS = 5000

@@ -136,17 +136,64 @@ class Camera:
 ARROW_ROOM = 100.0  # px kept free around the structure inside the drawing for arrows and their values
 
 
-def fit_camera(model, view, drawn=(), layout=None, arrows=True):
+def fit_camera(model, view, drawn=(), layout=None, arrows=True, reach=None):
     """The camera for a whole animation: the undeformed structure, the walls, and every drawn
     configuration in `drawn` (arrays (N, 2) already magnified by the display scale), inside the
-    layout's drawing region with room for the arrows."""
+    layout's drawing region with room for the arrows: ARROW_ROOM px on every side, or that times
+    `reach` = (across, up/down), e.g. arrow_reach(model)."""
     layout = layout or Layout.of(view.width, view.height, colourbar=model.n_rods > 0,
                                  legend_lines=legend_lines(view.width, view.height))
     lo, hi = view_bounds(model, drawn)
-    pad = ARROW_ROOM if arrows and (model.n_loads or model.support.any() or model.v0.any()) else 12.0
     x0, y0, x1, y1 = layout.drawing
-    pad = min(pad, 0.2 * (x1 - x0), 0.2 * (y1 - y0))
-    return Camera.fit(lo, hi, view.width, view.height, rect=layout.drawing, pad_px=pad)
+    if arrows and (model.n_loads or model.support.any() or model.v0.any()):
+        cx, cy = (1.0, 1.0) if reach is None else reach
+        px, py = ARROW_ROOM * cx, ARROW_ROOM * cy
+    else:
+        px = py = 12.0
+    px, py = min(px, 0.2 * (x1 - x0)), min(py, 0.2 * (y1 - y0))
+    return Camera.fit(lo, hi, view.width, view.height,
+                      margins=(x0 + px, y0 + py, view.width - x1 + px, view.height - y1 + py))
+
+
+ARROW_TEXT_ROOM = 0.4     # × ARROW_ROOM kept beside the structure for an arrow's value text
+
+
+def arrow_reach(model):
+    """(x, y) ∈ [ARROW_TEXT_ROOM, 1]: how far the arrows may reach out of the structure across
+    and up/down, as a fraction of ARROW_ROOM: the largest |cos| / |sin| of the loads' directions
+    and of the reactions' (the linear solution's, at the history's key times), 1 for a moving
+    disc or when the reactions are unknown (a mechanism, a large model). A truss under vertical
+    loads on vertical reactions keeps only text room at its sides, not an arrow's length."""
+    if model.x0.shape[1] != 2 or model.v0.any():
+        return 1.0, 1.0
+    from .scale import history_loads, linear_envelope
+    vecs = [model.load_force.reshape(-1, 2)] if model.n_loads else []
+    if getattr(model, "n_moving", 0):
+        vecs.append(model.move_force.reshape(-1, 2))
+    if model.support.any() and model.n_rods:
+        env = linear_envelope(model)
+        if env is None:
+            return 1.0, 1.0
+        a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
+        d = model.x0[b] - model.x0[a]
+        e = d / np.hypot(d[:, 0], d[:, 1])[:, None]
+        sup = model.support.any(axis=1)
+        for F, N in zip(history_loads(model), env["N"]):
+            f = np.zeros_like(model.x0)
+            np.add.at(f, a, N[:, None] * e)
+            np.add.at(f, b, -N[:, None] * e)
+            R = np.where(model.support, -(F + f), 0.0)[sup]
+            vecs.append(R)
+    if not vecs:
+        return 1.0, 1.0
+    V = np.concatenate(vecs)
+    mag = np.hypot(V[:, 0], V[:, 1])
+    big = mag.max() if len(mag) else 0.0
+    V = V[mag > 1e-3 * big] if big > 0 else V[:0]
+    if not len(V):
+        return ARROW_TEXT_ROOM, ARROW_TEXT_ROOM
+    u = np.abs(V) / np.hypot(V[:, 0], V[:, 1])[:, None]
+    return (float(max(ARROW_TEXT_ROOM, u[:, 0].max())), float(max(ARROW_TEXT_ROOM, u[:, 1].max())))
 
 
 def structural_mask(model):
@@ -298,6 +345,7 @@ class Frame:
     arrays: dict | None = None                    # vector=True: rods/nodes/ghost as NumPy arrays
     layout: Layout | None = None
     notes: list = field(default_factory=list)     # what the frame leaves out, said in the legend
+    leaders: list = field(default_factory=list)   # (from, to) thin lines from a rod label to its rod
     n_rods: int = 0                               # rods in the model (for the "labels on k of n" note)
     depth_order: bool = False                     # 3D: rods farthest first, each halo just under its rod, more label spots
     support_slots: list | None = None             # 3D: per support, how many (depth-ordered) rods are drawn before it
@@ -506,14 +554,30 @@ def _label_requests(fr, model, P, F, yl, view):
     cap = max_labels(fr.layout)
     a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
     for r in order[: 3 * cap]:           # a few spares for labels that find no free spot
-        fr.rod_labels.append((P[a[r]], P[b[r]], format_force(F[r], view.force_unit), float(pr[r])))
+        text = format_force(F[r], view.force_unit)
+        if model.n_rods > cap and text == "0.0":      # not every rod can have a label: no zeros
+            continue
+        fr.rod_labels.append((P[a[r]], P[b[r]], text, float(pr[r])))
+
+
+ALL_LABELS = 40          # every rod labelled up to this many rods on an 800 × 500 frame (more on larger)
+SMALL_LABELS = 20        # above this many rods the rod labels use the smaller font (rod_label_px)
 
 
 def max_labels(layout):
-    """Above this many labels a frame is unreadable: one label box per ~9 box areas of drawing."""
+    """Rod labels a frame tries at most: one label box per ~9 box areas of drawing, and never
+    fewer than ALL_LABELS on an 800 × 500 frame (scaled with the drawing's area)."""
     x0, y0, x1, y1 = layout.drawing
     box = (3.6 * layout.text_px) * (1.5 * layout.text_px)
-    return max(4, int((x1 - x0) * (y1 - y0) / (9.0 * box)))
+    ref = Layout.of(800, 500, legend_lines=legend_lines(800, 500)).drawing
+    area = (x1 - x0) * (y1 - y0) / max((ref[2] - ref[0]) * (ref[3] - ref[1]), 1)
+    return max(4, int((x1 - x0) * (y1 - y0) / (9.0 * box)), int(ALL_LABELS * area))
+
+
+def rod_label_px(text_px, n_rods):
+    """The rod labels' text height [px]: the frame's text size up to SMALL_LABELS rods, then
+    smaller (0.8 ×, at least 9 px) so that about 40 fit on an 800 × 500 frame."""
+    return text_px if n_rods <= SMALL_LABELS else max(9, int(round(0.8 * text_px)))
 
 
 def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med, buckled=None):

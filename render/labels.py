@@ -55,6 +55,20 @@ class Grid:
         ok = (x >= 0) & (x < nx) & (y >= 0) & (y < ny)
         self.m[y[ok], x[ok]] = True
 
+    def free_segment(self, p, q):
+        """Whether no cell along the segment p–q is taken (a leader line's path)."""
+        c, (ny, nx) = self.cell, self.m.shape
+        px, py, qx, qy = float(p[0]), float(p[1]), float(q[0]), float(q[1])
+        n = max(1, int(math.hypot(qx - px, qy - py) // c) + 1)
+        m = self.m
+        for k in range(n + 1):
+            t = k / n
+            x = min(max(int((px + t * (qx - px)) / c), 0), nx - 1)
+            y = min(max(int((py + t * (qy - py)) / c), 0), ny - 1)
+            if m[y, x]:
+                return False
+        return True
+
     def add_segment(self, p, q, half_width):
         """An arrow shaft: small squares along it."""
         L = float(math.hypot(q[0] - p[0], q[1] - p[1]))
@@ -68,7 +82,8 @@ def inside(b, rect):
 
 
 def place(fr, measure, text_px):
-    """Positions for the frame's texts. measure(text, small) → (w, h) px. Fills fr.boxes with every
+    """Positions for the frame's texts. measure(text, kind) → (w, h) px, kind True (an arrow's
+    value), False (a node id) or "rod" (a rod label, in the rod-label size). Fills fr.boxes with every
     placed box (x0, y0, x1, y1, kind) and fr.labels with the placed rod labels (centre, text).
     Returns (arrow label centres (None where dropped), node label centres, shown rod labels)."""
     W, H = fr.width, fr.height
@@ -104,8 +119,9 @@ def place(fr, measure, text_px):
         reach = 0.5 * abs(u[0]) * w + 0.5 * abs(u[1]) * h + 5
         L = float(np.hypot(*(head - tail)))
         cands = [end + sgn * u * reach]
+        across = 0.5 * (abs(n[0]) * w + abs(n[1]) * h)       # the box's half extent across the arrow
         for along in (0.5 * w, 0.0, -0.5 * L, -0.5 * w, -L):
-            for side in (0.5 * h + 6, -(0.5 * h + 6), 0.5 * h + 16, -(0.5 * h + 16)):
+            for side in (across + 6, -(across + 6), across + 16, -(across + 16)):
                 cands.append(end + sgn * u * along + n * side)
         arrow_spots.append(_first_free(g, cands, w, h, pad * 0.3, rect, fr.boxes, "arrow"))
     # node ids: small, beside the marker, in the quadrant with room
@@ -120,21 +136,80 @@ def place(fr, measure, text_px):
         cands = [c + u * min((r + 6 + 0.5 * (w if k == 0 else h)) / abs(u[k]) for k in (0, 1) if abs(u[k]) > 0.1)
                  for u in D]
         node_spots.append(_first_free(g, cands, w, h, 1.0, rect, fr.boxes, "node"))
-    # rod labels, most important first, up to the density cap
+    # rod labels, most important first, up to the density cap: on the rod, else beside it (either
+    # side, just clear of the line), else a little farther with a leader line to the rod
     from .frame import max_labels
     cap = max_labels(fr.layout) if fr.layout else 10 ** 9
     shown = []
+    fr.leaders = []
     spots = ROD_SPOTS_3D if getattr(fr, "depth_order", False) else ROD_SPOTS
     for p0, p1, txt, _ in fr.rod_labels:
         if len(shown) >= cap:
             break
-        w, h = measure(txt, True)
-        cands = [p0 + f * (p1 - p0) for f in spots]
-        c = _first_free(g, cands, w + 6, h + 6, 0.0, rect, fr.boxes, "rod")
+        w, h = measure(txt, "rod")
+        c, foot = _rod_spot(g, p0, p1, w + 6, h + 6, spots, rect, fr.boxes)
         if c is not None:
             shown.append((c, txt))
+            if foot is not None:
+                fr.leaders.append((_box_edge(c, foot, w + 6, h + 6), foot))
+                g.add_segment(np.asarray(fr.leaders[-1][0], float), np.asarray(foot, float), 1.0)
     fr.labels = shown
     return arrow_spots, node_spots, shown
+
+
+def _rod_spot(g, p0, p1, w, h, spots, rect, boxes):
+    """(centre, leader foot or None) of the first free spot for a w × h label of the rod p0–p1:
+    on the rod; beside it, either side, just clear of the line; then k = 1 … LEADER_STEPS label
+    heights farther, across the rod or straight up / down, on a leader line that crosses nothing."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    c = _first_free(g, [p0 + f * (p1 - p0) for f in spots], w, h, 0.0, rect, boxes, "rod")
+    if c is not None:
+        return c, None
+    d = p1 - p0
+    L = float(np.hypot(*d))
+    if L < 1e-9:
+        return None, None
+    n = np.array([-d[1], d[0]]) / L
+    across = 0.5 * (abs(n[0]) * w + abs(n[1]) * h) + 2.0      # the box's half extent across the rod
+    up = np.array([0.0, -1.0])
+    vert = 0.5 * h + 2.0
+    for k in range(LEADER_STEPS + 1):
+        step = k * (0.9 * h + 4)
+        ways = ((n, across), (-n, across)) if not k else ((n, across), (-n, across), (up, vert), (-up, vert))
+        for f in (spots if not k else spots[:3]):
+            foot = p0 + f * d
+            for u, clear in ways:
+                c = foot + u * (clear + step)
+                b = (c[0] - w / 2, c[1] - h / 2, c[0] + w / 2, c[1] + h / 2)
+                if not (inside(b, rect) and g.free(b)):
+                    continue
+                if k and not _leader_free(g, c, foot, w, h):
+                    continue
+                g.add(b)
+                boxes.append(b + ("rod",))
+                return c, (foot if k else None)
+    return None, None
+
+
+LEADER_STEPS = 6        # a rod label may sit up to this many label heights off its rod, on a leader
+
+
+def _leader_free(g, c, foot, w, h):
+    """The leader from the box at c to its rod point crosses no placed text, marker or arrow
+    (its last 4 px, at the rod, may touch the rod's own node markers)."""
+    a = _box_edge(c, foot, w, h)
+    d = np.asarray(foot, float) - a
+    L = float(np.hypot(*d))
+    if L <= 4.0:
+        return True
+    return g.free_segment(a, a + d * (1 - 4.0 / L))
+
+
+def _box_edge(c, foot, w, h):
+    """Where the segment from a box's centre c towards foot leaves the w × h box."""
+    d = np.asarray(foot, float) - np.asarray(c, float)
+    t = min(0.5 * w / abs(d[0]) if abs(d[0]) > 1e-9 else np.inf, 0.5 * h / abs(d[1]) if abs(d[1]) > 1e-9 else np.inf, 1.0)
+    return np.asarray(c, float) + t * d
 
 
 def _first_free(g, cands, w, h, pad, rect, boxes, kind):

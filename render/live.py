@@ -193,7 +193,10 @@ def colourbar_geometry(fmax, unit, W, H, size, marks=()):
     """The lecture colour bar (same place and ticks as render/overlay.py): gradient triangles,
     outline segments and tick texts; the yield forces within the scale (`marks`) as orange "Fy"
     marks at the bar's left."""
-    x0, x1 = W - 80, W - 60
+    ticks = [(frac, "0" if frac == 0 else f"{frac * fmax / UNITS[unit]:+.3g}") for frac in (-1, -0.5, 0, 0.5, 1)]
+    widest = max(get_font(size).getlength(t) for _, t in ticks)
+    x1 = min(W - 60, W - 10 - 6 - widest)          # the tick values end inside the canvas, left of the panel
+    x0 = x1 - 20
     y0, y1 = int(H * 0.14), int(H * 0.80)
     k = 48
     cols = np.array(colour_table(k + 1), float)          # bottom = −fmax … top = +fmax
@@ -206,12 +209,11 @@ def colourbar_geometry(fmax, unit, W, H, size, marks=()):
     seg0 = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
     seg1 = [(x1, y0), (x1, y1), (x0, y1), (x0, y0)]
     items = [("text", (x0 - 6, y0 - size * 1.1), f"N [{unit}]", (20, 20, 20), size, "l")]
-    for frac in (-1, -0.5, 0, 0.5, 1):
+    for frac, txt in ticks:
         y = y1 - (frac + 1) / 2 * (y1 - y0)
         seg0.append((x1, y))
         seg1.append((x1 + 4, y))
-        v = frac * fmax / UNITS[unit]
-        items.append(("text", (x1 + 6, y), "0" if frac == 0 else f"{v:+.3g}", (20, 20, 20), size, "l"))
+        items.append(("text", (x1 + 6, y), txt, (20, 20, 20), size, "l"))
     for m in marks:
         y = y1 - (m / fmax + 1) / 2 * (y1 - y0)
         items.append(("text", (x0 - 4 - 1.3 * size, y), "Fy", (230, 120, 0), size, "l"))

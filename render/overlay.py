@@ -9,7 +9,7 @@ from functools import lru_cache
 import numpy as np
 from PIL import ImageDraw, ImageFont
 
-from .frame import UNITS, YIELD_HALO, Layout, colour_table, legend_lines
+from .frame import UNITS, YIELD_HALO, Layout, colour_table, legend_lines, rod_label_px
 from .labels import place
 
 
@@ -39,11 +39,16 @@ def draw_overlay(im, fr):
     for tail, head, rgb, txt, at_head in fr.arrows:
         _arrow(d, tail, head, rgb, width=max(2, s // 5))
     tiny_px = max(9, int(s * 0.9))
+    rod_px = rod_label_px(s, fr.n_rods)
 
-    def measure(txt, is_small):
-        return _measure(txt, s if is_small else tiny_px, not is_small)
+    def measure(txt, kind):
+        if kind == "rod":
+            return _measure(txt, rod_px, False)
+        return _measure(txt, s if kind else tiny_px, not kind)
 
     arrow_spots, node_spots, shown = place(fr, measure, s)
+    for a, b in getattr(fr, "leaders", ()):
+        d.line([tuple(a), tuple(b)], fill=(120, 120, 120), width=1)
     for (tail, head, rgb, txt, _), c in zip(fr.arrows, arrow_spots):
         if c is not None:
             _paste(im, c, _sprite(txt, s, False, tuple(rgb), False))
@@ -51,7 +56,7 @@ def draw_overlay(im, fr):
         if c is not None:
             _paste(im, c, _sprite(txt, tiny_px, True, (60, 60, 60), False))
     for c, txt in shown:
-        _paste(im, c, _sprite(txt, s, False, (10, 10, 10), True))
+        _paste(im, c, _sprite(txt, rod_px, False, (10, 10, 10), True))
     x0, y0, x1, y1 = lay.title
     if fr.title:
         tw = d.textlength(fr.title, font=big)

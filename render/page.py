@@ -63,7 +63,7 @@ def _decimals(size):
 
 def page_data(model, view, rec, fmax, cam3d=None):
     """(frames, view) dictionaries of the page: the `fpm-frames/1` block and the drawing options."""
-    from render.frame import UNITS, drawn_positions, display_scale, structural_mask
+    from render.frame import UNITS, arrow_reach, drawn_positions, display_scale, structural_mask
     from render.scale import yield_marks
     m = rec.model
     U = [u for _, u, _, _, _ in rec.frames]
@@ -124,6 +124,7 @@ def page_data(model, view, rec, fmax, cam3d=None):
         "scale_note": note or "",
         "frames_note": (f"every {rec.stride}th frame of the run (a large model)" if rec.stride > 1 else ""),
         "camera": dict(cam3d) if cam3d else None,
+        "arrow_reach": list(arrow_reach(m)) if m.dim == 2 else [1.0, 1.0],
     }
     return frames, v
 
@@ -274,12 +275,13 @@ function main() {
     var rmax = 0; Object.keys(V.radius).forEach(function (p) { rmax = Math.max(rmax, V.radius[p]); });
     var size = Math.max(x1 - x0, y1 - y0, 1e-3), pad = 0.03 * size + rmax;
     x0 -= pad; y0 -= pad; x1 += pad; y1 += pad;
-    var room = (Object.keys(V.support).length || V.loads.some(function (l) { return Object.keys(l).length; })) ? 100 : 12;
-    room = Math.min(room, 0.2 * (rect[2] - rect[0]), 0.2 * (rect[3] - rect[1]));
-    var top = TS * 2.4, aw = rect[2] - rect[0] - 2 * room, ah = rect[3] - top - 2 * room;
+    var arrows = Object.keys(V.support).length || V.loads.some(function (l) { return Object.keys(l).length; });
+    var rx = arrows ? 100 * V.arrow_reach[0] : 12, ry = arrows ? 100 * V.arrow_reach[1] : 12;
+    rx = Math.min(rx, 0.2 * (rect[2] - rect[0])); ry = Math.min(ry, 0.2 * (rect[3] - rect[1]));
+    var top = TS * 2.4, aw = rect[2] - rect[0] - 2 * rx, ah = rect[3] - top - 2 * ry;
     S = Math.min(aw / Math.max(x1 - x0, 1e-9), ah / Math.max(y1 - y0, 1e-9));
-    OX = rect[0] + room + aw / 2 - S * (x0 + x1) / 2;
-    OY = top + room + ah / 2 + S * (y0 + y1) / 2;
+    OX = rect[0] + rx + aw / 2 - S * (x0 + x1) / 2;
+    OY = top + ry + ah / 2 + S * (y0 + y1) / 2;
   }
   fit();
   function px(q) { return [OX + S * q[0], OY - S * q[1]]; }
@@ -307,14 +309,25 @@ function main() {
     g.beginPath(); g.moveTo(tail[0], tail[1]); g.lineTo(head[0] - 8 * ux, head[1] - 8 * uy); g.stroke();
     g.beginPath(); g.moveTo(head[0], head[1]); g.lineTo(head[0] - 11 * ux - 5 * uy, head[1] - 11 * uy + 5 * ux);
     g.lineTo(head[0] - 11 * ux + 5 * uy, head[1] - 11 * uy - 5 * ux); g.closePath(); g.fill();
-    if (text) { var q = atTail ? tail : head; g.font = FS + "px sans-serif"; g.fillText(text, q[0] + 4, q[1] + (atTail && uy < 0 ? FS : -4)); }
+    if (text) {          // beside the free end, inside the drawing, never over another text
+      var q = atTail ? tail : head; g.font = FS + "px sans-serif";
+      var w = g.measureText(text).width, x = q[0] + 4, y = q[1] + (atTail && uy < 0 ? FS : -4);
+      x = Math.max(rect[0] + 2, Math.min(x, rect[2] - w - 2)); y = Math.max(TS * 2.4 + FS, Math.min(y, rect[3] - 3));
+      var bx = [x - 1, y - FS, x + w + 1, y + 3];
+      if (!overlaps(bx)) { boxes.push(bx); g.fillText(text, x, y); }
+    }
   }
+  var boxes = [];
+  function overlaps(bx) { return boxes.some(function (q) { return bx[0] < q[2] && q[0] < bx[2] && bx[1] < q[3] && q[1] < bx[3]; }); }
   function drawArrows(list, rgb, pull, gap) {    // [(node px, F)]: length 28..70 px by magnitude
     var big = 0; list.forEach(function (a) { big = Math.max(big, a[2]); });
-    list.forEach(function (a) {
+    // as the frames: more than 12 arrows of a kind, values on the 6 largest only
+    var valued = list.map(function (a, i) { return i; }).sort(function (i, j) { return list[j][2] - list[i][2]; });
+    valued = valued.slice(0, list.length > 12 ? 6 : list.length);
+    list.forEach(function (a, i) {
       var d = vec(a[1]), n = Math.hypot(d[0], d[1]); if (!(a[2] > 0)) return;
       var ux = n > 1e-9 * a[2] ? d[0] / n : 0, uy = n > 1e-9 * a[2] ? -d[1] / n : 1;
-      var L = 28 + 42 * a[2] / big, c = a[0], txt = g3(a[2] / uf) + " " + unit;
+      var L = 28 + 42 * a[2] / big, c = a[0], txt = valued.indexOf(i) >= 0 ? g3(a[2] / uf) + " " + unit : "";
       if (pull) arrow([c[0] + ux * gap, c[1] + uy * gap], [c[0] + ux * (gap + L), c[1] + uy * (gap + L)], rgb, txt);
       else arrow([c[0] - ux * (L + gap), c[1] - uy * (L + gap)], [c[0] - ux * gap, c[1] - uy * gap], rgb, txt, true);
     });
@@ -390,6 +403,7 @@ function main() {
       if (roller) [-0.55, 0.55].forEach(function (o) { g.beginPath(); g.arc(c[0] + o * tri, c[1] + 1.9 * tri, 0.28 * tri, 0, 2 * Math.PI); g.stroke(); });
     });
     // loads (pulling, green) and reactions (pushing into the support, purple), as in the frames
+    boxes = [];
     var L = V.loads[f], la = [];
     Object.keys(L).forEach(function (p) { la.push([P[index[p]], L[p], norm(L[p])]); });
     V.moving[f].forEach(function (m) {
@@ -406,7 +420,7 @@ function main() {
     drawArrows(ra, "rgb(150,40,170)", false, 2.3 * tri);
     // rod labels: up to 40 rods, beside the rod's middle, never over another label
     if (V.labels && rids.length && rids.length <= 40) {
-      g.font = FS + "px sans-serif"; var boxes = [];
+      g.font = FS + "px sans-serif";
       rids.forEach(function (rid, r) {
         var e = ends[r], a = P[e[0]], b = P[e[1]], txt = fmt(D.rods[rid].force[f]);
         var w = g.measureText(txt).width + 4, h = FS + 2, dx = b[0] - a[0], dy = b[1] - a[1], l = Math.hypot(dx, dy) || 1;
@@ -416,7 +430,7 @@ function main() {
           var cx = a[0] + c[0] * dx + nx * c[1] * step, cy = a[1] + c[0] * dy + ny * c[1] * step;
           var bx = [cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2];
           if (bx[0] < rect[0] || bx[2] > rect[2] || bx[1] < TS * 2.4 || bx[3] > rect[3]) return false;
-          if (boxes.some(function (q) { return bx[0] < q[2] && q[0] < bx[2] && bx[1] < q[3] && q[1] < bx[3]; })) return false;
+          if (overlaps(bx)) return false;
           boxes.push(bx);
           g.fillStyle = "rgba(255,255,255,0.85)"; g.fillRect(bx[0], bx[1], w, h);
           g.fillStyle = "#111"; g.textAlign = "center"; g.textBaseline = "middle"; g.fillText(txt, cx, cy);

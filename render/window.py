@@ -77,15 +77,20 @@ class ViewerApp(LiveDrawing, ControlPanel):
         self._scale_for = None
         self._colour_scale()
 
-    def _colour_scale(self):
-        """F_max of the colour bar, recomputed when the structure or its loads change (a model
-        without loads or yield values gets 1 kN rather than a scale of nothing)."""
+    def _colour_scale(self, seen=None):
+        """F_max of the colour bar (render/scale.py's rule), recomputed when the structure or its
+        loads change (a model without loads or yield values gets 1 kN rather than a scale of
+        nothing), and raised as the frames' rule does once the run reaches more than it (`seen`,
+        the largest |N| drawn: an impact, a dynamic overshoot), by at least 10 % at a time."""
+        from render.scale import colour_scale_for
         m = self.s.model
         key = (m.n_rods, m.n_loads, m.load_force.tobytes(), m.yield_tension.tobytes(), m.gravity.tobytes())
         if key != self._scale_for:
             self._scale_for = key
             f = colour_scale(m, None)
             self.fmax = f if f > 1e-6 else 1e3
+        if seen is not None and np.isfinite(seen) and seen > 1.1 * self.fmax:
+            self.fmax = colour_scale_for(m, seen=seen)
         return self.fmax
 
     def to_world(self, cursor):

@@ -226,7 +226,7 @@ class ViewerApp3D(ViewerApp):
         xd = drawn_positions(m, st.x, self.view.scale)
         loads = m.external_force(s.sim.t, with_gravity=False) if (m.n_loads or m.n_moving) else None
         R = np.where(m.support, np.asarray(der["reaction"], float), 0.0) if m.support.any() else None
-        draw_structure(d, m, xd, F, self._colour_scale(), self.cam, self.size,
+        draw_structure(d, m, xd, F, self._colour_scale(float(np.abs(F).max()) if len(F) else None), self.cam, self.size,
                        yielded=yielded(m, F) if m.n_rods else None, buckled=buckled(m, F) if m.n_rods else None,
                        selection=s.selection, marked=self.mon.marked, reactions=R, loads=loads,
                        plastic=s.sim.plastic_strain() != 0 if m.n_rods else None,

@@ -36,18 +36,19 @@ class LiveDrawing:
         yl = yielded(m, d["rod_force"]) if m.n_rods else None
         bk = buckled(m, d["rod_force"]) if m.n_rods else None
         vector = m.n_rods > VECTOR_MIN
-        self._colour_scale()
+        self._colour_scale(float(np.abs(d["rod_force"]).max()) if m.n_rods else None)
         # text costs Pillow time: at most TEXT_HZ rebuilds a second (half that while running), and
         # never more than a fifth of the wall time
         text_due = now - self.text_at >= max((1.0 / live.TEXT_HZ) * (2.0 if s.running else 1.0),
                                              5.0 * self.text_cost)
-        labels = view.labels
+        labels, ids = view.labels, view.node_ids
         view.labels = labels and text_due and not vector
+        view.node_ids = bool(self.node_ids) and text_due      # placed with the labels (no overlap)
         try:
             fr = build_frame(m, st, d, view, self.camera, self.fmax, s.sim.t, effects=s.effects,
                              yielded=yl, buckled=bk, vector=vector)
         finally:
-            view.labels = labels
+            view.labels, view.node_ids = labels, ids
         P = self.camera.px(self._drawn_positions(st)) if m.n_particles else np.zeros((0, 2))
         # rods: ghost, halos, selection, rods
         if vector:
@@ -121,9 +122,21 @@ class LiveDrawing:
             if key != self.text_key:
                 tb = time.perf_counter()
                 self.text_boxes = text.build(self._text_items(fr, P), [])
+                self.leaders = list(fr.leaders) if self.view.labels else []
+                self.leaders_new = True
                 self.text_cost = time.perf_counter() - tb
                 self.text_key, self.text_at = key, now
                 self.text_builds += 1
+        leaders = getattr(self, "leaders", [])
+        if leaders:           # thin lines from a rod label set off its rod to the rod (uploaded on change)
+            if getattr(self, "leaders_new", False):
+                prims.lines("leaders", np.array([a for a, _ in leaders], float),
+                            np.array([b for _, b in leaders], float), (120, 120, 120), 1)
+            else:
+                prims.lines("leaders", None, None, None, 1, upload=False)
+        else:
+            prims.hide("leaders")
+        self.leaders_new = False
         text.draw()
         t2 = time.perf_counter()
         return 1e3 * (t1 - t0), 1e3 * (t2 - t1)
@@ -132,8 +145,8 @@ class LiveDrawing:
         return max(11, int(round(min(self.cw, self.H) / 36)))
 
     def _text_key(self, fr):
-        return (tuple((round(float(c[0])), round(float(c[1])), t) for c, t in fr.labels) if self.view.labels
-                else None, fr.title, self._subtitle(), self.node_ids and self.s.state().x.round(3).tobytes(),
+        return (tuple((round(float(a[0])), round(float(a[1])), round(float(b[0])), round(float(b[1])), t)
+                      for a, b, t, _ in fr.rod_labels) if self.view.labels else None, fr.title, self._subtitle(), self.node_ids and self.s.state().x.round(3).tobytes(),
                 tuple((round(float(a[1][0])), round(float(a[1][1])), a[3]) for a in fr.arrows),
                 fr.colourbar, self.mon.message, self.status_line(), len(self.mon.check[1]), fr.legend)
 
@@ -151,16 +164,31 @@ class LiveDrawing:
                  ("text", (sz * 0.6, sz * 2.9), self._subtitle(), (60, 60, 60), sz - 4, "l")]
         if self.build_mode:
             items.append(("text", (sz * 0.6, sz * 3.9), self.status_line(), PREVIEW, sz - 4, "l"))
+        # rod labels, arrow values (loads, reactions, velocities) and node ids: the frames' placement
+        # (render/labels.py: no two overlap, none on a marker or an arrow), in the frames' sizes
+        from render.frame import rod_label_px
+        from render.labels import place
+        rod_px, id_px = rod_label_px(sz, fr.n_rods), sz - 3
+        if len(fr.arrows) > 24:                                   # many: no values
+            fr.arrows = [(t, h, rgb, "", a) for t, h, rgb, _, a in fr.arrows]
+        font = live.get_font
+
+        def measure(txt, kind):
+            size = rod_px if kind == "rod" else sz if kind else id_px
+            l, t, r, b = font(size).getbbox(txt)
+            return r - l, b - t
+        arrow_spots, node_spots, shown = place(fr, measure, sz)
         if self.view.labels:
-            items += [("boxed", c, t, (10, 10, 10), sz, "c") for c, t in fr.labels]
-        for tail, head, rgb, txt, at_head in fr.arrows if len(fr.arrows) <= 24 else ():   # many: no values
-            items.append(("text", live.arrow_text_spot(tail, head, txt, sz, at_head), txt, rgb, sz, "c"))
+            items += [("boxed", c, t, (10, 10, 10), rod_px, "c") for c, t in shown]
+        for (tail, head, rgb, txt, _), c in zip(fr.arrows, arrow_spots):
+            if c is not None and txt:
+                items.append(("text", c, txt, rgb, sz, "c"))
         if fr.colourbar:
             items += live.colourbar_geometry(fr.colourbar[0], fr.colourbar[1], self.cw, self.H, sz,
                                              fr.colourbar[2] if len(fr.colourbar) > 2 else ())[4]
-        if self.node_ids:
-            items += [("text", (p[0] + 9, p[1] - 12), pid, (70, 70, 70), sz - 3, "l")
-                      for pid, p in zip(self.s.model.particle_ids, P)]
+        for (_, txt, _, _), c in zip(fr.node_labels, node_spots):
+            if c is not None:
+                items.append(("text", c, txt, (70, 70, 70), id_px, "c"))
         y = self.H - sz * 1.0
         if self.view.scale != 1.0:       # the colour legend is in the panel (text costs pixels here)
             items.append(("text", (sz * 0.6, y), f"displacements x {self.view.scale:g}", (60, 60, 60), sz - 6, "l"))

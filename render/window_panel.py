@@ -15,6 +15,9 @@ def _moved(slider, value):
 
 
 
+PANEL_CHAR_PX = 7.0      # imgui's default font: ~7 px a character
+
+
 @lru_cache(maxsize=256)
 def _wrap(text, width):
     """Panel lines of at most `width` characters (cached: the panel is redrawn every frame)."""
@@ -24,8 +27,13 @@ def _wrap(text, width):
 
 class ControlPanel:
     # -- panel --------------------------------------------------------------------------------
-    def _wrapped(self, gui, text, width=52, color=None):
-        for line in _wrap(text, width):
+    def _wrap_chars(self):
+        """Characters per panel line: the panel's width over imgui's ~7 px glyphs, less padding
+        (a line never runs past the panel's edge)."""
+        return max(20, int((PANEL[2] * self.W - 20) / PANEL_CHAR_PX))
+
+    def _wrapped(self, gui, text, width=None, color=None):
+        for line in _wrap(text, width or self._wrap_chars()):
             gui.text(line, color=color) if color else gui.text(line)
 
     def panel(self, gui):
@@ -52,7 +60,7 @@ class ControlPanel:
         if _moved(fr, s.dt_fraction):
             s.set_dt_fraction(fr)
         for line in mon.accuracy_text():
-            gui.text(line)
+            self._wrapped(gui, line)
         self.view.scale = gui.slider_float("disp. scale x", self.view.scale, 1.0, 500.0)
         self.view.labels = gui.checkbox("labels (kN)", self.view.labels)
         self.node_ids = gui.checkbox("node ids (i)", self.node_ids)
@@ -83,9 +91,10 @@ class ControlPanel:
             self.on_key("w")
         if self.message:
             self._wrapped(gui, self.message, color=(1.0, 0.9, 0.5))
-        gui.text("red tension, blue compression, grey ~0,", color=(0.95, 0.55, 0.55))
-        gui.text("orange halo yielding (thin: has yielded), green loads,", color=(1.0, 0.65, 0.2))
-        gui.text("purple reactions, cyan selected, magenta diagnosis", color=(0.3, 0.85, 0.95))
+        self._wrapped(gui, "red tension, blue compression, grey ~0;", color=(0.95, 0.55, 0.55))
+        self._wrapped(gui, "orange halo yielding (thin: has yielded), Fy on the bar: yield forces; green loads;",
+                      color=(1.0, 0.65, 0.2))
+        self._wrapped(gui, "purple reactions, cyan selected, magenta diagnosis", color=(0.3, 0.85, 0.95))
         gui.end()
 
     def selection_panel(self, gui):
@@ -151,7 +160,7 @@ class ControlPanel:
                 s.add_load(k, -1e4 * np.eye(m.dim)[-1])      # down: -y in 2D, -z in 3D
         if self.fm:
             for line in self.fm:
-                gui.text(line)
+                self._wrapped(gui, line)
         if self.fm_result is not None and m.dim == 2:      # the stage pictures are 2D drawings
             show = gui.checkbox("show force-method stages", self.fm_stage is not None)
             if show:

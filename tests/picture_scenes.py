@@ -65,3 +65,56 @@ def cantilever_boom(folder, bays=8, load=11.75e3):
                  f"  - {{node: N{bays}1, force: [0, 0, {-load}], ramp: 0.5}}\n"
                  "view: {scale: 50, force_unit: kN, camera: {azimuth: -60, elevation: 20}}\n")
     return path
+
+
+def pratt_girder(folder, panels=9, crossed=3, name="Pratt girder"):
+    """A rectangular Pratt girder of `panels` 2 m panels, 2 m deep, pinned at B0, roller at the
+    far end, with counter-diagonals in its `crossed` middle panels: 4 × panels + 1 + crossed rods
+    (40 for 9 panels, 3 crossed). Deck loads of 20 kN."""
+    n, L, h = panels, 2.0, 2.0
+    ps = [f"  - {{id: B{i}, pos: [{i * L}, 0.0]{', support: [x, y]' if i == 0 else ', support: [y]' if i == n else ''}}}"
+          for i in range(n + 1)] + [f"  - {{id: T{i}, pos: [{i * L}, {h}]}}" for i in range(n + 1)]
+    rods = [f"  - {{id: B{i}B{i + 1}, nodes: [B{i}, B{i + 1}], material: steel}}" for i in range(n)]
+    rods += [f"  - {{id: T{i}T{i + 1}, nodes: [T{i}, T{i + 1}], material: steel}}" for i in range(n)]
+    rods += [f"  - {{id: B{i}T{i}, nodes: [B{i}, T{i}], material: steel}}" for i in range(n + 1)]
+    rods += [f"  - {{id: T{i}B{i + 1}, nodes: [T{i}, B{i + 1}], material: steel}}" if i < n / 2 else
+             f"  - {{id: B{i}T{i + 1}, nodes: [B{i}, T{i + 1}], material: steel}}" for i in range(n)]
+    first = (n - crossed) // 2
+    for i in range(first, first + crossed):        # the other diagonal of the middle panels
+        rods.append(f"  - {{id: B{i}T{i + 1}, nodes: [B{i}, T{i + 1}], material: steel}}" if i < n / 2 else
+                    f"  - {{id: T{i}B{i + 1}, nodes: [T{i}, B{i + 1}], material: steel}}")
+    loads = [f"  - {{node: B{i}, force: [0, -20.0e3], ramp: 0.5}}" for i in range(1, n)]
+    path = os.path.join(folder, "pratt_girder.yaml")
+    with open(path, "w") as fh:
+        fh.write(f"format: fpm-scene/1\nname: {name}\n"
+                 "simulation: {dt: auto, integrator: verlet, duration: 1.5, stop: equilibrium, tolerance: 1.0e-6}\n"
+                 "materials:\n  steel: {EA: 4.0e9, damping: 1.0e5, mass_per_length: 50.0}\n"
+                 "particles:\n" + "\n".join(ps) + "\nrods:\n" + "\n".join(rods) +
+                 "\nloads:\n" + "\n".join(loads) + "\nview: {scale: 100, force_unit: kN}\n")
+    return path
+
+
+def howe_roof(folder, panels=6, name="Howe roof truss"):
+    """A Howe roof truss: `panels` 1.5 m panels, rise 3 m at the ridge; bottom chord, two rafters,
+    verticals and diagonals sloping down towards the middle: 4 × panels − 3 rods (21 for 6
+    panels). Purlin loads of 8 kN on the rafter joints."""
+    n, L, rise = panels, 1.5, 3.0
+    half = n // 2
+    ps = [f"  - {{id: L{i}, pos: [{i * L}, 0.0]{', support: [x, y]' if i == 0 else ', support: [y]' if i == n else ''}}}"
+          for i in range(n + 1)]
+    ps += [f"  - {{id: U{i}, pos: [{i * L}, {rise * min(i, n - i) / half:.6g}]}}" for i in range(1, n)]
+    top = ["L0"] + [f"U{i}" for i in range(1, n)] + [f"L{n}"]
+    rods = [f"  - {{id: L{i}L{i + 1}, nodes: [L{i}, L{i + 1}], material: steel}}" for i in range(n)]
+    rods += [f"  - {{id: {top[i]}{top[i + 1]}, nodes: [{top[i]}, {top[i + 1]}], material: steel}}" for i in range(n)]
+    rods += [f"  - {{id: L{i}U{i}, nodes: [L{i}, U{i}], material: steel}}" for i in range(1, n)]
+    rods += [f"  - {{id: U{i}L{i + 1}, nodes: [U{i}, L{i + 1}], material: steel}}" for i in range(1, half)]
+    rods += [f"  - {{id: U{i}L{i - 1}, nodes: [U{i}, L{i - 1}], material: steel}}" for i in range(half + 1, n)]
+    loads = [f"  - {{node: U{i}, force: [0, -8.0e3], ramp: 0.5}}" for i in range(1, n)]
+    path = os.path.join(folder, "howe_roof.yaml")
+    with open(path, "w") as fh:
+        fh.write(f"format: fpm-scene/1\nname: {name}\n"
+                 "simulation: {dt: auto, integrator: verlet, duration: 1.5, stop: equilibrium, tolerance: 1.0e-6}\n"
+                 "materials:\n  steel: {EA: 5.0e8, damping: 3.0e4, mass_per_length: 30.0}\n"
+                 "particles:\n" + "\n".join(ps) + "\nrods:\n" + "\n".join(rods) +
+                 "\nloads:\n" + "\n".join(loads) + "\nview: {scale: 100, force_unit: kN}\n")
+    return path

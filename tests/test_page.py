@@ -166,12 +166,16 @@ def test_the_page_in_a_browser_plays_and_its_slider_moves(tmp_path):
 
     def count(im, rgb, tol=40):                 # pixels of that colour left of the colour bar
         return int((np.abs(im[:, :bar] - np.array(rgb)).max(axis=2) <= tol).sum())
-    assert count(im1, (214, 39, 40)) > 400 and count(im1, (31, 75, 214)) > 400
+
+    def reds(im):                               # reddish / bluish pixels (any shade of the map)
+        r, b = im[:, :bar, 0], im[:, :bar, 2]
+        return int((r > b + 60).sum()), int((b > r + 60).sum())
+    assert min(reds(im1)) > 400
     assert count(im1, (20, 140, 20), 25) > 100
     # at t = 0 (the loads just applied) the rods carry nothing yet: grey, no purple reactions;
     # the slider changed the picture
     assert count(im0, (150, 40, 170), 25) < count(im1, (150, 40, 170), 25) // 4
-    assert count(im0, (214, 39, 40)) < count(im1, (214, 39, 40)) // 4
+    assert reds(im0)[0] < reds(im1)[0] // 4 and reds(im0)[1] < reds(im1)[1] // 4
     assert v["fmax"] > 0
 
 

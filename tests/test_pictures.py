@@ -535,3 +535,67 @@ def test_a_boom_far_from_yield_is_scaled_to_its_forces_not_its_yield(tmp_path):
     f2, src2 = colour_scale_for(lesson, explain=True)
     assert src2 == "yield" and f2 == pytest.approx(2.15e5)
     assert yield_marks(lesson, f2) == pytest.approx([-2.15e5, 2.15e5])
+
+
+@pytest.mark.parametrize("which, n_rods, at_least", [("pratt_girder", 40, 38), ("howe_roof", 21, 21)])
+def test_rod_labels_on_about_40_rods_at_800x500(tmp_path, which, n_rods, at_least):
+    """Every rod labelled (a 21-rod Howe roof: 16 of 21 before; a 40-rod Pratt girder with
+    crossed middle panels: 9 of 40 before, now at least 38): the smaller font, spots beside the
+    rod and leader lines; the arrows' values and the reactions too, and still no overlap."""
+    from tests import picture_scenes
+    scene = load_scene(getattr(picture_scenes, which)(tmp_path))
+    model = build_model(scene)
+    assert model.n_rods == n_rods
+    sol = statics.solve(model)
+    state = model.state()
+    state.x[:] = model.x0 + sol["u"]
+    r = FrameRenderer(model, make_view(scene, model, size=(800, 500)), infer_effects(model), "software")
+    r.image(state, {"rod_force": sol["N"], "reaction": sol["reaction"]}, 1.0)
+    fr = r.last_frame
+    assert len(fr.labels) >= at_least, (len(fr.labels), n_rods)
+    _label_check(fr)
+    values = [a for a in fr.arrows if a[3]]
+    assert sum(1 for b in fr.boxes if b[4] == "arrow") == len(values)      # every arrow value placed
+    for (a, b) in fr.leaders:                       # a leader runs from its box to its rod
+        assert np.hypot(*(np.asarray(b) - np.asarray(a))) > 0
+
+
+def test_window_text_uses_the_frames_placement_and_stays_off_the_panel(tmp_path):
+    """The window's text layer: every rod of the Pratt truss labelled (it drew none: the labels
+    were never placed), arrow values and node ids placed without overlap, every text (the colour
+    bar's tick values too) left of the panel; the panel's lines wrapped to its width."""
+    from engine.commands import Session
+    from render import live
+    from render.frame import build_frame
+    from render.window import ViewerApp
+    from render.window_draw import PANEL
+    from render.window_panel import PANEL_CHAR_PX, _wrap
+    from tests.conftest import simulate
+    scene = load("pratt_bridge.yaml")
+    model, st, out = simulate(scene)
+    app = ViewerApp(Session(model), make_view(scene, model, None, (600, 500)), scene.name, size=(880, 500))
+    app.node_ids = True
+    view = app.view
+    view.node_ids = True
+    fr = build_frame(model, out.state, out.derived, view, app.camera, app.fmax, out.time, effects=st.effects)
+    P = app.camera.px(out.state.x)
+    items = app._text_items(fr, P)
+    boxed = [it for it in items if it[0] == "boxed"]
+    assert len(boxed) == model.n_rods
+    assert sum(1 for it in items if it[2] in model.particle_ids) == model.n_particles
+    boxes = []
+    for kind, (x, y), txt, rgb, size, anchor in items:
+        l, t, r, b = live.get_font(size).getbbox(txt)
+        w, h = r - l, b - t
+        x0 = x - w / 2 if anchor == "c" else x - w if anchor == "r" else x
+        y0 = y - h / 2
+        assert x0 + w <= app.cw, (txt, x0 + w, app.cw)           # nothing under the panel
+        if kind == "boxed" or txt in model.particle_ids or txt.endswith(" kN"):
+            boxes.append((x0, y0, x0 + w, y0 + h, txt))
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+    chars = app._wrap_chars()
+    assert chars * PANEL_CHAR_PX <= PANEL[2] * app.W - 20
+    line = "force error vs linear solution: once the loads are fully applied and the structure is at rest"
+    assert all(len(x) <= chars for x in _wrap(line, chars)) and len(_wrap(line, chars)) > 1
