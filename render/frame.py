@@ -555,7 +555,7 @@ def _label_requests(fr, model, P, F, yl, view):
     a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
     for r in order[: 3 * cap]:           # a few spares for labels that find no free spot
         text = format_force(F[r], view.force_unit)
-        if model.n_rods > cap and text == "0.0":      # not every rod can have a label: no zeros
+        if model.n_rods > cap and float(text) == 0.0:     # not every rod can have a label: no zeros
             continue
         fr.rod_labels.append((P[a[r]], P[b[r]], text, float(pr[r])))
 

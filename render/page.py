@@ -33,6 +33,7 @@ class PageRecorder:
         self.stride = max(1, math.ceil(n_frames * max(per, 1) / MAX_NUMBERS))
         self.offered = 0
         self.frames = []        # (t, x, rod_force, reaction at supports, v)
+        self.plastic = []       # per frame: the rods with a plastic strain (have yielded)
         self.dtype = np.float32 if model.n_rods + model.n_particles > 20000 else np.float64
 
     def add(self, state, derived, t, last=False):
@@ -47,6 +48,7 @@ class PageRecorder:
                             np.asarray(derived["rod_force"]).astype(dt),
                             np.asarray(derived["reaction"])[sup].astype(dt),
                             np.asarray(state.v).astype(dt)))
+        self.plastic.append(np.flatnonzero(np.asarray(state.eps_p) != 0))
 
 
 def _round(a, step):
@@ -63,7 +65,7 @@ def _decimals(size):
 
 def page_data(model, view, rec, fmax, cam3d=None):
     """(frames, view) dictionaries of the page: the `fpm-frames/1` block and the drawing options."""
-    from render.frame import UNITS, arrow_reach, drawn_positions, display_scale, structural_mask
+    from render.frame import UNITS, arrow_reach, drawn_positions, display_scale, show_node_ids, structural_mask
     from render.scale import yield_marks
     m = rec.model
     U = [u for _, u, _, _, _ in rec.frames]
@@ -98,6 +100,16 @@ def page_data(model, view, rec, fmax, cam3d=None):
                 mv.append([m.particle_ids[a], m.particle_ids[b], round(float(w), 6),
                            np.round(m.move_force[k] * m.moving_factor(t)[k], fdec).tolist()])
         moving.append(mv)
+    from engine.result import buckled, yielded
+    halos = []    # per frame: [[rod, 1 has yielded | 2 yielding | 3 buckled], ...] (the frames' rule)
+    for (_, _, f, _, _), plastic in zip(rec.frames, rec.plastic):
+        f = np.asarray(f, float)
+        yl, bk = yielded(m, f), buckled(m, f)
+        code = np.zeros(m.n_rods, int)
+        code[plastic] = 1
+        code[yl] = 2
+        code[bk] = 3
+        halos.append([[int(r), int(code[r])] for r in np.flatnonzero(code)])
     disc_ids = [i for i in range(m.n_particles) if m.radius[i] > 0]
     speeds = {}
     if 0 < len(disc_ids) <= 30:
@@ -114,9 +126,7 @@ def page_data(model, view, rec, fmax, cam3d=None):
         "structural": [m.particle_ids[i] for i in np.flatnonzero(structural_mask(m))],
         "radius": {m.particle_ids[i]: float(m.radius[i]) for i in disc_ids},
         "support": {m.particle_ids[i]: [bool(c) for c in m.support[i]] for i in sup},
-        "yield_tension": {rid: float(m.yield_tension[r]) for r, rid in enumerate(m.rod_ids) if np.isfinite(m.yield_tension[r])},
-        "yield_compression": {rid: float(m.yield_compression[r]) for r, rid in enumerate(m.rod_ids) if np.isfinite(m.yield_compression[r])},
-        "reactions": reactions, "loads": loads, "moving": moving, "speeds": speeds,
+        "reactions": reactions, "loads": loads, "moving": moving, "speeds": speeds, "halos": halos,
         "box": [float(c) for c in walls["box"]] if walls.get("box") else None,
         "ground": float(walls["ground"]) if walls.get("ground") is not None else None,
         "ghost": bool(view.ghost and scale != 1.0 and m.n_rods),
@@ -125,6 +135,8 @@ def page_data(model, view, rec, fmax, cam3d=None):
         "frames_note": (f"every {rec.stride}th frame of the run (a large model)" if rec.stride > 1 else ""),
         "camera": dict(cam3d) if cam3d else None,
         "arrow_reach": list(arrow_reach(m)) if m.dim == 2 else [1.0, 1.0],
+        "node_ids": bool(show_node_ids(m, view) if m.dim == 2 else
+                         (view.node_ids if view.node_ids is not None else show_node_ids(m, view) and m.n_particles <= 12)),
     }
     return frames, v
 
@@ -298,11 +310,10 @@ function main() {
     return (v >= 0 ? "+" : "") + s;
   }
   function g3(v) { return Number(v).toPrecision(3).replace(/\.?0+e/, "e").replace(/(\.\d*?)0+$/, "$1").replace(/\.$/, ""); }
-  function yielded(rid, f) {
-    var ft = V.yield_tension[rid], fc = V.yield_compression[rid];
-    return (ft !== undefined && f >= ft * (1 - 1e-6)) || (fc !== undefined && -f >= fc * (1 - 1e-6));
-  }
-  var cur = 0, P = [], tipKey = null;
+  var halo = V.halos.map(function (list) { var h = {}; list.forEach(function (q) { h[q[0]] = q[1]; }); return h; });
+  var rindex = {}; rids.forEach(function (r, i) { rindex[r] = i; });
+  function yielded(rid, f) { return halo[cur][rindex[rid]] || 0; }     // 2 yielding, 3 buckled
+  var cur = 0, P = [], ends = [], tipKey = null;
   function arrow(tail, head, rgb, text, atTail) {
     var dx = head[0] - tail[0], dy = head[1] - tail[1], L = Math.hypot(dx, dy) || 1, ux = dx / L, uy = dy / L;
     g.strokeStyle = g.fillStyle = rgb; g.lineWidth = 2.5;
@@ -328,18 +339,39 @@ function main() {
       var d = vec(a[1]), n = Math.hypot(d[0], d[1]); if (!(a[2] > 0)) return;
       var ux = n > 1e-9 * a[2] ? d[0] / n : 0, uy = n > 1e-9 * a[2] ? -d[1] / n : 1;
       var L = 28 + 42 * a[2] / big, c = a[0], txt = valued.indexOf(i) >= 0 ? g3(a[2] / uf) + " " + unit : "";
-      if (pull) arrow([c[0] + ux * gap, c[1] + uy * gap], [c[0] + ux * (gap + L), c[1] + uy * (gap + L)], rgb, txt);
-      else arrow([c[0] - ux * (L + gap), c[1] - uy * (L + gap)], [c[0] - ux * gap, c[1] - uy * gap], rgb, txt, true);
+      var pt = [[c[0] + ux * gap, c[1] + uy * gap], [c[0] + ux * (gap + L), c[1] + uy * (gap + L)]];
+      var ps = [[c[0] - ux * (L + gap), c[1] - uy * (L + gap)], [c[0] - ux * gap, c[1] - uy * gap]];
+      var cp = crossings(pt[0], pt[1], false), cs = crossings(ps[0], ps[1], true);
+      // as the frames: the way that covers fewer rods; loads pull, reactions push on a tie
+      var usePull = pull ? cp <= cs : cp < cs;
+      if (usePull) arrow(pt[0], pt[1], rgb, txt);
+      else arrow(ps[0], ps[1], rgb, txt, true);
     });
   }
   function norm(v) { return Math.hypot.apply(null, v); }
+  function crossings(tail, head, nodeAtHead) {    // rods within 12 px of the arrow (render/frame.py's rule)
+    var L = Math.hypot(head[0] - tail[0], head[1] - tail[1]) || 1, cost = 0;
+    if (rids.length > 3000) return 0;
+    for (var k = 0; k < 8; k++) {
+      var f = nodeAtHead ? (1 - 10 / L) * k / 7 : 10 / L + (1 - 10 / L) * k / 7;
+      var x = tail[0] + f * (head[0] - tail[0]), y = tail[1] + f * (head[1] - tail[1]);
+      if (x < rect[0] || x > rect[2] || y < TS * 2.4 || y > rect[3]) cost += 100;
+      for (var r = 0; r < ends.length; r++) {
+        var a = P[ends[r][0]], b = P[ends[r][1]], dx = b[0] - a[0], dy = b[1] - a[1];
+        var t = Math.max(0, Math.min(1, ((x - a[0]) * dx + (y - a[1]) * dy) / (dx * dx + dy * dy || 1)));
+        var d = Math.hypot(a[0] + t * dx - x, a[1] + t * dy - y);
+        if (d < 12) cost += (12 - d) / 12;
+      }
+    }
+    return cost;
+  }
   function draw(f) {
     cur = f;
     g.setTransform(1, 0, 0, 1, 0, 0);
     g.fillStyle = "#fff"; g.fillRect(0, 0, W, H);
     P = ids.map(function (p) { return px(proj(D.particles[p][f])); });
     var rodPx = Math.max(2, Math.round(Math.min(W, H) / 110));
-    var ends = rids.map(function (r) { var n = D.rods[r].nodes; return [index[n[0]], index[n[1]]]; });
+    ends = rids.map(function (r) { var n = D.rods[r].nodes; return [index[n[0]], index[n[1]]]; });
     var lens = ends.map(function (e) { return Math.hypot(P[e[1]][0] - P[e[0]][0], P[e[1]][1] - P[e[0]][1]); }).sort(function (a, b) { return a - b; });
     var med = lens.length ? lens[Math.floor(lens.length / 2)] : 10;
     rodPx = Math.max(1, Math.min(rodPx, Math.round(0.12 * med)));
@@ -376,8 +408,9 @@ function main() {
     order.forEach(function (r) {
       var e = ends[r], F = D.rods[rids[r]].force[f], y = yielded(rids[r], F);
       var a = P[e[0]], b = P[e[1]];
-      if (y) { g.strokeStyle = "rgb(255,150,0)"; g.lineWidth = 2 * rodPx + 6; g.beginPath(); g.moveTo(a[0], a[1]); g.lineTo(b[0], b[1]); g.stroke(); }
-      g.strokeStyle = colour(F); g.lineWidth = y ? 2 * rodPx : rodPx;
+      if (y) { g.strokeStyle = y === 3 ? "rgb(0,200,230)" : "rgb(255,150,0)"; g.lineWidth = y === 1 ? rodPx + 4 : 2 * rodPx + 6;
+        g.beginPath(); g.moveTo(a[0], a[1]); g.lineTo(b[0], b[1]); g.stroke(); }
+      g.strokeStyle = colour(F); g.lineWidth = y > 1 ? 2 * rodPx : rodPx;
       g.beginPath(); g.moveTo(a[0], a[1]); g.lineTo(b[0], b[1]); g.stroke();
     });
     // particles: discs at their radius, joints as dots
@@ -418,6 +451,19 @@ function main() {
       if (n > 1e-3 * rbig && n > 0) ra.push([P[index[p]], R, n]);
     });
     drawArrows(ra, "rgb(150,40,170)", false, 2.3 * tri);
+    // node ids (named nodes, as the frames): in the first free corner beside the node
+    if (V.node_ids) {
+      g.font = "bold " + FS + "px sans-serif"; g.fillStyle = "rgb(60,60,60)";
+      ids.forEach(function (p, i) {
+        var w = g.measureText(p).width, c = P[i], r = (V.radius[p] || 0) * S + 4;
+        [[1, -1], [-1, -1], [1, 1], [-1, 1]].some(function (q) {
+          var x = q[0] > 0 ? c[0] + r : c[0] - r - w, y = q[1] < 0 ? c[1] - r : c[1] + r + FS;
+          var bx = [x, y - FS, x + w, y + 2];
+          if (overlaps(bx) || bx[0] < rect[0] || bx[2] > rect[2]) return false;
+          boxes.push(bx); g.fillText(p, x, y); return true;
+        });
+      });
+    }
     // rod labels: up to 40 rods, beside the rod's middle, never over another label
     if (V.labels && rids.length && rids.length <= 40) {
       g.font = FS + "px sans-serif";
@@ -469,7 +515,7 @@ function main() {
       var F = D.rods[id].force[f], n = D.rods[id].nodes;
       lines.push("rod " + id + " (" + n[0] + "–" + n[1] + ")");
       lines.push("N = " + fmt(F) + " " + unit + (F > 0 ? " tension" : F < 0 ? " compression" : ""));
-      if (yielded(id, F)) lines.push("yielding");
+      var y = yielded(id, F); if (y) lines.push(["", "has yielded (plastic strain)", "yielding", "buckled (on its Euler load)"][y]);
       var a = P[index[n[0]]], b = P[index[n[1]]]; at = [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2];
     } else if (kind === "node" && D.particles[id]) {
       var i = index[id], x = D.particles[id][f], r = V.rest[id], s = structural[id] ? k : 1;
@@ -547,7 +593,7 @@ function main() {
     requestAnimationFrame(tick);
   }
   var legend = [];
-  if (rids.length) legend.push("red tension, blue compression (colour bar ±" + fmt(fmax).replace("+", "") + " " + unit + "), orange halo yielding" + (V.yield_marks.length ? ", orange ticks on the bar: yield forces" : ""), "green loads, purple reactions");
+  if (rids.length) legend.push("red tension, blue compression (colour bar ±" + fmt(fmax).replace("+", "") + " " + unit + "), orange halo yielding (thin: has yielded)" + (V.yield_marks.length ? ", orange ticks on the bar: yield forces" : ""), "green loads, purple reactions");
   if (k !== 1) legend.push("structure's displacements × " + g3(k) + (V.scale_note ? " (" + V.scale_note + ")" : "") + (Object.keys(V.radius).length ? "; free bodies at their true positions" : ""));
   if (V.frames_note) legend.push(V.frames_note);
   legend.push("hover a rod or a node for its values" + (dim === 3 ? "; drag to turn the view" : ""));
