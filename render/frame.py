@@ -551,7 +551,7 @@ def _label_requests(fr, model, P, F, yl, view):
     # picked across the whole structure rather than along the first row
     scramble = (np.arange(len(pr), dtype=np.uint64) * np.uint64(2654435761)) % np.uint64(2 ** 32)
     order = np.lexsort((scramble, -np.round(pr, 6)))
-    cap = max_labels(fr.layout)
+    cap = max_labels(fr.layout, model.n_rods)
     a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
     for r in order[: 3 * cap]:           # a few spares for labels that find no free spot
         text = format_force(F[r], view.force_unit)
@@ -564,14 +564,24 @@ ALL_LABELS = 40          # every rod labelled up to this many rods on an 800 × 
 SMALL_LABELS = 20        # above this many rods the rod labels use the smaller font (rod_label_px)
 
 
-def max_labels(layout):
-    """Rod labels a frame tries at most: one label box per ~9 box areas of drawing, and never
-    fewer than ALL_LABELS on an 800 × 500 frame (scaled with the drawing's area)."""
+def label_all(layout, n_rods):
+    """Whether the frame tries to label every rod (beside the rod and on leader lines where the
+    rod itself has no room): up to ALL_LABELS rods on an 800 × 500 frame, scaled with the
+    drawing's area."""
     x0, y0, x1, y1 = layout.drawing
-    box = (3.6 * layout.text_px) * (1.5 * layout.text_px)
     ref = Layout.of(800, 500, legend_lines=legend_lines(800, 500)).drawing
     area = (x1 - x0) * (y1 - y0) / max((ref[2] - ref[0]) * (ref[3] - ref[1]), 1)
-    return max(4, int((x1 - x0) * (y1 - y0) / (9.0 * box)), int(ALL_LABELS * area))
+    return n_rods <= int(ALL_LABELS * area)
+
+
+def max_labels(layout, n_rods=None):
+    """Rod labels a frame tries at most: every rod where label_all says so, else one label box
+    per ~9 box areas of drawing (above this a frame is unreadable)."""
+    if n_rods is not None and label_all(layout, n_rods):
+        return max(4, n_rods)
+    x0, y0, x1, y1 = layout.drawing
+    box = (3.6 * layout.text_px) * (1.5 * layout.text_px)
+    return max(4, int((x1 - x0) * (y1 - y0) / (9.0 * box)))
 
 
 def rod_label_px(text_px, n_rods):

@@ -138,8 +138,9 @@ def place(fr, measure, text_px):
         node_spots.append(_first_free(g, cands, w, h, 1.0, rect, fr.boxes, "node"))
     # rod labels, most important first, up to the density cap: on the rod, else beside it (either
     # side, just clear of the line), else a little farther with a leader line to the rod
-    from .frame import max_labels
-    cap = max_labels(fr.layout) if fr.layout else 10 ** 9
+    from .frame import label_all, max_labels
+    cap = max_labels(fr.layout, fr.n_rods) if fr.layout else 10 ** 9
+    leaders = label_all(fr.layout, fr.n_rods) if fr.layout else True      # off the rod: only to label all
     shown = []
     fr.leaders = []
     spots = ROD_SPOTS_3D if getattr(fr, "depth_order", False) else ROD_SPOTS
@@ -147,7 +148,7 @@ def place(fr, measure, text_px):
         if len(shown) >= cap:
             break
         w, h = measure(txt, "rod")
-        c, foot = _rod_spot(g, p0, p1, w + 6, h + 6, spots, rect, fr.boxes)
+        c, foot = _rod_spot(g, p0, p1, w + 6, h + 6, spots, rect, fr.boxes, leaders)
         if c is not None:
             shown.append((c, txt))
             if foot is not None:
@@ -157,13 +158,13 @@ def place(fr, measure, text_px):
     return arrow_spots, node_spots, shown
 
 
-def _rod_spot(g, p0, p1, w, h, spots, rect, boxes):
+def _rod_spot(g, p0, p1, w, h, spots, rect, boxes, leaders=True):
     """(centre, leader foot or None) of the first free spot for a w × h label of the rod p0–p1:
     on the rod; beside it, either side, just clear of the line; then k = 1 … LEADER_STEPS label
     heights farther, across the rod or straight up / down, on a leader line that crosses nothing."""
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
     c = _first_free(g, [p0 + f * (p1 - p0) for f in spots], w, h, 0.0, rect, boxes, "rod")
-    if c is not None:
+    if c is not None or not leaders:
         return c, None
     d = p1 - p0
     L = float(np.hypot(*d))
