@@ -163,9 +163,16 @@ def arrow_reach(model):
     and up/down, as a fraction of ARROW_ROOM: the largest |cos| / |sin| of the loads' directions
     and of the reactions' (the linear solution's, at the history's key times), 1 for a moving
     disc or when the reactions are unknown (a mechanism, a large model). A truss under vertical
-    loads on vertical reactions keeps only text room at its sides, not an arrow's length."""
-    if model.x0.shape[1] != 2 or model.v0.any():
+    loads on vertical reactions keeps only text room at its sides, not an arrow's length; a box of
+    more than VELOCITY_MAX_DISCS moving discs (no velocity arrows) keeps 12 px."""
+    if model.x0.shape[1] != 2:
         return 1.0, 1.0
+    if model.v0.any():
+        free = (model.radius > 0) & ~structural_mask(model)
+        if 0 < free.sum() <= VELOCITY_MAX_DISCS:
+            return 1.0, 1.0                     # velocity arrows, any direction
+        if not (model.n_loads or model.support.any()):
+            return 0.12, 0.12                   # a gas of discs: no arrows at all
     from .scale import history_loads, linear_envelope
     vecs = [model.load_force.reshape(-1, 2)] if model.n_loads else []
     if getattr(model, "n_moving", 0):

@@ -29,8 +29,8 @@ class ControlPanel:
     # -- panel --------------------------------------------------------------------------------
     def _wrap_chars(self):
         """Characters per panel line: the panel's width over imgui's ~7 px glyphs, less padding
-        (a line never runs past the panel's edge)."""
-        return max(20, int((PANEL[2] * self.W - 20) / PANEL_CHAR_PX))
+        (a line never runs past the panel's edge, nor under its scroll bar)."""
+        return max(20, int((PANEL[2] * self.W - 40) / PANEL_CHAR_PX))
 
     def _wrapped(self, gui, text, width=None, color=None):
         for line in _wrap(text, width or self._wrap_chars()):

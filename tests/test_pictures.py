@@ -596,6 +596,6 @@ def test_window_text_uses_the_frames_placement_and_stays_off_the_panel(tmp_path)
         for b in boxes[i + 1:]:
             assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
     chars = app._wrap_chars()
-    assert chars * PANEL_CHAR_PX <= PANEL[2] * app.W - 20
+    assert chars * PANEL_CHAR_PX <= PANEL[2] * app.W - 40
     line = "force error vs linear solution: once the loads are fully applied and the structure is at rest"
     assert all(len(x) <= chars for x in _wrap(line, chars)) and len(_wrap(line, chars)) > 1
