@@ -51,13 +51,6 @@ class PageRecorder:
         self.plastic.append(np.flatnonzero(np.asarray(state.eps_p) != 0))
 
 
-def _round(a, step):
-    """Values rounded to a multiple of `step` (≥ 6 significant figures of the largest), as floats."""
-    if step <= 0 or not np.isfinite(step):
-        return np.asarray(a, float)
-    return np.round(np.asarray(a, float) / step) * step
-
-
 def _decimals(size):
     """Decimal places that keep ~1e-6 of `size`."""
     return int(max(0, min(12, 6 - math.floor(math.log10(max(size, 1e-12))))))

@@ -123,6 +123,8 @@ def test_scene_text_is_data_not_markup(tmp_path):
     assert data["fpm-view"]["title"] == doc["name"] and data["fpm-view"]["description"] == doc["description"]
     assert new in data["fpm-frames"]["particles"] and "</script><b>rod</b>" in data["fpm-frames"]["rods"]
     assert "<title>&lt;/script&gt;&lt;script&gt;alert(1)&lt;/script&gt;</title>" in text
+    again = render_page(path, tmp_path / "again.html", "--duration", "0.2")      # same input, same bytes
+    assert open(again, "rb").read() == open(page, "rb").read()
 
 
 @needs_browser
