@@ -484,6 +484,7 @@ function main() {
     slider.value = String(f);
     timeBox.textContent = "t = " + T[f].toFixed(3) + " s  (" + (f + 1) + " / " + NF + ")";
     document.body.setAttribute("data-fpm-frame", String(f));
+    if (dim === 3) document.body.setAttribute("data-fpm-view", Math.round(az) + "," + Math.round(el));
     if (tipKey) showTip(tipKey);
   }
   function colourBar() {
@@ -557,7 +558,8 @@ function main() {
   });
   window.addEventListener("pointerup", function () { drag = null; });
   cv.addEventListener("pointerleave", function () { tipKey = null; tip.style.display = "none"; });
-  // --- play / pause / slider; the URL hash (#frame=K or last, #hover=rod:ID or node:ID) pins a frame
+  // --- play / pause / slider; the URL hash (#frame=K or last, #hover=rod:ID or node:ID, 3D:
+  // #azimuth=A, #elevation=E in degrees, #drag=DX,DY px) pins a frame, a tooltip, a view
   var playing = NF > 1, last = null, acc = 0, fps = V.fps || 20;
   function setPlaying(p) { playing = p && NF > 1; play.textContent = playing ? "pause" : "play"; }
   play.addEventListener("click", function () { setPlaying(!playing); });
@@ -569,6 +571,16 @@ function main() {
       if (key === "frame") {
         var f = val === "last" ? NF - 1 : Math.max(0, Math.min(NF - 1, parseInt(val, 10) || 0));
         slider.value = String(f); slider.dispatchEvent(new Event("input")); any = true;
+      } else if ((key === "azimuth" || key === "elevation") && dim === 3 && isFinite(parseFloat(val))) {
+        if (key === "azimuth") az = parseFloat(val); else el = Math.max(-89, Math.min(89, parseFloat(val)));
+        setBasis(); fit(); any = true;
+      } else if (key === "drag" && dim === 3) {    // a drag of (dx, dy) px across the canvas, as a mouse
+        var q = val.split(",").map(parseFloat), bb = cv.getBoundingClientRect();
+        var x0 = bb.left + W / 2, y0 = bb.top + H / 2;
+        cv.dispatchEvent(new PointerEvent("pointerdown", {clientX: x0, clientY: y0, bubbles: true}));
+        cv.dispatchEvent(new PointerEvent("pointermove", {clientX: x0 + q[0], clientY: y0 + q[1], bubbles: true}));
+        window.dispatchEvent(new PointerEvent("pointerup", {bubbles: true}));
+        any = true;
       } else if (key === "hover") {
         var c = val.indexOf(":"); tipKey = [val.slice(0, c), val.slice(c + 1)]; any = true;
       }

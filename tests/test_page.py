@@ -206,3 +206,16 @@ def test_a_3d_page_draws_and_turns(tmp_path):
     im = np.asarray(Image.open(shot).convert("RGB")).astype(int)
     blue = (np.abs(im - np.array((31, 75, 214))).max(axis=2) <= 40).sum()
     assert blue > 200           # the legs in compression
+    assert body_attrs(dom).get("data-fpm-view") == "60,20"        # the scene's camera
+    # turned to another azimuth / elevation: another picture
+    turned = tmp_path / "turned.png"
+    dom2 = browser(page, "frame=last&azimuth=150&elevation=60", shot=turned)
+    assert body_attrs(dom2).get("data-fpm-view") == "150,60"
+    im2 = np.asarray(Image.open(turned).convert("RGB")).astype(int)
+    assert (np.abs(im2 - im).max(axis=2) > 60).sum() > 500
+    # a mouse drag on the canvas (pointer events): 0.4° a pixel, left turns the azimuth up
+    dragged = tmp_path / "dragged.png"
+    dom3 = browser(page, "frame=last&drag=-225,100", shot=dragged)
+    assert body_attrs(dom3).get("data-fpm-view") == "150,60"
+    im3 = np.asarray(Image.open(dragged).convert("RGB")).astype(int)
+    assert (np.abs(im3 - im2).max(axis=2) > 60).sum() < 50          # the same view as asked for
