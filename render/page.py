@@ -443,6 +443,7 @@ function main() {
       var R = V.reactions[p][f], n = norm(R);
       if (n > 1e-3 * rbig && n > 0) ra.push([P[index[p]], R, n]);
     });
+    if (ra.length > 12) ra = ra.sort(function (p, q) { return q[2] - p[2]; }).slice(0, 12);   // as the frames
     drawArrows(ra, "rgb(150,40,170)", false, 2.3 * tri);
     // node ids (named nodes, as the frames): in the first free corner beside the node
     if (V.node_ids) {
@@ -496,7 +497,7 @@ function main() {
     g.strokeStyle = "#333"; g.lineWidth = 1; g.strokeRect(x0, y0, bw, y1 - y0);
     g.fillStyle = "#111"; g.font = FS + "px sans-serif";
     g.fillText(unit, x0, y0 - 6);
-    [[fmax, y0], [0, (y0 + y1) / 2], [-fmax, y1]].forEach(function (q) { g.fillText(fmt(q[0]), x0 + bw + 4, q[1] + FS / 3); });
+    [[fmax, y0], [0, (y0 + y1) / 2], [-fmax, y1]].forEach(function (q) { g.fillText(q[0] ? fmt(q[0]) : "0", x0 + bw + 4, q[1] + FS / 3); });
     V.yield_marks.forEach(function (y) {
       var yy = (y0 + y1) / 2 - (y1 - y0) / 2 * y / fmax;
       g.strokeStyle = "rgb(255,150,0)"; g.lineWidth = 2; g.beginPath(); g.moveTo(x0 - 4, yy); g.lineTo(x0 + bw + 2, yy); g.stroke();
@@ -601,6 +602,7 @@ function main() {
   if (rids.length) legend.push("red tension, blue compression (colour bar ±" + fmt(fmax).replace("+", "") + " " + unit + "), orange halo yielding (thin: has yielded)" + (V.yield_marks.length ? ", orange ticks on the bar: yield forces" : ""), "green loads, purple reactions");
   if (k !== 1) legend.push("structure's displacements × " + g3(k) + (V.scale_note ? " (" + V.scale_note + ")" : "") + (Object.keys(V.radius).length ? "; free bodies at their true positions" : ""));
   if (V.frames_note) legend.push(V.frames_note);
+  if (Object.keys(V.reactions).length > 12) legend.push("reactions: the 12 largest of " + Object.keys(V.reactions).length);
   legend.push("hover a rod or a node for its values" + (dim === 3 ? "; drag to turn the view" : ""));
   document.getElementById("fpm-legend").textContent = legend.join("; ");
   if (fromHash()) setPlaying(false);
