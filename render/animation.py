@@ -21,9 +21,10 @@ def make_view(scene, model, args_scale=None, size=(800, 500), labels=True):
 def camera_for(model, view, drawn=None, cam3d=None):
     """A fixed camera for the whole animation: the structure, the walls and, when given, every
     drawn configuration of the run (`drawn`, a first pass); otherwise the linear solution's
-    envelope over the load history (× the display scale, ×1.5 for room). No eigenvalue solve.
+    envelope over the load history (× the display scale, ×1.5 for room); room for the arrows as
+    far as their directions reach (frame.arrow_reach). No eigenvalue solve.
     A 3D model: the same, seen through `cam3d` (render/camera3d.py)."""
-    from render.frame import fit_camera
+    from render.frame import arrow_reach, fit_camera
     from render.scale import linear_envelope
     extra = []
     if drawn is not None:
@@ -35,7 +36,7 @@ def camera_for(model, view, drawn=None, cam3d=None):
     if cam3d is not None:
         from render import camera3d
         return camera3d.fit(model, view, cam3d, extra)
-    return fit_camera(model, view, extra)
+    return fit_camera(model, view, extra, reach=arrow_reach(model))
 
 
 RASTER_MIN_RODS = 5000
@@ -48,7 +49,8 @@ class FrameRenderer:
 
     A whole animation: `collect(state, derived, t)` for every frame while running, then
     `images()` — the camera then fits every frame, the colour scale knows every force (render/
-    scale.py), and a collapse that would leave the frame lowers the display scale (frame.collapse_scale)."""
+    scale.py), and a collapse that would leave the frame, or a free body's contact with the structure, lowers
+    the display scale (frame.display_scale)."""
 
     def __init__(self, model, view, effects, backend="auto"):
         from render.frame import colour_scale_for
@@ -114,16 +116,16 @@ class FrameRenderer:
     def fit_to_frames(self):
         """Camera, display scale and colour scale from the collected frames."""
         import numpy as np
-        from render.frame import collapse_scale, colour_scale_for
+        from render.frame import colour_scale_for, display_scale, drawn_positions
         m = self.model
         if not self.frames:
             return
         U = np.array([st.x - m.x0 for st, _, _ in self._frames()])
-        s = collapse_scale(m, self.view.scale, U)
+        s, note = display_scale(m, self.view.scale, U)
         if s != self.view.scale:
-            self.view.scale_note = f"reduced from × {self.view.scale:g} to keep the motion in the frame"
+            self.view.scale_note = note
             self.view.scale = s
-        self.camera = camera_for(m, self.view, [m.x0 + s * u for u in U], cam3d=self.cam3d)
+        self.camera = camera_for(m, self.view, [drawn_positions(m, m.x0 + u, s) for u in U], cam3d=self.cam3d)
         self.t_end = self.frames[-1][2]
         discs = np.flatnonzero(m.radius > 0)
         if 0 < len(discs) <= 6 and not m.n_rods and "collisions" in self.effects:   # before and after, in words

@@ -9,7 +9,7 @@ from functools import lru_cache
 import numpy as np
 from PIL import ImageDraw, ImageFont
 
-from .frame import UNITS, Layout, colour_table, legend_lines
+from .frame import UNITS, YIELD_HALO, Layout, colour_table, legend_lines, rod_label_px
 from .labels import place
 
 
@@ -39,11 +39,16 @@ def draw_overlay(im, fr):
     for tail, head, rgb, txt, at_head in fr.arrows:
         _arrow(d, tail, head, rgb, width=max(2, s // 5))
     tiny_px = max(9, int(s * 0.9))
+    rod_px = rod_label_px(s, fr.n_rods)
 
-    def measure(txt, is_small):
-        return _measure(txt, s if is_small else tiny_px, not is_small)
+    def measure(txt, kind):
+        if kind == "rod":
+            return _measure(txt, rod_px, False)
+        return _measure(txt, s if kind else tiny_px, not kind)
 
     arrow_spots, node_spots, shown = place(fr, measure, s)
+    for a, b in getattr(fr, "leaders", ()):
+        d.line([tuple(a), tuple(b)], fill=(120, 120, 120), width=1)
     for (tail, head, rgb, txt, _), c in zip(fr.arrows, arrow_spots):
         if c is not None:
             _paste(im, c, _sprite(txt, s, False, tuple(rgb), False))
@@ -51,7 +56,7 @@ def draw_overlay(im, fr):
         if c is not None:
             _paste(im, c, _sprite(txt, tiny_px, True, (60, 60, 60), False))
     for c, txt in shown:
-        _paste(im, c, _sprite(txt, s, False, (10, 10, 10), True))
+        _paste(im, c, _sprite(txt, rod_px, False, (10, 10, 10), True))
     x0, y0, x1, y1 = lay.title
     if fr.title:
         tw = d.textlength(fr.title, font=big)
@@ -71,7 +76,8 @@ def draw_overlay(im, fr):
     if legend:
         _legend(d, legend, lay, font(max(9, s - 2)))
     if fr.colourbar and lay.colourbar:
-        bar, pos = _colourbar_image(fr.colourbar[0], fr.colourbar[1], lay.colourbar, s)
+        bar, pos = _colourbar_image(fr.colourbar[0], fr.colourbar[1], lay.colourbar, s,
+                                    tuple(fr.colourbar[2]) if len(fr.colourbar) > 2 else ())
         im.paste(bar, pos, bar)
     return im
 
@@ -144,16 +150,17 @@ def _arrow(d, tail, head, rgb, width):
 
 
 @lru_cache(maxsize=16)
-def _colourbar_image(fmax, unit, rect, s):
-    """The colour bar with its ticks, drawn once per (scale, unit, region) and pasted each frame."""
+def _colourbar_image(fmax, unit, rect, s, marks=()):
+    """The colour bar with its ticks, drawn once per (scale, unit, region, yield marks) and pasted
+    each frame."""
     from PIL import Image
     x0, y0, x1, y1 = rect
     im = Image.new("RGBA", (x1 - x0, y1 - y0), (0, 0, 0, 0))
-    _colourbar(ImageDraw.Draw(im), (fmax, unit), x1 - x0, y1 - y0, font(s))
+    _colourbar(ImageDraw.Draw(im), (fmax, unit), x1 - x0, y1 - y0, font(s), marks)
     return im, (x0, y0)
 
 
-def _colourbar(d, spec, w, h, f):
+def _colourbar(d, spec, w, h, f, marks=()):
     fmax, unit = spec
     bx0 = int(w * 0.18)
     bx1 = bx0 + max(12, int(w * 0.18))
@@ -170,3 +177,6 @@ def _colourbar(d, spec, w, h, f):
         txt = "0" if frac == 0 else f"{v:+.3g}"
         d.line([(bx1, y), (bx1 + 4, y)], fill=(60, 60, 60))
         d.text((bx1 + 6, y - f.size * 0.6), txt, fill=(20, 20, 20), font=f)
+    for m in marks:                          # the yield forces within the scale: orange ticks
+        y = by1 - (m / fmax + 1) / 2 * (by1 - by0)
+        d.line([(max(bx0 - 6, 0), y), (bx1, y)], fill=YIELD_HALO, width=3)

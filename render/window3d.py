@@ -21,6 +21,7 @@ import numpy as np
 
 from engine.commands import CommandError
 from engine.result import buckled, yielded
+from render.frame import can_touch, live_contact_scale, model_position
 from render.orbit import OrbitCamera
 from render.window import ViewerApp
 from render.window_draw import PANEL, SNAP_PX
@@ -61,7 +62,8 @@ class ViewerApp3D(ViewerApp):
 
     def _drawn(self):
         m = self.s.model
-        return m.x0 + self.view.scale * (self.s.state().x - m.x0)
+        from render.frame import drawn_positions
+        return drawn_positions(m, self.s.state().x, self.view.scale)
 
     def layout_record(self):
         m = self.s.model
@@ -162,7 +164,7 @@ class ViewerApp3D(ViewerApp):
             i = self.s.grab[0]
             m = self.s.model
             p = self.cam.view_plane_point(px, py, self._drawn()[i])
-            self.s.grab_move(m.x0[i] + (p - m.x0[i]) / self.view.scale)
+            self.s.grab_move(model_position(m, i, p, self.view.scale))
             return
         if self.drag is None:
             return
@@ -220,10 +222,11 @@ class ViewerApp3D(ViewerApp):
         s.sim.refresh()
         st, der = s.state(), s.sim.derived()
         F = np.asarray(der["rod_force"]) if m.n_rods else np.zeros(0)
-        xd = m.x0 + self.view.scale * (st.x - m.x0)
+        from render.frame import drawn_positions
+        xd = drawn_positions(m, st.x, self.view.scale)
         loads = m.external_force(s.sim.t, with_gravity=False) if (m.n_loads or m.n_moving) else None
         R = np.where(m.support, np.asarray(der["reaction"], float), 0.0) if m.support.any() else None
-        draw_structure(d, m, xd, F, self._colour_scale(), self.cam, self.size,
+        draw_structure(d, m, xd, F, self._colour_scale(float(np.abs(F).max()) if len(F) else None), self.cam, self.size,
                        yielded=yielded(m, F) if m.n_rods else None, buckled=buckled(m, F) if m.n_rods else None,
                        selection=s.selection, marked=self.mon.marked, reactions=R, loads=loads,
                        plastic=s.sim.plastic_strain() != 0 if m.n_rods else None,
@@ -267,7 +270,9 @@ class ViewerApp3D(ViewerApp):
                       for k, line in enumerate(lines)]
         m = self.s.model
         if m.n_rods:
-            items += live.colourbar_geometry(self.fmax, self.view.force_unit, self.cw - CBAR_INSET, self.H, sz)[4]
+            from render.scale import yield_marks
+            items += live.colourbar_geometry(self.fmax, self.view.force_unit, self.cw - CBAR_INSET, self.H, sz,
+                                             yield_marks(m, self.fmax))[4]
         if self.view.labels and 0 < m.n_rods <= LABELS_MAX:     # force values at the rod midpoints
             from render.frame import format_force
             P, _ = self.cam.project(self._drawn())
@@ -362,6 +367,10 @@ class ViewerApp3D(ViewerApp):
                 if self.view.scale != 1.0:
                     self.view.scale = 1.0
                     self.message = "displacement scale set to 1 to show the collapse as it is"
+            if self.view.scale > 1.0 and can_touch(self.s.model):      # a free body on the structure
+                k, msg = live_contact_scale(self.s.model, self.view.scale, self.s.state().x)
+                if msg:
+                    self.view.scale, self.message = k, msg
             t1 = time.perf_counter()
             canvas.set_background_color((1.0, 1.0, 1.0))
             self.cam.apply(tcam)

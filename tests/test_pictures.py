@@ -334,17 +334,20 @@ BALLS = """  - {id: ball1, pos: [1.0, 1.6], vel: [0, -3], mass: 5, radius: 0.15}
   - {id: ball3, pos: [0.2, 1.2], mass: 2, radius: 0.1}"""
 
 
-def test_free_balls_leave_the_colour_scale_to_the_structure(tmp_path, monkeypatch):
+def test_free_balls_leave_the_colour_scale_to_the_structure_and_the_run(tmp_path, monkeypatch):
     """Free balls made the linear solve a mechanism: the scale was the largest force in the
-    sampled frames (±0.316 kN at 3 frames, ±4.28 kN at 12, ±3.68 kN at 20). Now it is the
-    linear solution of the supported, rod-connected part, whatever the frames."""
+    sampled frames. Now the model's part is the linear solution of the supported, rod-connected
+    part (the structure alone, from the independent solver); the balls' impacts, which reach far
+    more (kN against 49 N of self-weight), raise it to the run's largest force in the frames."""
     scene = tmp_path / "balls.yaml"
     scene.write_text(BALLS_ON_A_TRUSS % BALLS)
     (tmp_path / "truss.yaml").write_text(BALLS_ON_A_TRUSS % "")
     model = build_model(load_scene(str(scene)))
     truss = build_model(load_scene(str(tmp_path / "truss.yaml")))       # the structure alone
     want = float(np.abs(statics.solve(truss)["N"]).max())
-    assert colour_scale_for(model, seen=4.28e3, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
+    assert colour_scale_for(model, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
+    assert colour_scale_for(model, seen=0.5 * want, explain=True) == (pytest.approx(want, rel=1e-9), "linear")
+    assert colour_scale_for(model, seen=4.28e3, explain=True) == (4.28e3, "run")
     from render import animation
     from tools import cli
     got = []
@@ -352,11 +355,12 @@ def test_free_balls_leave_the_colour_scale_to_the_structure(tmp_path, monkeypatc
 
     def spy(self):
         fit(self)
-        got.append(self.fmax)
+        seen = max(float(np.abs(d["rod_force"]).max()) for _, d, _ in self._frames())
+        got.append((self.fmax, seen))
     monkeypatch.setattr(animation.FrameRenderer, "fit_to_frames", spy)
-    # the render takes it whatever it has seen (3 frames saw 0.316 kN): one render, to keep it short
     assert cli.main(["render", str(scene), "-o", str(tmp_path / "b3.gif"), "--frames", "3"]) == 0
-    assert got == [pytest.approx(want, rel=1e-9)]
+    (fmax, seen), = got
+    assert fmax == pytest.approx(max(want, seen), rel=1e-12)
 
 
 def test_a_moving_load_sets_the_colour_scale_without_frames():
@@ -455,3 +459,143 @@ def test_an_elastic_rod_that_takes_a_yielded_rods_share_is_not_saturated(tmp_pat
     assert path[-1] == pytest.approx(np.concatenate([[-3.0e4], N_rest]), rel=1e-9)
     fmax, src = colour_scale_for(model, explain=True)
     assert fmax == pytest.approx(np.abs(N_rest).max(), rel=1e-6)
+
+
+def test_free_ball_drawn_true_structure_magnified_camera_fits_the_drawing(tmp_path):
+    """A ball of 800 kg dropped on a Warren bridge, view.scale 20: the ball is drawn at its true
+    position, the bridge's joints at rest + k × displacement with the display scale k lowered
+    (and said) so that the contact reads true, and the 12 m bridge fills the drawing's width."""
+    from render.frame import structural_mask
+    from tests.picture_scenes import warren_ball
+    scene = load_scene(warren_ball(tmp_path, scale=20))
+    model = build_model(scene)
+    from engine.runner import make_simulation, run, settings_for
+    st = settings_for(scene, model, duration=0.7)            # the ball lands on T1 at ~0.6 s
+    view = make_view(scene, model, size=(800, 500))
+    r = FrameRenderer(model, view, st.effects)
+
+    def keep(s):
+        s.refresh()
+        r.collect(s.get_state(), s.derived(), s.t)
+    out = run(make_simulation(model, st), st, frame_every=max(1, int(0.02 / st.dt)), on_frame=keep)
+    r.collect(out.state, out.derived, out.time)
+    list(r.images())
+    k = r.view.scale
+    assert 1.0 <= k < 20.0 and "contacts" in r.view.scale_note
+    fr = r.last_frame
+    assert f"× {k:g}" in fr.legend and "contacts" in fr.legend
+    x = out.state.x
+    on = structural_mask(model)
+    ball = model.particle_ids.index("ball")
+    cam = r.camera
+    discs = sorted(fr.discs, key=lambda d: -d[1])
+    assert np.allclose(discs[0][0], cam.px(x[ball]), atol=0.01)            # the ball: true place
+    assert abs(discs[0][1] - 0.3 * cam.scale) < 1e-6
+    drawn = cam.px(model.x0[on] + k * (x[on] - model.x0[on]))
+    got = np.array([d[0] for d in fr.nodes] + [d[0] for d in discs[1:]])
+    for p in drawn:                                                          # every joint × k
+        assert np.hypot(*(got - p).T).min() < 0.01
+    x0, y0, x1, y1 = fr.layout.drawing
+    span = cam.scale * float(np.ptp(model.x0[on, 0]))
+    assert span > 0.5 * (x1 - x0)             # the bridge fills the drawing (80 px of 800 before)
+
+
+def test_a_boom_far_from_yield_is_scaled_to_its_forces_not_its_yield(tmp_path):
+    """Chords that yield at 900 kN carrying at most 141 kN: the scale is the 141 kN the loads reach
+    (the independent solver's peak), no yield mark on the bar (900 kN is out of reach), and the
+    root chords are drawn in full red / blue, not pale grey. A yield lesson keeps its yield force
+    as the scale, marked on the bar."""
+    from render.scale import yield_marks
+    from tests.picture_scenes import cantilever_boom
+    scene = load_scene(cantilever_boom(tmp_path))
+    model = build_model(scene)
+    N = statics.solve(model, F=model.external_force(1.0))["N"]
+    assert abs(np.abs(N).max() - 141e3) < 1e3
+    fmax, src = colour_scale_for(model, explain=True)
+    assert src == "linear" and fmax == pytest.approx(np.abs(N).max(), rel=1e-6)
+    assert yield_marks(model, fmax) == []
+    view = make_view(scene, model, size=(800, 500), labels=False)
+    r = FrameRenderer(model, view, infer_effects(model), "software")
+    state = model.state()
+    u = statics.solve(model, F=model.external_force(1.0))["u"]
+    state.x[:] = model.x0 + u
+    r.image(state, {"rod_force": N, "reaction": np.zeros_like(model.x0)}, 1.0)
+    rods = r.last_frame.rods
+    root = [k for k, rid in enumerate(model.rod_ids) if rid.startswith("C0")]
+    from render.frame import force_colour
+    # the drawn colours of the root chords (depth-ordered in the frame: match by colour value)
+    want = {force_colour(N[k], fmax) for k in root}
+    drawn = {tuple(c) for _, _, c, _, _ in rods}
+    assert want <= drawn
+    for k in root:
+        c = np.array(force_colour(N[k], fmax))
+        assert np.abs(c - np.array(NEUTRAL)).max() > 100          # full colour, not grey
+    # a yield lesson: the yield force is the scale and it is marked, ± on the bar
+    lesson = build_model(load("hyperstatic_lesson.yaml"))
+    f2, src2 = colour_scale_for(lesson, explain=True)
+    assert src2 == "yield" and f2 == pytest.approx(2.15e5)
+    assert yield_marks(lesson, f2) == pytest.approx([-2.15e5, 2.15e5])
+
+
+@pytest.mark.parametrize("which, n_rods, at_least", [("pratt_girder", 40, 38), ("howe_roof", 21, 21)])
+def test_rod_labels_on_about_40_rods_at_800x500(tmp_path, which, n_rods, at_least):
+    """Every rod labelled (a 21-rod Howe roof: 16 of 21 before; a 40-rod Pratt girder with
+    crossed middle panels: 9 of 40 before, now at least 38): the smaller font, spots beside the
+    rod and leader lines; the arrows' values and the reactions too, and still no overlap."""
+    from tests import picture_scenes
+    scene = load_scene(getattr(picture_scenes, which)(tmp_path))
+    model = build_model(scene)
+    assert model.n_rods == n_rods
+    sol = statics.solve(model)
+    state = model.state()
+    state.x[:] = model.x0 + sol["u"]
+    r = FrameRenderer(model, make_view(scene, model, size=(800, 500)), infer_effects(model), "software")
+    r.image(state, {"rod_force": sol["N"], "reaction": sol["reaction"]}, 1.0)
+    fr = r.last_frame
+    assert len(fr.labels) >= at_least, (len(fr.labels), n_rods)
+    _label_check(fr)
+    values = [a for a in fr.arrows if a[3]]
+    assert sum(1 for b in fr.boxes if b[4] == "arrow") == len(values)      # every arrow value placed
+    for (a, b) in fr.leaders:                       # a leader runs from its box to its rod
+        assert np.hypot(*(np.asarray(b) - np.asarray(a))) > 0
+
+
+def test_window_text_uses_the_frames_placement_and_stays_off_the_panel(tmp_path):
+    """The window's text layer: every rod of the Pratt truss labelled (it drew none: the labels
+    were never placed), arrow values and node ids placed without overlap, every text (the colour
+    bar's tick values too) left of the panel; the panel's lines wrapped to its width."""
+    from engine.commands import Session
+    from render import live
+    from render.frame import build_frame
+    from render.window import ViewerApp
+    from render.window_draw import PANEL
+    from render.window_panel import PANEL_CHAR_PX, _wrap
+    from tests.conftest import simulate
+    scene = load("pratt_bridge.yaml")
+    model, st, out = simulate(scene)
+    app = ViewerApp(Session(model), make_view(scene, model, None, (600, 500)), scene.name, size=(880, 500))
+    app.node_ids = True
+    view = app.view
+    view.node_ids = True
+    fr = build_frame(model, out.state, out.derived, view, app.camera, app.fmax, out.time, effects=st.effects)
+    P = app.camera.px(out.state.x)
+    items = app._text_items(fr, P)
+    boxed = [it for it in items if it[0] == "boxed"]
+    assert len(boxed) == model.n_rods
+    assert sum(1 for it in items if it[2] in model.particle_ids) == model.n_particles
+    boxes = []
+    for kind, (x, y), txt, rgb, size, anchor in items:
+        l, t, r, b = live.get_font(size).getbbox(txt)
+        w, h = r - l, b - t
+        x0 = x - w / 2 if anchor == "c" else x - w if anchor == "r" else x
+        y0 = y - h / 2
+        assert x0 + w <= app.cw, (txt, x0 + w, app.cw)           # nothing under the panel
+        if kind == "boxed" or txt in model.particle_ids or txt.endswith(" kN"):
+            boxes.append((x0, y0, x0 + w, y0 + h, txt))
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+    chars = app._wrap_chars()
+    assert chars * PANEL_CHAR_PX <= PANEL[2] * app.W - 40
+    line = "force error vs linear solution: once the loads are fully applied and the structure is at rest"
+    assert all(len(x) <= chars for x in _wrap(line, chars)) and len(_wrap(line, chars)) > 1
