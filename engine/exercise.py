@@ -210,8 +210,7 @@ def question_text(q) -> str:
     if k == "collapse_factor":
         return "Load factor at plastic collapse [-]"
     if k == "influence":
-        return (f"Influence ordinate of the force in {q['rod']} for a unit downward load "
-                f"at {q['at']} [kN/kN]")
+        return f"Influence line of {q['rod']}: its force for a unit downward load at {q['at']} [kN/kN]"
     return k
 
 

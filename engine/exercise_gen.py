@@ -109,7 +109,7 @@ def _draw(rng, kind):
         n = int(_pick(rng, [4, 6]))
         nodes, rods = _girder(kind, n, w, h)
     elif kind == "warren":
-        n = int(_pick(rng, [3, 4, 5]))
+        n, w = int(_pick(rng, [3, 4, 5])), int(_pick(rng, [2, 4, 6]))     # top joints on whole metres
         nodes, rods = _girder(kind, n, w, h)
     elif kind == "k":
         n, h = int(_pick(rng, [4, 6])), int(_pick(rng, [4, 6]))
@@ -161,10 +161,13 @@ def _indeterminate(rng, kind, nodes, rods, supports):
         other = (f"{a[0]}{j}", f"{b[0]}{i}")
         if other[0] in nodes and other[1] in nodes and other not in rods and other[::-1] not in rods:
             crossing.append(other)
-    if kind in ("pratt", "howe", "cantilever") and crossing and (kind == "cantilever" or rng.random() < 0.5):
-        return nodes, rods + [_pick(rng, crossing)], supports
+    if kind in ("pratt", "howe", "cantilever") and crossing and (kind == "cantilever" or rng.random() < 0.7):
+        extra = _pick(rng, crossing)
+        i, j = sorted(int(v[1:]) for v in extra)
+        partner = next(r for r in rods if {r[0][1:], r[1][1:]} == {str(i), str(j)} and r[0][0] != r[1][0])
+        return nodes, rods + [extra], supports, [partner, extra]
     supports = {p: PIN for p in supports}
-    return nodes, rods, supports
+    return nodes, rods, supports, None
 
 
 def _unstable(rng, kind, nodes, rods, supports):
@@ -176,10 +179,18 @@ def _unstable(rng, kind, nodes, rods, supports):
     return nodes, rods, {p: ROLLER for p in supports}
 
 
-def scene_doc(title, nodes, rods, supports, loads, yield_force=None):
+def scene_doc(title, nodes, rods, supports, loads, yield_force=None, brace=None):
+    """The scene document. yield_force [N]: every rod's limit; brace: (rods, their lower limit
+    [N]) — the crossed diagonals of a panel, weaker than the rest (their own material)."""
     mat = {"EA": EA, "damping": DAMPING, "mass_per_length": MASS_PER_LENGTH}
-    if yield_force is not None:
+    if yield_force is not None and np.isfinite(yield_force):
         mat["yield_tension"] = mat["yield_compression"] = float(yield_force)
+    mats = {"steel": mat}
+    braced = set()
+    if brace is not None:
+        braced = set(brace[0])
+        mats["brace"] = dict(mat, yield_tension=float(brace[1]), yield_compression=float(brace[1]))
+        mats = {"brace": mats["brace"], "steel": mat}
     parts = []
     for pid in sorted(nodes, key=lambda s: ("LMU".index(s[0]), int(s[1:]))):
         d = {"id": pid, "pos": [float(nodes[pid][0]), float(nodes[pid][1])]}
@@ -190,12 +201,17 @@ def scene_doc(title, nodes, rods, supports, loads, yield_force=None):
             "description": "A generated exercise: EA the same for every rod, self-weight neglected.",
             "simulation": {"dt": "auto", "integrator": "verlet", "duration": 20.0,
                            "stop": "equilibrium", "tolerance": 1.0e-7},
-            "materials": {"steel": mat},
+            "materials": mats,
             "particles": parts,
-            "rods": [{"id": a + b, "nodes": [a, b], "material": "steel"} for a, b in rods],
+            "rods": [{"id": a + b, "nodes": [a, b], "material": "brace" if (a, b) in braced else "steel"}
+                     for a, b in rods],
             "loads": [{"node": p, "force": [float(f[0]) * ex.KN, float(f[1]) * ex.KN]}
                       for p, f in sorted(loads.items())],
             "view": {"scale": 200, "force_unit": "kN"}}
+
+
+def collapse_path(doc):
+    return _solution(doc).plastic
 
 
 def _solution(doc):
@@ -207,24 +223,37 @@ def random_problem(rng, kind, require_sections=False, allow_unstable=True):
     nodes, rods, supports, loads, _ = _draw(rng, kind)
     u = rng.random()
     variant = "determinate"
+    panel = None
     if not require_sections and u < 0.3:
         variant = "indeterminate"
-        nodes, rods, supports = _indeterminate(rng, kind, nodes, rods, supports)
+        nodes, rods, supports, panel = _indeterminate(rng, kind, nodes, rods, supports)
     elif not require_sections and allow_unstable and u > 0.88:
         variant = "unstable"
         nodes, rods, supports = _unstable(rng, kind, nodes, rods, supports)
-    title = TITLES[kind] + ("" if variant == "determinate" else f" ({variant})" if variant == "unstable"
-                            else "")
+    title = TITLES[kind]             # the variant is not named: it is what some questions ask
     doc = scene_doc(title, nodes, rods, supports, loads)
     sol = _solution(doc)
     if variant == "unstable" or not sol.check.stable:
         return doc, [{"kind": "indeterminacy"}, {"kind": "stable"}], sol
     m = sol.model
     yield_force = None
-    if rng.random() < 0.5:
-        peak = float(np.abs(sol.N).max()) / ex.KN
-        yield_force = 10 * int(np.ceil(peak * rng.uniform(1.3, 2.5) / 10)) * ex.KN
-        doc = scene_doc(title, nodes, rods, supports, loads, yield_force)
+    if rng.random() < (0.8 if sol.check.indeterminacy > 0 else 0.45):
+        round10 = lambda v: 10 * int(np.ceil(v / ex.KN / 10)) * ex.KN
+        brace = None
+        k = [m.rod_ids.index(a + b) for a, b in panel] if panel is not None else []
+        if k and float(np.abs(sol.N[k]).max()) > 0.2 * float(np.abs(sol.N).max()):
+            # the crossed panel's diagonals weaker than the rest: they yield first, and the
+            # truss carries more until both have (redistribution), the rest staying elastic
+            weak = round10(float(np.abs(sol.N[k]).max()) * rng.uniform(1.3, 2.0))
+            path = collapse_path(scene_doc(title, nodes, rods, supports, loads, np.inf, (panel, weak)))
+            others = np.ones(m.n_rods, bool)
+            others[k] = False
+            last = path["events"][-1]["N"]
+            yield_force = round10(1.3 * float(np.abs(last[others]).max()))
+            brace = (panel, weak)
+        else:
+            yield_force = round10(float(np.abs(sol.N).max()) * rng.uniform(1.3, 2.5))
+        doc = scene_doc(title, nodes, rods, supports, loads, yield_force, brace)
         sol = _solution(doc)
         m = sol.model
     qs = [{"kind": "indeterminacy"}]
@@ -255,7 +284,9 @@ def random_problem(rng, kind, require_sections=False, allow_unstable=True):
         qs.append({"kind": "rod_force", "rod": m.rod_ids[int(k)]})
     if yield_force is not None and ex.first_yield_group(sol):
         qs.append({"kind": "first_yield"})
-        if sol.check.indeterminacy > 0 or rng.random() < 0.3:
+        p = sol.plastic
+        reserve = p["collapse_lambda"] > 1.02 * p["first_yield_lambda"]     # redistribution after first yield
+        if (reserve or rng.random() < 0.3) and np.isfinite(p["collapse_lambda"]):
             qs.append({"kind": "collapse_factor"})
     path = ex.deck_path(m) if kind in ("pratt", "howe", "warren", "k") else None
     if path is not None and rng.random() < 0.7:

@@ -170,11 +170,22 @@ def _facts(model):
     words = [f"EA = {_sci(EA[0])} N for every rod" if np.allclose(EA, EA[0]) else "EA as listed in the scene"]
     yt, yc = model.yield_tension, model.yield_compression
     if np.isfinite(yt).any() or np.isfinite(yc).any():
-        if np.allclose(yt, yt[0]) and np.allclose(yc, yc[0]) and np.isfinite(yt[0]):
-            words.append(f"yield force {yt[0] / KN:g} kN in tension, {yc[0] / KN:g} kN in compression "
-                         "(elastic–perfectly plastic)")
+        groups = {}
+        for k, lim in enumerate(zip(yt, yc)):
+            groups.setdefault(lim, []).append(model.rod_ids[k])
+        def lim_words(t, c):
+            return (f"{t / KN:g} kN" if t == c else f"{t / KN:g} kN in tension, {c / KN:g} kN in compression") \
+                if np.isfinite(t) and np.isfinite(c) else "none (elastic)"
+        order = sorted(groups.items(), key=lambda g: len(g[1]))
+        if len(order) == 1:
+            words.append(f"yield force {lim_words(*order[0][0])} in every rod (elastic–perfectly plastic)")
+        elif len(order) == 2 and len(order[0][1]) <= 6:
+            (small, rods), (big, _) = order
+            names = ", ".join(rods[:-1]) + " and " + rods[-1] if len(rods) > 1 else rods[0]
+            words.append(f"yield force {lim_words(*small)} in {names}, {lim_words(*big)} in "
+                         "every other rod (elastic–perfectly plastic)")
         else:
-            words.append("yield forces as in the scene")
+            words.append("yield forces as in the scene file")
     words.append("self-weight neglected; forces in kN, tension positive")
     return "; ".join(words) + "."
 
