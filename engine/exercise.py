@@ -76,6 +76,18 @@ def solve_problem(model) -> Solution:
     return Solution(model, c, F, N, R, plastic)
 
 
+def engine_solution(sol):
+    """(N (R,), reaction (N, 2)) [N] from the engine itself: a run to static equilibrium in the
+    linear range (the load scaled to a peak strain of 1e-5 and the results scaled back, as the
+    force method's stages, engine/force_method.py). None for a mechanism. Needs Taichi."""
+    if sol.N is None or not np.any(sol.loads):
+        return None
+    from .force_method import _run_stage
+    m = sol.model
+    out = _run_stage(m, np.arange(m.n_rods), m.support, sol.loads)
+    return out["N"], out["R"]
+
+
 def influence_ordinate(sol, rod, node):
     """Force in `rod` per unit downward load at `node` [N/N]."""
     m = sol.model
@@ -285,7 +297,9 @@ def is_close(given, value, floor):
     return abs(given - value) <= max(REL_TOL * abs(value), REL_TOL * floor, 1e-12)
 
 
-def grade_problem(sol, questions, answers) -> dict:
+def grade_problem(sol, questions, answers, engine=None) -> dict:
+    """{qid: {correct, expected, given, feedback}} (and `engine`, the engine's own value of a
+    reaction or rod force, when `engine` = engine_solution(sol) is given)."""
     key = answer_key(sol, questions)
     scale = kind_scale(key, questions)
     hints = Hints(sol, questions, key)
@@ -306,6 +320,11 @@ def grade_problem(sol, questions, answers) -> dict:
             fb = "" if ok else hints.number(q, given, exp, scale[k])
         out[q["id"]] = {"correct": bool(ok), "expected": _clean(exp), "given": _clean(given),
                         "feedback": fb}
+        if engine is not None and k in ("reaction", "rod_force"):
+            m = sol.model
+            v = (engine[0][m.rod_ids.index(q["rod"])] if k == "rod_force" else
+                 engine[1][m.particle_ids.index(q["node"]), "xy".index(q["component"])])
+            out[q["id"]]["engine"] = _clean(float(v) / KN)
     return out
 
 
@@ -440,12 +459,24 @@ class Hints:
         return f"{given} stays below its limit up to collapse; {first} yields first"
 
 
-def grade(problems, answers) -> dict:
-    """problems: [(problem dict, Solution)]; answers from read_answers. The fpm-grade/1 document."""
+def grade(problems, answers, engine=None) -> dict:
+    """problems: [(problem dict, Solution)]; answers from read_answers; engine: {pid:
+    engine_solution(...)} or None. The fpm-grade/1 document; with the engine's solutions, also
+    `engine`: {pid: the largest difference of its rod forces and reactions from the exact
+    linear ones, relative to the largest}."""
     out, score, total = {}, 0, 0
+    agree = {}
     for p, sol in problems:
-        g = grade_problem(sol, p["questions"], answers.get(p["id"], {}))
+        e = (engine or {}).get(p["id"])
+        g = grade_problem(sol, p["questions"], answers.get(p["id"], {}), e)
         out[p["id"]] = g
         score += sum(v["correct"] for v in g.values())
         total += len(g)
-    return {"format": GRADE_FORMAT, "score": score, "total": total, "problems": out}
+        if e is not None:
+            top = max(float(np.abs(sol.N).max()), float(np.abs(sol.reaction).max()), 1e-300)
+            diff = max(float(np.abs(e[0] - sol.N).max()), float(np.abs(e[1] - sol.reaction).max()))
+            agree[p["id"]] = {"max_difference": float(f"{diff / top:.3g}")}
+    doc = {"format": GRADE_FORMAT, "score": score, "total": total, "problems": out}
+    if engine is not None:
+        doc["engine"] = agree
+    return doc

@@ -242,9 +242,15 @@ def test_same_seed_same_bytes(sheet, tmp_path):
     assert (e / "exercise.json").read_bytes() != (sheet / "exercise.json").read_bytes()
 
 
-def _grade(sheet, tmp_path, answers, name):
+def _grade(sheet, tmp_path, answers, name, command=False):
+    """Through the command (the grade file and the worked solutions written), or the same
+    reading and grading without drawing the pages."""
     a = tmp_path / f"{name}.yaml"
     a.write_text(yaml.safe_dump(answers))
+    if not command:
+        from tools.exercise_cmd import read_answers_file, read_exercise
+        problems = read_exercise(str(sheet / "exercise.json"))
+        return json.loads(json.dumps(ex.grade(problems, read_answers_file(str(a), problems))))
     g = tmp_path / f"{name}.json"
     assert main(["exercise", "check", str(sheet / "exercise.json"), str(a), "-o", str(g),
                  "--solution", str(tmp_path / f"{name}.pdf")]) == 0
@@ -252,10 +258,19 @@ def _grade(sheet, tmp_path, answers, name):
 
 
 def test_grading_right_sign_and_units(sheet, tmp_path):
-    right = _grade(sheet, tmp_path, _answers(sheet, "right"), "right")
+    right = _grade(sheet, tmp_path, _answers(sheet, "right"), "right", command=True)
     assert right["format"] == "fpm-grade/1"
     assert right["score"] == right["total"] > 0
     assert all(v["feedback"] == "" for p in right["problems"].values() for v in p.values())
+    # the engine's own runs to equilibrium (linear range, tolerance 1e-10 on the residual) beside
+    # the exact solution: measured 3e-5..7e-5 of the largest force; 1e-3 leaves room
+    assert set(right["engine"]) == set(right["problems"])
+    assert all(0 < v["max_difference"] < 1e-3 for v in right["engine"].values())
+    for pid, qs in right["problems"].items():
+        top = max(abs(v["expected"]) for v in qs.values() if "engine" in v)
+        for v in qs.values():
+            if "engine" in v:
+                assert abs(v["engine"] - v["expected"]) <= 1e-3 * top, (pid, v)
     for mode, word in (("sign", "sign:"), ("units", "units:")):
         g = _grade(sheet, tmp_path, _answers(sheet, mode), mode)
         changed = 0

@@ -31,6 +31,8 @@ def add_parser(sub):
                    help="the exercise folder; with check, the fpm-grade/1 file (default: stdout)")
     r.add_argument("--solution", metavar="FILE.pdf",
                    help="check: the worked solutions (default: solution.pdf beside exercise.json)")
+    r.add_argument("--no-engine", action="store_true",
+                   help="check: grade against the exact linear solution only (no engine runs)")
     r.set_defaults(func=cmd_exercise)
 
 
@@ -43,9 +45,10 @@ def cmd_exercise(args):
                              "(fpm exercise check DIR/exercise.json answers.yaml)")
         if args.random is not None or args.seed is not None:
             raise InputError("exercise check: --random and --seed make an exercise; give them without 'check'")
-        return cmd_check(items[1], items[2], args.out, args.solution)
-    if args.solution:
-        raise InputError("--solution: only with 'fpm exercise check'")
+        return cmd_check(items[1], items[2], args.out, args.solution, engine=not args.no_engine)
+    for opt, given in (("--solution", args.solution), ("--no-engine", args.no_engine)):
+        if given:
+            raise InputError(f"{opt}: only with 'fpm exercise check'")
     if (args.random is None) == (len(items) != 1):
         raise InputError("exercise: give one SCENE or --random N (fpm exercise SCENE -o DIR)")
     if args.random is not None and not 1 <= args.random <= MAX_RANDOM:
@@ -273,7 +276,7 @@ def read_answers_file(path, problems):
         raise InputError(str(e))
 
 
-def cmd_check(ex_path, answers_path, out, solution):
+def cmd_check(ex_path, answers_path, out, solution, engine=True):
     from tools.cli_helpers import InputError, check_output_path, write_json
     if out:
         check_output_path("-o", out)
@@ -284,12 +287,21 @@ def cmd_check(ex_path, answers_path, out, solution):
     check_output_path("--solution", solution)
     problems = read_exercise(ex_path)
     answers = read_answers_file(answers_path, problems)
-    from engine.exercise import grade
-    g = grade(problems, answers)
+    from engine.exercise import engine_solution, grade
+    runs = None
+    if engine:
+        from tools.backend import init
+        init("cpu")
+        runs = {p["id"]: engine_solution(sol) for p, sol in problems}
+    g = grade(problems, answers, runs)
     files = solution_files(problems, g, solution)
     write_json(out, g)
     _write_all(os.path.dirname(os.path.abspath(solution)), files)
-    print(f"fpm exercise check: {g['score']} of {g['total']} right; worked solutions in {solution}",
+    agree = ""
+    if g.get("engine"):
+        worst = max(v["max_difference"] for v in g["engine"].values())
+        agree = f"; engine runs vs exact: largest difference {worst:.1e} of the largest force"
+    print(f"fpm exercise check: {g['score']} of {g['total']} right{agree}; worked solutions in {solution}",
           file=sys.stderr)
     return 0
 
