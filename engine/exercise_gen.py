@@ -306,7 +306,8 @@ def random_problem(rng, kind, require_sections=False, allow_unstable=True):
 def _section_ok(m, k):
     """A section gives rod k's force from one equation with the reactions known, or on a part
     without supports."""
-    return any(reactions_known(m) or not m.support[c["part"]].any() for c in find_sections(m, k))
+    return any(len(c["part"]) > 1 and (reactions_known(m) or not m.support[c["part"]].any())
+               for c in find_sections(m, k))
 
 
 def random_exercise(n, seed):

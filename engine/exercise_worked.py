@@ -166,9 +166,11 @@ def _straight(model, cut):
     return xs.min(axis=1).max() < xs.max(axis=1).min() - 1e-9
 
 
-def _best_section(model, cands):
+def _best_section(model, cands, sections=False):
     """A straight vertical cut, then the part without supports if there is one, then the
-    smaller part."""
+    smaller part. sections: no cut around a single joint (that is the method of joints)."""
+    if sections:
+        cands = [c for c in cands if len(c["part"]) > 1]
     def score(c):
         sup = bool(model.support[c["part"]].any())
         return (sup and not reactions_known(model), not _straight(model, c["cut"]), sup,
@@ -181,8 +183,10 @@ def section_solution(sol, r, cand):
     x, ids, rids = m.x0, m.particle_ids, m.rod_ids
     part = set(cand["part"])
     names = [ids[i] for i in cand["part"]]
-    lines = [f"Cut through rods {', '.join(rids[k] for k in cand['cut'])} and keep the part with "
-             f"{', '.join(names)}."]
+    alone = len(names) == 1                      # a cut around one joint: the joint's free body
+    lines = ([f"Free body of joint {names[0]} (rods {', '.join(rids[k] for k in cand['cut'])})."] if alone else
+             [f"Cut through rods {', '.join(rids[k] for k in cand['cut'])} and keep the part with "
+              f"{', '.join(names)}."])
     forces = []                                   # (particle, force vector [N], what)
     for i in cand["part"]:
         if np.any(sol.loads[i]):
@@ -220,7 +224,8 @@ def section_solution(sol, r, cand):
     else:
         n = cand["normal"]
         lines.append(f"{other} {'is' if len(cand['cut']) == 2 else 'are'} parallel: resolve across "
-                     f"{'it' if len(cand['cut']) == 2 else 'them'}, along ({_f(n[0])}, {_f(n[1])}):")
+                     f"{'it' if len(cand['cut']) == 2 else 'them'}, along ({_f(n[0])}, {_f(n[1])}) "
+                     "(a tension pulls the part along the rod; kN):")
         terms, total = [], 0.0
         for _, F, _ in forces:
             v = float(F @ n)
@@ -231,7 +236,9 @@ def section_solution(sol, r, cand):
         lines.append(f"  ΣF = {' + '.join(terms) or '0'} + N·({c:.3f}) = 0")
         N = -total / c
         lines.append(f"  →  N({rids[r]}) = {_kn(N)} ({_state(N)})")
-    return Worked(rids[r], "sections", float(N), lines, cut=list(cand["cut"]), part=list(cand["part"]),
+    return Worked(rids[r], "joints" if alone else "sections", float(N), lines,
+                  cut=[] if alone else list(cand["cut"]), part=list(cand["part"]),
+                  joints=list(cand["part"]) if alone else [],
                   point=None if cand["point"] is None else (float(cand["point"][0]), float(cand["point"][1])))
 
 
@@ -420,7 +427,7 @@ def worked_rod(sol, rod, method=None) -> Worked:
     if sol.check.indeterminacy == 0:
         steps = joint_steps(sol, r)
         if method == "sections" or steps is None or len(steps) > 2:
-            cand = _best_section(m, find_sections(m, r))
+            cand = _best_section(m, find_sections(m, r), sections=method == "sections")
             if cand is not None:
                 w = section_solution(sol, r, cand)
         if w is None and steps is not None:

@@ -93,6 +93,10 @@ def _scene_problem(path):
     with open(path, "rb") as f:
         text = f.read().decode("utf-8")
     sol = solve_problem(build_model(scene))
+    if sol.N is not None and not sol.loads.any():
+        print(f"fpm exercise: {os.path.basename(path)} has no fixed nodal loads (moving loads, "
+              "gravity and schedules are not part of an exercise): only the structure is asked",
+              file=sys.stderr)
     return "p1", scene.raw, text, scene_questions(sol), sol
 
 
