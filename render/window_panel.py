@@ -113,6 +113,8 @@ class ControlPanel:
                 s.set_rod(k, "damping", c)
             if gui.button("Force method: this rod"):
                 self.run_force_method(f"rod:{m.rod_ids[k]}")
+            from render.window_predict import predict_panel
+            predict_panel(gui, self, k)
         elif kind == "particle" and k < m.n_particles:
             R = s.sim.derived()["reaction"][k]
             gui.text(f"particle {m.particle_ids[k]}")

@@ -3,6 +3,7 @@ independent solve written here (NumPy direct stiffness from the YAML text; the c
 the static theorem as a linear program), grading with its feedback, bad answer files, and the
 same bytes for the same seed."""
 import json
+import math
 import os
 
 import numpy as np
@@ -452,3 +453,70 @@ def test_lecturer_scene_command(tmp_path):
     assert (d / "p1.yaml").read_bytes() == open(PRATT, "rb").read()
     doc = json.loads((d / "exercise.json").read_text())
     assert doc["seed"] is None and doc["problems"][0]["scene"] == "p1.yaml"
+
+
+# ------------------------------------------------------------------------ the window's predict mode
+class FakeGui:
+    """The imgui calls of a panel, headless: checkboxes and sliders answer what the test sets."""
+
+    def __init__(self, checks=None, sliders=None):
+        self.checks, self.sliders, self.lines = dict(checks or {}), dict(sliders or {}), []
+
+    def checkbox(self, label, value):
+        return self.checks.get(label, value)
+
+    def slider_float(self, label, value, lo, hi):
+        self.lines.append(f"slider {label} {lo:g}..{hi:g}")
+        return self.sliders.get(label, value)
+
+    def text(self, line, color=None):
+        self.lines.append(line)
+
+    def button(self, label):
+        return False
+
+
+def _two_bar_app():
+    from engine.commands import Session
+    from engine.model import build_model
+    from render.animation import make_view
+    from render.window import ViewerApp
+    from tools.cli_helpers import load
+    scene = load(os.path.join(ROOT, "scenes", "two_bar.yaml"))
+    m = build_model(scene)
+    return ViewerApp(Session(m, requested_effects=scene.effects), make_view(scene, m, None, (870, 720)),
+                     scene.name, size=(1280, 720))
+
+
+@pytest.mark.parametrize("predicted, right, words", [(-7.07, True, ""), (7.07, False, "sign: AC is in compression")])
+def test_predict_mode_grades_once_at_rest(predicted, right, words):
+    """Two-bar truss, P = 10 kN: each bar carries P/(2 sin 45°) = 7.07 kN in compression. The
+    prediction is set while paused at t = 0, locked once running, graded at rest with the
+    worked step (joint C)."""
+    from render.window_predict import SLIDER_LABEL, predict_panel
+    app = _two_bar_app()
+    s = app.s
+    on = {"predict its force before running": True}
+    gui = FakeGui(on, {SLIDER_LABEL: predicted})
+    predict_panel(gui, app, 0)                       # turn it on: the slider, value 0
+    predict_panel(gui, app, 0)                       # the slider moved to the prediction
+    p = app.prediction
+    assert p.rod == 0 and p.value_kn == pytest.approx(predicted)
+    assert any(line.startswith(f"slider {SLIDER_LABEL} -20..20") for line in gui.lines)   # 2 × 7.07 → 20
+    s.running = True
+    gui = FakeGui(on, {SLIDER_LABEL: 99.0})           # running: the slider is gone, nothing changes
+    predict_panel(gui, app, 0)
+    assert p.value_kn == pytest.approx(predicted) and p.result is None
+    for _ in range(60):                              # 3 s of simulated time (at rest after ~0.5 s)
+        app.mon.advance(0.05)
+        predict_panel(FakeGui(on), app, 0)
+    r = p.result
+    assert r is not None and r["correct"] is right
+    assert r["engine"] == pytest.approx(-10 / (2 * math.sin(math.pi / 4)), rel=1e-3)
+    assert r["exact"] == pytest.approx(-10 / (2 * math.sin(math.pi / 4)), rel=1e-12)
+    assert r["feedback"].startswith(words)
+    assert r["lines"][0] == "worked step (joints):" and any("Joint C" in ln for ln in r["lines"])
+    gui = FakeGui(on)
+    predict_panel(gui, app, 0)
+    assert any(("right" if right else "wrong") in ln for ln in gui.lines)
+    assert s.log[-1][0] == "prediction"
