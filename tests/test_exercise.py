@@ -520,3 +520,20 @@ def test_predict_mode_grades_once_at_rest(predicted, right, words):
     predict_panel(gui, app, 0)
     assert any(("right" if right else "wrong") in ln for ln in gui.lines)
     assert s.log[-1][0] == "prediction"
+
+
+def test_check_refuses_to_write_over_its_inputs(sheet, tmp_path, capsys):
+    a = tmp_path / "a.yaml"
+    a.write_text("p1: {q1: 0}\n")
+    assert main(["exercise", "check", str(sheet / "exercise.json"), str(a), "-o", str(a)]) == 2
+    assert "is an input of the check" in capsys.readouterr().err
+    assert a.read_text() == "p1: {q1: 0}\n"
+
+
+def test_a_shorter_sheet_leaves_no_stale_pages(tmp_path):
+    d = tmp_path / "ex"
+    assert main(["exercise", "--random", "2", "--seed", "3", "-o", str(d)]) == 0
+    (d / "sheet-7.png").write_bytes(b"old")
+    assert main(["exercise", "--random", "2", "--seed", "3", "-o", str(d)]) == 0
+    assert sorted(f for f in os.listdir(d) if f.startswith("sheet")) == [
+        "sheet-1.png", "sheet-2.png", "sheet.pdf", "sheet.png"]

@@ -21,6 +21,7 @@ EXAMPLES = """examples:
   fpm force-method scenes/hyperstatic_square.yaml --redundant rod:CD --png stages.png
   fpm check scenes/pratt_bridge.yaml -o check.json --png modes.png
   fpm influence scenes/pratt_bridge.yaml --rod U1L2 --path L0,L1,L2,L3,L4 --png inf.png
+  fpm exercise --random 3 --seed 7 -o ex/ && fpm exercise check ex/exercise.json answers.yaml
   fpm accuracy -o out/accuracy
   fpm bench -o out/bench
 """

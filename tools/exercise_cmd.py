@@ -70,7 +70,7 @@ def cmd_exercise(args):
         problems = [_scene_problem(items[0])]
     files = make_files(problems, seed)
     os.makedirs(args.out, exist_ok=True)
-    _write_all(args.out, files)
+    _write_all(args.out, files, pages=("sheet",))
     n_q = sum(len(p[3]) for p in problems)
     print(f"fpm exercise: {len(problems)} problem{'s' * (len(problems) != 1)}, {n_q} questions; "
           f"{os.path.join(args.out, 'sheet.pdf')}", file=sys.stderr)
@@ -170,13 +170,21 @@ def make_files(problems, seed):
     return files
 
 
-def _write_all(folder, files):
-    """Every file complete or not at all (each written to a temporary name and renamed)."""
+def _write_all(folder, files, pages=()):
+    """Every file complete or not at all (each written to a temporary name and renamed); then
+    page images of an earlier, longer document (PREFIX-K.png for each prefix in `pages`, K past
+    the pages written) are removed, so that the folder shows one document."""
+    import re
     from engine.result import atomic_path
     for name, data in files.items():
         with atomic_path(os.path.join(folder, name)) as tmp:
             with open(tmp, "wb") as f:
                 f.write(data)
+    for prefix in pages:
+        pat = re.compile(re.escape(prefix) + r"-(\d+)\.png")
+        for name in os.listdir(folder):
+            if pat.fullmatch(name) and name not in files:
+                os.unlink(os.path.join(folder, name))
 
 
 # ----------------------------------------------------------------------------------- grading
@@ -228,9 +236,12 @@ def read_exercise(path):
         if "scene_sha256" in p and p["scene_sha256"] != _sha(text):
             raise InputError(f"{place}.scene: {p['scene']} changed since the exercise was made")
         try:
-            sol = solve_problem(build_model(load_scene(spath, text)))
+            scene = load_scene(spath, text)
         except SceneError as e:
             raise InputError(str(e))
+        if scene.dim != 2 or not scene.rod_ids:
+            raise InputError(f"{place}.scene: {p['scene']} is not a plane truss (dimension 2 with rods)")
+        sol = solve_problem(build_model(scene))
         _check_questions(sol, p, place)
         out.append((p, sol))
     return out
@@ -289,6 +300,10 @@ def cmd_check(ex_path, answers_path, out, solution, engine=True):
     if not solution.lower().endswith(".pdf"):
         raise InputError(f"--solution: expected a .pdf file name, got '{solution}'")
     check_output_path("--solution", solution)
+    inputs = {os.path.realpath(ex_path): ex_path, os.path.realpath(answers_path): answers_path}
+    for opt, path in (("-o", out), ("--solution", solution)):
+        if path and os.path.realpath(path) in inputs:
+            raise InputError(f"{opt} {path}: is an input of the check; give another file name")
     problems = read_exercise(ex_path)
     answers = read_answers_file(answers_path, problems)
     from engine.exercise import engine_solution, grade
@@ -300,7 +315,7 @@ def cmd_check(ex_path, answers_path, out, solution, engine=True):
     g = grade(problems, answers, runs)
     files = solution_files(problems, g, solution)
     write_json(out, g)
-    _write_all(os.path.dirname(os.path.abspath(solution)), files)
+    _write_all(os.path.dirname(os.path.abspath(solution)), files, pages=(os.path.basename(solution)[:-4],))
     agree = ""
     if g.get("engine"):
         worst = max(v["max_difference"] for v in g["engine"].values())
