@@ -302,6 +302,10 @@ def grade_problem(sol, questions, answers, engine=None) -> dict:
     reaction or rod force, when `engine` = engine_solution(sol) is given)."""
     key = answer_key(sol, questions)
     scale = kind_scale(key, questions)
+    # only zeros asked of a kind: the floor from all of the problem's values of that kind
+    whole = {"rod_force": lambda: np.abs(sol.N).max() / KN, "reaction": lambda: np.abs(sol.reaction).max() / KN,
+             "influence": lambda: 1.0, "collapse_factor": lambda: 0.0}
+    scale = {k: (v if v > 0 else float(whole[k]())) for k, v in scale.items()}
     hints = Hints(sol, questions, key)
     out = {}
     for q in questions:

@@ -537,3 +537,12 @@ def test_a_shorter_sheet_leaves_no_stale_pages(tmp_path):
     assert main(["exercise", "--random", "2", "--seed", "3", "-o", str(d)]) == 0
     assert sorted(f for f in os.listdir(d) if f.startswith("sheet")) == [
         "sheet-1.png", "sheet-2.png", "sheet.pdf", "sheet.png"]
+
+
+def test_a_lone_zero_force_question_takes_its_floor_from_the_whole_truss(pratt):
+    """Only L2U2 (0 kN) asked of its kind: 1% of the largest rod force of the truss
+    (U3L4, 26.16 kN) is the tolerance."""
+    sol, qs = pratt
+    q = [next(q for q in qs if q.get("rod") == "L2U2")]
+    assert ex.grade_problem(sol, q, {q[0]["id"]: 0.25})[q[0]["id"]]["correct"]
+    assert not ex.grade_problem(sol, q, {q[0]["id"]: 0.27})[q[0]["id"]]["correct"]

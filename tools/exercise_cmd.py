@@ -248,6 +248,7 @@ def read_exercise(path):
 
 
 def _check_questions(sol, p, place):
+    import numpy as np
     from engine.exercise import UNITS
     from tools.cli_helpers import InputError
     m = sol.model
@@ -267,6 +268,10 @@ def _check_questions(sol, p, place):
             raise InputError(f"{where}: {kind} asked of an unstable truss ({sol.check.message})")
         if kind in ("first_yield", "collapse_factor") and sol.plastic is None:
             raise InputError(f"{where}: {kind} asked of a truss with no yield limits")
+        if kind == "collapse_factor" and not np.isfinite(sol.plastic["collapse_lambda"]):
+            raise InputError(f"{where}: collapse_factor asked of a truss that never collapses")
+        if kind == "first_yield" and not sol.plastic["order"]:
+            raise InputError(f"{where}: first_yield asked of a truss where no rod reaches its limit")
 
 
 def read_answers_file(path, problems):
