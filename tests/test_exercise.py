@@ -449,7 +449,7 @@ def test_first_yield_and_collapse_feedback():
 
 def test_lecturer_scene_command(tmp_path):
     d = tmp_path / "pratt"
-    assert main(["exercise", PRATT, "-o", str(d)]) == 0
+    assert main(["exercise", "pratt_bridge", "-o", str(d)]) == 0        # a shipped scene's short name
     assert (d / "p1.yaml").read_bytes() == open(PRATT, "rb").read()
     doc = json.loads((d / "exercise.json").read_text())
     assert doc["seed"] is None and doc["problems"][0]["scene"] == "p1.yaml"

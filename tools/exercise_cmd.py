@@ -83,6 +83,8 @@ def _scene_problem(path):
     from engine.model import build_model
     from engine.scene import SceneError
     from tools.cli_helpers import load
+    from tools.shipped import resolve_scene
+    path = resolve_scene(path)                   # a shipped scene by its short name
     scene = load(path)
     if scene.dim != 2:
         raise SceneError(f"{path}: dimension: exercises are plane trusses (dimension 2), got {scene.dim}")
