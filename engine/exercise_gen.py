@@ -306,7 +306,8 @@ def random_problem(rng, kind, require_sections=False, allow_unstable=True):
 def _section_ok(m, k):
     """A section gives rod k's force from one equation with the reactions known, or on a part
     without supports."""
-    return any(len(c["part"]) > 1 and (reactions_known(m) or not m.support[c["part"]].any())
+    n = len(np.unique(m.rod_nodes))
+    return any(1 < len(c["part"]) < n - 1 and (reactions_known(m) or not m.support[c["part"]].any())
                for c in find_sections(m, k))
 
 
@@ -317,6 +318,8 @@ def random_exercise(n, seed):
     kinds = []
     while len(kinds) < n:
         kinds += [KINDS[i] for i in rng.permutation(len(KINDS))]
+    if kinds[0] == "simple":          # too small for a cut that is not one joint's free body
+        kinds[0], kinds[1] = kinds[1], kinds[0]
     out = []
     for p in range(n):
         doc, qs, sol = random_problem(rng, kinds[p], require_sections=p == 0, allow_unstable=p > 0)

@@ -169,8 +169,9 @@ def _straight(model, cut):
 def _best_section(model, cands, sections=False):
     """A straight vertical cut, then the part without supports if there is one, then the
     smaller part. sections: no cut around a single joint (that is the method of joints)."""
-    if sections:
-        cands = [c for c in cands if len(c["part"]) > 1]
+    if sections:                     # both sides more than one joint: a cut, not a joint's free body
+        n = len(np.unique(model.rod_nodes))
+        cands = [c for c in cands if 1 < len(c["part"]) < n - 1]
     def score(c):
         sup = bool(model.support[c["part"]].any())
         return (sup and not reactions_known(model), not _straight(model, c["cut"]), sup,
@@ -223,9 +224,9 @@ def section_solution(sol, r, cand):
         lines.append(f"  N·({_f(arm)}) = {_f(-total / KN)}  →  N({rids[r]}) = {_kn(N)} ({_state(N)})")
     else:
         n = cand["normal"]
-        lines.append(f"{other} {'is' if len(cand['cut']) == 2 else 'are'} parallel: resolve across "
-                     f"{'it' if len(cand['cut']) == 2 else 'them'}, along ({_f(n[0])}, {_f(n[1])}) "
-                     "(a tension pulls the part along the rod; kN):")
+        across = (f"resolve perpendicular to {other}" if len(cand["cut"]) == 2 else
+                  f"{other} are parallel: resolve across them")
+        lines.append(f"{across}, along ({_f(n[0])}, {_f(n[1])}) (a tension pulls the part along the rod; kN):")
         terms, total = [], 0.0
         for _, F, _ in forces:
             v = float(F @ n)

@@ -546,3 +546,13 @@ def test_a_lone_zero_force_question_takes_its_floor_from_the_whole_truss(pratt):
     q = [next(q for q in qs if q.get("rod") == "L2U2")]
     assert ex.grade_problem(sol, q, {q[0]["id"]: 0.25})[q[0]["id"]]["correct"]
     assert not ex.grade_problem(sol, q, {q[0]["id"]: 0.27})[q[0]["id"]]["correct"]
+
+
+def test_a_one_problem_sheet_always_asks_a_rod_by_the_method_of_sections():
+    for seed in range(20):
+        (pid, doc, qs, sol), = random_exercise(1, seed)
+        assert sol.check.indeterminacy == 0 and sol.check.stable
+        q = next(q for q in qs if q.get("method") == "sections")
+        w = worked_rod(sol, q["rod"], "sections")
+        n = len(set(sol.model.rod_nodes.ravel().tolist()))
+        assert w.method == "sections" and 1 < len(w.part) < n - 1     # a cut, not one joint
