@@ -248,7 +248,6 @@ def joint_steps(sol, target):
     """Joints solved one after the other (at most two unknown rods each), until `target` is
     known; only the steps it needs. [(joint, unknown rods, known rods used, values)] or None."""
     m = sol.model
-    x = m.x0
     use_reactions = reactions_known(m)
     at = {i: [] for i in range(m.n_particles)}
     for k, (a, b) in enumerate(m.rod_nodes):
