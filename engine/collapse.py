@@ -132,7 +132,8 @@ class CollapseWatch:
     def __init__(self, model, total_steps=0, start_steps=0, check_every=None):
         from .check import structure_joints
         self.model = model
-        self.active = model.has_yield and model.n_rods > 0
+        self.active = (model.has_yield or bool(model.events)) and model.n_rods > 0
+        self.removals = []                    # (time, rod ids) of the events (removed_at)
         # looks on a fixed grid of steps, LOOKS_PER_RUN per run, when rods can yield: the yield
         # order and the collapse time are resolved to 0.4% of the duration and do not depend on
         # how the runner chunks the steps (reproducible, SPEC §1). Each look stops the launch
@@ -214,7 +215,10 @@ class CollapseWatch:
             return False
         from .check import check_structure
         from .result import yielded
-        on_limit = yielded(self.model, sim.derived()["rod_force"]) | self.flowing
+        derived = sim.derived()
+        on_limit = yielded(self.model, derived["rod_force"]) | self.flowing
+        if "removed" in derived:              # a removed rod is gone as a yielded one is
+            on_limit = on_limit | derived["removed"]
         if not on_limit.any():
             return False                      # an elastic snap-through is not a collapse
         key = tuple(np.flatnonzero(on_limit))
@@ -226,8 +230,17 @@ class CollapseWatch:
             self.on_limit = list(key)
         return self._cache[key]
 
+    def removed_at(self, t, ids):
+        """An event removed the rods `ids` at time t [s]: they count as gone from now on, and
+        the watch looks closely (the fine grid) as after a first yield."""
+        self.removals.append((t, list(ids)))
+        if self.active and not self.armed:
+            self.armed, self.grid = True, self.fine
+
     @property
     def message(self) -> str:
+        if getattr(self, "removals", None):
+            return CollapseWatch._removal_message(self)
         ids = self.model.rod_ids
         groups = [(", ".join(ids[r] for r in g[:-1]) + " and " + ids[g[-1]]) if len(g) > 1 else ids[g[0]]
                   for g in self.order]
@@ -238,3 +251,16 @@ class CollapseWatch:
         return (f"collapse at t = {self.collapse_time:.4g} s: {reached}; without the rods on their "
                 f"limits ({limit}) the structure is a mechanism, and "
                 f"the largest displacement passed {COLLAPSE_DISPLACEMENT:.0%} of its size ({self.size:.3g} m)")
+
+    def _removal_message(self) -> str:
+        """The collapse message of a run whose events removed rods (with any that yielded)."""
+        ids = self.model.rod_ids
+        parts = [f"rod{'s' if len(r) > 1 else ''} {', '.join(r)} removed at t = {t:.4g} s"
+                 for t, r in self.removals]
+        if self.order:
+            groups = [" and ".join(ids[r] for r in g) for g in self.order]
+            parts.append(f"then {', then '.join(groups)} reached {'its limit' if len(groups) == 1 and len(self.order[0]) == 1 else 'their limits'}")
+        gone = ", ".join(ids[r] for r in self.on_limit)
+        return (f"collapse at t = {self.collapse_time:.4g} s: {'; '.join(parts)}; without the rods "
+                f"removed or on their limits ({gone}) the structure is a mechanism, and the largest "
+                f"displacement passed {COLLAPSE_DISPLACEMENT:.0%} of its size ({self.size:.3g} m)")

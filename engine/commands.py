@@ -334,6 +334,7 @@ class Session:
             yield_compression=np.append(m.yield_compression, props.get("yield_compression", np.inf)),
             damping=np.append(m.damping, props.get("damping", damping)), rod_mass=rod_mass,
             euler_load=None if m.euler_load is None else np.append(m.euler_load, np.inf),
+            tension_only=None if m.tension_only is None else np.append(m.tension_only, False),
             mass=lumped_mass(m.n_particles, m.own_mass, nodes, rod_mass))
         st2 = State(st.x, st.v, np.append(st.eps_p, 0.0), st.t)
         self._apply("add_rod", new, st2, id=rid, nodes=[m.particle_ids[i], m.particle_ids[j]])

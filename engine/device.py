@@ -83,6 +83,8 @@ class Device:
         r.eps_c = S(real, RM)             # elastic strain range in compression Fy_c/EA [-]
         r.EA = S(real, RM)                # axial stiffness [N]
         r.C = S(real, RM)                 # damping coefficient [N s/m]
+        if P.has_cables:
+            r.tension_only = S(ti.i32, RM)   # 1: a cable, no force while slack (docs/dynamics.md)
         # adjacency (rods sorted by first node): particle i begins rods begin[i] .. begin[i + 1] − 1
         # and ends rods adj_end[end_start[i] .. end_start[i + 1] − 1]
         r.begin, r.end_start = S(ti.i32, N + 1), S(ti.i32, N + 1)

@@ -64,6 +64,9 @@ class Model:
     path_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (P,) distance along the path
                                                                      # from its first particle [m] (reference positions)
     dim: int = 2              # 2 (planar) or 3 (spatial), the scene's `dimension`
+    # Cables and events (docs/dynamics.md)
+    tension_only: np.ndarray | None = None   # (R,) bool: F = EA·max(ε − εp, 0), no compression
+    events: tuple = ()        # ((time [s], rod index), ...) in time order: the rod is removed then
 
     def __post_init__(self):
         if self.move_force.size == 0 and self.move_force.shape[-1:] != (self.dim,):
@@ -91,6 +94,21 @@ class Model:
         if self.euler_load is None or len(self.euler_load) != self.n_rods:
             return np.zeros(self.n_rods, bool)
         return np.isfinite(self.euler_load) & (self.euler_load <= self.yield_compression)
+
+    @property
+    def cables(self) -> np.ndarray:
+        """(R,) bool: the tension-only rods (all False when the model has none)."""
+        t = self.tension_only
+        return np.zeros(self.n_rods, bool) if t is None or len(t) != self.n_rods else np.asarray(t, bool)
+
+    def removed_by(self, t: float) -> np.ndarray:
+        """(R,) bool: the rods the events have removed at time t [s] (an event at T counts from
+        the first step that starts at t ≥ T)."""
+        out = np.zeros(self.n_rods, bool)
+        for time, rod in self.events:
+            if time <= t:
+                out[rod] = True
+        return out
 
     @property
     def has_yield(self):
@@ -168,6 +186,8 @@ class Model:
             p0, n = self.move_path_start[m], self.move_path_len[m]     # (its factor after that
             end = self.move_start[m] + self.path_s[p0 + n - 1] / self.move_speed[m]   # scales nothing)
             t = max(t, float(end))
+        for time, _ in self.events:          # a member loss changes the structure then
+            t = max(t, float(time))
         return t
 
     def load_scale(self, t=None) -> float:
@@ -288,7 +308,17 @@ def build_model(scene: Scene) -> Model:
         load_sched_len=np.array(lens, np.int32).reshape(L),
         sched_t=np.array(st, float), sched_f=np.array(sf, float),
         gravity=np.array(scene.gravity if scene.gravity else (0.0,) * dim, float),
-        restitution=float(scene.restitution), walls=scene.walls, dim=dim, **mv)
+        restitution=float(scene.restitution), walls=scene.walls, dim=dim,
+        tension_only=_tension_only(scene),
+        events=tuple((float(e["time"]), int(e["rod"])) for e in getattr(scene, "events", ()) or ()),
+        **mv)
+
+
+def _tension_only(scene):
+    """(R,) bool of the scene's cables, or None when it has none (the engine compiles no cable
+    branch then)."""
+    t = getattr(scene, "rod_tension_only", None)
+    return np.asarray(t, bool) if t is not None and np.any(t) else None
 
 
 def _compression_limits(scene):

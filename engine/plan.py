@@ -52,6 +52,7 @@ class Plan:
     n_ledger: int           # blocks of the ledgers
     measure_block: int      # elements per partial sum of `measure`
     n_measure: int          # blocks of `measure`'s partial sums
+    has_cables: bool = False   # tension-only rods present: the rod law's slack branch is compiled
 
     # -- what the effects switch on (compile time) ------------------------------------------
     @property
@@ -138,4 +139,5 @@ def choose_plan(model, effects, integrator="verlet", precision="f64", layout="au
                 has_box=walls is not None and walls.get("box") is not None,
                 has_ground=walls is not None and walls.get("ground") is not None,
                 ledger_block=block, n_ledger=-(-biggest // block),
-                measure_block=mblock, n_measure=-(-biggest // mblock))
+                measure_block=mblock, n_measure=-(-biggest // mblock),
+                has_cables="rods" in effects and bool(model.cables.any()))

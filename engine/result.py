@@ -70,6 +70,10 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
             rid: {"force": _f(force[j]), "strain": _f(strain[j]), "plastic_strain": _f(st.eps_p[j]),
                   "yielded": bool(yl[j]), "buckled": bool(bk[j]), "length": _f(length[j])}
             for j, rid in enumerate(model.rod_ids)}
+        if model.events:                      # a member loss: which rods are gone (force 0)
+            removed = outcome.derived.get("removed", np.zeros(model.n_rods, bool))
+            for j, rid in enumerate(model.rod_ids):
+                res["rods"][rid]["removed"] = bool(removed[j])
     else:
         res["particles"], res["rods"] = {}, {}
         res["summary"] = {"particles": model.n_particles, "rods": model.n_rods,
@@ -78,6 +82,8 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
                      "work_external": e["work_loads"] - e["gravity_potential"],
                      "dissipated_damping": e["dissipated_damping"],
                      "dissipated_plastic": e["dissipated_plastic"]}
+    if model.events:      # the strain energy the removed rods held, gone with them (docs/dynamics.md)
+        res["energy"]["dissipated_removal"] = e.get("dissipated_removal", 0.0)
     return res
 
 

@@ -320,6 +320,9 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     every = check_every(model)
     from .collapse import CollapseWatch
     watch = CollapseWatch(model, total, sim.steps_taken, every)     # status `collapsed` (SPEC §1)
+    from .events import EventSchedule
+    events = EventSchedule(model, st.dt, sim.t)       # sudden member loss (engine/events.py)
+    events.apply(sim, 0, st.warnings, watch)
     piece = max(1, min(int(max_chunk or LAUNCH_MAX), LAUNCH_MAX))
     history_every = history_every if probes else 0
     frame_every = frame_every if on_frame else 0
@@ -328,12 +331,13 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     last_report = time.perf_counter()
     while done < total:
         stop = min(_next_stop(done, total, every, history_every, frame_every),
-                   done + watch.steps_to_next(done))
+                   done + watch.steps_to_next(done), done + events.steps_to_next(done))
         while done < stop and not sim.reached_equilibrium:
             done += sim.advance(min(piece, stop - done))
             if progress and time.perf_counter() - last_report > PROGRESS_SECONDS:
                 progress(done / total, sim.t)
                 last_report = time.perf_counter()
+        events.apply(sim, done, st.warnings, watch)
         checking = done % every == 0 or frame_every or done == total or sim.reached_equilibrium
         watching = watch.due(sim)
         e = sim.measure() if checking or watching else None

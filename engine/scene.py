@@ -22,7 +22,7 @@ INTEGRATORS = ("taylor2", "verlet", "euler")
 PRECISIONS = ("f64", "f32")
 EFFECTS = ("gravity", "loads", "rods", "plasticity", "damping", "collisions", "walls")
 ROD_PROPS = ("EA", "yield_tension", "yield_compression", "damping", "mass_per_length", "mass",
-             "rest_length", "EI", "buckling_k")
+             "rest_length", "EI", "buckling_k", "tension_only")
 NODE_QUANTITIES = ("displacement", "position", "velocity", "reaction")
 ROD_QUANTITIES = ("force", "strain", "plastic_strain", "length")
 
@@ -76,6 +76,8 @@ class Scene:
     rod_EI: np.ndarray | None = None        # (R,) bending stiffness [N m²], inf = not given (no buckling)
     rod_buckling_k: np.ndarray | None = None  # (R,) effective-length factor k [-] (default 1)
     dim: int = 2                    # 2 (planar) or 3 (spatial): the width of every vector above
+    rod_tension_only: np.ndarray | None = None  # (R,) bool: a cable (no force when slack)
+    events: list = field(default_factory=list)  # dicts: time [s], rod (index), id; in time order
 
     @property
     def particle_index(self):
@@ -222,7 +224,7 @@ def _similar(a, b):
 
 TOP_KEYS = ("format", "name", "description", "dimension", "simulation", "effects", "gravity",
             "materials", "particles", "rods", "loads", "collisions", "walls", "history", "view",
-            "arrays")
+            "arrays", "events")
 SIM_KEYS = ("dt", "integrator", "precision", "duration", "stop", "tolerance", "mode")
 PARTICLE_KEYS = ("id", "pos", "vel", "mass", "radius", "support")
 ROD_KEYS = ("id", "nodes", "material") + ROD_PROPS
@@ -267,6 +269,7 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
     walls = _walls(ctx, doc.get("walls"))
     every, probes = _history(ctx, doc.get("history"), p["pindex"], r["ids"])
     view = _view(ctx, doc.get("view"))
+    events = _events(ctx, doc.get("events"), r["ids"], sim["mode"])
     _check_masses(ctx, p, r, gravity)
     return Scene(path=path, name=name, description=description, **sim,
                  effects=effects, gravity=gravity, particle_ids=p["ids"], particle_pos=p["pos"],
@@ -276,7 +279,8 @@ def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
                  rod_damping=r["damping"], rod_mass=r["mass"], rod_rest_length=r["rest"],
                  loads=loads, restitution=restitution, walls=walls, history_every=every,
                  probes=probes, view=view, materials=mats, raw=doc, moving_loads=moving,
-                 rod_EI=r["EI"], rod_buckling_k=r["k"], dim=ctx.dim)
+                 rod_EI=r["EI"], rod_buckling_k=r["k"], dim=ctx.dim,
+                 rod_tension_only=r["tension_only"], events=events)
 
 
 def _header(ctx, doc, path):
@@ -445,7 +449,8 @@ def _rod_properties(ctx, props, nodes, pos, rod_ids, r0, ids):
         fyc=np.where(np.isnan(props["yield_compression"]), np.inf, props["yield_compression"]),
         damping=np.nan_to_num(props["damping"], nan=0.0),
         EI=np.where(np.isnan(props["EI"]), np.inf, props["EI"]),
-        k=np.where(np.isnan(props["buckling_k"]), 1.0, props["buckling_k"]))
+        k=np.where(np.isnan(props["buckling_k"]), 1.0, props["buckling_k"]),
+        tension_only=props["tension_only"] == 1.0)
 
 
 def _loads(ctx, llist, p, mode):
@@ -554,6 +559,30 @@ def _check_masses(ctx, p, r, gravity):
                         gravity, p["pos"], r["nodes"])
 
 
+def _events(ctx, elist, rod_ids, mode):
+    """`events: [{time: T, remove: ROD}]`: sudden member loss (see docs/dynamics.md). Returned in
+    time order (stable for equal times): dicts time [s], rod (index), id."""
+    elist = ctx.seq(elist, "events")
+    if elist and mode == "static":
+        ctx.fail("events", "an event happens at a time; it needs simulation.mode: dynamic (static "
+                 "mode relaxes to one equilibrium and has no physical time)")
+    rindex = {rid: j for j, rid in enumerate(rod_ids)}
+    out, seen = [], {}
+    for k, ev in enumerate(elist):
+        place = f"events[{k}]"
+        ctx.mapping(ev, place)
+        ctx.keys(ev, place, ("time", "remove"), required=("time", "remove"))
+        t = ctx.number(ev["time"], f"{place}.time", nonneg=True)
+        rid = ctx.ident(ev["remove"], f"{place}.remove")
+        if rid not in rindex:
+            ctx.fail(f"{place}.remove", f"unknown rod '{rid}'")
+        if rid in seen:
+            ctx.fail(f"{place}.remove", f"rod '{rid}' is already removed by events[{seen[rid]}]")
+        seen[rid] = k
+        out.append({"time": t, "rod": rindex[rid], "id": rid})
+    return sorted(out, key=lambda e: e["time"])
+
+
 def _moving_load(ctx, ld, place, ids, pindex, pos, mode="dynamic"):
     """`{moving: {path: [A, B, …], speed, start}, force, ramp | schedule}` (SPEC §2): a load
     travelling along particles joined by straight segments. Returns the loader's dict."""
@@ -603,6 +632,10 @@ def _load_scaling(ctx, ld, place, item):
 
 
 def _rod_prop(ctx, key, v, place):
+    if key == "tension_only":           # a cable: true or false (stored as 1.0 / 0.0)
+        if not isinstance(v, bool):
+            ctx.fail(place, f"expected true or false, got {_kind(v)}")
+        return float(v)
     if key in ("EI", "buckling_k"):
         return ctx.number(v, place, positive=True)
     if key in ("yield_tension", "yield_compression"):

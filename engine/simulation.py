@@ -43,16 +43,29 @@ def reference_origin(x0):
     return np.round(0.5 * (lo + hi) / grid) * grid + 0.0      # + 0.0: no −0
 
 
+REMOVED_ROW = (np.inf, np.inf, 0.0, 0.0, 0.0)   # a removed rod's material row: no stiffness,
+                                                # no damping, no yield (docs/dynamics.md)
+
+
 def material_rows(model, order, dtype=np.float64):
-    """The rods' material rows (εt = Fy_t/EA, εc = Fy_c/EA, EA, C) in the given rod order, and,
-    for the parallel layouts' shared table, the distinct rows and each rod's row index."""
+    """The rods' material rows (εt = Fy_t/EA, εc = Fy_c/EA, EA, C, cable) in the given rod order,
+    and, for the parallel layouts' shared table, the distinct rows, each rod's row index and the
+    index of REMOVED_ROW (held in the table of a model with events, −1 otherwise: a removal then
+    points the rod at it). A cable (tension only) has εc = inf: it never yields in compression."""
     if not model.n_rods:
-        rows = np.zeros((0, 4), dtype)
-        return rows, rows, np.zeros(0, np.int32)
-    rows = np.stack([(model.yield_tension / model.EA)[order], (model.yield_compression / model.EA)[order],
-                     model.EA[order], model.damping[order]], axis=1).astype(dtype)
-    table, index = np.unique(rows, axis=0, return_inverse=True)
-    return rows, table, index.reshape(-1).astype(np.int32)
+        rows = np.zeros((0, 5), dtype)
+        return rows, rows, np.zeros(0, np.int32), -1
+    cable = model.cables
+    with np.errstate(divide="ignore", invalid="ignore"):
+        eps_c = np.where(cable, np.inf, model.yield_compression / model.EA)
+    rows = np.stack([(model.yield_tension / model.EA)[order], eps_c[order],
+                     model.EA[order], model.damping[order], cable[order].astype(float)],
+                    axis=1).astype(dtype)
+    src = np.vstack([rows, np.array([REMOVED_ROW], dtype)]) if model.events else rows
+    table, index = np.unique(src, axis=0, return_inverse=True)
+    index = index.reshape(-1).astype(np.int32)
+    removed = int(index[-1]) if model.events else -1
+    return rows, table, index[:len(rows)], removed
 
 
 def _pad(a, n, fill=0):
@@ -99,6 +112,7 @@ class Simulation:
         self.launches = Counter()   # kernel name → launches from Python
         self.steps_taken = 0
         self.origin = np.zeros(P.dim)  # x, x0 and the walls are held relative to it (upload_model)
+        self.released_energy = 0.0     # strain energy the removed rods held [J] (remove_rods)
         self.upload_model(model)
         self.set_state(model.state())
 
@@ -114,6 +128,7 @@ class Simulation:
                 and model.n_loads <= c["loads"] and len(model.sched_t) <= c["schedule"]
                 and model.n_moving <= c["moving"] and len(model.path_node) <= c["path"]
                 and int(getattr(model, "dim", 2)) == self.plan.dim
+                and (self.plan.has_cables or not model.cables.any())
                 and (not self.plan.shared_materials or self._n_materials(model) <= c["materials"]))
 
     def _n_materials(self, model) -> int:
@@ -152,8 +167,9 @@ class Simulation:
         d.out.reaction.fill(0)
         put(pt.x0, _pad(self._to_engine(model.x0).astype(r), N))
         rods, nodes = d.rods, model.rod_nodes
-        o, rows, table, index = self._materials(model)
+        o, rows, table, index, self._removed_row = self._materials(model)
         self.rod_order = o
+        self.removed = np.zeros(model.n_rods, bool)     # by remove_rods (events), model order
         put(rods.i, _pad(nodes[o, 0].astype(np.int32), R))
         put(rods.j, _pad(nodes[o, 1].astype(np.int32), R))
         put(rods.L0, _pad(model.rest_length[o].astype(r), R, 1))
@@ -165,6 +181,8 @@ class Simulation:
             put(rods.mat, _pad(index, R))
         for k, (field, fill) in enumerate(((rods.eps_t, np.inf), (rods.eps_c, np.inf), (rods.EA, 1), (rods.C, 0))):
             put(field, _pad(np.ascontiguousarray(rows[:, k]), caps["materials"], fill))
+        if P.has_cables:
+            put(rods.tension_only, _pad(rows[:, 4].astype(np.int32), caps["materials"]))
         first, second = nodes[o, 0], nodes[o, 1]
         csr = lambda ends: np.concatenate([[0], np.cumsum(np.bincount(ends, minlength=N))]).astype(np.int32)
         put(rods.begin, csr(first))
@@ -317,6 +335,7 @@ class Simulation:
         self._dt = float(value)
 
     def reset_ledgers(self):
+        self.released_energy = 0.0
         led = self.d.led
         led.work_loads[None] = 0.0
         led.diss_damping.fill(0)
@@ -508,7 +527,37 @@ class Simulation:
         return {"kinetic": float(e[0]), "strain": float(e[1]), "gravity_potential": float(e[2]),
                 "max_displacement": float(e[3]), "max_strain": float(e[4]),
                 "sum_displacement2": float(e[5]), "work_loads": float(e[6]),
-                "dissipated_damping": float(e[7]), "dissipated_plastic": float(e[8])}
+                "dissipated_damping": float(e[7]), "dissipated_plastic": float(e[8]),
+                "dissipated_removal": self.released_energy}
+
+    def remove_rods(self, rods):
+        """Sudden member loss (docs/dynamics.md): the rods (model indices) carry no force and no
+        damping from the next force evaluation on; they stay in the model (their geometry and
+        plastic strain are still reported). The strain energy they held leaves the structure
+        with them: `released_energy` (the energy ledger's `dissipated_removal`). Verlet's
+        accelerations are evaluated again before the next step (`prime`)."""
+        rods = [int(r) for r in rods if not self.removed[int(r)]]
+        if not rods:
+            return
+        P, d = self.plan, self.d.rods
+        if P.shared_materials and self._removed_row < 0:
+            raise ValueError("this simulation's material table has no row for a removed rod "
+                             "(build it from a model with events)")
+        where = np.empty(len(self.rod_order), np.int64)
+        where[self.rod_order] = np.arange(len(self.rod_order))      # model index → engine index
+        before = self.measure()["strain"]
+        for r in rods:
+            k = int(where[r])
+            if P.shared_materials:
+                d.mat[k] = self._removed_row
+            else:                 # the serial layout's row is the rod's own
+                d.eps_t[k], d.eps_c[k], d.EA[k], d.C[k] = REMOVED_ROW[:4]
+                if P.has_cables:
+                    d.tension_only[k] = 0
+            self.removed[r] = True
+        self.released_energy += before - self.measure()["strain"]
+        self._primed = False
+        self._rod_force_fresh = False
 
     def derived(self) -> dict:
         """Reactions [N] (N, dim) from the last force evaluation and rod forces [N] (R,) at the
@@ -519,7 +568,9 @@ class Simulation:
             self.launches["rod_forces_now"] += 1
             self._rod_force_fresh = True
         rf = self._model_order(self.d.out.rod_force.to_numpy()[:nr]) if self.plan.has_rods else np.zeros(nr)
-        return {"reaction": self.d.out.reaction.to_numpy()[:n].astype(float), "rod_force": rf}
+        rf[self.removed] = 0.0            # (a removed rod's 0·ε may be −0)
+        return {"reaction": self.d.out.reaction.to_numpy()[:n].astype(float), "rod_force": rf,
+                "removed": self.removed.copy()}
 
 
 @ti.func
@@ -554,7 +605,10 @@ def measure(P: ti.template(), ctl: ti.template(), pt: ti.template(), rods: ti.te
             L0 = ti.cast(rods.L0[r], ti.f64)
             eps = (ti.sqrt(dx.dot(dx)) - L0) / L0
             el = eps - ti.cast(st.eps_p[r], ti.f64)
-            strain += 0.5 * ti.cast(rods.EA[forces.material_of(P, rods, r)], ti.f64) * L0 * el * el
+            m = forces.material_of(P, rods, r)
+            if ti.static(P.has_cables):
+                el = forces.cable_strain(rods, m, el)      # a slack cable holds no energy
+            strain += 0.5 * ti.cast(rods.EA[m], ti.f64) * L0 * el * el
             emax = ti.max(emax, ti.abs(eps))
         led.energy_blk[4 * b + 3] = strain
         ti.atomic_max(led.energy[4], emax)

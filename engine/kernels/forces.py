@@ -184,7 +184,19 @@ def return_map(P: ti.template(), rods: ti.template(), st: ti.template(), r, m, e
                 wp = ti.cast(fy * ti.abs(dp) * rods.L0[r], ti.f64)
                 st.eps_p[r] = new_p
         el = eps - new_p
+    if ti.static(P.has_cables):
+        el = cable_strain(rods, m, el)
     return ti.Vector([ti.cast(rods.EA[m] * el, ti.f64), wp])
+
+
+@ti.func
+def cable_strain(rods: ti.template(), m, el):
+    """A cable (tension only, material row m) carries EA·el while taut (el > 0) and nothing while
+    slack: its elastic strain counts as 0 then (call under `ti.static(P.has_cables)`)."""
+    out = el
+    if rods.tension_only[m] != 0 and el < 0:
+        out = 0.0
+    return out
 
 
 @ti.func
@@ -219,6 +231,9 @@ def rod_axial(P: ti.template(), rods: ti.template(), st: ti.template(), out: ti.
     dmp = ti.Vector([0.0, 0.0], P.real)
     if ti.static(P.has_damping):
         dmp = rod_damping(P, rods, st, m, i, j, e, owner)
+        if ti.static(P.has_cables):
+            if rods.tension_only[m] != 0 and F <= 0:    # a slack cable damps nothing either
+                dmp = ti.Vector([0.0, 0.0], P.real)
     if ti.static(not write):
         if owner:
             out.rod_force[r] = F
