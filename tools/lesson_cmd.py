@@ -1,5 +1,6 @@
 """`fpm lesson`: the yield sequence of a slowly loaded structure, the dynamic run beside the
-exact event-to-event elastic–plastic solution: a load–displacement plot and a JSON summary."""
+exact event-to-event elastic–plastic solution: a load–displacement plot and a JSON summary.
+`fpm lesson SCENE --remove ROD [--at T]`: sudden member loss instead (tools/member_loss_cmd.py)."""
 import os
 import sys
 
@@ -7,10 +8,16 @@ import numpy as np
 
 
 def add_parser(sub):
-    r = sub.add_parser("lesson", help="yield sequence: dynamic run vs the exact event-to-event solution",
-                       epilog="example: fpm lesson scenes/hyperstatic_lesson.yaml -o out/lesson")
+    r = sub.add_parser("lesson", help="yield sequence: dynamic run vs the exact event-to-event solution; "
+                       "with --remove: sudden member loss",
+                       epilog="examples: fpm lesson scenes/hyperstatic_lesson.yaml -o out/lesson\n"
+                              "          fpm lesson scenes/pratt_member_loss.yaml --remove U2L3 -o out/loss")
     r.add_argument("scene")
     r.add_argument("-o", "--output", default="out/lesson", help="output folder")
+    r.add_argument("--remove", metavar="ROD", help="sudden member loss: the rod removed at --at; writes "
+                   "member_loss.json and member_loss.png")
+    r.add_argument("--at", type=float, metavar="T", help="time of the loss [s] (default: the scene's "
+                   "event for that rod, else half the duration)")
     from tools.cli_helpers import add_max_steps
     add_max_steps(r)
     r.set_defaults(func=cmd_lesson)
@@ -18,6 +25,11 @@ def add_parser(sub):
 
 def cmd_lesson(args):
     from tools.cli_helpers import InputError, load
+    if args.remove is not None:
+        from tools.member_loss_cmd import cmd_member_loss
+        return cmd_member_loss(args)
+    if args.at is not None:
+        raise InputError("--at: goes with --remove ROD (the time of the member loss)")
     scene = load(args.scene)
     node_probes = [p for p in scene.probes if p["kind"] == "node" and p["quantity"] == "displacement"]
     if not node_probes or not scene.loads:
