@@ -59,6 +59,9 @@ class StructureCheck:
     count: int = 0             # independent mechanisms (`mechanisms` lists at most max_modes)
     free_bodies: int = 0       # particles left out of the structure (no rod, no support)
     vectors: list = field(default_factory=list, repr=False)   # the modes as (N, d) arrays
+    cables: list | None = None   # ids of the cables that must be taut for this stability
+                                 # (None: the model has no cables; docs/dynamics.md)
+    slack_mechanisms: int | None = None   # independent mechanisms with every cable slack
 
     def warnings(self) -> list:
         """One line per mechanism (at most WARN_MAX, then one line for the rest)."""
@@ -74,7 +77,9 @@ class StructureCheck:
                 "indeterminacy": self.indeterminacy, "stable": self.stable,
                 "mechanisms": [{"kind": m.kind, "description": m.description, "mode": m.mode}
                                for m in self.mechanisms],
-                "message": self.message}
+                "message": self.message,
+                **({} if self.cables is None else {"cables_must_be_taut": list(self.cables),
+                                                   "mechanisms_with_cables_slack": self.slack_mechanisms})}
 
 
 def structure_joints(model):
@@ -123,9 +128,43 @@ def check_structure(model, max_modes=MAX_MODES, rods=None, joints=None) -> Struc
         vectors.append(_to_particles(model, jid, vec))
     mechs, vectors = mechs[:max_modes], vectors[:max_modes]
     stable = count == 0
-    return StructureCheck(d, nj, m, r, degree, stable, mechs,
-                          _message(d, degree, stable, mechs, count),
-                          count=count, free_bodies=free_bodies, vectors=vectors)
+    message = _message(d, degree, stable, mechs, count)
+    cables, slack = None, None
+    if model.cables[rods].any():
+        cables = taut_cables(model, rods, index, nj, free, count)
+        struts = rods[~model.cables[rods]]
+        B0 = compatibility(model, struts, index, nj)
+        slack = _null_space(B0[:, free], 1)[1]          # mechanisms with every cable slack
+        if cables:
+            message += (f"; only while the cable{'s' if len(cables) > 1 else ''} "
+                        f"{_name_list(cables, 8)} {'are' if len(cables) > 1 else 'is'} taut "
+                        "(a slack cable restrains nothing)")
+        elif slack > count:
+            message += ("; it relies on its cables: with all of them slack it has "
+                        f"{slack - count} more mechanism{'s' if slack - count > 1 else ''} "
+                        "(a slack cable restrains nothing)")
+    return StructureCheck(d, nj, m, r, degree, stable, mechs, message,
+                          count=count, free_bodies=free_bodies, vectors=vectors, cables=cables,
+                          slack_mechanisms=slack)
+
+
+TAUT_MAX = 400   # cables tried one by one at most (each try is a null-space count)
+
+
+def taut_cables(model, rods, index, nj, free, count) -> list:
+    """The cables among `rods` without any one of which the structure has more mechanisms than
+    `count`: a slack cable restrains nothing, so these must be taut for the stability the check
+    reports. Beyond TAUT_MAX cables, all of them (not tried one by one)."""
+    cable_rows = np.flatnonzero(model.cables[rods])
+    if len(cable_rows) > TAUT_MAX:
+        return [model.rod_ids[rods[k]] for k in cable_rows]
+    out = []
+    for k in cable_rows:
+        keep = np.delete(rods, k)
+        B = compatibility(model, keep, index, nj)
+        if _null_space(B[:, free], 1)[1] > count:
+            out.append(model.rod_ids[rods[k]])
+    return out
 
 
 def _message(d, degree, stable, mechs, n_found):

@@ -132,7 +132,7 @@ class CollapseWatch:
     def __init__(self, model, total_steps=0, start_steps=0, check_every=None):
         from .check import structure_joints
         self.model = model
-        self.active = (model.has_yield or bool(model.events)) and model.n_rods > 0
+        self.active = (model.has_yield or bool(model.events) or bool(model.cables.any())) and model.n_rods > 0
         self.removals = []                    # (time, rod ids) of the events (removed_at)
         # looks on a fixed grid of steps, LOOKS_PER_RUN per run, when rods can yield: the yield
         # order and the collapse time are resolved to 0.4% of the duration and do not depend on
@@ -219,6 +219,7 @@ class CollapseWatch:
         on_limit = yielded(self.model, derived["rod_force"]) | self.flowing
         if "removed" in derived:              # a removed rod is gone as a yielded one is
             on_limit = on_limit | derived["removed"]
+        on_limit = on_limit | (self.model.cables & (derived["rod_force"] <= 0))   # a slack cable too
         if not on_limit.any():
             return False                      # an elastic snap-through is not a collapse
         key = tuple(np.flatnonzero(on_limit))
@@ -239,7 +240,7 @@ class CollapseWatch:
 
     @property
     def message(self) -> str:
-        if getattr(self, "removals", None):
+        if getattr(self, "removals", None) or not self.order:
             return CollapseWatch._removal_message(self)
         ids = self.model.rod_ids
         groups = [(", ".join(ids[r] for r in g[:-1]) + " and " + ids[g[-1]]) if len(g) > 1 else ids[g[0]]
@@ -253,7 +254,8 @@ class CollapseWatch:
                 f"the largest displacement passed {COLLAPSE_DISPLACEMENT:.0%} of its size ({self.size:.3g} m)")
 
     def _removal_message(self) -> str:
-        """The collapse message of a run whose events removed rods (with any that yielded)."""
+        """The collapse message of a run whose events removed rods or whose cables went slack
+        (with any rods that yielded)."""
         ids = self.model.rod_ids
         parts = [f"rod{'s' if len(r) > 1 else ''} {', '.join(r)} removed at t = {t:.4g} s"
                  for t, r in self.removals]
@@ -261,6 +263,8 @@ class CollapseWatch:
             groups = [" and ".join(ids[r] for r in g) for g in self.order]
             parts.append(f"then {', then '.join(groups)} reached {'its limit' if len(groups) == 1 and len(self.order[0]) == 1 else 'their limits'}")
         gone = ", ".join(ids[r] for r in self.on_limit)
+        if not parts:
+            parts.append("cables went slack")
         return (f"collapse at t = {self.collapse_time:.4g} s: {'; '.join(parts)}; without the rods "
-                f"removed or on their limits ({gone}) the structure is a mechanism, and the largest "
+                f"removed, slack or on their limits ({gone}) the structure is a mechanism, and the largest "
                 f"displacement passed {COLLAPSE_DISPLACEMENT:.0%} of its size ({self.size:.3g} m)")

@@ -26,16 +26,18 @@ def forces(model, x, v, eps_p, t, effects, write=True):
         L = np.sqrt((d ** 2).sum(axis=1))
         e = d / L[:, None]
         eps = (L - model.rest_length) / model.rest_length
+        cable = model.cables                  # tension only: no compression, no force when slack
         if "plasticity" in effects:           # paper eqs. 3–5
             el = eps - eps_p
             et = model.yield_tension / model.EA
-            ec = model.yield_compression / model.EA
+            ec = np.where(cable, np.inf, model.yield_compression / model.EA)
             new_p = np.where(el > et, eps - et, np.where(el < -ec, eps + ec, eps_p))
         F = model.EA * (eps - new_p)          # eq. 2
+        F = np.where(cable & (F < 0), 0.0, F)
         _scatter(f, i, j, F[:, None] * e)
         if "damping" in effects:              # eq. 6
             vrel = ((v[j] - v[i]) * e).sum(axis=1)
-            Fd = model.damping * vrel
+            Fd = np.where(cable & (F <= 0), 0.0, model.damping * vrel)
             _scatter(fd, i, j, Fd[:, None] * e)
     return f, fd, F, (new_p if write else eps_p)
 

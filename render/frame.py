@@ -301,6 +301,7 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         cols = [tuple(c) for c in force_colours(F, fmax).tolist()]
         for r, (i, j) in enumerate(ends):
             fr.rods.append((P[i], P[j], cols[r], rod_px * (2 if yl[r] else 1), int(halo[r])))
+        _slack_and_removed(fr, model, derived, P, rod_px)
     if model.n_rods and view.labels:
         _label_requests(fr, model, P, F, yl, view)
     structural = np.zeros(model.n_particles, bool)
@@ -378,6 +379,29 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     return fr
 
 
+def _slack_and_removed(fr, model, derived, P, rod_px, dash_px=9.0):
+    """Cables and member loss (docs/dynamics.md): a rod that an event removed is drawn as a thin
+    ghost line; a slack cable (tension only, force exactly 0) as a thin ghost line with grey
+    dashes over it (the dashes appended after every rod: fr.rods[r] stays rod r)."""
+    removed = np.asarray(derived.get("removed", np.zeros(model.n_rods, bool)), bool)
+    slack = model.cables & (np.asarray(derived["rod_force"]) <= 0) & ~removed
+    for r in np.flatnonzero(removed | slack):
+        p0, p1 = fr.rods[r][0], fr.rods[r][1]
+        fr.rods[r] = (p0, p1, GHOST, 1, 0)
+        if not slack[r]:
+            continue
+        d = np.asarray(p1, float) - np.asarray(p0, float)
+        n = max(1, int(np.hypot(*d) // (2 * dash_px)))
+        for k in range(n):
+            a, b = (2 * k + 0.5) / (2 * n), (2 * k + 1.5) / (2 * n)
+            fr.rods.append((p0 + a * d, p0 + b * d, SLACK, max(1, rod_px), 0))
+    if slack.any():
+        fr.notes.append("dashed: slack cable")
+    if removed.any():
+        fr.notes.append("thin grey: removed rod")
+
+
+SLACK = (120, 120, 120)
 VELOCITY = (40, 40, 40)
 ARROWS_MAX = 12     # more reactions than this: only the largest are drawn
 VALUES_MAX = 6      # more arrows of a kind than ARROWS_MAX: values on the largest few only
