@@ -23,6 +23,13 @@ def add_parser(sub):
                    help="add the extreme force of every rod under the unit moving load")
     r.add_argument("--samples", type=int, default=2,
                    help="sampled positions per segment, 2..50 (2: the path particles and the midpoints)")
+    r.add_argument("--speed", type=float, metavar="V",
+                   help="also run the load crossing at V m/s: the rod's force history against the "
+                        "static line, and the dynamic amplification")
+    r.add_argument("--speeds", metavar="V1,V2,…", help="several crossing speeds [m/s]: the "
+                   "amplification against speed")
+    from tools.cli_helpers import add_max_steps
+    add_max_steps(r)
     r.set_defaults(func=cmd_influence)
 
 
@@ -35,6 +42,7 @@ def cmd_influence(args):
         raise InputError(f"--samples: expected 2..50, got {args.samples}")
     for p in (args.output, args.png):
         check_output_folder(p, InputError)
+    speeds = parse_speeds(args, InputError)
     scene = load(args.scene)
     from engine.influence import InfluenceError, influence, public
     from engine.model import build_model
@@ -50,13 +58,47 @@ def cmd_influence(args):
                         progress=position_progress(f"fpm influence {os.path.basename(args.scene)}"))
     except InfluenceError as e:
         raise InputError(str(e))
+    runs = []
+    if speeds:
+        from engine.influence_speed import crossing
+        r = model.rod_ids.index(args.rod)
+        ids = {pid: i for i, pid in enumerate(model.particle_ids)}
+        for v in speeds:
+            try:
+                runs.append(crossing(model, r, [ids[n] for n in path], v, scene.integrator,
+                                     scene.precision, max_steps=args.max_steps))
+            except ValueError as e:
+                raise InputError(str(e))
+        res["dynamic"] = [{"speed": c["speed"], "amplification": c["amplification"],
+                           "static_peak": c["static_peak"], "status": c["status"],
+                           "positions": [float(x) for x in c["position"]],
+                           "values": [float(x) for x in c["dynamic"]]} for c in runs]
     from tools.cli_helpers import write_json
     write_json(args.output, public(res))
     if args.png:
-        plot(model, res, args.png)
+        plot(model, res, args.png, runs)
     print(f"fpm influence: {args.rod}, {len(res['positions'])} positions; engine vs direct stiffness: "
-          f"largest difference {res['max_error_of_peak']:.2e} of the peak", file=sys.stderr)
+          f"largest difference {res['max_error_of_peak']:.2e} of the peak"
+          + "".join(f"; at {c['speed']:g} m/s dynamic amplification {c['amplification']:.3f}" for c in runs),
+          file=sys.stderr)
     return 0
+
+
+def parse_speeds(args, error):
+    """The crossing speeds of --speed and --speeds [m/s], each finite and positive."""
+    out = []
+    if args.speed is not None:
+        out.append(("--speed", args.speed))
+    if args.speeds:
+        for k, txt in enumerate(args.speeds.split(",")):
+            try:
+                out.append(("--speeds", float(txt)))
+            except ValueError:
+                raise error(f"--speeds: item {k + 1} is not a number: '{txt.strip()}'")
+    for opt, v in out:
+        if not (np.isfinite(v) and v > 0):
+            raise error(f"{opt}: a speed must be a positive number of m/s, got {v:g}")
+    return [v for _, v in out]
 
 
 def position_progress(label, stream=None, clock=time.perf_counter):
@@ -84,7 +126,7 @@ def position_progress(label, stream=None, clock=time.perf_counter):
     return show
 
 
-def plot(model, res, path):
+def plot(model, res, path, runs=()):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -104,8 +146,13 @@ def plot(model, res, path):
     else:
         horiz = pos
         label = "distance of the unit load along the path [m]"
-    fig, (top, ax) = plt.subplots(2, 1, figsize=(8, 6.2), sharex=along_x,
-                                  gridspec_kw={"height_ratios": [1, 1.6]})
+    if runs:
+        fig, axes = plt.subplots(3 if len(runs) > 1 else 2, 1, figsize=(8, 9.6 if len(runs) > 1 else 6.2),
+                                 gridspec_kw={"height_ratios": [1, 1.6, 1.2][:3 if len(runs) > 1 else 2]})
+        top, ax = axes[0], axes[1]
+    else:
+        fig, (top, ax) = plt.subplots(2, 1, figsize=(8, 6.2), sharex=along_x,
+                                      gridspec_kw={"height_ratios": [1, 1.6]})
     r = model.rod_ids.index(res["rod"])
     for k, (a, b) in enumerate(model.rod_nodes):
         hot = k == r
@@ -127,10 +174,23 @@ def plot(model, res, path):
     if "values" in res:
         ax.plot(horiz, res["values"], "o", color="C1", ms=7, mfc="none", mew=2,
                 label=f"FPM engine runs to equilibrium (max diff {res['max_error_of_peak']:.1e} of peak)")
+    for k, c in enumerate(runs):       # the crossings: force per newton against the load's place
+        inside = c["position"] <= c["length"]
+        h = np.interp(c["position"], start, xs) if along_x else c["position"]
+        ax.plot(np.where(inside, h, np.nan), c["dynamic"], "-", color=plt.get_cmap("autumn")(k / max(1, len(runs))),
+                lw=1.2, label=f"load at {c['speed']:g} m/s (dynamic amplification {c['amplification']:.3f})")
     ax.set_xlabel(label)
     ax.set_ylabel(f"force in {res['rod']} per newton [N/N]\n(tension +)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=9)
+    ax.legend(loc="best", fontsize=8 if runs else 9)
+    if len(runs) > 1:
+        sx = axes[2]
+        v = [c["speed"] for c in runs]
+        sx.plot(v, [c["amplification"] for c in runs], "o-", color="C3")
+        sx.axhline(1.0, color="k", lw=0.8)
+        sx.set_xlabel("speed of the load [m/s]")
+        sx.set_ylabel(f"dynamic amplification of {res['rod']}\nmax dynamic / max static")
+        sx.grid(alpha=0.3)
     fig.tight_layout()
     from render.writer import save_png
     save_png(fig, path, dpi=100)
