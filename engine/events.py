@@ -45,7 +45,11 @@ class EventSchedule:
             _, (rods, times) = self.pending.pop(0)
             sim.remove_rods(rods)
             ids = [self.model.rod_ids[r] for r in rods]
-            for w in self.check(sim.removed, max(times), ids):
+            gone = sim.removed.copy()
+            if self.model.cables.any():            # a slack cable restrains nothing either
+                sim.refresh()
+                gone |= self.model.cables & (sim.derived()["rod_force"] <= 0)
+            for w in self.check(gone, max(times), ids):
                 if w not in warnings:
                     warnings.append(w)
             if watch is not None:
@@ -54,8 +58,9 @@ class EventSchedule:
         return hit
 
     def check(self, removed, t, ids) -> list:
-        """The structure check of the rods that remain: one warning line per mechanism the
-        removal leaves (none when the structure without them is still stable)."""
+        """The structure check of the rods that remain (`removed`: the rods gone, the removed
+        ones and the slack cables): one warning line per mechanism the removal leaves (none
+        when the structure without them is still stable)."""
         from .check import RUN_CHECK_MAX_DOF, check_structure, structure_joints
         model = self.model
         joints = structure_joints(model)          # a joint left with no rod is still a joint
@@ -67,4 +72,7 @@ class EventSchedule:
         if c.count <= self._base:
             return []
         what = f"rod {ids[0]}" if len(ids) == 1 else "rods " + ", ".join(ids)
+        slack = [model.rod_ids[r] for r in np.flatnonzero(removed & model.cables) if model.rod_ids[r] not in ids]
+        if slack:
+            what += f" (and the slack cable{'s' if len(slack) > 1 else ''} {', '.join(slack)})"
         return [f"at t = {t:.4g} s, without {what}: " + w for w in c.warnings()]

@@ -99,6 +99,8 @@ class FrameRenderer:
             st = State(state.x.copy(), state.v.copy(), state.eps_p.copy(), t)
         d = {"rod_force": np.asarray(derived["rod_force"]).astype(dt),
              "reaction": np.asarray(derived["reaction"]).astype(dt)}
+        if "removed" in derived and np.any(derived["removed"]):   # rods an event removed
+            d["removed"] = np.asarray(derived["removed"], bool).copy()
         self.frames.append((st, d, t))
 
     def _frames(self):
@@ -108,7 +110,7 @@ class FrameRenderer:
         for st, d, t in self.frames:
             if st.x.dtype == np.float32:
                 st = State(self.model.x0 + st.x, st.v.astype(float), st.eps_p.astype(float), t)
-                d = {k: np.asarray(v, float) for k, v in d.items()}
+                d = {k: (v if k == "removed" else np.asarray(v, float)) for k, v in d.items()}
             yield st, d, t
 
     def fit_to_frames(self):

@@ -57,4 +57,4 @@ loads:
   - {node: L5, force: [0.0, -60.0e3], ramp: 1.0}
 events:
   - {time: 3.0, remove: U2L3}
-view: {scale: 150, force_unit: kN}
+view: {scale: 60, force_unit: kN}

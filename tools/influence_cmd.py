@@ -177,12 +177,15 @@ def plot(model, res, path, runs=()):
     for k, c in enumerate(runs):       # the crossings: force per newton against the load's place
         inside = c["position"] <= c["length"]
         h = np.interp(c["position"], start, xs) if along_x else c["position"]
-        ax.plot(np.where(inside, h, np.nan), c["dynamic"], "-", color=plt.get_cmap("autumn")(k / max(1, len(runs))),
+        ax.plot(np.where(inside, h, np.nan), c["dynamic"], "-", color=plt.get_cmap("plasma")(0.85 * k / max(1, len(runs) - 1)),
                 lw=1.2, label=f"load at {c['speed']:g} m/s (dynamic amplification {c['amplification']:.3f})")
     ax.set_xlabel(label)
     ax.set_ylabel(f"force in {res['rod']} per newton [N/N]\n(tension +)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8 if runs else 9)
+    if runs:    # below the axis: the histories fill the plot
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=7.5)
+    else:
+        ax.legend(loc="best", fontsize=9)
     if len(runs) > 1:
         sx = axes[2]
         v = [c["speed"] for c in runs]
