@@ -1,6 +1,6 @@
 """A load crossing at speed against the static influence line (docs/dynamics.md).
 
-A downward load P travels along the path at speed V (a moving load, SPEC §2, shared between the
+A downward load P travels along the path at speed V (a moving load, shared between the
 end particles of its segment); the structure starts at rest, unloaded, with the scene's masses
 and damping, elastic (no yield, no buckling) and without the scene's own loads and gravity, so
 that the rod force per newton is what the load alone does. P is sized as the influence line's

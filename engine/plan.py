@@ -17,6 +17,7 @@ Layouts (how a step's loops are arranged; the same stage functions in each):
 """
 from dataclasses import dataclass
 
+import numpy as np
 import taichi as ti
 
 from .integrators import INTEGRATORS
@@ -140,4 +141,10 @@ def choose_plan(model, effects, integrator="verlet", precision="f64", layout="au
                 has_ground=walls is not None and walls.get("ground") is not None,
                 ledger_block=block, n_ledger=-(-biggest // block),
                 measure_block=mblock, n_measure=-(-biggest // mblock),
-                has_cables="rods" in effects and bool(model.cables.any()))
+                has_cables="rods" in effects and _has_cables(model))
+
+
+def _has_cables(model) -> bool:
+    """Whether the model has tension-only rods (Model.tension_only; absent: none)."""
+    t = getattr(model, "tension_only", None)
+    return t is not None and bool(np.any(t))

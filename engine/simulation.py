@@ -55,16 +55,18 @@ def material_rows(model, order, dtype=np.float64):
     if not model.n_rods:
         rows = np.zeros((0, 5), dtype)
         return rows, rows, np.zeros(0, np.int32), -1
-    cable = model.cables
+    t = getattr(model, "tension_only", None)
+    cable = np.zeros(model.n_rods, bool) if t is None else np.asarray(t, bool)
+    events = bool(getattr(model, "events", ()))
     with np.errstate(divide="ignore", invalid="ignore"):
         eps_c = np.where(cable, np.inf, model.yield_compression / model.EA)
     rows = np.stack([(model.yield_tension / model.EA)[order], eps_c[order],
                      model.EA[order], model.damping[order], cable[order].astype(float)],
                     axis=1).astype(dtype)
-    src = np.vstack([rows, np.array([REMOVED_ROW], dtype)]) if model.events else rows
+    src = np.vstack([rows, np.array([REMOVED_ROW], dtype)]) if events else rows
     table, index = np.unique(src, axis=0, return_inverse=True)
     index = index.reshape(-1).astype(np.int32)
-    removed = int(index[-1]) if model.events else -1
+    removed = int(index[-1]) if events else -1
     return rows, table, index[:len(rows)], removed
 
 
@@ -128,7 +130,8 @@ class Simulation:
                 and model.n_loads <= c["loads"] and len(model.sched_t) <= c["schedule"]
                 and model.n_moving <= c["moving"] and len(model.path_node) <= c["path"]
                 and int(getattr(model, "dim", 2)) == self.plan.dim
-                and (self.plan.has_cables or not model.cables.any())
+                and (self.plan.has_cables or getattr(model, "tension_only", None) is None
+                     or not np.any(model.tension_only))
                 and (not self.plan.shared_materials or self._n_materials(model) <= c["materials"]))
 
     def _n_materials(self, model) -> int:
