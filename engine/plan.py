@@ -17,6 +17,7 @@ Layouts (how a step's loops are arranged; the same stage functions in each):
 """
 from dataclasses import dataclass
 
+import numpy as np
 import taichi as ti
 
 from .integrators import INTEGRATORS
@@ -52,6 +53,7 @@ class Plan:
     n_ledger: int           # blocks of the ledgers
     measure_block: int      # elements per partial sum of `measure`
     n_measure: int          # blocks of `measure`'s partial sums
+    has_cables: bool = False   # tension-only rods present: the rod law's slack branch is compiled
 
     # -- what the effects switch on (compile time) ------------------------------------------
     @property
@@ -138,4 +140,11 @@ def choose_plan(model, effects, integrator="verlet", precision="f64", layout="au
                 has_box=walls is not None and walls.get("box") is not None,
                 has_ground=walls is not None and walls.get("ground") is not None,
                 ledger_block=block, n_ledger=-(-biggest // block),
-                measure_block=mblock, n_measure=-(-biggest // mblock))
+                measure_block=mblock, n_measure=-(-biggest // mblock),
+                has_cables="rods" in effects and _has_cables(model))
+
+
+def _has_cables(model) -> bool:
+    """Whether the model has tension-only rods (Model.tension_only; absent: none)."""
+    t = getattr(model, "tension_only", None)
+    return t is not None and bool(np.any(t))

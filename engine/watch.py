@@ -108,6 +108,9 @@ class RunWatch:
         self.every = check_every(model)
         grid_total = total_steps(OPEN_DURATION, st.dt) if open_ended else self.total
         self.collapse = CollapseWatch(model, grid_total, sim.steps_taken, self.every)
+        from .events import EventSchedule
+        self.events = EventSchedule(model, st.dt, sim.t)    # sudden member loss (engine/events.py)
+        self.events.apply(sim, 0, st.warnings, self.collapse)
         self.done = 0
         self.good = (sim.snapshot(), sim.t, 0)      # the last checked (finite) state
         self.status, self.message, self.time = "running", "", sim.t
@@ -125,7 +128,7 @@ class RunWatch:
         a collapse look, the end, or a multiple of one of `periods` (history rows, frames)."""
         done = self.done
         stop = min(self.total, (done // self.every + 1) * self.every,
-                   done + self.collapse.steps_to_next(done))
+                   done + self.collapse.steps_to_next(done), done + self.events.steps_to_next(done))
         for k in periods:
             if k:
                 stop = min(stop, (done // k + 1) * k)
@@ -139,6 +142,7 @@ class RunWatch:
         """Check the run where it stands (a stop, or equilibrium reached on the way) and set the
         verdict. `drawing`: a frame is drawn here, so the divergence check runs too."""
         sim, done = self.sim, self.done
+        self.events.apply(sim, done, self.st.warnings, self.collapse)    # due here: before the checks
         checking = done % self.every == 0 or drawing or done >= self.total or sim.reached_equilibrium
         watching = self.collapse.due(sim)
         e = sim.measure() if checking or watching else None
