@@ -50,7 +50,11 @@ def test_clicks_round_a_triangle_make_three_rods_and_undo_empties():
     assert s.model.n_particles == 0 and s.model.n_rods == 0
 
 
-def test_real_time_pacing_follows_the_wall_clock_times_the_speed():
+def test_real_time_pacing_follows_the_wall_clock_times_the_speed(monkeypatch):
+    # the pacing arithmetic, not the stepping budget: a loaded test host must not make the
+    # budget's cap bite (it is what keeps a slow machine's window responsive)
+    import render.window_state
+    monkeypatch.setattr(render.window_state, "SIM_BUDGET", 10.0)
     app = app_for(load("hyperstatic_square.yaml"))
     s, mon = app.s, app.mon
     s.running = True
