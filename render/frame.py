@@ -136,17 +136,175 @@ class Camera:
 ARROW_ROOM = 100.0  # px kept free around the structure inside the drawing for arrows and their values
 
 
-def fit_camera(model, view, drawn=(), layout=None, arrows=True):
+def fit_camera(model, view, drawn=(), layout=None, arrows=True, reach=None):
     """The camera for a whole animation: the undeformed structure, the walls, and every drawn
     configuration in `drawn` (arrays (N, 2) already magnified by the display scale), inside the
-    layout's drawing region with room for the arrows."""
+    layout's drawing region with room for the arrows: ARROW_ROOM px on every side, or that times
+    `reach` = (across, up/down), e.g. arrow_reach(model)."""
     layout = layout or Layout.of(view.width, view.height, colourbar=model.n_rods > 0,
                                  legend_lines=legend_lines(view.width, view.height))
     lo, hi = view_bounds(model, drawn)
-    pad = ARROW_ROOM if arrows and (model.n_loads or model.support.any() or model.v0.any()) else 12.0
     x0, y0, x1, y1 = layout.drawing
-    pad = min(pad, 0.2 * (x1 - x0), 0.2 * (y1 - y0))
-    return Camera.fit(lo, hi, view.width, view.height, rect=layout.drawing, pad_px=pad)
+    if arrows and (model.n_loads or model.support.any() or model.v0.any()):
+        cx, cy = (1.0, 1.0) if reach is None else reach
+        px, py = ARROW_ROOM * cx, ARROW_ROOM * cy
+    else:
+        px = py = 12.0
+    px, py = min(px, 0.2 * (x1 - x0)), min(py, 0.2 * (y1 - y0))
+    return Camera.fit(lo, hi, view.width, view.height,
+                      margins=(x0 + px, y0 + py, view.width - x1 + px, view.height - y1 + py))
+
+
+ARROW_TEXT_ROOM = 0.4     # × ARROW_ROOM kept beside the structure for an arrow's value text
+
+
+def arrow_reach(model):
+    """(x, y) ∈ [ARROW_TEXT_ROOM, 1]: how far the arrows may reach out of the structure across
+    and up/down, as a fraction of ARROW_ROOM: the largest |cos| / |sin| of the loads' directions
+    and of the reactions' (the linear solution's, at the history's key times), 1 for a moving
+    disc or when the reactions are unknown (a mechanism, a large model). A truss under vertical
+    loads on vertical reactions keeps only text room at its sides, not an arrow's length; a box of
+    more than VELOCITY_MAX_DISCS moving discs (no velocity arrows) keeps 12 px."""
+    if model.x0.shape[1] != 2:
+        return 1.0, 1.0
+    if model.v0.any():
+        free = (model.radius > 0) & ~structural_mask(model)
+        if 0 < free.sum() <= VELOCITY_MAX_DISCS:
+            return 1.0, 1.0                     # velocity arrows, any direction
+        if not (model.n_loads or model.support.any()):
+            return 0.12, 0.12                   # a gas of discs: no arrows at all
+    from .scale import history_loads, linear_envelope
+    vecs = [model.load_force.reshape(-1, 2)] if model.n_loads else []
+    if getattr(model, "n_moving", 0):
+        vecs.append(model.move_force.reshape(-1, 2))
+    if model.support.any() and model.n_rods:
+        env = linear_envelope(model)
+        if env is None:
+            return 1.0, 1.0
+        a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
+        d = model.x0[b] - model.x0[a]
+        e = d / np.hypot(d[:, 0], d[:, 1])[:, None]
+        sup = model.support.any(axis=1)
+        for F, N in zip(history_loads(model), env["N"]):
+            f = np.zeros_like(model.x0)
+            np.add.at(f, a, N[:, None] * e)
+            np.add.at(f, b, -N[:, None] * e)
+            R = np.where(model.support, -(F + f), 0.0)[sup]
+            vecs.append(R)
+    if not vecs:
+        return 1.0, 1.0
+    V = np.concatenate(vecs)
+    mag = np.hypot(V[:, 0], V[:, 1])
+    big = mag.max() if len(mag) else 0.0
+    V = V[mag > 1e-3 * big] if big > 0 else V[:0]
+    if not len(V):
+        return ARROW_TEXT_ROOM, ARROW_TEXT_ROOM
+    u = np.abs(V) / np.hypot(V[:, 0], V[:, 1])[:, None]
+    return (float(max(ARROW_TEXT_ROOM, u[:, 0].max())), float(max(ARROW_TEXT_ROOM, u[:, 1].max())))
+
+
+def structural_mask(model):
+    """(N,) bool: the particles joined by rods (the structure). The others are free bodies."""
+    on = np.zeros(model.n_particles, bool)
+    if model.n_rods:
+        on[np.asarray(model.rod_nodes).ravel()] = True
+    return on
+
+
+def drawn_positions(model, x, scale, mask=None):
+    """Where particles are drawn (the one rule of every picture, see docs/pictures.md): the
+    structure's particles at their rest position plus `scale` × their displacement; free bodies
+    (particles no rod joins: a ball, a disc) at their true positions."""
+    x = np.asarray(x, float)
+    if scale == 1.0:
+        return x.copy()
+    on = structural_mask(model) if mask is None else mask
+    out = x.copy()
+    out[on] = model.x0[on] + scale * (x[on] - model.x0[on])
+    return out
+
+
+def model_position(model, i, p, scale):
+    """The model position of particle i drawn at p (drawn_positions inverted: a drag in a window)."""
+    if scale == 1.0 or not structural_mask(model)[i]:
+        return np.asarray(p, float)
+    return model.x0[i] + (np.asarray(p, float) - model.x0[i]) / scale
+
+
+def can_touch(model):
+    """Whether a free body could touch the structure (free discs and structural particles with a
+    radius both exist): only then does contact_scale have anything to check."""
+    on = structural_mask(model)
+    return bool((~on & (model.radius > 0)).any() and (on & (model.radius > 0)).any())
+
+
+def live_contact_scale(model, scale, x):
+    """A live picture (the window), frame by frame: the display scale lowered as contact_scale
+    says once a free body touches the structure in the state x; (scale, message or "")."""
+    if scale <= 1.0 or not can_touch(model):
+        return scale, ""
+    c, touched = contact_scale(model, scale, [np.asarray(x, float) - model.x0])
+    if touched and c != scale:
+        return c, f"displacement scale set to {c:g} so that the contacts with the structure read true"
+    return scale, ""
+
+
+CONTACT_READABLE = 0.25     # the magnified structure may shift a contact by this × the body's radius
+
+
+def contact_scale(model, scale, displacements):
+    """The largest of scale, scale/2, scale/5, scale/10, … (never below 1) at which a free body
+    touching the structure still reads as touching it: where a free disc meets a particle of the
+    structure (centres within 1.05 × the sum of the radii) the magnified displacement moves the
+    drawn contact point by (scale − 1)·|u|; that stays within CONTACT_READABLE × the disc's radius
+    (the true gap there is ~0). Returns (scale, touched): touched False when no free body ever
+    touches the structure (the scale is then unchanged)."""
+    if scale <= 1.0 or not model.n_rods or not len(displacements):
+        return scale, False
+    on = structural_mask(model)
+    free = np.flatnonzero(~on & (model.radius > 0))
+    hard = np.flatnonzero(on & (model.radius > 0))
+    if not len(free) or not len(hard):
+        return scale, False
+    rf, rh = model.radius[free], model.radius[hard]
+    reach = 1.05 * (rf[:, None] + rh[None, :])                      # (F, S)
+    worst = 0.0                       # largest |u| of a touched particle over its disc's radius
+    touched = False
+    for u in displacements:
+        x = model.x0 + np.asarray(u, float)
+        d = np.sqrt(((x[free][:, None, :] - x[hard][None, :, :]) ** 2).sum(axis=2))
+        hit = d <= reach
+        if hit.any():
+            touched = True
+            uh = np.sqrt((np.asarray(u, float)[hard] ** 2).sum(axis=1))
+            worst = max(worst, float((np.where(hit, uh[None, :], 0.0) / rf[:, None]).max()))
+    if not touched:
+        return scale, False
+    for d in range(0, 12):
+        for f in (1.0, 0.5, 0.2):
+            c = scale * f / 10 ** d
+            if c <= 1.0:
+                return 1.0, True
+            if (c - 1.0) * worst <= CONTACT_READABLE:
+                return c, True
+    return 1.0, True
+
+
+def display_scale(model, scale, displacements):
+    """The display scale of a whole animation and what the legend says about it: the scene's
+    scale, lowered so that the magnified structure stays in the frame (collapse_scale) and so that
+    a free body's contact with the structure stays readable (contact_scale). (scale, note)."""
+    on = structural_mask(model)
+    U = [np.asarray(u)[on] for u in displacements] if on.any() else []
+    s = collapse_scale(model, scale, U) if len(U) else scale
+    note = ""
+    if s != scale:
+        note = f"reduced from × {scale:g} to keep the motion in the frame"
+    c, touched = contact_scale(model, s, displacements)
+    if touched and c != s:
+        note = f"reduced from × {scale:g} so that the contacts with the structure read true"
+        s = c
+    return s, note
 
 
 def collapse_scale(model, scale, displacements, limit=3.0):
@@ -190,10 +348,11 @@ class Frame:
     title: str = ""
     subtitle: str = ""
     legend: str = ""
-    colourbar: tuple | None = None                # (fmax [N], unit)
+    colourbar: tuple | None = None                # (fmax [N], unit, yield marks [N] within ±fmax)
     arrays: dict | None = None                    # vector=True: rods/nodes/ghost as NumPy arrays
     layout: Layout | None = None
     notes: list = field(default_factory=list)     # what the frame leaves out, said in the legend
+    leaders: list = field(default_factory=list)   # (from, to) thin lines from a rod label to its rod
     n_rods: int = 0                               # rods in the model (for the "labels on k of n" note)
     depth_order: bool = False                     # 3D: rods farthest first, each halo just under its rod, more label spots
     support_slots: list | None = None             # 3D: per support, how many (depth-ordered) rods are drawn before it
@@ -215,6 +374,8 @@ class View:
     scale_note: str = ""             # e.g. "reduced from ×100 to keep the collapse in the frame"
     note: str = ""                   # one more legend line (e.g. velocities before and after a collision)
     camera3d: dict | None = None     # a 3D scene's view.camera {azimuth, elevation, distance, orbit}
+    description: str = ""            # the scene's description (the web page shows it)
+    fps: int = 20                    # frames per second of an animation
 
 
 def view_bounds(model, extra=()):
@@ -278,7 +439,7 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     fr = Frame(W, H, title=view.title or model.name, n_rods=model.n_rods)
     fr.layout = layout or Layout.of(W, H, colourbar=model.n_rods > 0, legend_lines=legend_lines(W, H))
     x0 = model.x0
-    xd = x0 + view.scale * (state.x - x0)        # drawn positions: displacements magnified
+    xd = drawn_positions(model, state.x, view.scale)     # the structure magnified, free bodies true
     P = camera.px(xd)
     rod_px = max(2, int(round(min(W, H) / 110)))
     tri = max(9.0, rod_px * 3.5)
@@ -301,15 +462,16 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
         cols = [tuple(c) for c in force_colours(F, fmax).tolist()]
         for r, (i, j) in enumerate(ends):
             fr.rods.append((P[i], P[j], cols[r], rod_px * (2 if yl[r] else 1), int(halo[r])))
+        _slack_and_removed(fr, model, derived, P, rod_px)
     if model.n_rods and view.labels:
         _label_requests(fr, model, P, F, yl, view)
     if getattr(model, "beams", None) is not None and not vector:     # frames: curves, moments, hinges
         from .beams_draw import add_beams
         add_beams(fr, model, state, derived, view, camera, rod_px, format_force)
-    structural = np.zeros(model.n_particles, bool)
+    structural = structural_mask(model)
     if model.n_rods:
-        structural[model.rod_nodes.ravel()] = True
-        fr.colourbar = (fmax, view.force_unit)
+        from .scale import yield_marks
+        fr.colourbar = (fmax, view.force_unit, tuple(yield_marks(model, fmax)))
     node_r = min(max(3.0, rod_px * 1.2), max(1.5, 0.15 * med))
     for i in range(0 if vector else model.n_particles):
         r_px = model.radius[i] * camera.scale
@@ -373,6 +535,8 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     if model.n_rods:
         parts.append("red tension, blue compression, orange halo yielding (thin: has yielded)"
                      + (", cyan halo buckled" if model.buckling_governs.any() else ""))
+        if fr.colourbar and fr.colourbar[2]:
+            parts.append("orange ticks on the bar yield forces")
         parts.append("green loads, purple reactions")
     if any(a[2] == VELOCITY for a in fr.arrows):
         parts.append("black arrows velocities")
@@ -385,6 +549,29 @@ def build_frame(model, state, derived, view: View, camera: Camera, fmax: float, 
     return fr
 
 
+def _slack_and_removed(fr, model, derived, P, rod_px, dash_px=9.0):
+    """Cables and member loss (docs/dynamics.md): a rod that an event removed is drawn as a thin
+    ghost line; a slack cable (tension only, force exactly 0) as a thin ghost line with grey
+    dashes over it (the dashes appended after every rod: fr.rods[r] stays rod r)."""
+    removed = np.asarray(derived.get("removed", np.zeros(model.n_rods, bool)), bool)
+    slack = model.cables & (np.asarray(derived["rod_force"]) <= 0) & ~removed
+    for r in np.flatnonzero(removed | slack):
+        p0, p1 = fr.rods[r][0], fr.rods[r][1]
+        fr.rods[r] = (p0, p1, GHOST, 1, 0)
+        if not slack[r]:
+            continue
+        d = np.asarray(p1, float) - np.asarray(p0, float)
+        n = max(1, int(np.hypot(*d) // (2 * dash_px)))
+        for k in range(n):
+            a, b = (2 * k + 0.5) / (2 * n), (2 * k + 1.5) / (2 * n)
+            fr.rods.append((p0 + a * d, p0 + b * d, SLACK, max(1, rod_px), 0))
+    if slack.any():
+        fr.notes.append("dashed: slack cable")
+    if removed.any():
+        fr.notes.append("thin grey: removed rod")
+
+
+SLACK = (120, 120, 120)
 VELOCITY = (40, 40, 40)
 ARROWS_MAX = 12     # more reactions than this: only the largest are drawn
 VALUES_MAX = 6      # more arrows of a kind than ARROWS_MAX: values on the largest few only
@@ -402,17 +589,43 @@ def _label_requests(fr, model, P, F, yl, view):
     # picked across the whole structure rather than along the first row
     scramble = (np.arange(len(pr), dtype=np.uint64) * np.uint64(2654435761)) % np.uint64(2 ** 32)
     order = np.lexsort((scramble, -np.round(pr, 6)))
-    cap = max_labels(fr.layout)
+    cap = max_labels(fr.layout, model.n_rods)
     a, b = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
     for r in order[: 3 * cap]:           # a few spares for labels that find no free spot
-        fr.rod_labels.append((P[a[r]], P[b[r]], format_force(F[r], view.force_unit), float(pr[r])))
+        text = format_force(F[r], view.force_unit)
+        if model.n_rods > cap and float(text) == 0.0:     # not every rod can have a label: no zeros
+            continue
+        fr.rod_labels.append((P[a[r]], P[b[r]], text, float(pr[r])))
 
 
-def max_labels(layout):
-    """Above this many labels a frame is unreadable: one label box per ~9 box areas of drawing."""
+ALL_LABELS = 40          # every rod labelled up to this many rods on an 800 × 500 frame (more on larger)
+SMALL_LABELS = 20        # above this many rods the rod labels use the smaller font (rod_label_px)
+
+
+def label_all(layout, n_rods):
+    """Whether the frame tries to label every rod (beside the rod and on leader lines where the
+    rod itself has no room): up to ALL_LABELS rods on an 800 × 500 frame, scaled with the
+    drawing's area."""
+    x0, y0, x1, y1 = layout.drawing
+    ref = Layout.of(800, 500, legend_lines=legend_lines(800, 500)).drawing
+    area = (x1 - x0) * (y1 - y0) / max((ref[2] - ref[0]) * (ref[3] - ref[1]), 1)
+    return n_rods <= int(ALL_LABELS * area)
+
+
+def max_labels(layout, n_rods=None):
+    """Rod labels a frame tries at most: every rod where label_all says so, else one label box
+    per ~9 box areas of drawing (above this a frame is unreadable)."""
+    if n_rods is not None and label_all(layout, n_rods):
+        return max(4, n_rods)
     x0, y0, x1, y1 = layout.drawing
     box = (3.6 * layout.text_px) * (1.5 * layout.text_px)
     return max(4, int((x1 - x0) * (y1 - y0) / (9.0 * box)))
+
+
+def rod_label_px(text_px, n_rods):
+    """The rod labels' text height [px]: the frame's text size up to SMALL_LABELS rods, then
+    smaller (0.8 ×, at least 9 px) so that about 40 fit on an 800 × 500 frame."""
+    return text_px if n_rods <= SMALL_LABELS else max(9, int(round(0.8 * text_px)))
 
 
 def _vector_geometry(fr, model, state, derived, view, camera, fmax, P, rod_px, yielded, med, buckled=None):
@@ -518,8 +731,12 @@ def _arrows(fr, P, F, idx, rgb, view, segs=None, tri=9.0, rect=None, values=None
 def _velocity_arrows(fr, model, state, P, camera):
     v = state.v
     sp = np.hypot(v[:, 0], v[:, 1])
-    vref = float(max(sp.max(), np.hypot(*model.v0.T).max()))
-    moving = np.flatnonzero((sp > 0.02 * vref) & (model.radius > 0))
+    # free bodies only: a joint of the structure that has a radius moves with the structure
+    free = (model.radius > 0) & ~structural_mask(model)
+    if not free.any():
+        return
+    vref = float(max(sp[free].max(), np.hypot(*model.v0[free].T).max()))
+    moving = np.flatnonzero((sp > 0.02 * vref) & free)
     if not len(moving):
         return
     for i in moving:

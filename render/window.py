@@ -24,7 +24,8 @@ import numpy as np
 
 from engine.commands import CommandError, fresh_id
 from engine.result import yielded
-from render.frame import Camera, build_frame, colour_scale, view_bounds
+from render.frame import (Camera, build_frame, can_touch, colour_scale, drawn_positions, live_contact_scale,
+                          model_position, view_bounds)
 from render.overlay import draw_overlay
 from render.software import draw_geometry
 
@@ -76,15 +77,20 @@ class ViewerApp(LiveDrawing, ControlPanel):
         self._scale_for = None
         self._colour_scale()
 
-    def _colour_scale(self):
-        """F_max of the colour bar, recomputed when the structure or its loads change (a model
-        without loads or yield values gets 1 kN rather than a scale of nothing)."""
+    def _colour_scale(self, seen=None):
+        """F_max of the colour bar (render/scale.py's rule), recomputed when the structure or its
+        loads change (a model without loads or yield values gets 1 kN rather than a scale of
+        nothing), and raised as the frames' rule does once the run reaches more than it (`seen`,
+        the largest |N| drawn: an impact, a dynamic overshoot), by at least 10 % at a time."""
+        from render.scale import colour_scale_for
         m = self.s.model
         key = (m.n_rods, m.n_loads, m.load_force.tobytes(), m.yield_tension.tobytes(), m.gravity.tobytes())
         if key != self._scale_for:
             self._scale_for = key
             f = colour_scale(m, None)
             self.fmax = f if f > 1e-6 else 1e3
+        if seen is not None and np.isfinite(seen) and seen > 1.1 * self.fmax:
+            self.fmax = colour_scale_for(m, seen=seen)
         return self.fmax
 
     def to_world(self, cursor):
@@ -100,7 +106,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
         """Pixel positions of the particles and rod midpoints (for tests and logs)."""
         st = self.s.state()
         m = self.s.model
-        xd = m.x0 + self.view.scale * (st.x - m.x0)
+        xd = drawn_positions(m, st.x, self.view.scale)
         P = self.camera.px(xd)
         return {"particles": {pid: [float(P[i, 0]), float(P[i, 1])] for i, pid in enumerate(m.particle_ids)},
                 "rods": {rid: [float((P[a, 0] + P[b, 0]) / 2), float((P[a, 1] + P[b, 1]) / 2)]
@@ -142,7 +148,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
                 fr.ghost.append((p0, p1))
                 fr.rods[k] = (p0, p1, HIGHLIGHT, w + 3, halo)
             elif kind == "particle" and k < s.model.n_particles:
-                xd = s.model.x0[k] + self.view.scale * (st.x[k] - s.model.x0[k])
+                xd = drawn_positions(s.model, st.x, self.view.scale)[k]
                 c = self.camera.px(xd)
                 fr.discs.append((c, 9.0, HIGHLIGHT))
         fr.subtitle = f"t = {s.sim.t:.3f} s   {'running' if s.running else 'paused'}" + \
@@ -221,7 +227,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
     def _pick_drawn(self, p, tol):
         """Hit-test on the drawn (magnified) positions."""
         m = self.s.model
-        return self.s.pick(p, tol, positions=m.x0 + self.view.scale * (self.s.state().x - m.x0))
+        return self.s.pick(p, tol, positions=drawn_positions(m, self.s.state().x, self.view.scale))
 
     def on_drag(self, cursor):
         if self.s.grab is None:
@@ -230,7 +236,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
         p = self.to_world(cursor)
         m = self.s.model
         # the drawing magnifies displacements: invert it for the model position
-        self.s.grab_move(m.x0[i] + (p - m.x0[i]) / self.view.scale)
+        self.s.grab_move(model_position(m, i, p, self.view.scale))
 
     def on_key(self, key):
         s = self.s
@@ -364,6 +370,10 @@ class ViewerApp(LiveDrawing, ControlPanel):
                 if self.view.scale != 1.0:
                     self.view.scale = 1.0
                     self.message = "displacement scale set to 1 to show the collapse as it is"
+            if self.view.scale > 1.0 and can_touch(self.s.model):      # a free body on the structure
+                k, msg = live_contact_scale(self.s.model, self.view.scale, self.s.state().x)
+                if msg:
+                    self.view.scale, self.message = k, msg
             t1 = time.perf_counter()
             canvas.set_background_color((1.0, 1.0, 1.0))
             if self.fm_result is not None and self.fm_stage is not None:

@@ -322,6 +322,14 @@ def upload(sim, model, batch):
     bm.reaction_m.fill(0)
 
 
+def remove(sim, engine_rods):
+    """Sudden member loss of beams (engine indices): no bending stiffness, no dashpot from now."""
+    bm = sim.d.bm
+    for k in engine_rods:
+        bm.k[k] = 0.0
+        bm.c[k] = 0.0
+
+
 def set_state(sim, state):
     bm, N, R, r_ = sim.d.bm, sim.caps["particles"], sim.caps["rods"], sim.np_real
     rot = state.rot
