@@ -29,7 +29,11 @@ class RunControl:
     def load(self, model: Model, effects, state: State):
         """Run `model` with `effects` from `state`: the cached simulation for the effect set when
         it has room, else a new one; dt from the stable limit × dt_fraction."""
-        dt = stability.auto_dt(model, effects, 1.0) * (self.dt_fraction / stability.SAFETY)
+        try:
+            dt = stability.auto_dt(model, effects, 1.0, self.integrator)
+        except stability.NoStableStep:      # a live edit took taylor2's damping away: verlet's step
+            dt = stability.auto_dt(model, effects, 1.0)     # (the window shows the energy gain)
+        dt *= self.dt_fraction / stability.SAFETY
         sim = self._sims.get(effects)
         if sim is None or not sim.fits(model):
             sim = pool.acquire(model, effects=effects, integrator=self.integrator,   # kept, re-filled

@@ -85,14 +85,19 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
             dt=1.0, integrator="verlet", precision=precision or scene.precision, duration=duration,
             stop_equilibrium=True, tolerance=scene.tolerance, effects=effects - {"damping"},
             layout=layout, warnings=warnings, mode="static"))
+    integrator = integrator or scene.integrator
     if dt_req == "auto" or dt_req is None:
-        dt_val = stability.auto_dt(model, effects, duration)
+        try:
+            dt_val = stability.auto_dt(model, effects, duration, integrator)
+        except stability.NoStableStep as e:     # refused before it starts: exit 2, one line
+            from .scene import _Ctx
+            _Ctx(getattr(scene, "path", None)).fail("simulation.integrator", str(e))
     else:
         dt_val = float(dt_req)
-        w = stability.dt_warning(model, effects, dt_val, duration)
+        w = stability.dt_warning(model, effects, dt_val, duration, integrator)
         if w:
             warnings.append(w)
-    return _with_floor(model, RunSettings(dt=dt_val, integrator=integrator or scene.integrator,
+    return _with_floor(model, RunSettings(dt=dt_val, integrator=integrator,
                        precision=precision or scene.precision, duration=duration,
                        stop_equilibrium=scene.stop == "equilibrium", tolerance=scene.tolerance,
                        effects=effects, layout=layout, warnings=warnings))
@@ -247,6 +252,38 @@ class _Ledger:
     floor: float
 
 
+def _finite(e) -> bool:
+    """The ledger of a state that is finite (the witnesses of `_check`)."""
+    return all(math.isfinite(e[k]) for k in ("kinetic", "strain", "work_loads", "gravity_potential",
+                                             "max_displacement", "sum_displacement2"))
+
+
+def locate_blowup(sim, snap, span, ok):
+    """Replay the `span` steps after the snapshot `snap` (the last check, which passed) by
+    bisection and leave `sim` at the last state that passes `ok(sim.measure())`: returns
+    (k, e) with k the steps after `snap` to it and e the ledger of step k + 1, the first that
+    fails. Costs about 2 × `span` steps and log2(span) snapshots; runs only after a divergence
+    (docs/numerics.md)."""
+    threshold = float(sim.d.ctl.eq_threshold[None])
+    sim.set_equilibrium_threshold(-1.0)      # no equilibrium stop inside the replay
+    sim.restore(snap)
+    lo, hi, base = 0, span, snap
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        sim.advance(mid - lo)
+        if ok(sim.measure()):
+            base, lo = sim.snapshot(), mid
+        else:
+            sim.restore(base)
+            hi = mid
+    sim.restore(base)
+    sim.advance(1)                          # the first failing step, for the message
+    bad = sim.measure()
+    sim.restore(base)
+    sim.set_equilibrium_threshold(threshold)
+    return lo, bad
+
+
 def _check(sim, e, ledger, since):
     """One check at the current step (`e`: sim.measure() there): None (carry on) or
     (status, message, keep) with keep
@@ -254,7 +291,7 @@ def _check(sim, e, ledger, since):
     "strain" (keep this one; diagnosed as a strain-bound stop)."""
     mech = e["kinetic"] + e["strain"]
     supplied = ledger.energy0 + e["work_loads"] - e["gravity_potential"]
-    if not all(math.isfinite(v) for v in (mech, supplied, e["max_displacement"], e["sum_displacement2"])):
+    if not _finite(e):
         return "diverged", f"the state became non-finite between t = {since:.4g} s and {sim.t:.4g} s", "last"
     if mech > ENERGY_FACTOR * max(supplied, 0.0) + ledger.floor:
         return "diverged", (f"mechanical energy {mech:.3g} J exceeds {ENERGY_FACTOR:g}× the energy supplied "
@@ -264,6 +301,16 @@ def _check(sim, e, ledger, since):
         return "diverged", (f"a rod's strain reached {e['max_strain']:.2g} (bound {STRAIN_BOUND:g}) "
                             f"at t = {sim.t:.4g} s"), "strain"
     return None
+
+
+def _blowup_message(e, ledger, step, t) -> str:
+    """What failed at the first failing step of a located divergence."""
+    if not _finite(e):
+        return f"the state became non-finite at step {step} (t = {t:.6g} s)"
+    mech = e["kinetic"] + e["strain"]
+    supplied = max(ledger.energy0 + e["work_loads"] - e["gravity_potential"], 0.0)
+    return (f"mechanical energy {mech:.3g} J exceeded {ENERGY_FACTOR:g}× the energy supplied "
+            f"({supplied:.3g} J) at step {step} (t = {t:.6g} s)")
 
 
 def _next_stop(done, total, every, history_every, frame_every):
@@ -347,15 +394,16 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
             break
         if verdict:
             status, message, keep = verdict
-            state = None
-            if keep == "last":
-                sim.restore(good)
-                done = good_done
-                history = [row for row in history if row[0] <= good_t]
-            else:
-                state = sim.get_state()
+            if keep != "strain":     # replay from the last check: the step before the blow-up
+                k, bad = locate_blowup(sim, good, done - good_done,
+                                       lambda e_: _check(sim, e_, ledger, 0.0) is None)
+                done = good_done + k
+                sim.t, t_bad = sim.t, sim.t + st.dt
+                message = _blowup_message(bad, ledger, done + 1, t_bad)
+                history = [row for row in history if row[0] <= sim.t]
+            state = sim.get_state()
             message = stability.diagnose(model, st.effects, st.dt, st.integrator, state, message,
-                                         strain_bound=keep == "strain")
+                                         strain_bound=keep == "strain", step=done)
             break
         if checking and done < total and not sim.reached_equilibrium:
             good, good_t, good_done = sim.snapshot(), sim.t, done

@@ -30,14 +30,16 @@ class StableStep:
     reason: str        # "rods" | "collisions" | "none"
 
 
-def _row_bound(model, coef):
+def _row_bound(model, coef, x=None):
     """Gershgorin bound per free component (i, a) of M^{-1/2} A M^{-1/2}, A = Σ coef·[P, −P; −P, P]
     with P = e eᵀ: |A_ii(a,a)|/m_i + |A_ii(a,b)|·free/m_i + Σ_j (|A_ij(a,·)|·free_j)/√(m_i m_j).
     The node's own block is summed with signs first (opposite rods cancel), supported components
-    are left out: for a single rod–mass pair the bound is exact. Returns (N, dim)."""
+    are left out: for a single rod–mass pair the bound is exact. The rod directions e are those
+    of the positions `x` (default: the initial ones). Returns (N, dim)."""
     n, dim = model.n_particles, model.x0.shape[1]
     i, j = model.rod_nodes[:, 0], model.rod_nodes[:, 1]
-    d = model.x0[j] - model.x0[i]
+    x = model.x0 if x is None else x
+    d = x[j] - x[i]
     e = d / np.sqrt((d ** 2).sum(axis=1))[:, None]
     P = e[:, :, None] * e[:, None, :]                       # (R, dim, dim)
     free = ~model.support
@@ -60,28 +62,73 @@ def _row_bound(model, coef):
     return np.where(free, rows, 0.0)
 
 
-def critical_dt(model, effects=None) -> StableStep:
-    """The stability bound from rods (and damping): dt ≤ (2/ω)(√(1+ξ²) − ξ) at the component with
-    the largest Gershgorin bound ω² (`_row_bound`)."""
+def oscillator_limit(integrator, w2, c):
+    """The stable step [s] of the damped oscillator u'' = −ω²u − c·u' (ω² = w2, c per unit mass)
+    under each integrator's own amplification matrix G (one step maps (u, u') to G (u, u');
+    stable while both eigenvalues of G lie in the unit circle: |det G| ≤ 1 and
+    |tr G| ≤ 1 + det G). With w = ω dt, docs/numerics.md derives:
+      verlet (damping at the half-step velocity) and symplectic euler (damping at v_n): the same
+        G = [[1 − w², dt(1 − c dt)], [−ω² dt, 1 − c dt]]: det = 1 − c dt, and
+        w² ≤ 4 − 2c dt gives dt ≤ (2/ω)(√(1 + ξ²) − ξ), ξ = c/(2ω);
+      taylor2 (eq. 1, a at step n): G = [[1 − w²/2, dt − c dt²/2], [−ω² dt, 1 − c dt]]:
+        det = 1 − c dt + w²/2 ≤ 1 needs dt ≤ 2c/ω², and the trace condition c dt ≤ 2: no step at
+        all when c = 0 (the undamped oscillator gains energy at every dt).
+    Arrays in, array out; inf where ω = 0 (nothing limits the step)."""
+    w2, c = np.asarray(w2, float), np.asarray(c, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        omega = np.sqrt(w2)
+        if integrator == "taylor2":
+            dt = np.minimum(np.where(w2 > 0, 2.0 * c / w2, np.inf), np.where(c > 0, 2.0 / c, np.inf))
+            return np.where(omega > 0, dt, np.inf)
+        # ξ = c/(2ω) in the mass-normalised form (c already divided by m)
+        xi = np.where(omega > 0, c / (2.0 * omega), 0.0)
+        return np.where(omega > 0, (2.0 / omega) * (np.sqrt(1 + xi ** 2) - xi), np.inf)
+
+
+def component_dt(model, effects=None, integrator="verlet", x=None):
+    """The stable step per free component (N, dim) [s] (inf where no rod limits it): the damped
+    rod–mass pair of each component (Gershgorin rows of M⁻¹K and M⁻¹C, `_row_bound`) under the
+    integrator's amplification matrix (`oscillator_limit`), at the rod directions of `x`."""
+    k = model.EA / model.rest_length
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w2 = _row_bound(model, k, x)
+        damp = model.damping if (effects is None or "damping" in effects) else np.zeros(model.n_rods)
+        c = _row_bound(model, damp, x) if np.any(damp > 0) else np.zeros_like(w2)
+    return oscillator_limit(integrator, w2, c)
+
+
+def critical_dt(model, effects=None, integrator="verlet", x=None) -> StableStep:
+    """The stability bound from rods (and damping) at the component with the smallest stable step
+    (`component_dt`). dt = 0 (reason "undamped"): taylor2 with a component whose rods have no
+    damping: no step makes it stable; the rod named is the stiffest undamped one there."""
     best = StableStep(math.inf, -1, -1, "none")
     if model.n_rods == 0 or (effects is not None and "rods" not in effects):
         return best
-    k = model.EA / model.rest_length
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w2 = _row_bound(model, k)
-        damp = model.damping if (effects is None or "damping" in effects) else np.zeros(model.n_rods)
-        c = _row_bound(model, damp) if np.any(damp > 0) else np.zeros_like(w2)
-        omega = np.sqrt(w2)
-        # ξ = c/(2ω) in the mass-normalised form (c already divided by m)
-        xi = np.where(omega > 0, c / (2.0 * omega), 0.0)
-        dt = np.where(omega > 0, (2.0 / omega) * (np.sqrt(1 + xi ** 2) - xi), np.inf)
+    dt = component_dt(model, effects, integrator, x)
     if not np.isfinite(dt).any():
         return best
+    dim = dt.shape[1]
     flat = int(np.argmin(dt))
-    i = flat // 2
+    i = flat // dim
+    k = model.EA / model.rest_length
     at_i = np.flatnonzero((model.rod_nodes == i).any(axis=1))
+    limit = float(dt.flat[flat])
+    if limit <= 0:
+        undamped = at_i[model.damping[at_i] <= 0] if effects is None or "damping" in effects else at_i
+        at_i = undamped if len(undamped) else at_i
     r = int(at_i[np.argmax(k[at_i])]) if len(at_i) else -1
-    return StableStep(float(dt.flat[flat]), i, r, "rods")
+    return StableStep(limit, i, r, "rods" if limit > 0 else "undamped")
+
+
+def rod_dt(model, effects, integrator, x, r) -> float:
+    """The stable step [s] at rod r's end particles (the smallest over their free components)."""
+    dt = component_dt(model, effects, integrator, x)
+    return float(dt[model.rod_nodes[r]].min())
+
+
+class NoStableStep(ValueError):
+    """`dt: auto` for an integrator that no step makes stable on this model (taylor2, an undamped
+    rod): the run is refused before it starts (str: one line naming the rod)."""
 
 
 def collision_dt(model, duration) -> float:
@@ -104,9 +151,13 @@ def collision_dt(model, duration) -> float:
     return TUNNEL_FRACTION * float(r.min()) / vmax
 
 
-def auto_dt(model, effects, duration) -> float:
-    """The `dt: auto` choice [s]."""
-    bound = critical_dt(model, effects).dt * SAFETY
+def auto_dt(model, effects, duration, integrator="verlet") -> float:
+    """The `dt: auto` choice [s]: SAFETY × the integrator's stable step (and the contacts' step).
+    Raises NoStableStep where none exists (taylor2 on an undamped rod)."""
+    cs = critical_dt(model, effects, integrator)
+    if cs.reason == "undamped":
+        raise NoStableStep(no_step_message(model, cs))
+    bound = cs.dt * SAFETY
     if "collisions" in effects or "walls" in effects:
         bound = min(bound, collision_dt(model, duration))
     if not math.isfinite(bound):
@@ -114,9 +165,21 @@ def auto_dt(model, effects, duration) -> float:
     return float(bound)
 
 
-def dt_warning(model, effects, dt, duration=1.0) -> str | None:
-    """A one-line warning when a fixed dt exceeds the stable limit (or lets particles tunnel)."""
-    cs = critical_dt(model, effects)
+def no_step_message(model, cs) -> str:
+    """Why taylor2 has no stable step on this model: the undamped rod named."""
+    rod = model.rod_ids[cs.rod] if cs.rod >= 0 else "?"
+    return (f"integrator taylor2 has no stable time step here: rod '{rod}' (at particle "
+            f"'{model.particle_ids[cs.particle]}') is undamped, and taylor2 gains energy on an "
+            "undamped rod at every dt (amplitude × √(1 + (ω dt)²/2) per step); give it damping, "
+            "or use integrator verlet")
+
+
+def dt_warning(model, effects, dt, duration=1.0, integrator="verlet") -> str | None:
+    """A one-line warning when a fixed dt exceeds the integrator's stable limit (or lets particles
+    tunnel, or the integrator has no stable step at all)."""
+    cs = critical_dt(model, effects, integrator)
+    if cs.reason == "undamped":
+        return f"dt = {dt:.3g} s: " + no_step_message(model, cs)
     if "collisions" in effects:
         ct = collision_dt(model, duration)
         if dt > ct / TUNNEL_FRACTION * 0.5 and dt <= cs.dt:
@@ -129,9 +192,43 @@ def dt_warning(model, effects, dt, duration=1.0) -> str | None:
     return None
 
 
-def diagnose(model, effects, dt, integrator, state, reason, strain_bound=False) -> str:
-    """Name the likely cause of a divergence (SPEC §1)."""
-    cs = critical_dt(model, effects)
+def located(model, effects, dt, integrator, state, step):
+    """Where a run blew up, from the last finite state (at `step`): the rod stretched most (the
+    growing mode dominates it by then) with the stable step at its particles for the current
+    geometry, or, when the fastest particle has no rod, its contact (speed × dt against its
+    radius). One clause for the message."""
+    x, v = state.x, state.v
+    speed = np.sqrt((v ** 2).sum(axis=1)) if model.n_particles else np.zeros(0)
+    fast = int(np.argmax(speed)) if len(speed) else -1
+    on_rod = model.n_rods and "rods" in (effects or {"rods"}) and fast >= 0 and \
+        (model.rod_nodes == fast).any()
+    if on_rod or (model.n_rods and not {"collisions", "walls"} & set(effects or ())):
+        strain = np.abs(rod_geometry(model, x)[1] - state.eps_p)
+        r = int(np.argmax(strain))
+        lim = rod_dt(model, effects, integrator, x, r)
+        shown = "no stable step (undamped)" if lim <= 0 else f"stable dt there {lim:.3g} s"
+        return (f"at step {step} rod '{model.rod_ids[r]}' (elastic strain {strain[r]:.3g}) was "
+                f"growing fastest; {shown}, dt = {dt:.3g} s")
+    if fast >= 0 and model.radius[fast] > 0:
+        r, speed = float(model.radius[fast]), speed.astype(object)    # no overflow warning
+        return (f"at step {step} particle '{model.particle_ids[fast]}' moved {speed[fast] * dt / r:.3g} "
+                f"radii a step (speed {speed[fast]:.3g} m/s) in its contacts; the contacts' step "
+                f"there is {TUNNEL_FRACTION * r / max(speed[fast], 1e-300):.3g} s, dt = {dt:.3g} s")
+    return f"at step {step}"
+
+
+def diagnose(model, effects, dt, integrator, state, reason, strain_bound=False, step=None) -> str:
+    """Name the likely cause of a divergence (SPEC §1); `step`: the run located the last finite
+    state (`state`) at that step: the rod or contact there is named first."""
+    msg = _diagnose(model, effects, dt, integrator, state, reason, strain_bound)
+    if step is not None and state is not None and np.isfinite(state.x).all() and np.isfinite(state.v).all():
+        head, _, tail = msg.partition(": ")
+        msg = f"{head}: {located(model, effects, dt, integrator, state, step)}; {tail}"
+    return msg
+
+
+def _diagnose(model, effects, dt, integrator, state, reason, strain_bound=False) -> str:
+    cs = critical_dt(model, effects, integrator)
     parts = []
     if strain_bound and state is not None and dt <= cs.dt:
         plastic = [model.rod_ids[r] for r in np.flatnonzero(state.eps_p != 0)]
@@ -143,7 +240,9 @@ def diagnose(model, effects, dt, integrator, state, reason, strain_bound=False) 
             parts.append(f"stiffness or damping too low for the load: rod '{model.rod_ids[r]}' "
                          "is stretched beyond any elastic range")
         return f"{reason}: " + "; ".join(parts)
-    if dt > cs.dt and cs.rod >= 0:
+    if cs.reason == "undamped":
+        parts.append(no_step_message(model, cs))
+    elif dt > cs.dt and cs.rod >= 0:
         parts.append(f"dt = {dt:.3g} s is too large for rod '{model.rod_ids[cs.rod]}' "
                      f"(stable dt ≤ {cs.dt:.3g} s; dt: auto uses {cs.dt * SAFETY:.3g} s)")
     elif integrator == "taylor2" and not np.any(model.damping > 0):

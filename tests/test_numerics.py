@@ -1,0 +1,180 @@
+"""Stable by construction (docs/numerics.md): the divergence located at the step before the
+blow-up, `dt: auto` from each integrator's own amplification matrix, taylor2 refused where no
+step makes it stable."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from engine import stability
+from engine.model import build_model
+from engine.runner import ENERGY_FACTOR, ENERGY_FLOOR
+from engine.scene import SceneError, parse_scene
+from tests.conftest import load, scene_path, simulate
+from tools import cli
+
+EA, M, L0 = 1.0e4, 1.0, 1.0          # rod–mass pair: k = EA/L0, ω = 100 rad/s, 2/ω = 0.02 s
+OMEGA = math.sqrt(EA / L0 / M)
+
+
+def pair_scene(integrator="verlet", damping=0.0, v0=1.0, duration=1.0, dt="auto"):
+    return parse_scene({
+        "format": "fpm-scene/1", "name": "rod-mass pair",
+        "simulation": {"dt": dt, "integrator": integrator, "duration": duration},
+        "particles": [{"id": "A", "pos": [0, 0], "support": ["x", "y"]},
+                      {"id": "B", "pos": [L0, 0], "vel": [v0, 0], "mass": M, "support": ["y"]}],
+        "rods": [{"id": "AB", "nodes": ["A", "B"], "EA": EA * L0, "damping": damping}]}, "pair.yaml")
+
+
+def pair_steps(integrator, dt, n, v0=1.0):
+    """The rod–mass pair stepped in NumPy as the engine steps it (f64): [(x, v)] for steps 0..n."""
+    x, v = L0, v0
+    acc = lambda x_: -EA * ((abs(x_) - L0) / L0) * math.copysign(1.0, x_) / M
+    a, out = acc(x), [(x, v)]
+    for _ in range(n):
+        if integrator == "verlet":
+            v += 0.5 * dt * a
+            x += dt * v
+            a = acc(x)
+            v += 0.5 * dt * a
+        else:                                   # taylor2, eq. 1
+            x, v = x + dt * v + 0.5 * dt * dt * a, v + dt * a
+            a = acc(x)
+        out.append((x, v))
+    return out
+
+
+def first_runaway(states):
+    """The first step whose mechanical energy exceeds ten times the energy supplied (the
+    initial kinetic energy) plus the runner's floor (1e-6 of it: no loads, no gravity)."""
+    e0 = 0.5 * M * states[0][1] ** 2
+    for n, (x, v) in enumerate(states):
+        mech = 0.5 * M * v * v + 0.5 * EA * L0 * ((x - L0) / L0) ** 2
+        if mech > ENERGY_FACTOR * e0 + ENERGY_FLOOR * e0:
+            return n
+    return None
+
+
+@pytest.mark.parametrize("integrator,factor", [("verlet", 1.2), ("taylor2", None)])
+def test_divergence_is_located_at_the_step_before_the_blow_up(integrator, factor):
+    """verlet at 1.2 × its limit 2/ω (the amplitude grows 3.5× a step), and undamped taylor2 at
+    ω dt = 0.1 (energy × (1 + (ω dt)²/2) a step: about 460 steps to 10×, deep inside the runner's
+    check interval). The run's last check sees the blow-up; the replay finds the first step
+    whose energy exceeds 10× the energy supplied, the NumPy recurrence of the same scheme says
+    which one; the result holds the step before, its time and steps."""
+    dt = factor * 2.0 / OMEGA if factor else 0.1 / OMEGA
+    model, st, out = simulate(pair_scene(integrator, duration=2000 * dt), dt=dt)
+    ref = pair_steps(integrator, dt, 2000)
+    n_bad = first_runaway(ref)
+    assert n_bad is not None and (n_bad < 5 if factor else n_bad > 300)
+    assert out.status == "diverged"
+    assert out.steps == n_bad - 1
+    assert out.time == pytest.approx((n_bad - 1) * dt, rel=1e-12)
+    x, v = ref[n_bad - 1]
+    assert out.state.x[1, 0] == pytest.approx(x, rel=1e-9) and out.state.v[1, 0] == pytest.approx(v, rel=1e-9)
+    assert f"at step {n_bad} " in out.message and f"at step {n_bad - 1} rod 'AB'" in out.message
+    if factor:
+        assert "stable dt there 0.02 s" in out.message
+    else:
+        assert "no stable step (undamped)" in out.message and "undamped" in out.message
+
+
+def test_fpm_run_of_a_divergence_writes_the_located_state(tmp_path):
+    """`fpm run` of the pair at 1.2 × the limit for 60 s (2,500 steps, one check at the end, by
+    then the state has overflowed): exit 3, the result file holds the finite state of step 1
+    (the energy passes 10× at step 2, as the NumPy recurrence says), never the initial state."""
+    import yaml
+    scene_file, out_path = tmp_path / "pair.yaml", tmp_path / "r.json"
+    scene_file.write_text(yaml.safe_dump({
+        "format": "fpm-scene/1", "name": "pair",
+        "simulation": {"dt": 0.024, "integrator": "verlet", "duration": 60.0},
+        "particles": [{"id": "A", "pos": [0, 0], "support": ["x", "y"]},
+                      {"id": "B", "pos": [L0, 0], "vel": [1.0, 0], "mass": M, "support": ["y"]}],
+        "rods": [{"id": "AB", "nodes": ["A", "B"], "EA": EA * L0}]}))
+    assert first_runaway(pair_steps("verlet", 0.024, 10)) == 2
+    assert cli.main(["run", str(scene_file), "-o", str(out_path)]) == 3
+    res = json.loads(out_path.read_text())
+    assert res["status"] == "diverged" and res["steps"] == 1 and res["time"] == pytest.approx(0.024)
+    assert res["particles"]["B"]["pos"][0] == pytest.approx(L0 + 0.024, rel=1e-12)
+    assert "at step 2 " in res["message"] and "rod 'AB'" in res["message"]
+
+
+# -- dt: auto per integrator ----------------------------------------------------------------
+def amplification(integrator, omega, c, dt):
+    """The step matrix of the damped oscillator u'' = −ω²u − c·u' built by stepping the basis
+    vectors (u, v) = (1, 0) and (0, 1) through each scheme as written in engine/integrators.py
+    (verlet: damping at the half-step velocity; euler: at v_n; taylor2: a at step n)."""
+    def step(u, v):
+        if integrator == "verlet":          # the state carries a_n = −ω²u_n − c·v_{n−1/2}: use
+            vh = v + dt * (-omega ** 2 * u - c * v)          # (u, v_{n-1/2}) as the state
+            return u + dt * vh, vh
+        if integrator == "euler":
+            v1 = v + dt * (-omega ** 2 * u - c * v)
+            return u + dt * v1, v1
+        a = -omega ** 2 * u - c * v
+        return u + dt * v + 0.5 * dt * dt * a, v + dt * a
+    cols = [step(1.0, 0.0), step(0.0, 1.0)]
+    return np.array([[cols[0][0], cols[1][0]], [cols[0][1], cols[1][1]]])
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "euler", "taylor2"])
+def test_auto_limit_is_the_amplification_matrix_edge(integrator):
+    """For damping ratios 0.01–2, the closed-form limit (stability.oscillator_limit) is where the
+    spectral radius of the scheme's own step matrix crosses 1: ≤ 1 at 0.999× it, > 1 at 1.001×."""
+    for xi in (0.01, 0.06, 0.3, 0.5, 0.9, 2.0):
+        c = 2 * xi * OMEGA
+        lim = float(stability.oscillator_limit(integrator, OMEGA ** 2, c))
+        rho = lambda f: max(abs(np.linalg.eigvals(amplification(integrator, OMEGA, c, f * lim))))
+        assert rho(0.999) <= 1 + 1e-12 and rho(1.001) > 1, (integrator, xi)
+    assert float(stability.oscillator_limit("taylor2", OMEGA ** 2, 0.0)) == 0.0
+
+
+def test_taylor2_auto_dt_follows_the_damping():
+    """On a damped rod–mass pair taylor2's auto step is SAFETY × min(2c/ω², 2/c) (c = C/m), and
+    the engine at 0.98× / 1.02× that limit decays / grows."""
+    C = 2 * 0.06 * OMEGA * M
+    sc = pair_scene("taylor2", damping=C)
+    model = build_model(sc)
+    lim = min(2 * (C / M) / OMEGA ** 2, 2 / (C / M))
+    assert stability.auto_dt(model, frozenset({"rods", "damping"}), 1.0, "taylor2") == \
+        pytest.approx(stability.SAFETY * lim, rel=1e-12)
+    assert stability.auto_dt(model, frozenset({"rods", "damping"}), 1.0, "verlet") > 3 * lim   # ζ = 0.06: 3.9×
+    for f, grows in ((0.98, False), (1.02, True)):
+        _, _, out = simulate(sc, dt=f * lim, duration=3000 * f * lim)
+        e = out.energy["kinetic"] + out.energy["strain"]
+        assert (e > 0.5 * M) == grows, (f, e)
+
+
+def test_taylor2_without_damping_is_refused_before_it_starts(tmp_path, capsys):
+    """No step makes taylor2 stable on an undamped rod: `dt: auto` refuses the run (exit 2, one
+    line naming the rod, no result file); a fixed dt runs with a warning naming it."""
+    with pytest.raises(SceneError, match=r"rod 'AB' .*undamped"):
+        simulate(pair_scene("taylor2"))
+    _, st, _ = simulate(pair_scene("taylor2", duration=0.01), dt=1e-3)
+    assert any("no stable time step" in w and "'AB'" in w for w in st.warnings)
+    scene = tmp_path / "undamped.yaml"
+    scene.write_text(open(scene_path("two_bar.yaml")).read().replace("damping: 5.0e3, ", ""))
+    out = tmp_path / "r.json"
+    assert cli.main(["run", str(scene), "--integrator", "taylor2", "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "rod 'AC'" in err[0] and "taylor2" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["two_bar.yaml", "tripod.yaml"])
+def test_taylor2_at_auto_reaches_the_statics(name):
+    """The paper's scheme at `dt: auto` on the scenes it used to diverge on: equilibrium at
+    taylor2's own step, the rod forces those of verlet's run to within the tolerance (1e-7 of
+    the load, ×10), and of the linear direct stiffness solver to within the geometric
+    nonlinearity (the tripod's apex moves 1e-4 of the leg: 1.1e-4 on AD)."""
+    from engine import statics
+    model, st, out = simulate(name, integrator="taylor2")
+    assert out.status == "equilibrium", out.message
+    assert st.dt == pytest.approx(stability.SAFETY * stability.critical_dt(model, st.effects, "taylor2").dt)
+    _, st_v, ref = simulate(name)
+    assert st.dt < st_v.dt / 5                    # ζ ≈ 0.06 and 0.03: the step follows the damping
+    scale = model.load_scale()
+    assert out.derived["rod_force"] == pytest.approx(ref.derived["rod_force"], abs=1e-6 * scale)
+    exact = statics.solve(model)["N"]
+    assert out.derived["rod_force"] == pytest.approx(exact, rel=2e-4)
