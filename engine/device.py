@@ -6,7 +6,7 @@
     loads nodal and moving loads       node, force, ramp, schedules, paths
     st    the integrated state         x, v, a, eps_p, x_prev
     out   derived from the state       f, fd, reaction, rod_force, rod_fvec, fext
-    led   ledgers (f64)                work_loads, diss_damping, diss_plastic, energy
+    led   ledgers (f64)                work_loads, diss_damping, diss_plastic, diss_contacts, energy
     cs    contacts and walls           the broad-phase grid, pairs, restitution, walls
 
 Only the fields of the effects the plan calls for are allocated. Vectors have `P.dim`
@@ -123,6 +123,8 @@ class Device:
         e.work_loads = S(ti.f64, ())      # external work of the nodal loads [J]
         e.diss_damping = S(ti.f64, P.n_ledger)  # energy dissipated by rod damping, per block [J]
         e.diss_plastic = S(ti.f64, P.n_ledger)  # energy dissipated by plastic flow, per block [J]
+        if P.has_collisions or P.has_walls:   # energy removed by contacts and walls, per block [J]
+            e.diss_contacts = S(ti.f64, P.n_ledger)
         e.energy = S(ti.f64, 10)          # `measure`'s totals (slots: Simulation._measure)
         e.energy_blk = S(ti.f64, P.n_measure * 4)   # its partial sums per block
 

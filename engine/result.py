@@ -77,8 +77,36 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
     res["energy"] = {"kinetic": e["kinetic"], "strain": e["strain"],
                      "work_external": e["work_loads"] - e["gravity_potential"],
                      "dissipated_damping": e["dissipated_damping"],
-                     "dissipated_plastic": e["dissipated_plastic"]}
+                     "dissipated_plastic": e["dissipated_plastic"],
+                     "dissipated_contacts": e.get("dissipated_contacts", 0.0)}
     return res
+
+
+def balance_error(e, base=None) -> float:
+    """The energy ledger's imbalance relative to its largest term (SPEC: within 1%): kinetic +
+    strain + dissipated (damping, plastic, contacts) − (initial energy + work_external), over the
+    largest of those. `e`: Simulation.measure() (or an Outcome's energy, which also holds the
+    run's "initial" kinetic + strain energy); `base`: the measure at the start of the count
+    (default: the run's start, e["initial"])."""
+    terms = ledger_terms(e)
+    if base is not None:
+        b = ledger_terms(base)
+        initial = b["kinetic"] + b["strain"]
+        for k in ("work", "damping", "plastic", "contacts"):
+            terms[k] -= b[k]
+    else:
+        initial = e.get("initial", 0.0)
+    lhs = terms["kinetic"] + terms["strain"] + terms["damping"] + terms["plastic"] + terms["contacts"]
+    scale = max(abs(terms["kinetic"]), abs(terms["strain"]), abs(terms["damping"]), abs(terms["plastic"]),
+                abs(terms["contacts"]), abs(initial), abs(terms["work"]), 1e-300)
+    return (lhs - initial - terms["work"]) / scale
+
+
+def ledger_terms(e) -> dict:
+    """The ledger's terms [J] from Simulation.measure()'s dict."""
+    return {"kinetic": e["kinetic"], "strain": e["strain"],
+            "work": e["work_loads"] - e["gravity_potential"], "damping": e["dissipated_damping"],
+            "plastic": e["dissipated_plastic"], "contacts": e.get("dissipated_contacts", 0.0)}
 
 
 class WriteError(OSError):

@@ -418,6 +418,7 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
         progress(1.0, sim.t)
     sim.refresh()
     energy = sim.measure()
+    energy["initial"] = energy0           # kinetic + strain at the start (the ledger's balance)
     return Outcome(status=status, message=message, steps=done, time=sim.t,
                    wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
                    energy=energy, derived=sim.derived(), history=history, history_header=header,

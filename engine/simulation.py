@@ -321,14 +321,19 @@ class Simulation:
         led.work_loads[None] = 0.0
         led.diss_damping.fill(0)
         led.diss_plastic.fill(0)
+        if hasattr(led, "diss_contacts"):
+            led.diss_contacts.fill(0)
 
     def snapshot(self):
         """The integrated state and ledgers, raw (engine order), for `restore`: what a divergence
         check keeps to bring back the last finite state."""
         st, led = self.d.st, self.d.led
-        return {"x": st.x.to_numpy(), "v": st.v.to_numpy(), "eps_p": st.eps_p.to_numpy(),
+        snap = {"x": st.x.to_numpy(), "v": st.v.to_numpy(), "eps_p": st.eps_p.to_numpy(),
                 "t": (self._t_base, self._k), "work_loads": float(led.work_loads[None]),
                 "diss_damping": led.diss_damping.to_numpy(), "diss_plastic": led.diss_plastic.to_numpy()}
+        if hasattr(led, "diss_contacts"):
+            snap["diss_contacts"] = led.diss_contacts.to_numpy()
+        return snap
 
     def restore(self, snap):
         st, led = self.d.st, self.d.led
@@ -341,6 +346,8 @@ class Simulation:
         led.work_loads[None] = snap["work_loads"]
         led.diss_damping.from_numpy(snap["diss_damping"])
         led.diss_plastic.from_numpy(snap["diss_plastic"])
+        if "diss_contacts" in snap:
+            led.diss_contacts.from_numpy(snap["diss_contacts"])
         self._after_state_change()
 
     # -- the step -----------------------------------------------------------------------------
@@ -415,7 +422,7 @@ class Simulation:
     def _measure(self):
         """energy[0] kinetic, [1] strain, [2] gravity potential relative to x0 [J], [3] max |x − x0| [m],
         [4] max |ε| over the rods [-], [5] Σ|x − x0|² [m²] (a finiteness witness), [6] work of
-        the loads, [7] damping and [8] plastic dissipation [J]. Sums by fixed blocks, the blocks
+        the loads, [7] damping, [8] plastic and [9] contact dissipation [J]. Sums by fixed blocks, the blocks
         then summed in order: the same bits whatever the thread count or timing."""
         measure(self.plan, self.d.ctl, self.d.pt, self.d.rods, self.d.st, self.d.led)
 
@@ -508,7 +515,8 @@ class Simulation:
         return {"kinetic": float(e[0]), "strain": float(e[1]), "gravity_potential": float(e[2]),
                 "max_displacement": float(e[3]), "max_strain": float(e[4]),
                 "sum_displacement2": float(e[5]), "work_loads": float(e[6]),
-                "dissipated_damping": float(e[7]), "dissipated_plastic": float(e[8])}
+                "dissipated_damping": float(e[7]), "dissipated_plastic": float(e[8]),
+                "dissipated_contacts": float(e[9])}
 
     def derived(self) -> dict:
         """Reactions [N] (N, dim) from the last force evaluation and rod forces [N] (R,) at the
@@ -569,4 +577,6 @@ def measure(P: ti.template(), ctl: ti.template(), pt: ti.template(), rods: ti.te
         for b in range(ti.static(P.n_ledger)):
             led.energy[7] += led.diss_damping[b]
             led.energy[8] += led.diss_plastic[b]
+            if ti.static(P.has_collisions or P.has_walls):
+                led.energy[9] += led.diss_contacts[b]
         led.energy[6] = led.work_loads[None]

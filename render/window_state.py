@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from engine import stability, statics
-from engine.result import yielded
+from engine.result import balance_error, yielded
 
 SIM_BUDGET = 0.018        # [s] of stepping per frame at most (keeps the window responsive)
 ENERGY_FACTOR = 10.0      # SPEC §1: mechanical energy above 10× the energy supplied → diverged
@@ -120,6 +120,7 @@ class RunMonitor:
     def rebase(self):
         e = self.s.sim.measure()
         self.base = (e["kinetic"] + e["strain"], e["work_loads"], e["gravity_potential"], self._ledger(e))
+        self.base_e = e                 # the ledger at the base, for engine.result.balance_error
         self._base_key = self._key()
         m = self.s.model
         topo = (m.n_particles, m.n_rods)
@@ -205,8 +206,7 @@ class RunMonitor:
             self.diag_t = s.sim.t
             s.log.append(("diverged", {"message": self.message}))
             return
-        scale = max(abs(e["work_loads"] - work0), mech, abs(mech0), 1e-12)
-        self.balance = (self._ledger(e) - self_led0) / scale
+        self.balance = balance_error(e, self.base_e)     # the result file's rule (engine/result.py)
         has_limits = np.isfinite(m.yield_tension).any() or np.isfinite(m.yield_compression).any()
         if m.n_rods and has_limits and self.status != "collapsed":    # elastic: no collapse to find
             self._collapse(e)

@@ -178,3 +178,78 @@ def test_taylor2_at_auto_reaches_the_statics(name):
     assert out.derived["rod_force"] == pytest.approx(ref.derived["rod_force"], abs=1e-6 * scale)
     exact = statics.solve(model)["N"]
     assert out.derived["rod_force"] == pytest.approx(exact, rel=2e-4)
+
+
+# -- the energy ledger with contacts ------------------------------------------------------------
+def balls_in_a_box(restitution=0.7, walls=0.8, n=6, integrator="verlet"):
+    """n × n discs (r = 0.2 m, 1 kg) with random velocities under gravity in a 6 m box."""
+    rng = np.random.default_rng(1)
+    parts = [{"id": f"b{i}_{j}", "pos": [-2.0 + 0.7 * i + 0.05 * float(rng.standard_normal()), -2.0 + 0.7 * j],
+              "vel": [float(rng.standard_normal()), float(rng.standard_normal())], "mass": 1.0, "radius": 0.2}
+             for i in range(n) for j in range(n)]
+    return parse_scene({"format": "fpm-scene/1", "name": "balls in a box",
+                        "simulation": {"dt": "auto", "integrator": "verlet", "duration": 6.0},
+                        "gravity": [0, -9.81], "particles": parts,
+                        "collisions": {"restitution": restitution},
+                        "walls": {"box": [-3, -3, 3, 3], "restitution": walls}}, "box.yaml")
+
+
+def ball_on_a_truss():
+    """An 800 kg ball (r = 0.3 m) dropped 2 m onto the top node U2 of the Pratt bridge (its nodes
+    given r = 0.1 m), restitution 0.5, gravity on everything, 3 s."""
+    import yaml
+    doc = yaml.safe_load(open(scene_path("pratt_bridge.yaml")))
+    doc.update(name="ball on a truss", gravity=[0, -9.81], collisions={"restitution": 0.5},
+               simulation={"dt": "auto", "integrator": "verlet", "duration": 3.0})
+    doc.pop("loads")
+    for p in doc["particles"]:
+        p["radius"] = 0.1
+    doc["particles"].append({"id": "ball", "pos": [8.0, 6.4], "mass": 800.0, "radius": 0.3})
+    return parse_scene(doc, "ball_truss.yaml")
+
+
+def cradle(restitution):
+    import yaml
+    doc = yaml.safe_load(open(scene_path("newtons_cradle.yaml")))
+    doc["collisions"] = {"restitution": restitution}
+    return parse_scene(doc, "cradle.yaml")
+
+
+@pytest.mark.parametrize("make,integrator,rel", [
+    (lambda: cradle(0.5), "verlet", 1e-4),          # measured 1.4e-5
+    (lambda: cradle(0.5), "euler", 1e-3),           # measured 1.2e-4
+    (balls_in_a_box, "verlet", 1e-9),               # measured 3e-14
+    (balls_in_a_box, "taylor2", 1e-9),              # measured 2e-14
+    (balls_in_a_box, "euler", 1e-3),                # measured 1.5e-4
+    (ball_on_a_truss, "verlet", 1e-2),              # measured 7.9e-3 (see below)
+    (ball_on_a_truss, "euler", 1e-2),               # measured 3.1e-3
+])
+def test_the_ledger_closes_with_contacts(make, integrator, rel):
+    """kinetic + strain + dissipated (damping, plastic, contacts) = initial energy +
+    work_external within 1% of the largest term (SPEC). The contacts' term is the energy each
+    resolution removed (restitution and the overlap removal's change of gravity potential and
+    rod strain). Free discs: exact to round-off (velocity Verlet is exact in free fall, each
+    contact's change is counted at the velocity the step ends with; for symplectic Euler at
+    v + a·dt/2, its free-fall energy). With rods, Verlet's closing kick uses the new acceleration
+    where the count used the old one: the ball on the truss closes to 0.79% at dt: auto. (taylor2
+    is left out where rods are damped: the scheme itself gains energy, see docs/numerics.md.)
+    The result file and the window use this same rule (engine.result.balance_error)."""
+    from engine.result import balance_error, build_result
+    scene = make()
+    model, st, out = simulate(scene, integrator=integrator)
+    e = out.energy
+    assert e["dissipated_contacts"] > 0.05 * (e["work_loads"] - e["gravity_potential"] + e["initial"])
+    assert abs(balance_error(e)) < rel
+    res = build_result(model, st, out, scene.name)["energy"]
+    lhs = res["kinetic"] + res["strain"] + res["dissipated_damping"] + res["dissipated_plastic"] + \
+        res["dissipated_contacts"]
+    assert lhs == pytest.approx(e["initial"] + res["work_external"], rel=rel)
+
+
+def test_elastic_contacts_dissipate_nothing():
+    """Cr = 1 at discs and walls: the contacts' term is round-off (the shipped disc box: kinetic
+    energy conserved to 1e-9 of itself; its contacts' term below that)."""
+    model, st, out = simulate("disc_box.yaml", duration=2.0)
+    e = out.energy
+    assert abs(e["dissipated_contacts"]) < 1e-9 * e["initial"]
+    assert e["kinetic"] == pytest.approx(e["initial"], rel=1e-9)

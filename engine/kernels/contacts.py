@@ -14,10 +14,16 @@ nothing (no overlap deeper than 1e-9 of the radii, no approach reversed, no wall
      instant of contact, found by solving |d0 + τ(d1 − d0)| = r_i + r_j for τ in [0, 1] (d0, d1:
      centre offsets at the start and end of the step), so the result does not depend on how deep
      the pair overlapped by the end of the step.
+Energy: every pair resolution and wall reflection that acts adds to `led.diss_contacts` the
+mechanical energy it removed: the change of kinetic energy, gravity potential and the strain
+energy of the rods at the particles it moved (`local_energy` before and after), so the ledger
+closes whatever the overlap removal did to positions (docs/numerics.md).
 Every function takes the plan P and the groups it uses: st (x, v, x_prev), pt (radius, fixed),
 rods (the adjacency: joined pairs do not collide), cs (the grid, pairs, restitution, walls).
 """
 import taichi as ti
+
+from .forces import material_of
 
 BLOCK = 4096   # particles per bounding-box block (one atomic per block, not per particle)
 
@@ -238,22 +244,64 @@ def contact_normal(d0, d1, rr):
 
 
 @ti.func
-def resolve_pair(P: ti.template(), st: ti.template(), pt: ti.template(), cs: ti.template(), i, j, clock):
+def rod_energy(P: ti.template(), rods: ti.template(), st: ti.template(), r, xa, xb):
+    """Strain energy ½·EA·L0·(ε − εp)² [J] of rod r with its ends at xa, xb (f64, as `measure`)."""
+    dx = ti.cast(xb - xa, ti.f64)
+    L0 = ti.cast(rods.L0[r], ti.f64)
+    el = (ti.sqrt(dx.dot(dx)) - L0) / L0 - ti.cast(st.eps_p[r], ti.f64)
+    return 0.5 * ti.cast(rods.EA[material_of(P, rods, r)], ti.f64) * L0 * el * el
+
+
+@ti.func
+def local_energy(P: ti.template(), d: ti.template(), i, xi, vi, half):
+    """`local_energy_of` with the kinetic energy at the velocity the step will end with:
+    velocity Verlet resolves contacts between its two half kicks, so vi + half·a (half = dt/2;
+    a_n stands in for a_{n+1}: under gravity alone they are equal); 0 for the others."""
+    return local_energy_of(P, d.pt, d.ctl, d.rods, d.st, i, xi, vi + half * d.st.a[i])
+
+
+@ti.func
+def local_energy_of(P: ti.template(), pt: ti.template(), ctl: ti.template(), rods: ti.template(),
+                    st: ti.template(), i, xi, vi):
+    """The energy [J] that depends on particle i's position xi and velocity vi (f64): its kinetic
+    energy, its gravity potential and the strain energy of its rods (the others at st.x)."""
+    m = ti.cast(pt.mass[i], ti.f64)
+    v = ti.cast(vi, ti.f64)
+    x = ti.cast(xi, ti.f64)
+    e = 0.5 * m * v.dot(v)
+    if ti.static(P.has_gravity):
+        if ti.static(P.static):
+            e -= ti.cast(pt.weight[i], ti.f64).dot(x)
+        else:
+            e -= m * ti.cast(ctl.gravity[None], ti.f64).dot(x)
+    if ti.static(P.has_rods):
+        for r in range(rods.begin[i], rods.begin[i + 1]):
+            e += rod_energy(P, rods, st, r, xi, st.x[rods.j[r]])
+        for k in range(rods.end_start[i], rods.end_start[i + 1]):
+            r = rods.adj_end[k]
+            e += rod_energy(P, rods, st, r, st.x[rods.i[r]], xi)
+    return e
+
+
+@ti.func
+def resolve_pair(P: ti.template(), d: ti.template(), st: ti.template(), pt: ti.template(),
+                 cs: ti.template(), i, j, clock, half):
     """Resolve one pair; returns 1 (and stamps both particles with `clock`) when it moved
     them: an overlap deeper than 1e-9 of the radii (shallower ones, round-off of an earlier
-    correction, are left) or an approach reversed."""
-    d = st.x[j] - st.x[i]
+    correction, are left) or an approach reversed. The energy it removed goes to the ledger."""
+    d_ = st.x[j] - st.x[i]
     rr = pt.radius[i] + pt.radius[j]
-    dist2 = d.dot(d)
+    dist2 = d_.dot(d_)
     w1, w2 = cs.w[i], cs.w[j]
     acted = 0
     if dist2 < rr * rr and w1 + w2 > 0:
-        n = contact_normal(st.x_prev[j] - st.x_prev[i], d, rr)
+        xi, vi, xj, vj = st.x[i], st.v[i], st.x[j], st.v[j]
+        n = contact_normal(st.x_prev[j] - st.x_prev[i], d_, rr)
         dist = ti.sqrt(dist2)
         if rr - dist > 1e-9 * rr:
             u = n
             if dist > 0:
-                u = d / dist
+                u = d_ / dist
             corr = (rr - dist) / (w1 + w2)           # eq. 7, split by inverse mass
             st.x[i] -= w1 * corr * u
             st.x[j] += w2 * corr * u
@@ -265,10 +313,23 @@ def resolve_pair(P: ti.template(), st: ti.template(), pt: ti.template(), cs: ti.
             st.v[i] += w1 * J * n
             st.v[j] -= w2 * J * n
             acted = 1
+        if acted:
+            before = local_energy(P, d, i, xi, vi, half) + local_energy(P, d, j, xj, vj, half)
+            after = local_energy(P, d, i, st.x[i], st.v[i], half) + local_energy(P, d, j, st.x[j], st.v[j], half)
+            d.led.diss_contacts[0] += before - after
     if acted:
         cs.touched[i] = clock
         cs.touched[j] = clock
     return acted
+
+
+@ti.func
+def _half(P: ti.template(), dt):
+    """dt/2 where the contacts run between two half kicks (velocity Verlet), else 0."""
+    h = ti.cast(0.0, P.real)
+    if ti.static(P.integrator.forces_after_opening or P.integrator.name == "euler"):
+        h = ti.cast(0.5 * dt, P.real)
+    return h
 
 
 @ti.func
@@ -280,6 +341,7 @@ def collisions_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: 
     change nothing. The sweeps stop when one changes nothing, or after `max_sweeps`."""
     build_grid(P, d.st, d.pt, d.cs)
     find_pairs(P, d.rods, d.cs)
+    half = _half(P, dt)
     for _ in range(1):
         npairs = ti.min(d.cs.n_pairs[None], d.cs.pair_capacity)
         for sweep in range(d.cs.max_sweeps[None]):   # a run-time bound (see engine/device.py)
@@ -289,12 +351,12 @@ def collisions_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: 
                 i, j = d.cs.pair_i[p], d.cs.pair_j[p]
                 if ti.static(d.cs.revisit_all) or sweep == 0 or d.cs.touched[i] >= clock - 1 \
                         or d.cs.touched[j] >= clock - 1:
-                    acted += resolve_pair(P, d.st, d.pt, d.cs, i, j, clock)
+                    acted += resolve_pair(P, d, d.st, d.pt, d.cs, i, j, clock, half)
             if ti.static(P.has_walls):
                 for k in range(d.cs.n[None]):
                     i = d.cs.idx[k]
                     if ti.static(d.cs.revisit_all) or sweep == 0 or d.cs.touched[i] >= clock - 1:
-                        if wall_particle(P, d.st, d.pt, d.cs, i):
+                        if wall_counted(P, d, i, 0, half):
                             d.cs.touched[i] = clock
                             acted += 1
             d.cs.sweeps_done[None] = clock
@@ -317,8 +379,23 @@ def _reflect(x, v, lim, e, sign):
 
 @ti.func
 def walls_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
-    for i in range(d.ctl.n_particles[None]):
-        wall_particle(P, d.st, d.pt, d.cs, i)
+    """Every particle against the walls, in blocks of the ledger (each block's energy summed in
+    order: the same bits whatever the threads)."""
+    B = ti.static(P.ledger_block)
+    n = d.ctl.n_particles[None]
+    for b in range((n + B - 1) // B):
+        for i in range(b * B, ti.min(n, b * B + B)):
+            wall_counted(P, d, i, b, _half(P, dt))
+
+
+@ti.func
+def wall_counted(P: ti.template(), d: ti.template(), i, b, half):
+    """`wall_particle`, its energy change added to ledger block b; returns 1 when it acted."""
+    xi, vi = d.st.x[i], d.st.v[i]
+    crossed = wall_particle(P, d.st, d.pt, d.cs, i)
+    if crossed:
+        d.led.diss_contacts[b] += local_energy(P, d, i, xi, vi, half) - local_energy(P, d, i, d.st.x[i], d.st.v[i], half)
+    return crossed
 
 
 @ti.func
