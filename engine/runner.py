@@ -47,6 +47,7 @@ class RunSettings:
     layout: str = "auto"
     warnings: list = field(default_factory=list)
     mode: str = "dynamic"          # dynamic | static (dynamic relaxation, engine/relaxation.py)
+    dt_auto: bool = False          # dt: auto (then it follows the geometry: stability.GeometryWatch)
 
 
 @dataclass
@@ -100,7 +101,8 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
     return _with_floor(model, RunSettings(dt=dt_val, integrator=integrator,
                        precision=precision or scene.precision, duration=duration,
                        stop_equilibrium=scene.stop == "equilibrium", tolerance=scene.tolerance,
-                       effects=effects, layout=layout, warnings=warnings))
+                       effects=effects, layout=layout, warnings=warnings,
+                       dt_auto=dt_req == "auto" or dt_req is None))
 
 
 def _with_floor(model, st):
@@ -307,6 +309,8 @@ def _blowup_message(e, ledger, step, t) -> str:
     """What failed at the first failing step of a located divergence."""
     if not _finite(e):
         return f"the state became non-finite at step {step} (t = {t:.6g} s)"
+    if e["max_strain"] > STRAIN_BOUND:
+        return f"a rod's strain reached {e['max_strain']:.2g} (bound {STRAIN_BOUND:g}) at step {step} (t = {t:.6g} s)"
     mech = e["kinetic"] + e["strain"]
     supplied = max(ledger.energy0 + e["work_loads"] - e["gravity_potential"], 0.0)
     return (f"mechanical energy {mech:.3g} J exceeded {ENERGY_FACTOR:g}× the energy supplied "
@@ -373,14 +377,21 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     done, status, message = 0, "completed", ""
     good, good_t, good_done = sim.snapshot(), sim.t, 0      # the last checked (finite) state
     last_report = time.perf_counter()
+    geo = stability.GeometryWatch(model, st.effects, st.integrator, st.dt, st.dt_auto)  # off: no cost
     while done < total:
         stop = min(_next_stop(done, total, every, history_every, frame_every),
-                   done + watch.steps_to_next(done))
+                   done + watch.steps_to_next(done), max(geo.next_at, done + 1))
         while done < stop and not sim.reached_equilibrium:
             done += sim.advance(min(piece, stop - done))
             if progress and time.perf_counter() - last_report > PROGRESS_SECONDS:
                 progress(done / total, sim.t)
                 last_report = time.perf_counter()
+        if geo.active and done >= geo.next_at and not sim.reached_equilibrium:
+            lowered = geo.look(sim.get_state(), done, sim.t)
+            if lowered:                 # the geometry stiffened: a smaller dt from here on
+                sim.dt = st.dt = lowered
+                st.warnings.append(geo.warnings[-1])
+                total = done + max(1, math.ceil((st.duration - sim.t) / lowered * (1 - 1e-12)))
         checking = done % every == 0 or frame_every or done == total or sim.reached_equilibrium
         watching = watch.due(sim)
         e = sim.measure() if checking or watching else None

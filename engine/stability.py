@@ -272,3 +272,63 @@ def _diagnose(model, effects, dt, integrator, state, reason, strain_bound=False)
         else:
             parts.append(f"dt = {dt:.3g} s: no rod limits the step; try a smaller dt")
     return f"{reason}: " + "; ".join(parts)
+
+
+GEO_TRIGGER = 0.8      # lower dt once it exceeds this fraction of the limit at the current geometry
+GEO_TRAVEL = 0.01      # look again after the fastest particle moved this fraction of the shortest rod
+
+
+def unprojected_dt(model, effects=None, integrator="verlet") -> float:
+    """A stable step no rotation of the rods can invalidate: u·K·u ≤ Σ_r k_r (|u_i| + |u_j|)²
+    ≤ Σ_i S_i |u_i|² with S_i = Σ k_r·(2, or 1 where the rod's other end is fully supported),
+    so ω² ≤ max_i S_i/m_i whatever the directions (the same for the damping). [s]"""
+    if model.n_rods == 0 or (effects is not None and "rods" not in effects):
+        return math.inf
+    fixed = model.support.all(axis=1)
+    free = ~fixed
+    m = np.where(model.mass > 0, model.mass, np.inf)
+
+    def rows(coef):
+        S = np.zeros(model.n_particles)
+        for a, b in ((0, 1), (1, 0)):
+            i, j = model.rod_nodes[:, a], model.rod_nodes[:, b]
+            np.add.at(S, i, coef * np.where(fixed[j], 1.0, 2.0))
+        return np.where(free, S / m, 0.0)
+    damp = model.damping if (effects is None or "damping" in effects) else np.zeros(model.n_rods)
+    dt = oscillator_limit(integrator, rows(model.EA / model.rest_length), rows(damp))
+    return float(dt.min())
+
+
+class GeometryWatch:
+    """The stable step as the geometry changes (docs/numerics.md). Off (no cost) where dt is
+    within GEO_TRIGGER of `unprojected_dt`: no rotation can then make it unstable. Else the
+    runner looks at the state every time the fastest particle may have moved GEO_TRAVEL of the
+    shortest rod, less where the rods lie shallow (a function of the state: reproducible), re-evaluates the limit at the current
+    rod directions, and lowers dt to SAFETY × it once dt exceeds GEO_TRIGGER × it."""
+
+    def __init__(self, model, effects, integrator, dt, auto=True):
+        self.model, self.effects, self.integrator, self.dt = model, effects, integrator, dt
+        self.unprojected = unprojected_dt(model, effects, integrator)
+        # only for dt: auto (a fixed dt is the user's: it gets its warning, and may diverge)
+        self.active = auto and bool(model.n_rods) and dt > GEO_TRIGGER * self.unprojected
+        self.next_at = 1 if self.active else 1 << 62
+        self.L = float(model.rest_length.min()) if model.n_rods else 1.0
+        self.warnings = []
+
+    def look(self, state, done, t):
+        """At step `done` (time t): the new dt, or None to keep it; schedules the next look."""
+        cs = critical_dt(self.model, self.effects, self.integrator, state.x)
+        new = None
+        if math.isfinite(cs.dt) and cs.dt > 0 and self.dt > GEO_TRIGGER * cs.dt:
+            new = SAFETY * cs.dt
+            rod = self.model.rod_ids[cs.rod] if cs.rod >= 0 else "?"
+            self.warnings.append(f"at t = {t:.6g} s (step {done}) the geometry stiffened rod '{rod}': stable "
+                                 f"limit now {cs.dt:.3g} s; dt lowered from {self.dt:.3g} s to {new:.3g} s")
+            self.dt = new
+        vmax = float(np.sqrt((state.v ** 2).sum(axis=1)).max()) if len(state.v) else 0.0
+        # a rod at angle φ to a component stiffens it by k·cos²φ: a move δ changes that by about
+        # 2δ/(L·|cos φ|), and |cos φ| of the stiffest component is about unprojected / limit
+        shallow = min(1.0, self.unprojected / cs.dt) if math.isfinite(cs.dt) and cs.dt > 0 else 1.0
+        far = GEO_TRAVEL * self.L * shallow / (vmax * self.dt) if vmax > 0 else math.inf
+        self.next_at = done + int(min(max(far, 4), 1024))
+        return new

@@ -253,3 +253,66 @@ def test_elastic_contacts_dissipate_nothing():
     e = out.energy
     assert abs(e["dissipated_contacts"]) < 1e-9 * e["initial"]
     assert e["kinetic"] == pytest.approx(e["initial"], rel=1e-9)
+
+
+# -- a stable step that follows the geometry ------------------------------------------------------
+def von_mises(h, factor, C=20.0, integrator="verlet"):
+    """The two-bar von Mises truss: half-span 1 m, rise h, EA = 1e6 N, light damping, a 1 kg apex
+    held in x; the load ramps over 1 s to `factor` × the limit load 2·EA·u*(1/L* − 1/L0)."""
+    a, EA = 1.0, 1.0e6
+    L0 = math.hypot(a, h)
+    Ls = (a * a * L0) ** (1 / 3)
+    us = math.sqrt(Ls * Ls - a * a)
+    P = 2 * EA * us * (1 / Ls - 1 / L0)
+    return parse_scene({
+        "format": "fpm-scene/1", "name": f"von Mises h={h} {factor}x",
+        "simulation": {"dt": "auto", "integrator": integrator, "duration": 3.0},
+        "materials": {"bar": {"EA": EA, "damping": C}},
+        "particles": [{"id": "A", "pos": [-a, 0], "support": ["x", "y"]},
+                      {"id": "B", "pos": [a, 0], "support": ["x", "y"]},
+                      {"id": "C", "pos": [0, h], "mass": 1.0, "support": ["x"]}],
+        "rods": [{"id": "AC", "nodes": ["A", "C"], "material": "bar"},
+                 {"id": "BC", "nodes": ["B", "C"], "material": "bar"}],
+        "loads": [{"node": "C", "force": [0, -factor * P], "ramp": 1.0}]}, "von_mises.yaml")
+
+
+@pytest.mark.parametrize("h", [0.05, 0.1, 0.2, 0.3])
+def test_snap_through_lowers_dt_and_does_not_diverge(h):
+    """At the initial geometry the apex's stiffness is 2·EA/L·sin²θ; as it snaps the rods rotate
+    and it grows (up to 2·EA/L): the step set once at t = 0 diverged on all 16 of h/a 0.05–0.3 ×
+    loads 1, 1.5, 2, 3 × the limit load (measured with the watch off, as below for one). The run
+    re-evaluates the limit at the rods' current directions, lowers dt with a warning naming the
+    time, the rod and both steps, and none diverges."""
+    for factor in (1.0, 2.0, 3.0):
+        model, st, out = simulate(von_mises(h, factor))
+        assert out.status == "completed", (h, factor, out.message)
+        lowered = [w for w in st.warnings if "dt lowered from" in w]
+        assert lowered and "the geometry stiffened rod" in lowered[0]
+        first = stability.auto_dt(model, st.effects, 3.0)
+        assert st.dt < first / 1.5                   # the result reports the step it ended with
+        assert st.dt <= stability.SAFETY * stability.critical_dt(model, st.effects, "verlet", out.state.x).dt / \
+            stability.GEO_TRIGGER * (1 + 1e-12)
+
+
+def test_without_the_geometry_watch_the_snap_through_diverges(monkeypatch):
+    monkeypatch.setattr(stability, "GEO_TRIGGER", math.inf)
+    _, st, out = simulate(von_mises(0.1, 2.0))
+    assert out.status == "diverged" and not any("lowered" in w for w in st.warnings)
+
+
+def test_the_watch_is_off_on_the_shipped_scenes():
+    """No rotation can destabilise the shipped scenes at their auto step (dt within GEO_TRIGGER
+    of the direction-free bound): the watch is off there, their results are untouched."""
+    import glob
+    import os
+    from engine.effects import infer_effects
+    for path in glob.glob(scene_path("*.yaml")):
+        sc = load(os.path.basename(path))
+        m = build_model(sc)
+        eff = infer_effects(m, sc.effects)
+        for integ in ("verlet", "euler", "taylor2"):
+            try:
+                dt = stability.auto_dt(m, eff, sc.duration, integ)
+            except stability.NoStableStep:
+                continue
+            assert not stability.GeometryWatch(m, eff, integ, dt).active, (path, integ)
