@@ -427,6 +427,9 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
             break
     if progress:
         progress(1.0, sim.t)
+    if status == "completed" and st.stop_equilibrium:      # the duration ran out before rest
+        st.warnings.append(stability.rest_warning(model, st.effects, sim.residual,
+                                                  float(sim.d.ctl.eq_threshold[None]), sim.t))
     sim.refresh()
     energy = sim.measure()
     energy["initial"] = energy0           # kinetic + strain at the start (the ledger's balance)

@@ -332,3 +332,53 @@ class GeometryWatch:
         far = GEO_TRAVEL * self.L * shallow / (vmax * self.dt) if vmax > 0 else math.inf
         self.next_at = done + int(min(max(far, 4), 1024))
         return new
+
+
+REST_MODES_MAX = 1500   # free components up to which the slowest mode is found by a dense solve
+
+
+def slowest_mode(model, effects=None):
+    """(ζ, ω [rad/s], decay rate ζω [1/s]) of the mode that comes to rest last (the smallest ζω)
+    of the linearised structure, with the rods' damping projected on each undamped mode (ζ_k =
+    φᵀCφ / (2 ω_k φᵀMφ)); None where there is no elastic mode or the model is too large for a
+    dense solve."""
+    from .statics import stiffness
+    free = ~model.support.reshape(-1)
+    nf = int(free.sum())
+    if model.n_rods == 0 or nf == 0 or nf > REST_MODES_MAX:
+        return None
+    D = model.x0.shape[1]
+    K = stiffness(model)[np.ix_(free, free)]
+    damp = model.damping if (effects is None or "damping" in effects) else np.zeros(model.n_rods)
+    C = stiffness(model, EA=damp * model.rest_length)[np.ix_(free, free)]
+    m = np.repeat(np.where(model.mass > 0, model.mass, np.inf), D)[free]
+    s = 1.0 / np.sqrt(m)
+    w2, phi = np.linalg.eigh(K * np.outer(s, s))
+    scale = max(float(w2.max()), 1e-300)
+    keep = w2 > 1e-9 * scale                  # the elastic modes (no mechanisms)
+    if not keep.any():
+        return None
+    w = np.sqrt(w2[keep])
+    cs = C * np.outer(s, s)
+    c = np.einsum("ik,ij,jk->k", phi[:, keep], cs, phi[:, keep])
+    zeta = c / (2 * w)
+    rate = zeta * w
+    k = int(np.argmin(rate))
+    return float(zeta[k]), float(w[k]), float(rate[k])
+
+
+def rest_warning(model, effects, residual, threshold, t):
+    """The warning of a run that ended before `stop: equilibrium` was reached: the slowest mode's
+    ζ and the time its residual would need to fall to the threshold (e^(−ζωt) decay)."""
+    sm = slowest_mode(model, effects)
+    head = (f"not at rest yet at t = {t:.4g} s: the residual {residual:.3g} N is above the equilibrium "
+            f"threshold {threshold:.3g} N")
+    if sm is None:
+        return head + "; raise damping or use mode: static"
+    zeta, w, rate = sm
+    if rate <= 0:
+        return (head + f"; the slowest mode (ω = {w:.3g} rad/s) has no damping (ζ = 0) and never comes "
+                "to rest: raise damping or use mode: static")
+    need = math.log(max(residual / threshold, 1.0)) / rate
+    return (head + f"; the slowest mode has ζ ≈ {zeta:.2g} (ω = {w:.3g} rad/s) and would need about "
+            f"{need:.3g} s more; raise damping or use mode: static")

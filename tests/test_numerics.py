@@ -316,3 +316,23 @@ def test_the_watch_is_off_on_the_shipped_scenes():
             except stability.NoStableStep:
                 continue
             assert not stability.GeometryWatch(m, eff, integ, dt).active, (path, integ)
+
+
+# -- not at rest yet ------------------------------------------------------------------------------
+def test_a_run_that_ends_before_equilibrium_says_so_with_the_numbers():
+    """The Pratt bridge cut at 1 s of the 4.4 s it needs (verlet, stop: equilibrium): status
+    completed, and a warning with the slowest mode's ζ (the rods' damping projected on the
+    undamped modes) and the time its residual would need at e^(−ζωt). That estimate, from
+    t = 1 s, lands within 25% of when the full run reaches equilibrium (measured 4.84 s against
+    4.42 s). A run that reaches equilibrium carries no such warning."""
+    import re
+    _, st_full, full = simulate("pratt_bridge.yaml")
+    assert full.status == "equilibrium" and not any("not at rest" in w for w in st_full.warnings)
+    model, st, out = simulate("pratt_bridge.yaml", duration=1.0)
+    assert out.status == "completed"
+    w = [w for w in st.warnings if w.startswith("not at rest yet")]
+    assert len(w) == 1 and "raise damping or use mode: static" in w[0]
+    zeta, w_, rate = stability.slowest_mode(model, st.effects)
+    assert f"ζ ≈ {zeta:.2g}" in w[0]
+    need = float(re.search(r"would need about ([0-9.e+-]+) s more", w[0]).group(1))
+    assert out.time + need == pytest.approx(full.time, rel=0.25)
