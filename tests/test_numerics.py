@@ -323,7 +323,7 @@ def test_a_run_that_ends_before_equilibrium_says_so_with_the_numbers():
     """The Pratt bridge cut at 1 s of the 4.4 s it needs (verlet, stop: equilibrium): status
     completed, and a warning with the slowest mode's ζ (the rods' damping projected on the
     undamped modes) and the time its residual would need at e^(−ζωt). That estimate, from
-    t = 1 s, lands within 25% of when the full run reaches equilibrium (measured 4.84 s against
+    t = 1 s, lands within 25% of when the full run reaches equilibrium (measured 4.32 s against
     4.42 s). A run that reaches equilibrium carries no such warning."""
     import re
     _, st_full, full = simulate("pratt_bridge.yaml")
