@@ -12,6 +12,13 @@ to equilibrium before the next, each to its own threshold: tolerance × the load
 (never below the round-off floor). Loads act at their final value (ramps/schedules at their
 end), so `time` stays at the time the last load change ends.
 
+Each relaxation (each load increment) starts from a linear predictor (`LinearPredictor`): modified
+Newton iterations x ← x + K0⁻¹ r(x) with the linear stiffness K0 of the initial geometry,
+factorised once (sparse), r the engine's own residual at x. Kinetic damping then needs only
+to take what the geometric nonlinearity leaves (and to hold 20 steps below the threshold): the
+relaxation's steps no longer grow with the structure's ω_max/ω_min (docs/numerics.md). Each
+predictor iteration (one force evaluation) counts as a step.
+
 A relaxation that stops short of its load (an increment that does not reach its threshold
 within MAX_STEPS iterations) raises `NotConverged`: there is no partial answer (`fpm run`: exit
 1, one line, no result file). One that runs away (non-finite, a rod strained beyond the runner's
@@ -24,6 +31,8 @@ INCREMENTS = 100
 OMEGA_DT = 1.0
 MAX_STEPS = 2_000_000     # relaxation iterations for the whole load path
 RUNAWAY = 10.0            # a displacement over 10× the structure's size: a mechanism (diverged)
+PREDICT_MAX_DOF = 200_000  # free components up to which the linear predictor is factorised
+PREDICT_ITERATIONS = 12    # modified Newton iterations at most (each: one force evaluation)
 
 
 class NotConverged(RuntimeError):
@@ -61,6 +70,61 @@ def increment_thresholds(model, st, floor):
     return [(k / n, max(st.tolerance * scale * k / n, floor)) for k in range(1, n + 1)]
 
 
+class LinearPredictor:
+    """Modified Newton with the linear stiffness (see the module docstring). With plasticity each
+    iteration's force evaluation runs the return map (K0 is stiffer than any tangent, so the
+    iterates approach a load increment's answer from below, without overshoot in one
+    dimension); kinetic damping then checks it. `None` from `make` where it does not apply: a
+    mechanism (K0 singular), or a model too large to factorise."""
+
+    def __init__(self, model, free, lu):
+        self.model, self.free, self.lu = model, free, lu
+
+    @classmethod
+    def make(cls, model, st):
+        if model.n_rods == 0:
+            return None
+        free = ~model.support.reshape(-1)
+        if not free.any() or free.sum() > PREDICT_MAX_DOF:
+            return None
+        import scipy.sparse.linalg as spla
+        from .stiffness_sparse import stiffness
+        K = stiffness(model)[free][:, free].tocsc()
+        try:
+            import warnings
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")       # a singular factor warns: a mechanism
+                lu = spla.splu(K)
+        except (RuntimeError, Warning):
+            return None
+        return cls(model, free, lu)
+
+    def relax(self, sim, threshold, size):
+        """Iterate from sim's state until the residual is below half the threshold, it stops
+        falling, or PREDICT_ITERATIONS; leaves the best state in sim. Returns (iterations, whether
+        the residual ended below the threshold)."""
+        n, dim = self.model.n_particles, self.model.x0.shape[1]
+        sim.prime(again=True)          # forces and residual at the state (and the return map)
+        best_r, best = sim.residual, sim.snapshot()
+        done = 0
+        for _ in range(PREDICT_ITERATIONS):
+            if not best_r > 0.5 * threshold:
+                break
+            r = sim.d.out.f.to_numpy()[:n].astype(float).reshape(-1)[self.free]
+            du = np.zeros(n * dim)
+            du[self.free] = self.lu.solve(r)
+            if not np.isfinite(du).all() or np.abs(du).max() > 0.1 * size:
+                break
+            sim.displace(du.reshape(n, dim))
+            sim.prime(again=True)
+            done += 1
+            if not sim.residual < best_r:
+                break
+            best_r, best = sim.residual, sim.snapshot()
+        sim.restore(best)
+        return done, best_r <= 0.5 * threshold
+
+
 def run_static(sim, st, plan, strain_bound, progress=None, on_increment=None):
     """Relax each load increment of `plan` [(λ, threshold)] to equilibrium. `on_increment(λ)`
     is called after each (history rows). Returns (status, message, steps); raises NotConverged."""
@@ -69,9 +133,22 @@ def run_static(sim, st, plan, strain_bound, progress=None, on_increment=None):
     size = float(np.ptp(x0, axis=0).max()) if len(x0) > 1 else 1.0
     t_end = sim.model.settle_time
     sim.t = t_end                      # loads at their final factor
+    predictor = LinearPredictor.make(physical_model(sim.model), st)
     for k, (lam, threshold) in enumerate(plan, 1):
         sim.set_load_level(lam)
         sim.set_equilibrium_threshold(threshold)
+        if predictor is not None:
+            took, converged = predictor.relax(sim, threshold, size)
+            steps += took
+            sim.set_load_level(lam)    # (set_state restarted the counters)
+            if converged and k < len(plan):
+                # an intermediate increment the predictor solved: on to the next; the last one
+                # is always held 20 steps below its threshold by the relaxation (the stop rule)
+                if on_increment:
+                    on_increment(lam)
+                if progress:
+                    progress(k / len(plan), sim.t)
+                continue
         sim.prime(again=True)          # Verlet's first kick takes the accelerations under λ
         saved = sim.get_state()        # the last finite state, kept if this increment blows up
         chunk = 256

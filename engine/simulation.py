@@ -335,6 +335,18 @@ class Simulation:
             snap["diss_contacts"] = led.diss_contacts.to_numpy()
         return snap
 
+    def displace(self, du):
+        """Move the particles by du [m] (N, dim) and stop them, in the engine's frame (no round
+        trip through absolute coordinates: a model far from the origin keeps its digits)."""
+        n, st = self.model.n_particles, self.d.st
+        x = st.x.to_numpy()
+        x[:n] += np.asarray(du, float).astype(self.np_real)
+        st.x.from_numpy(x)
+        st.v.fill(0)
+        if self.plan.has_collisions:
+            st.x_prev.from_numpy(x)
+        self._after_state_change()
+
     def restore(self, snap):
         st, led = self.d.st, self.d.led
         st.x.from_numpy(snap["x"])

@@ -336,3 +336,57 @@ def test_a_run_that_ends_before_equilibrium_says_so_with_the_numbers():
     assert f"ζ ≈ {zeta:.2g}" in w[0]
     need = float(re.search(r"would need about ([0-9.e+-]+) s more", w[0]).group(1))
     assert out.time + need == pytest.approx(full.time, rel=0.25)
+
+
+# -- static mode is the fast way ------------------------------------------------------------------
+def space_cantilever():
+    """A 3D cantilever space truss: 6 square sections (1 m × 1 m, 1 m apart) of 4 nodes, the
+    first fully supported; rings, a section diagonal, longitudinals and one diagonal per side
+    face per bay: 24 particles, 65 rods; 2 × 10 kN down at the tip, light damping."""
+    corners = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    pid = lambda s, c: f"n{s}_{c}"
+    parts = [dict(id=pid(s, c), pos=[float(s), float(y), float(z)], **({"support": ["x", "y", "z"]} if s == 0 else {}))
+             for s in range(6) for c, (y, z) in enumerate(corners)]
+    pairs = [(pid(s, c), pid(s, (c + 1) % 4)) for s in range(1, 6) for c in range(4)]
+    pairs += [(pid(s, 0), pid(s, 2)) for s in range(1, 6)]
+    pairs += [(pid(s, c), pid(s + 1, c)) for s in range(5) for c in range(4)]
+    pairs += [(pid(s, c), pid(s + 1, (c + 1) % 4)) for s in range(5) for c in range(4)]
+    rods = [{"id": f"{a}-{b}", "nodes": [a, b], "material": "steel"} for a, b in pairs]
+    return parse_scene({
+        "format": "fpm-scene/1", "name": "space cantilever", "dimension": 3,
+        "simulation": {"dt": "auto", "integrator": "verlet", "duration": 200.0, "stop": "equilibrium",
+                       "tolerance": 1.0e-8},
+        "materials": {"steel": {"EA": 2.0e8, "damping": 2.0e3, "mass_per_length": 7.85}},
+        "particles": parts, "rods": rods,
+        "loads": [{"node": pid(5, 2), "force": [0.0, 0.0, -1.0e4]},
+                  {"node": pid(5, 3), "force": [0.0, 0.0, -1.0e4]}]}, "space_cantilever.yaml")
+
+
+STATIC_CASES = ["two_bar.yaml", "tripod.yaml", "pratt_bridge.yaml", "space_frame_roof.yaml",
+                "transmission_tower.yaml", "geodesic_dome.yaml", "hyperstatic_square.yaml",
+                pytest.param("space_cantilever", marks=pytest.mark.heavy)]   # 1.07e6 dynamic steps
+
+
+@pytest.mark.parametrize("name", STATIC_CASES)
+def test_static_mode_takes_five_times_fewer_steps(name):
+    """mode: static against mode: dynamic at the same tolerance, to `equilibrium` on every
+    shipped truss at rest under its loads (2D and 3D, elastic and elastic–plastic) and on a 3D
+    space cantilever. Measured steps dynamic / static (ratio): two_bar 272 / 22 (12), tripod
+    3,432 / 22 (156), pratt_bridge 10,896 / 22 (495), space_frame_roof 15,796 / 23 (687),
+    transmission_tower 30,159 / 23 (1,311), geodesic_dome 18,252 / 2,069 (8.8, 100 load
+    increments: it yields), hyperstatic_square 15,029 / 1,262 (11.9, plastic), space cantilever
+    1,069,913 / 25. Before the linear predictor: 2.8, 21, 35, 18.5, 42, 0.7, 1.2 and 814. The
+    static answer is the dynamic one (to the tolerance's order) and, when elastic, the direct
+    stiffness solver's up to the geometric nonlinearity."""
+    from engine import statics
+    scene = space_cantilever() if name == "space_cantilever" else load(name)
+    scene.stop = "equilibrium"
+    model, _, dyn = simulate(scene)
+    scene.mode = "static"
+    _, _, sta = simulate(scene)
+    assert dyn.status == sta.status == "equilibrium", (dyn.message, sta.message)
+    assert sta.steps * 5 <= dyn.steps, (dyn.steps, sta.steps)
+    f_d, f_s = dyn.derived["rod_force"], sta.derived["rod_force"]
+    assert f_s == pytest.approx(f_d, abs=1e-3 * np.abs(f_d).max())
+    if not model.has_yield:
+        assert f_s == pytest.approx(statics.solve(model)["N"], abs=2e-3 * np.abs(f_d).max())
