@@ -411,7 +411,7 @@ def run_or_refusal(scene, **kw):
 @pytest.mark.parametrize("name", [n if n in QUICK else pytest.param(n, marks=pytest.mark.heavy) for n in SHIPPED])
 def test_every_shipped_scene_at_auto_with_every_integrator(name):
     """dt: auto with verlet, euler and taylor2 on every shipped scene: none diverges, none is
-    refused (they all damp their rods), every state finite. Measured: 20 scenes × 3 = 60 runs,
+    refused (they all damp their rods), every state finite. Measured: 19 scenes × 3 = 57 runs,
     0 diverged, 0 refused (before: taylor2 diverged on two_bar, tripod, newtons_cradle)."""
     for integrator in ("verlet", "euler", "taylor2"):
         scene = load(name)
@@ -521,3 +521,26 @@ def test_a_hundred_rod_chain_released_from_the_horizontal():
         from engine.result import rod_geometry
         assert np.abs(rod_geometry(model, out.state.x)[1]).max() < 1e-2
         assert out.state.x[-1, 1] < -3.0
+
+
+HARD = sorted(os.path.basename(p) for p in glob.glob(scene_path("hard/*.yaml")))
+REFUSED = {("stiff_tiny_mass.yaml", "taylor2")}       # an undamped rod (near_mechanism is static)
+
+
+@pytest.mark.heavy
+def test_the_hard_scenes_with_every_integrator():
+    """scenes/hard × verlet, euler, taylor2 at dt: auto (the static-mode one once): 19 runs.
+    taylor2 is refused up front on the one with an undamped rod (naming it); the other 18 run
+    without diverging (the collapse scene collapses: physics, exit 0)."""
+    for name in HARD:
+        for integrator in ("verlet", "euler", "taylor2"):
+            scene = load("hard/" + name)
+            if scene.mode == "static" and integrator != "verlet":
+                continue
+            got, refused = run_or_refusal(scene, integrator=integrator)
+            if (name, integrator) in REFUSED:
+                assert refused and "undamped" in refused and "rod '" in refused, (name, refused)
+                continue
+            assert refused is None, (name, integrator, refused)
+            _, st, out = got
+            assert out.status != "diverged", (name, integrator, out.message)
