@@ -83,7 +83,7 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
 
 
 def balance_error(e, base=None) -> float:
-    """The energy ledger's imbalance relative to its largest term (SPEC: within 1%): kinetic +
+    """The energy ledger's imbalance relative to its largest term (docs/numerics.md): kinetic +
     strain + dissipated (damping, plastic, contacts) − (initial energy + work_external), over the
     largest of those. `e`: Simulation.measure() (or an Outcome's energy, which also holds the
     run's "initial" kinetic + strain energy); `base`: the measure at the start of the count

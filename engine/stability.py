@@ -218,7 +218,7 @@ def located(model, effects, dt, integrator, state, step):
 
 
 def diagnose(model, effects, dt, integrator, state, reason, strain_bound=False, step=None) -> str:
-    """Name the likely cause of a divergence (SPEC §1); `step`: the run located the last finite
+    """Name the likely cause of a divergence (docs/numerics.md); `step`: the run located the last finite
     state (`state`) at that step: the rod or contact there is named first."""
     msg = _diagnose(model, effects, dt, integrator, state, reason, strain_bound)
     if step is not None and state is not None and np.isfinite(state.x).all() and np.isfinite(state.v).all():

@@ -228,7 +228,7 @@ def cradle(restitution):
 ])
 def test_the_ledger_closes_with_contacts(make, integrator, rel):
     """kinetic + strain + dissipated (damping, plastic, contacts) = initial energy +
-    work_external within 1% of the largest term (SPEC). The contacts' term is the energy each
+    work_external within 1% of the largest term. The contacts' term is the energy each
     resolution removed (restitution and the overlap removal's change of gravity potential and
     rod strain). Free discs: exact to round-off (velocity Verlet is exact in free fall, each
     contact's change is counted at the velocity the step ends with; for symplectic Euler at
