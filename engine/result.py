@@ -47,9 +47,11 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
     e = outcome.energy
     res = {
         "format": FORMAT, "scene": scene_name, "status": outcome.status, "message": outcome.message,
-        "time": outcome.time, "steps": outcome.steps, "dt": settings.dt,
+        "time": outcome.time, "steps": outcome.steps,
+        "dt": outcome.dt if getattr(outcome, "dt", None) is not None else settings.dt,
         "integrator": settings.integrator, "precision": settings.precision,
-        "warnings": list(settings.warnings),   # SPEC §4: always a list, empty when nothing
+        # always a list, empty when nothing: the checks before the run, then what it found
+        "warnings": list(settings.warnings) + list(getattr(outcome, "warnings", None) or ()),
         "effects": sorted(settings.effects), "wall_seconds": round(outcome.wall_seconds, 4),
     }
     if outcome.engine:

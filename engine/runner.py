@@ -63,6 +63,8 @@ class Outcome:
     history: list               # rows: [t, probe values...]
     history_header: list
     engine: dict = None         # the kernel layout that ran, its loops and kernel launches
+    warnings: list = field(default_factory=list)   # found while running (dt lowered, not at rest)
+    dt: float = None            # the step the run ended with, where the geometry lowered it
 
 
 def engine_report(sim) -> dict:
@@ -378,6 +380,7 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     good, good_t, good_done = sim.snapshot(), sim.t, 0      # the last checked (finite) state
     last_report = time.perf_counter()
     geo = stability.GeometryWatch(model, st.effects, st.integrator, st.dt, st.dt_auto)  # off: no cost
+    dt, late = st.dt, geo.warnings        # the settings stay as given (a caller may run them again)
     while done < total:
         stop = min(_next_stop(done, total, every, history_every, frame_every),
                    done + watch.steps_to_next(done), max(geo.next_at, done + 1))
@@ -389,8 +392,7 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
         if geo.active and done >= geo.next_at and not sim.reached_equilibrium:
             lowered = geo.look(sim.get_state(), done, sim.t)
             if lowered:                 # the geometry stiffened: a smaller dt from here on
-                sim.dt = st.dt = lowered
-                st.warnings.append(geo.warnings[-1])
+                sim.dt = dt = lowered
                 total = done + max(1, math.ceil((st.duration - sim.t) / lowered * (1 - 1e-12)))
         checking = done % every == 0 or frame_every or done == total or sim.reached_equilibrium
         watching = watch.due(sim)
@@ -428,12 +430,12 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
     if progress:
         progress(1.0, sim.t)
     if status == "completed" and st.stop_equilibrium:      # the duration ran out before rest
-        st.warnings.append(stability.rest_warning(model, st.effects, sim.residual,
-                                                  float(sim.d.ctl.eq_threshold[None]), sim.t))
+        late.append(stability.rest_warning(model, st.effects, sim.residual,
+                                           float(sim.d.ctl.eq_threshold[None]), sim.t))
     sim.refresh()
     energy = sim.measure()
     energy["initial"] = energy0           # kinetic + strain at the start (the ledger's balance)
     return Outcome(status=status, message=message, steps=done, time=sim.t,
                    wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
                    energy=energy, derived=sim.derived(), history=history, history_header=header,
-                   engine=engine_report(sim))
+                   engine=engine_report(sim), warnings=list(late), dt=dt)

@@ -288,18 +288,18 @@ def test_snap_through_lowers_dt_and_does_not_diverge(h):
     for factor in (1.0, 2.0, 3.0):
         model, st, out = simulate(von_mises(h, factor))
         assert out.status == "completed", (h, factor, out.message)
-        lowered = [w for w in st.warnings if "dt lowered from" in w]
+        lowered = [w for w in out.warnings if "dt lowered from" in w]
         assert lowered and "the geometry stiffened rod" in lowered[0]
         first = stability.auto_dt(model, st.effects, 3.0)
-        assert st.dt < first / 1.5                   # the result reports the step it ended with
-        assert st.dt <= stability.SAFETY * stability.critical_dt(model, st.effects, "verlet", out.state.x).dt / \
+        assert st.dt == first and out.dt < first / 1.5    # the result reports the step it ended with
+        assert out.dt <= stability.SAFETY * stability.critical_dt(model, st.effects, "verlet", out.state.x).dt / \
             stability.GEO_TRIGGER * (1 + 1e-12)
 
 
 def test_without_the_geometry_watch_the_snap_through_diverges(monkeypatch):
     monkeypatch.setattr(stability, "GEO_TRIGGER", math.inf)
     _, st, out = simulate(von_mises(0.1, 2.0))
-    assert out.status == "diverged" and not any("lowered" in w for w in st.warnings)
+    assert out.status == "diverged" and not any("lowered" in w for w in out.warnings)
 
 
 def test_the_watch_is_off_on_the_shipped_scenes():
@@ -329,10 +329,10 @@ def test_a_run_that_ends_before_equilibrium_says_so_with_the_numbers():
     4.42 s). A run that reaches equilibrium carries no such warning."""
     import re
     _, st_full, full = simulate("pratt_bridge.yaml")
-    assert full.status == "equilibrium" and not any("not at rest" in w for w in st_full.warnings)
+    assert full.status == "equilibrium" and not full.warnings
     model, st, out = simulate("pratt_bridge.yaml", duration=1.0)
     assert out.status == "completed"
-    w = [w for w in st.warnings if w.startswith("not at rest yet")]
+    w = [w for w in out.warnings if w.startswith("not at rest yet")]
     assert len(w) == 1 and "raise damping or use mode: static" in w[0]
     zeta, w_, rate = stability.slowest_mode(model, st.effects)
     assert f"ζ ≈ {zeta:.2g}" in w[0]

@@ -43,7 +43,6 @@ def cmd_run(args) -> int:
                       max_steps=args.max_steps)
     for w in st.warnings:
         print(f"fpm: warning: {w}", file=sys.stderr)
-    shown = len(st.warnings)
     from tools.backend import init
     init(args.arch)
     from engine.result import build_result, dumps, write_atomic
@@ -52,7 +51,7 @@ def cmd_run(args) -> int:
     outcome = run(sim, st, probes=scene.probes if args.history else (),
                   history_every=scene.history_every,
                   progress=progress_printer(f"fpm run {os.path.basename(args.scene)}"))
-    for w in st.warnings[shown:]:          # found while running (dt lowered, not at rest yet)
+    for w in outcome.warnings:             # found while running (dt lowered, not at rest yet)
         print(f"fpm: warning: {w}", file=sys.stderr)
     res = build_result(model, st, outcome, scene.name, brief=args.brief)
     text = dumps(res)
