@@ -53,7 +53,11 @@ class RunControl:
         if self.fixed_dt is not None:
             return self.fixed_dt
         duration = self.duration if math.isfinite(self.duration) else 1.0
-        return stability.auto_dt(model, effects, duration) * (self.dt_fraction / stability.SAFETY)
+        try:
+            dt = stability.auto_dt(model, effects, duration, self.integrator)
+        except stability.NoStableStep:      # a live edit took taylor2's damping away: verlet's step
+            dt = stability.auto_dt(model, effects, duration)     # (the window shows the energy gain)
+        return dt * (self.dt_fraction / stability.SAFETY)
 
     def capacity(self, model: Model) -> dict:
         return {"particles": model.n_particles + self.slack, "rods": model.n_rods + 2 * self.slack,

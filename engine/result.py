@@ -47,9 +47,11 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
     e = outcome.energy
     res = {
         "format": FORMAT, "scene": scene_name, "status": outcome.status, "message": outcome.message,
-        "time": outcome.time, "steps": outcome.steps, "dt": settings.dt,
+        "time": outcome.time, "steps": outcome.steps,
+        "dt": outcome.dt if getattr(outcome, "dt", None) is not None else settings.dt,
         "integrator": settings.integrator, "precision": settings.precision,
-        "warnings": list(settings.warnings),   # SPEC §4: always a list, empty when nothing
+        # always a list, empty when nothing: the checks before the run, then what it found
+        "warnings": list(settings.warnings) + list(getattr(outcome, "warnings", None) or ()),
         "effects": sorted(settings.effects), "wall_seconds": round(outcome.wall_seconds, 4),
     }
     if outcome.engine:
@@ -84,10 +86,40 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
     res["energy"] = {"kinetic": e["kinetic"], "strain": e["strain"],
                      "work_external": e["work_loads"] - e["gravity_potential"],
                      "dissipated_damping": e["dissipated_damping"],
-                     "dissipated_plastic": e["dissipated_plastic"]}
+                     "dissipated_plastic": e["dissipated_plastic"],
+                     "dissipated_contacts": e.get("dissipated_contacts", 0.0)}
     if model.events:      # the strain energy the removed rods held, gone with them (docs/dynamics.md)
         res["energy"]["dissipated_removal"] = e.get("dissipated_removal", 0.0)
     return res
+
+
+def balance_error(e, base=None) -> float:
+    """The energy ledger's imbalance relative to its largest term (docs/numerics.md): kinetic +
+    strain + dissipated (damping, plastic, contacts, removed rods) − (initial energy + work_external), over the
+    largest of those. `e`: Simulation.measure() (or an Outcome's energy, which also holds the
+    run's "initial" kinetic + strain energy); `base`: the measure at the start of the count
+    (default: the run's start, e["initial"])."""
+    terms = ledger_terms(e)
+    if base is not None:
+        b = ledger_terms(base)
+        initial = b["kinetic"] + b["strain"]
+        for k in ("work", "damping", "plastic", "contacts", "removal"):
+            terms[k] -= b[k]
+    else:
+        initial = e.get("initial", 0.0)
+    lost = terms["damping"] + terms["plastic"] + terms["contacts"] + terms["removal"]
+    lhs = terms["kinetic"] + terms["strain"] + lost
+    scale = max(abs(terms["kinetic"]), abs(terms["strain"]), abs(terms["damping"]), abs(terms["plastic"]),
+                abs(terms["contacts"]), abs(terms["removal"]), abs(initial), abs(terms["work"]), 1e-300)
+    return (lhs - initial - terms["work"]) / scale
+
+
+def ledger_terms(e) -> dict:
+    """The ledger's terms [J] from Simulation.measure()'s dict."""
+    return {"kinetic": e["kinetic"], "strain": e["strain"],
+            "work": e["work_loads"] - e["gravity_potential"], "damping": e["dissipated_damping"],
+            "plastic": e["dissipated_plastic"], "contacts": e.get("dissipated_contacts", 0.0),
+            "removal": e.get("dissipated_removal", 0.0)}
 
 
 class WriteError(OSError):

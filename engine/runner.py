@@ -38,6 +38,7 @@ class RunSettings:
     layout: str = "auto"
     warnings: list = field(default_factory=list)
     mode: str = "dynamic"          # dynamic | static (dynamic relaxation, engine/relaxation.py)
+    dt_auto: bool = False          # dt: auto (then it follows the geometry: stability.GeometryWatch)
 
 
 @dataclass
@@ -53,6 +54,8 @@ class Outcome:
     history: list               # rows: [t, probe values...]
     history_header: list
     engine: dict = None         # the kernel layout that ran, its loops and kernel launches
+    warnings: list = field(default_factory=list)   # found while running (dt lowered, not at rest)
+    dt: float = None            # the step the run ended with, where the geometry lowered it
 
 
 def engine_report(sim) -> dict:
@@ -76,17 +79,23 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
             dt=1.0, integrator="verlet", precision=precision or scene.precision, duration=duration,
             stop_equilibrium=True, tolerance=scene.tolerance, effects=effects - {"damping"},
             layout=layout, warnings=warnings, mode="static"))
+    integrator = integrator or scene.integrator
     if dt_req == "auto" or dt_req is None:
-        dt_val = stability.auto_dt(model, effects, duration)
+        try:
+            dt_val = stability.auto_dt(model, effects, duration, integrator)
+        except stability.NoStableStep as e:     # refused before it starts: exit 2, one line
+            from .scene import _Ctx
+            _Ctx(getattr(scene, "path", None)).fail("simulation.integrator", str(e))
     else:
         dt_val = float(dt_req)
-        w = stability.dt_warning(model, effects, dt_val, duration)
+        w = stability.dt_warning(model, effects, dt_val, duration, integrator)
         if w:
             warnings.append(w)
-    return _with_floor(model, RunSettings(dt=dt_val, integrator=integrator or scene.integrator,
+    return _with_floor(model, RunSettings(dt=dt_val, integrator=integrator,
                        precision=precision or scene.precision, duration=duration,
                        stop_equilibrium=scene.stop == "equilibrium", tolerance=scene.tolerance,
-                       effects=effects, layout=layout, warnings=warnings))
+                       effects=effects, layout=layout, warnings=warnings,
+                       dt_auto=dt_req == "auto" or dt_req is None))
 
 
 def _with_floor(model, st):
@@ -279,7 +288,8 @@ def run(sim: Simulation, st: RunSettings, probes=(), history_every=0, progress=N
         progress(1.0, sim.t)
     sim.refresh()
     energy = sim.measure()
+    energy["initial"] = watch.ledger.energy0   # kinetic + strain at the start (the ledger's balance)
     return Outcome(status=watch.status, message=watch.message, steps=watch.done, time=sim.t,
                    wall_seconds=time.perf_counter() - t_start, state=sim.get_state(),
                    energy=energy, derived=sim.derived(), history=history, history_header=header,
-                   engine=engine_report(sim))
+                   engine=engine_report(sim), warnings=list(watch.warnings), dt=watch.dt)

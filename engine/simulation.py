@@ -353,15 +353,32 @@ class Simulation:
         led.diss_plastic.fill(0)
         if self.plan.beams:
             beam_kernels.reset_ledgers(self)
+        if hasattr(led, "diss_contacts"):
+            led.diss_contacts.fill(0)
 
     def snapshot(self):
         """The integrated state and ledgers, raw (engine order), for `restore`: what a divergence
         check keeps to bring back the last finite state."""
         st, led = self.d.st, self.d.led
-        return {"x": st.x.to_numpy(), "v": st.v.to_numpy(), "eps_p": st.eps_p.to_numpy(),
+        snap = {"x": st.x.to_numpy(), "v": st.v.to_numpy(), "eps_p": st.eps_p.to_numpy(),
                 "t": (self._t_base, self._k), "work_loads": float(led.work_loads[None]),
                 "diss_damping": led.diss_damping.to_numpy(), "diss_plastic": led.diss_plastic.to_numpy(),
                 "beams": beam_kernels.snapshot(self) if self.plan.beams else None}
+        if hasattr(led, "diss_contacts"):
+            snap["diss_contacts"] = led.diss_contacts.to_numpy()
+        return snap
+
+    def displace(self, du):
+        """Move the particles by du [m] (N, dim) and stop them, in the engine's frame (no round
+        trip through absolute coordinates: a model far from the origin keeps its digits)."""
+        n, st = self.model.n_particles, self.d.st
+        x = st.x.to_numpy()
+        x[:n] += np.asarray(du, float).astype(self.np_real)
+        st.x.from_numpy(x)
+        st.v.fill(0)
+        if self.plan.has_collisions:
+            st.x_prev.from_numpy(x)
+        self._after_state_change()
 
     def restore(self, snap):
         st, led = self.d.st, self.d.led
@@ -376,6 +393,8 @@ class Simulation:
         led.diss_plastic.from_numpy(snap["diss_plastic"])
         if self.plan.beams:
             beam_kernels.restore(self, snap["beams"])
+        if "diss_contacts" in snap:
+            led.diss_contacts.from_numpy(snap["diss_contacts"])
         self._after_state_change()
 
     # -- the step -----------------------------------------------------------------------------
@@ -450,7 +469,7 @@ class Simulation:
     def _measure(self):
         """energy[0] kinetic, [1] strain, [2] gravity potential relative to x0 [J], [3] max |x − x0| [m],
         [4] max |ε| over the rods [-], [5] Σ|x − x0|² [m²] (a finiteness witness), [6] work of
-        the loads, [7] damping and [8] plastic dissipation [J]. Sums by fixed blocks, the blocks
+        the loads, [7] damping, [8] plastic and [9] contact dissipation [J]. Sums by fixed blocks, the blocks
         then summed in order: the same bits whatever the thread count or timing."""
         measure(self.plan, self.d.ctl, self.d.pt, self.d.rods, self.d.st, self.d.led)
 
@@ -549,7 +568,7 @@ class Simulation:
                "max_displacement": float(e[3]), "max_strain": float(e[4]),
                "sum_displacement2": float(e[5]), "work_loads": float(e[6]),
                "dissipated_damping": float(e[7]), "dissipated_plastic": float(e[8]),
-               "dissipated_removal": self.released_energy}
+               "dissipated_contacts": float(e[9]), "dissipated_removal": self.released_energy}
         return beam_kernels.add_energy(self, out) if self.plan.beams else out
 
     def remove_rods(self, rods):
@@ -650,4 +669,6 @@ def measure(P: ti.template(), ctl: ti.template(), pt: ti.template(), rods: ti.te
         for b in range(ti.static(P.n_ledger)):
             led.energy[7] += led.diss_damping[b]
             led.energy[8] += led.diss_plastic[b]
+            if ti.static(P.has_collisions or P.has_walls):
+                led.energy[9] += led.diss_contacts[b]
         led.energy[6] = led.work_loads[None]

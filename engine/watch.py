@@ -90,10 +90,49 @@ def check(sim, e, ledger, since):
     return None
 
 
+def locate_blowup(sim, snap, span, ok):
+    """Replay the `span` steps after the snapshot `snap` (the last check, which passed) by
+    bisection and leave `sim` at the last state that passes `ok(sim.measure())`: returns
+    (k, e) with k the steps after `snap` to it and e the ledger of step k + 1, the first that
+    fails. Costs about 2 × `span` steps and log2(span) snapshots; runs only after a divergence
+    (docs/numerics.md)."""
+    threshold = float(sim.d.ctl.eq_threshold[None])
+    sim.set_equilibrium_threshold(-1.0)      # no equilibrium stop inside the replay
+    sim.restore(snap)
+    lo, hi, base = 0, span, snap
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        sim.advance(mid - lo)
+        if ok(sim.measure()):
+            base, lo = sim.snapshot(), mid
+        else:
+            sim.restore(base)
+            hi = mid
+    sim.restore(base)
+    sim.advance(1)                          # the first failing step, for the message
+    bad = sim.measure()
+    sim.restore(base)
+    sim.set_equilibrium_threshold(threshold)
+    return lo, bad
+
+
+def blowup_message(e, ledger, step, t) -> str:
+    """What failed at the first failing step of a located divergence."""
+    if not finite(e):
+        return f"the state became non-finite at step {step} (t = {t:.6g} s)"
+    if e["max_strain"] > STRAIN_BOUND:
+        return f"a rod's strain reached {e['max_strain']:.2g} (bound {STRAIN_BOUND:g}) at step {step} (t = {t:.6g} s)"
+    mech = e["kinetic"] + e["strain"]
+    supplied = max(ledger.energy0 + e["work_loads"] - e["gravity_potential"], 0.0)
+    return (f"mechanical energy {mech:.3g} J exceeded {ENERGY_FACTOR:g}× the energy supplied "
+            f"({supplied:.3g} J) at step {step} (t = {t:.6g} s)")
+
+
 class RunWatch:
     """The stops and the verdict of one run of `sim` under the settings `st`, from where `sim`
     stands now. Drive it with `next_stop`, `stepped` and `at_stop`; `status` is "running" until
-    one of ENDED, with `message` and `time`."""
+    one of ENDED, with `message` and `time`; `warnings` holds what it found on the way (dt
+    lowered, not at rest yet) and `dt` the step it ended with."""
 
     def __init__(self, sim, st):
         from .collapse import CollapseWatch
@@ -117,7 +156,11 @@ class RunWatch:
         self.kept_time = math.inf                   # history rows after this time are dropped
         # above the stable step the explicit step itself grows every mode: rods that reach their
         # limits then are the blow-up, not a collapse
-        self.unstable_dt = st.dt > stability.critical_dt(model, st.effects).dt
+        self.unstable_dt = st.dt > stability.critical_dt(model, st.effects, st.integrator).dt
+        # dt: auto follows the geometry (a snap-through stiffens a component): looks on its own
+        # grid, off (no cost) where nothing can stiffen (stability.GeometryWatch)
+        self.geo = stability.GeometryWatch(model, st.effects, st.integrator, st.dt, getattr(st, "dt_auto", False))
+        self.warnings, self.dt = self.geo.warnings, st.dt
 
     @property
     def ended(self) -> bool:
@@ -128,7 +171,8 @@ class RunWatch:
         a collapse look, the end, or a multiple of one of `periods` (history rows, frames)."""
         done = self.done
         stop = min(self.total, (done // self.every + 1) * self.every,
-                   done + self.collapse.steps_to_next(done), done + self.events.steps_to_next(done))
+                   done + self.collapse.steps_to_next(done), done + self.events.steps_to_next(done),
+                   max(self.geo.next_at, done + 1))
         for k in periods:
             if k:
                 stop = min(stop, (done // k + 1) * k)
@@ -141,8 +185,14 @@ class RunWatch:
     def at_stop(self, drawing=False):
         """Check the run where it stands (a stop, or equilibrium reached on the way) and set the
         verdict. `drawing`: a frame is drawn here, so the divergence check runs too."""
-        sim, done = self.sim, self.done
-        self.events.apply(sim, done, self.st.warnings, self.collapse)    # due here: before the checks
+        sim, done, st = self.sim, self.done, self.st
+        self.events.apply(sim, done, st.warnings, self.collapse)    # due here: before the checks
+        if self.geo.active and done >= self.geo.next_at and not sim.reached_equilibrium:
+            lowered = self.geo.look(sim.get_state(), done, sim.t)
+            if lowered:                 # the geometry stiffened: a smaller dt from here on
+                sim.dt = self.dt = lowered
+                if math.isfinite(st.duration):
+                    self.total = done + max(1, math.ceil((st.duration - sim.t) / lowered * (1 - 1e-12)))
         checking = done % self.every == 0 or drawing or done >= self.total or sim.reached_equilibrium
         watching = self.collapse.due(sim)
         e = sim.measure() if checking or watching else None
@@ -156,25 +206,27 @@ class RunWatch:
                 self._end("collapsed", self.collapse.message)
                 return
             verdict = ("diverged", f"the rods reached their limits and the structure ran away at "
-                                   f"t = {sim.t:.4g} s", "now")
+                                   f"t = {sim.t:.4g} s", "here")
         if verdict:
             status, message, keep = verdict
-            state = None
-            if keep == "last":
-                snap, t_good, done_good = self.good
-                sim.restore(snap)
-                self.done, self.kept_time = done_good, t_good
-            else:
-                state = sim.get_state()
-            st = self.st
-            self._end(status, stability.diagnose(sim.model, st.effects, st.dt, st.integrator, state, message,
-                                                 strain_bound=keep == "strain"))
+            if keep in ("last", "now"):     # replay from the last check: the step before the blow-up
+                snap, _, done_good = self.good
+                k, bad = locate_blowup(sim, snap, done - done_good,
+                                       lambda e_: check(sim, e_, self.ledger, 0.0) is None)
+                self.done = done_good + k
+                message = blowup_message(bad, self.ledger, self.done + 1, sim.t + sim.dt)
+                self.kept_time = sim.t
+            self._end(status, stability.diagnose(sim.model, st.effects, sim.dt, st.integrator, sim.get_state(),
+                                                 message, strain_bound=keep == "strain", step=self.done))
             return
         if checking and done < self.total and not sim.reached_equilibrium:
             self.good = (sim.snapshot(), sim.t, done)
         if sim.reached_equilibrium:
             self._end("equilibrium", "")
         elif done >= self.total:
+            if st.stop_equilibrium:         # the duration ran out before rest
+                self.warnings.append(stability.rest_warning(sim.model, st.effects, sim.residual,
+                                                            float(sim.d.ctl.eq_threshold[None]), sim.t))
             self._end("completed", "")
 
     def guard(self):

@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from engine import stability, statics
+from engine.result import balance_error
 from engine.watch import RunWatch
 
 SIM_BUDGET = 0.018        # [s] of stepping per frame at most (keeps the window responsive)
@@ -131,11 +132,9 @@ class RunMonitor:
     # -- baselines ------------------------------------------------------------------------------
     def _key(self):
         s = self.s
-        return (id(s.model), id(s.sim), s.sim.dt, len(s.undo_stack), len(s.redo_stack))
-
-    def _ledger(self, e):
-        return (e["kinetic"] + e["strain"] + e["gravity_potential"] - e["work_loads"]
-                + e["dissipated_damping"] + e["dissipated_plastic"])
+        # the user's dt (the slider), not sim.dt: the watch lowers that itself where the geometry
+        # stiffens, and the run goes on
+        return (id(s.model), id(s.sim), s.run.dt_fraction, s.run.fixed_dt, len(s.undo_stack), len(s.redo_stack))
 
     def rebase(self):
         """A new run from where the live one stands (the start, or after an edit): its watch and
@@ -144,7 +143,7 @@ class RunMonitor:
         s.run.arm_equilibrium()
         self.watch = RunWatch(s.sim, s.run.settings_now())
         e = s.sim.measure()
-        self.base = (e["work_loads"], e["kinetic"] + e["strain"], self._ledger(e))
+        self.base_e = e                 # the ledger at the base, for engine.result.balance_error
         self._base_key = self._key()
         self.first, self.message, self.marked, self.note = None, "", [], ""
 
@@ -241,10 +240,8 @@ class RunMonitor:
         self.go_on()
 
     def _balance(self):
-        e = self.s.sim.measure()
-        work0, mech0, led0 = self.base
-        scale = max(abs(e["work_loads"] - work0), e["kinetic"] + e["strain"], abs(mech0), 1e-12)
-        self.balance = (self._ledger(e) - led0) / scale
+        """The energy balance since the last edit, by the result file's rule (engine/result.py)."""
+        self.balance = balance_error(self.s.sim.measure(), self.base_e)
 
     # -- readouts ---------------------------------------------------------------------------------
     def real_time_text(self):

@@ -51,6 +51,8 @@ def cmd_run(args) -> int:
     outcome = run(sim, st, probes=scene.probes if args.history else (),
                   history_every=scene.history_every,
                   progress=progress_printer(f"fpm run {os.path.basename(args.scene)}"))
+    for w in outcome.warnings:             # found while running (dt lowered, not at rest yet)
+        print(f"fpm: warning: {w}", file=sys.stderr)
     res = build_result(model, st, outcome, scene.name, brief=args.brief)
     text = dumps(res)
     if args.history:
