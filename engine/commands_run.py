@@ -24,6 +24,7 @@ class RunControl:
         self.slack = slack
         self.settings = settings
         self.fixed_dt = fixed_dt              # the scene's dt until the dt slider is moved
+        self.dt_moved = False                 # the slider set dt: the user's step, kept as it is
         self.running = False
         self.substeps = 100
         self.dt_fraction = stability.SAFETY   # dt as a fraction of the stable limit (auto: SAFETY)
@@ -45,8 +46,9 @@ class RunControl:
         base = self.settings or RunSettings(dt=self.sim.dt, integrator=self.integrator, precision=self.precision,
                                             duration=math.inf, stop_equilibrium=False, tolerance=1e-6,
                                             effects=self.effects, layout="fused")
+        auto = getattr(base, "dt_auto", False) and not self.dt_moved    # only dt: auto follows the geometry
         return dataclasses.replace(base, dt=self.sim.dt, effects=self.effects, integrator=self.integrator,
-                                   warnings=[])
+                                   warnings=[], dt_auto=auto)
 
     def dt_for(self, model, effects) -> float:
         """The scene's fixed dt, or dt: auto (as `fpm run` computes it) × dt_fraction / SAFETY."""
@@ -115,6 +117,7 @@ class RunControl:
         lesson), `model` with `effects` running on from `state`."""
         self.dt_fraction = float(min(max(fraction, 0.01), 2.0))
         self.fixed_dt = None                  # the slider sets dt from here on
+        self.dt_moved = True
         self.load(model, effects, state)
 
     def set_substeps(self, n):

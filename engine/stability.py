@@ -158,7 +158,12 @@ def collision_dt(model, duration) -> float:
 
 def auto_dt(model, effects, duration, integrator="verlet") -> float:
     """The `dt: auto` choice [s]: SAFETY × the integrator's stable step (and the contacts' step).
-    Raises NoStableStep where none exists (taylor2 on an undamped rod)."""
+    Raises NoStableStep where none exists (taylor2 on an undamped rod), or where taylor2's bound
+    is not worked out (the bending modes of beams)."""
+    if integrator == "taylor2" and getattr(model, "beams", None) is not None:
+        raise NoStableStep("integrator taylor2: its stable step for the bending modes of beams is not "
+                           "worked out (it gains energy where verlet is stable); use integrator verlet "
+                           "or euler for frames (docs/frames.md)")
     cs = critical_dt(model, effects, integrator)
     if cs.reason == "undamped":
         raise NoStableStep(no_step_message(model, cs))

@@ -53,7 +53,9 @@ class Prims:
     def _upload(self, f, pts, rgb, rad=None):
         # every from_numpy is a kernel launch (≈ 0.3 ms here): data that did not change since the
         # last frame (supports, colour bar, a paused structure) is not uploaded again
-        pts = np.asarray(pts, np.float32)
+        # a run blowing up between two checks can put points far off the canvas: clip them before
+        # float32 (which would overflow to inf)
+        pts = np.clip(np.asarray(pts, float), -1e30, 1e30).astype(np.float32)
         rgb32 = np.asarray(rgb, np.float32)
         digest = hash((pts.tobytes(), rgb32.tobytes(), pts.shape, rgb32.shape,
                        None if rad is None else np.asarray(rad, np.float32).tobytes()))

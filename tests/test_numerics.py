@@ -11,7 +11,7 @@ import pytest
 
 from engine import stability
 from engine.model import build_model
-from engine.runner import ENERGY_FACTOR, ENERGY_FLOOR
+from engine.watch import ENERGY_FACTOR, ENERGY_FLOOR
 from engine.scene import SceneError, parse_scene
 from tests.conftest import load, scene_path, simulate
 from tools import cli
@@ -418,6 +418,9 @@ def test_every_shipped_scene_at_auto_with_every_integrator(name):
         if scene.mode == "static" and integrator != "verlet":
             continue
         got, refused = run_or_refusal(scene, integrator=integrator)
+        if integrator == "taylor2" and build_model(scene).beams is not None:   # frames: refused,
+            assert refused and "bending modes of beams" in refused          # with the reason
+            continue
         assert refused is None, (name, integrator, refused)
         _, st, out = got
         assert out.status != "diverged", (name, integrator, out.message)
