@@ -1,4 +1,4 @@
-"""The structure check (SPEC §1, §6): degree of static indeterminacy and the mechanisms.
+"""The structure check (docs/numerics.md, docs/files.md): degree of static indeterminacy and the mechanisms.
 
 Which particles are the structure: those attached to a rod or supported. A free particle with no
 rod (a disc of a collision scene) is a body of its own, not a joint: it is left out, so a

@@ -116,13 +116,13 @@ def residual_forces(model, lam_max):
 
 
 # ---------------------------------------------------------------------------- collapse as a status
-COLLAPSE_DISPLACEMENT = 0.10   # SPEC §1: largest displacement above 10% of the structure's size
+COLLAPSE_DISPLACEMENT = 0.10   # docs/numerics.md: largest displacement above 10% of the structure's size
 LOOKS_PER_RUN = 250            # collapse-watch looks per run once a rod has yielded (CollapseWatch)
 COARSE_LOOKS = 50              # ... and before
 
 
 class CollapseWatch:
-    """Decides status `collapsed` during a run (SPEC §1): the rods on their limits, removed,
+    """Decides status `collapsed` during a run (docs/numerics.md): the rods on their limits, removed,
     leave a mechanism that the intact structure does not have, and the largest displacement
     exceeds 10% of the structure's largest dimension. Records the order in which rods first
     reach their limits (first plastic strain, looked at on a grid of LOOKS_PER_RUN points per run
@@ -136,7 +136,7 @@ class CollapseWatch:
         self.removals = []                    # (time, rod ids) of the events (removed_at)
         # looks on a fixed grid of steps, LOOKS_PER_RUN per run, when rods can yield: the yield
         # order and the collapse time are resolved to 0.4% of the duration and do not depend on
-        # how the runner chunks the steps (reproducible, SPEC §1). Each look stops the launch
+        # how the runner chunks the steps (reproducible, docs/numerics.md). Each look stops the launch
         # loop and costs a measure (~1-3 ms of Python and launches here, whatever the size), so
         # the grid is a trade of resolution against the runner's bookkeeping budget.
         # Until a rod first yields nothing can collapse: a coarse grid — the runner's own checks

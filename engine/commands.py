@@ -261,7 +261,7 @@ class Session:
         travels along `path` (particle ids or indices, at least two, joined by straight segments
         between their reference positions; default `deck_path()`) at `speed` [m/s], starting
         now (or at time `start` [s]), shared between the two end particles of the segment it is
-        on (SPEC §2). Returns its index among the moving loads; undo removes it."""
+        on (docs/scene-format.md). Returns its index among the moving loads; undo removes it."""
         m = self.model
         path = self.deck_path() if path is None else path
         index = {pid: i for i, pid in enumerate(m.particle_ids)}

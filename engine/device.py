@@ -95,7 +95,7 @@ class Device:
         ld.ramp = S(ti.f64, L)            # [s], 0: not ramped
         ld.sched_start, ld.sched_len = S(ti.i32, L), S(ti.i32, L)
         ld.sched_t, ld.sched_f = S(ti.f64, S_), S(ti.f64, S_)
-        # moving loads (SPEC §2): each along its rows of path_node/path_s
+        # moving loads (docs/scene-format.md): each along its rows of path_node/path_s
         ld.move_force = V(M)              # [N]
         ld.move_speed, ld.move_start = S(ti.f64, M), S(ti.f64, M)   # [m/s], [s]
         ld.move_ramp = S(ti.f64, M)       # [s], 0: not ramped

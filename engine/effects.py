@@ -1,4 +1,4 @@
-"""Which effects a scene calls for (SPEC §1 "Effects"): gravity, loads, rods, plasticity, damping,
+"""Which effects a scene calls for (docs/numerics.md "Effects"): gravity, loads, rods, plasticity, damping,
 collisions, walls.
 
 An effect the scene does not call for is not computed at all: the plan (engine/plan.py) is built

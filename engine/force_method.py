@@ -237,7 +237,7 @@ class ForceMethodResult:
         return tuple(s.delta for s in self.stages)
 
     def to_json(self) -> dict:
-        """The force-method file (SPEC §5)."""
+        """The force-method file (docs/files.md)."""
         model = self.model
         sup_nodes = np.flatnonzero(model.support.any(axis=1))
 

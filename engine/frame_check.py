@@ -10,7 +10,7 @@ scaled by the structure's size ℓ, so that every column is a length); the count
 3·(beams) + (truss rods) + r − (2j + j_θ) − (released ends), r the restrained components
 (rz only where the joint turns), j_θ the joints that turn. Where every beam end at a joint is
 released the joint is a pin and has no rotation to count: there the count is the textbook
-"n − 1 releases for n members", and elsewhere SPEC's 3·beams + rods + r − 3j less one per
+"n − 1 releases for n members", and elsewhere the count 3·beams + rods + r − 3j less one per
 released end.
 """
 from __future__ import annotations

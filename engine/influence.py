@@ -1,4 +1,4 @@
-"""Influence lines (SPEC §7): the force in one rod for a unit downward load (1 N) travelling
+"""Influence lines (docs/files.md): the force in one rod for a unit downward load (1 N) travelling
 along a path of particles, shared between the end particles of the segment it is on in
 proportion to its position (a simply supported deck stringer between panel points).
 
@@ -143,5 +143,5 @@ def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False
 
 
 def public(result: dict) -> dict:
-    """The JSON-serialisable part (SPEC §7)."""
+    """The JSON-serialisable part (docs/files.md)."""
     return {k: v for k, v in result.items() if not k.startswith("_")}

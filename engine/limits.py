@@ -1,4 +1,4 @@
-"""The limits every input goes through (SPEC §2–§3), beside the scene parser in `scene.py`.
+"""The limits every input goes through (docs/scene-format.md, docs/user-guide.md), beside the scene parser in `scene.py`.
 
 One rule set for the scene file, its `view` hints, its `.npz` arrays and the command-line numbers:
 finite, in range, sizes bounded before anything large is read or allocated. Each check fails with
@@ -410,7 +410,7 @@ def run_steps(dt, duration):
 
 
 def check_run_length(fail, dt, duration, max_steps=None):
-    """Refuse a run of more steps than the bound (SPEC §3) before it starts."""
+    """Refuse a run of more steps than the bound (docs/user-guide.md) before it starts."""
     bound = MAX_STEPS if max_steps is None else max_steps
     if not (math.isfinite(dt) and dt > 0):
         fail("simulation.dt", f"the time step must be a positive finite number, got {dt!r}")

@@ -48,10 +48,10 @@ class Model:
     walls: dict | None        # {"box": (x0, y0, x1, y1) | (x0, y0, z0, x1, y1, z1) | None,
                               #  "ground": height along the last axis (y, or z in 3D) | None, "restitution": e}
     body_mass: np.ndarray | None = None   # (N,) the physical mass when `mass` is a relaxation's (static mode)
-    # Buckling (SPEC §1): yield_compression above already holds min(Fy_c, P_E); this keeps P_E
+    # Buckling (docs/numerics.md): yield_compression above already holds min(Fy_c, P_E); this keeps P_E
     # to tell a buckled rod from a yielded one. None or inf: no EI given.
     euler_load: np.ndarray | None = None   # (R,) π²EI/(k·L0)² [N], inf = no buckling
-    # Moving loads (SPEC §2), M of them; each travels along its path of particles, P path
+    # Moving loads (docs/scene-format.md), M of them; each travels along its path of particles, P path
     # entries in all (path_node/path_s rows move_path_start[m] .. + move_path_len[m] − 1).
     move_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))   # (M, dim) [N]
     move_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))        # (M,) [m/s]
@@ -340,7 +340,7 @@ def _tension_only(scene):
 def _compression_limits(scene):
     """(R,) compression limit min(Fy_c, P_E) [N] and (R,) Euler load P_E = π²EI/(k·L0)² [N]
     (inf where the rod has no EI): a pinned–pinned rod of effective length k·L0 buckles there,
-    and in this axial model it then carries P_E, elastic–perfectly plastic (SPEC §1)."""
+    and in this axial model it then carries P_E, elastic–perfectly plastic (docs/numerics.md)."""
     EI = getattr(scene, "rod_EI", None)
     fyc = scene.rod_yield_compression.astype(float)
     if EI is None:

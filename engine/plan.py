@@ -126,7 +126,7 @@ def choose_plan(model, effects, integrator="verlet", precision="f64", layout="au
     discs = "collisions" in effects and model.n_rods < GATHER_MIN_RODS
     if layout == "auto":
         # never `atomic`: its float atomic adds sum in whatever order the threads come, so its
-        # results are not reproducible bit for bit (SPEC §1); gather is, at any size
+        # results are not reproducible bit for bit (docs/numerics.md); gather is, at any size
         layout = "fused" if not gpu and (size <= FUSED_MAX or discs) else "gather"
     track = bool(stop_equilibrium) or bool(static)
     rods_by = "scatter" if layout != "gather" else ("both_ends" if track else "store")

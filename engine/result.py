@@ -1,4 +1,4 @@
-"""The result file, `fpm-result/1` (SPEC §4)."""
+"""The result file, `fpm-result/1` (docs/files.md)."""
 from __future__ import annotations
 
 import json
@@ -23,7 +23,7 @@ def yielded(model, rod_force):
 
 def buckled(model, rod_force):
     """(R,) bool: the rod sits on its Euler load π²EI/(k·L0)² (a rod with EI whose Euler load is
-    its compression limit, SPEC §1)."""
+    its compression limit, docs/numerics.md)."""
     return _on_compression_limit(model, np.asarray(rod_force)) & model.buckling_governs
 
 
@@ -55,7 +55,7 @@ def build_result(model, settings, outcome, scene_name, brief=False) -> dict:
         "effects": sorted(settings.effects), "wall_seconds": round(outcome.wall_seconds, 4),
     }
     if outcome.engine:
-        res["engine"] = outcome.engine    # beyond SPEC §4: how it ran (layout, passes, launches)
+        res["engine"] = outcome.engine    # beyond the result contract (docs/files.md): how it ran (layout, passes, launches)
     if not brief:
         react = outcome.derived["reaction"]
         react = np.where(model.support, react, 0.0)

@@ -73,7 +73,7 @@ def settings_for(scene, model=None, dt=None, integrator=None, precision=None, du
     duration = float(duration if duration is not None else scene.duration)
     dt_req = dt if dt is not None else scene.dt
     from .check import run_warnings
-    warnings = run_warnings(model)          # the structure check's mechanisms (SPEC §1, §4)
+    warnings = run_warnings(model)          # the structure check's mechanisms (docs/numerics.md, docs/files.md)
     if scene.mode == "static":
         return _with_floor(model, RunSettings(
             dt=1.0, integrator="verlet", precision=precision or scene.precision, duration=duration,

@@ -1,4 +1,4 @@
-"""Load and validate an `fpm-scene/1` YAML file (SPEC §2).
+"""Load and validate an `fpm-scene/1` YAML file (docs/scene-format.md).
 
 Everything is checked before anything runs. A problem raises `SceneError` whose text is one line:
 ``<file>: <place>: <what is wrong>``, e.g. ``truss.yaml: rods[3].nodes[1]: unknown particle 'E'``.
@@ -255,7 +255,7 @@ def load_scene(path, text=None) -> Scene:
 
 
 def parse_scene(doc, path="<scene>", ctx=None) -> Scene:
-    """A validated `Scene` from the parsed YAML, one section at a time (SPEC §2)."""
+    """A validated `Scene` from the parsed YAML, one section at a time (docs/scene-format.md)."""
     ctx = ctx or _Ctx(path)
     name, description = _header(ctx, doc, path)          # also sets ctx.dim from `dimension`
     sim = _simulation(ctx, doc.get("simulation"))
@@ -461,7 +461,7 @@ def _rod_properties(ctx, props, nodes, pos, rod_ids, r0, ids):
 
 
 def _loads(ctx, llist, p, mode):
-    """Fixed nodal loads and moving loads (SPEC §2)."""
+    """Fixed nodal loads and moving loads (docs/scene-format.md)."""
     ids, pindex, pos = p["ids"], p["pindex"], p["pos"]
     loads, moving = [], []
     for k, ld in enumerate(ctx.seq(llist, "loads")):
@@ -595,7 +595,7 @@ def _events(ctx, elist, rod_ids, mode):
 
 
 def _moving_load(ctx, ld, place, ids, pindex, pos, mode="dynamic"):
-    """`{moving: {path: [A, B, …], speed, start}, force, ramp | schedule}` (SPEC §2): a load
+    """`{moving: {path: [A, B, …], speed, start}, force, ramp | schedule}` (docs/scene-format.md): a load
     travelling along particles joined by straight segments. Returns the loader's dict."""
     ctx.keys(ld, place, ("moving", "force", "ramp", "schedule"), required=("force",))
     if mode == "static":

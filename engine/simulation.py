@@ -238,7 +238,7 @@ class Simulation:
         self._rod_force_fresh = False
 
     def upload_moving_loads(self, model, batch=None):
-        """The moving loads' tables (SPEC §2); the loads stage loops over them after the fixed
+        """The moving loads' tables (docs/scene-format.md); the loads stage loops over them after the fixed
         loads (a run-time count: a live session adds one without recompiling)."""
         M, PP, ld, on = self.caps["moving"], self.caps["path"], self.d.loads, self.plan.has_loads
         own = batch is None

@@ -61,7 +61,7 @@ def history_times(model):
 
 def history_loads(model):
     """(K, N, d) nodal load vectors (gravity included) at the history's key times.
-    Moving loads (SPEC §2): add one vector per position where the load sits on a path particle
+    Moving loads (docs/scene-format.md): add one vector per position where the load sits on a path particle
     here (the linear solution is piecewise linear between them), e.g.
     `for F in model.moving_load_positions(): out.append(F)`."""
     out = [model.external_force(t) for t in history_times(model)]

@@ -29,7 +29,7 @@ REST_SAMPLES = 3          # ... at this many different times in a row
 
 def structure_check(model):
     """(message, mechanisms) with mechanisms a list of (kind, description, mode {id: [ux, uy]}).
-    Uses engine.check (SPEC §6) when present; else the null space of the stiffness matrix."""
+    Uses engine.check (docs/files.md) when present; else the null space of the stiffness matrix."""
     if model.n_particles > CHECK_MAX:
         return (f"structure check not run in the window ({model.n_particles} particles > {CHECK_MAX}; "
                 "use fpm check)"), [], True

@@ -1,4 +1,4 @@
-"""Buckling (SPEC §1, §2, §4): a rod with EI has the compression limit min(Fy_c, π²EI/(k·L0)²);
+"""Buckling (docs/numerics.md, docs/scene-format.md, docs/files.md): a rod with EI has the compression limit min(Fy_c, π²EI/(k·L0)²);
 on it the result says `buckled`, not `yielded`."""
 import math
 

@@ -1,4 +1,4 @@
-"""The structure check (SPEC §1, §6) against hand counts and known cases."""
+"""The structure check (docs/numerics.md, docs/files.md) against hand counts and known cases."""
 import glob
 import json
 import os

@@ -71,7 +71,7 @@ def test_bad_override_is_exit_2(capsys):
 
 
 def test_warnings_is_an_empty_list_when_nothing(capsys):
-    # SPEC §4: `warnings` is always present, an empty list when the checks found nothing
+    # docs/files.md: `warnings` is always present, an empty list when the checks found nothing
     # (run to its equilibrium, 272 steps: a run cut short of it warns "not at rest yet")
     assert cli.main(["run", scene_path("two_bar.yaml"), "--brief"]) == 0
     res = json.loads(capsys.readouterr().out)

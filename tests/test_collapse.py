@@ -1,4 +1,4 @@
-"""Collapse as a status (SPEC §1): the watch's decision on hand-made states, and the CLI."""
+"""Collapse as a status (docs/numerics.md): the watch's decision on hand-made states, and the CLI."""
 
 import numpy as np
 

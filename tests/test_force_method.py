@@ -1,4 +1,4 @@
-"""The adapted force method (SPEC §5) on the hyperstatic square against direct stiffness."""
+"""The adapted force method (docs/files.md) on the hyperstatic square against direct stiffness."""
 import json
 
 import numpy as np

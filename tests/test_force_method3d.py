@@ -1,4 +1,4 @@
-"""The adapted force method (SPEC §5) and influence lines (SPEC §7) on a space truss: a tripod
+"""The adapted force method (docs/files.md) and influence lines (docs/files.md) on a space truss: a tripod
 with a fourth leg (m + r − 3j = 4 + 12 − 15 = 1), against the 3D direct-stiffness solution."""
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Influence lines (SPEC §7) of the Pratt bridge: engine runs against the direct-stiffness
+"""Influence lines (docs/files.md) of the Pratt bridge: engine runs against the direct-stiffness
 solution and the textbook closed forms."""
 import math
 import os
@@ -90,7 +90,7 @@ def test_fpm_influence_bad_input_and_exact_output(tmp_path, capsys):
     assert "no rod 'XX'" in capsys.readouterr().err
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,Q"]) == 2
     assert "no particle 'Q'" in capsys.readouterr().err
-    # SPEC §7: every path particle and the segment midpoints; --samples 1 dropped the midpoints
+    # docs/files.md: every path particle and the segment midpoints; --samples 1 dropped the midpoints
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,L1", "--samples", "1"]) == 2
     assert "--samples: expected 2..50" in capsys.readouterr().err
     assert cli.main(["influence", scene, "--rod", "U1L2", "--path", "L0,,L1"]) == 2

@@ -37,7 +37,7 @@ def test_yield_order_and_loads_from_the_dynamic_run(lesson):
     assert k_cd < k_diag                                       # CD first, then the diagonals
     assert load_at(k_cd) == pytest.approx(e2e["first_yield_lambda"] * P, rel=1e-2)
     assert load_at(k_diag) == pytest.approx(e2e["collapse_lambda"] * P, rel=1e-2)
-    # and then it is a mechanism: the run ends `collapsed` (SPEC §1), naming CD, then the diagonal,
+    # and then it is a mechanism: the run ends `collapsed` (docs/numerics.md), naming CD, then the diagonal,
     # once the displacement passes 10% of the 1.5 m square, after the collapse load (24.47 s)
     assert out.status == "collapsed"
     first_diag = min(("AC", "BD"), key=lambda n: first[n][0] if len(first[n]) else 1 << 30)

@@ -1,4 +1,4 @@
-"""Moving loads (SPEC §2): the scene keys and their errors, the share between a segment's end
+"""Moving loads (docs/scene-format.md): the scene keys and their errors, the share between a segment's end
 particles (hand values), every kernel layout against the NumPy reference step to round-off,
 results independent of how the steps are chunked, and the external-work ledger."""
 import hashlib

@@ -1,5 +1,4 @@
-"""Run control: results that do not depend on how the steps are chunked into launches (SPEC §1,
-reproducible), a scale-free divergence check, and a one-step run."""
+"""Run control: results that do not depend on how the steps are chunked into launches (docs/numerics.mdreproducible), a scale-free divergence check, and a one-step run."""
 import json
 import math
 
@@ -71,7 +70,7 @@ def test_check_schedule_is_fixed_by_the_scene():
 
 
 def test_one_step_ramped_run_completes(tmp_path, capsys):
-    """SPEC: a one-step run with a ramped load is not a divergence (the energy supplied is ~0
+    """docs/numerics.md: a one-step run with a ramped load is not a divergence (the energy supplied is ~0
     after one step; the floor is set by the scene's load × size, never an absolute 1e-12 J)."""
     path = tmp_path / "two_bar.yaml"
     path.write_text(README_TWO_BAR)

@@ -1,4 +1,4 @@
-"""`dimension: 3` scenes (SPEC §1–§2): three-number vectors, supports on x, y, z, the 3D wall box,
+"""`dimension: 3` scenes (docs/numerics.md, docs/scene-format.md): three-number vectors, supports on x, y, z, the 3D wall box,
 (N, 3) arrays, and one-line errors when a vector has the other dimension's width."""
 import copy
 

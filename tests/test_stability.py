@@ -136,7 +136,7 @@ def test_tunnelling_prevented_by_auto_dt(capsys):
 
 def test_mechanism_after_yield_is_reported(tmp_path):
     out = tmp_path / "r.json"
-    # a collapse, not a divergence (SPEC §1): exit 0, status collapsed, CD named first
+    # a collapse, not a divergence (docs/numerics.md): exit 0, status collapsed, CD named first
     assert cli.main(["run", scene_path("hard/mechanism_after_yield.yaml"), "-o", str(out)]) == 0
     res = json.loads(out.read_text())
     assert res["status"] == "collapsed" and "mechanism" in res["message"] and "rods CD, then" in res["message"]

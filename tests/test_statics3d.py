@@ -1,4 +1,4 @@
-"""Direct stiffness, the structure check and influence lines in 3D (SPEC §1: m + r − 3j, six
+"""Direct stiffness, the structure check and influence lines in 3D (docs/numerics.md: m + r − 3j, six
 rigid-body motions), against hand solutions and the 2D answers of a planar truss set in space."""
 import copy
 

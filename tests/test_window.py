@@ -131,7 +131,7 @@ def test_build_a_triangle_by_clicks(tmp_path):
     make exactly three rods, a fourth click on an existing rod's pair is refused, f pins N1; the
     saved scene has 3 particles, 3 rods and one support; a drag moves a particle; clicks on the
     panel never reach the canvas; undo returns to the empty canvas; Esc writes the screenshot
-    and the fps line of SPEC §3 is printed."""
+    and the fps line of docs/user-guide.md is printed."""
     w = Window(tmp_path, [])
     try:
         pts = [(200, 520), (520, 520), (360, 260)]       # window pixels, far from each other
@@ -197,7 +197,7 @@ def test_build_a_triangle_by_clicks(tmp_path):
 
 def test_lecture_scene_select_and_fps_line(tmp_path):
     """A lecture scene: a click on rod CD selects it, the window closes by itself after
-    --exit-after, writes the screenshot (not blank) and prints the SPEC §3 fps line."""
+    --exit-after, writes the screenshot (not blank) and prints the docs/user-guide.md fps line."""
     w = Window(tmp_path, [scene_path("hyperstatic_square.yaml"), "--exit-after", "6"])
     try:
         cd = w.layout["rods"]["CD"]

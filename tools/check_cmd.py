@@ -1,4 +1,4 @@
-"""`fpm check`: the structure check (SPEC §6) — degree of indeterminacy and mechanisms."""
+"""`fpm check`: the structure check (docs/files.md) — degree of indeterminacy and mechanisms."""
 import sys
 
 

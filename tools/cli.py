@@ -1,4 +1,4 @@
-"""The `fpm` command (SPEC §3): the parser, the dispatch and the exit codes. Each subcommand is a
+"""The `fpm` command (docs/user-guide.md): the parser, the dispatch and the exit codes. Each subcommand is a
 module tools/*_cmd.py (listed in tools/commands.py) with `add_parser(sub)` and `cmd_X(args) -> int`;
 what they share is in tools/cli_helpers.py. `main(argv)` is callable from tests. Exit codes: 0 ok,
 2 bad input, 3 diverged, 1 anything else."""

@@ -1,5 +1,5 @@
 """What every `fpm` subcommand shares: the one-line input error, the checks of numbers and
-output paths made before any work starts (SPEC §2–§3), the scene loader with its size notice,
+output paths made before any work starts (docs/scene-format.md, docs/user-guide.md), the scene loader with its size notice,
 JSON output, the progress bar. The *_cmd modules import this; it imports no command."""
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ def whole_number(text):
     raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'")
 
 
-# Every command-line number, whatever the command, goes through these rules (SPEC §2–§3):
+# Every command-line number, whatever the command, goes through these rules (docs/scene-format.md, docs/user-guide.md):
 # name → (option, integer?, lowest, highest).
 NUMBER_RULES = {
     "dt": ("--dt", False, 0.0, math.inf),                 # > 0; tiny steps meet the run-length guard
@@ -76,7 +76,7 @@ def validate_args(args):
 
 
 def check_output_path(opt, path, folder=False, create_parents=False):
-    """An output path the command can write, or InputError naming the user's path (SPEC §3:
+    """An output path the command can write, or InputError naming the user's path (docs/user-guide.md:
     checked before any work starts)."""
     if not path:
         raise InputError(f"{opt}: empty path")

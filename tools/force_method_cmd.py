@@ -1,4 +1,4 @@
-"""`fpm force-method`: the three stages of the adapted force method (SPEC §5), JSON and a
+"""`fpm force-method`: the three stages of the adapted force method (docs/files.md), JSON and a
 three-panel figure like the paper's Figure 7."""
 import sys
 

@@ -1,5 +1,5 @@
 """`fpm influence`: the influence line of a rod force for a unit downward load travelling along
-a path (SPEC §7): engine runs beside the direct-stiffness line, JSON and a plot."""
+a path (docs/files.md): engine runs beside the direct-stiffness line, JSON and a plot."""
 import os
 import sys
 import time
@@ -38,7 +38,7 @@ def cmd_influence(args):
     from tools.cli_helpers import InputError, load
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
-    if not 2 <= args.samples <= 50:     # SPEC §7: at least the path particles and the midpoints
+    if not 2 <= args.samples <= 50:     # docs/files.md: at least the path particles and the midpoints
         raise InputError(f"--samples: expected 2..50, got {args.samples}")
     for p in (args.output, args.png):
         check_output_folder(p, InputError)

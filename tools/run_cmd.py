@@ -1,4 +1,4 @@
-"""`fpm run`: a headless simulation; writes the result JSON (SPEC §4) and the history CSV."""
+"""`fpm run`: a headless simulation; writes the result JSON (docs/files.md) and the history CSV."""
 import argparse
 import os
 import sys

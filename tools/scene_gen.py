@@ -1,4 +1,4 @@
-"""Generators for the large scenes (written as .npz beside a YAML file, SPEC §2 `arrays:`).
+"""Generators for the large scenes (written as .npz beside a YAML file, docs/scene-format.md `arrays:`).
 
     python -m tools.scene_gen disc-box scenes/disc_box.npz --n 1000
     python -m tools.scene_gen lattice out/lattice.npz --nx 500 --ny 500

@@ -75,7 +75,7 @@ def cmd_view(args):
                     out_dir=os.path.dirname(os.path.abspath(args.screenshot)) if args.screenshot else ".")
     app.run(exit_after=args.exit_after, screenshot=args.screenshot)
     if args.exit_after is not None:
-        print(app.summary)                 # SPEC §3: the fps line, for measuring from outside
+        print(app.summary)                 # docs/user-guide.md: the fps line, for measuring from outside
         print(app.detail, file=sys.stderr)
     print(f"fpm view: {app.mon.closing_line()}")     # the verdict, as fpm run states it
     return 0

@@ -115,7 +115,7 @@ def load_at(P: ti.template(), ld: ti.template(), ctl: ti.template(), st: ti.temp
 @ti.func
 def moving_load_into(P: ti.template(), ld: ti.template(), ctl: ti.template(), st: ti.template(),
                      led: ti.template(), m, t, dt, buf: ti.template()):
-    """Moving load m at time t (SPEC §2), added into buf: at distance s = speed·(t − start)
+    """Moving load m at time t (docs/scene-format.md), added into buf: at distance s = speed·(t − start)
     along its path, on the segment a → b a fraction w of the way, a carries (1 − w)·P and b
     carries w·P (a simply supported stringer); nothing before the start or beyond the path's
     end. A point on an interior particle belongs to the segment ending there (as
