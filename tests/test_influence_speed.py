@@ -9,6 +9,8 @@ from engine.influence_speed import crossing, static_line
 from engine.model import build_model
 from tests.conftest import load
 
+pytestmark = pytest.mark.heavy    # loads at speed: several full crossings (make test-heavy)
+
 
 @pytest.fixture(scope="module")
 def pratt():

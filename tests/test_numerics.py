@@ -396,9 +396,6 @@ def test_static_mode_takes_five_times_fewer_steps(name):
 
 # -- the hard-case battery --------------------------------------------------------------------------
 SHIPPED = sorted(os.path.basename(p) for p in glob.glob(scene_path("*.yaml")))
-QUICK = {"two_bar.yaml", "tripod.yaml", "pratt_bridge.yaml", "transmission_tower.yaml",
-         "pratt_no_diagonal.yaml", "collision_i.yaml", "collision_ii.yaml", "collision_iii.yaml",
-         "collision_iv.yaml", "collision_v.yaml", "collision_vi.yaml"}
 
 
 def run_or_refusal(scene, **kw):
@@ -408,7 +405,8 @@ def run_or_refusal(scene, **kw):
         return None, str(e)
 
 
-@pytest.mark.parametrize("name", [n if n in QUICK else pytest.param(n, marks=pytest.mark.heavy) for n in SHIPPED])
+@pytest.mark.heavy          # the battery (make test-heavy; CI runs both tiers)
+@pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_scene_at_auto_with_every_integrator(name):
     """dt: auto with verlet, euler and taylor2 on every shipped scene: none diverges, none is
     refused (they all damp their rods), every state finite. Measured: 19 scenes × 3 = 57 runs,
@@ -434,6 +432,7 @@ def truss_doc(**over):
     return doc
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("integrator", ["verlet", "euler", "taylor2"])
 def test_ea_ratio_of_a_million_in_one_truss(integrator):
     """The Pratt bridge with one diagonal 1e6 × stiffer (EA 2e15 N beside 2e9 N, the damping
@@ -459,6 +458,7 @@ def test_ea_ratio_of_a_million_in_one_truss(integrator):
         assert sta.derived["rod_force"] == pytest.approx(exact, abs=2e-4 * np.abs(exact).max())   # geometry: 7e-5
 
 
+@pytest.mark.heavy
 def test_light_node_on_stiff_rods_beside_a_heavy_node():
     """A 1 kg node on 1e9 N rods beside a 1e4 kg node (a hanging pair under gravity, damped):
     the step is set by the light node (2/ω with ω² from 2e9 N/m over 1 kg), nothing diverges, with
@@ -481,6 +481,7 @@ def test_light_node_on_stiff_rods_beside_a_heavy_node():
         assert -0.01 <= u / us <= 2.01, (integrator, u / us)
 
 
+@pytest.mark.heavy
 def test_an_impact_faster_than_a_radius_per_naive_step():
     """A 1 kg disc (r = 0.02 m) at 200 m/s at a truss node (r = 0.02 m): the rods alone would
     allow a step in which the disc moves 0.06 m, 3 radii; dt: auto takes the contacts' step
@@ -507,6 +508,7 @@ def test_an_impact_faster_than_a_radius_per_naive_step():
         assert out.state.v[3, 1] > 0                      # bounced: it did not pass through C
 
 
+@pytest.mark.heavy
 def test_a_hundred_rod_chain_released_from_the_horizontal():
     """A 100-rod chain (10 m, 101 particles, first one pinned) released straight out sideways
     under gravity: large rotations everywhere; with every integrator dt: auto keeps it finite,
