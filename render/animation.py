@@ -92,7 +92,7 @@ class FrameRenderer:
     def collect(self, state, derived, t):
         """Keep one frame of the first pass (positions, velocities, plastic strains, forces)."""
         import numpy as np
-        from engine.model import State
+        from engine.model.model import State
         if self._itemsize() == 4:    # float32 displacements (not positions: small motions survive)
             dt = np.float32
             st = State((state.x - self.model.x0).astype(dt), state.v.astype(dt), state.eps_p.astype(dt), t,
@@ -110,7 +110,7 @@ class FrameRenderer:
     def _frames(self):
         """The collected frames as (State with float64 positions, derived, t)."""
         import numpy as np
-        from engine.model import State
+        from engine.model.model import State
         for st, d, t in self.frames:
             if st.x.dtype == np.float32:
                 st = State(self.model.x0 + st.x, st.v.astype(float), st.eps_p.astype(float), t, st.rot)
@@ -149,7 +149,7 @@ class FrameRenderer:
             yield self.image(st, d, t)
 
     def image(self, state, derived, t):
-        from engine.result import buckled, yielded
+        from engine.model.model import buckled, yielded
         from render.frame import build_frame
         from render.overlay import draw_overlay
         from render.software import draw_geometry

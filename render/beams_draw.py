@@ -25,7 +25,7 @@ def moment_scale(model) -> float:
         b = model.beams
         top = 0.0
         try:
-            from engine.frame_statics import solve
+            from engine.analysis.frame_statics import solve
             top = float(np.abs(solve(model)["moment"]).max())
         except Exception:                       # a mechanism: no linear answer
             top = 0.0

@@ -128,7 +128,7 @@ def _box_corners(model):
 def build_frame3d(model, state, derived, view, camera, cam, fmax, t, frac=0.0, **kw):
     """The Frame of a 3D model's state, seen through `cam` (at fraction `frac` of its orbit) and
     mapped to pixels by `camera`; the keywords as render.frame.build_frame."""
-    from engine.model import State, row_norm
+    from engine.model.model import State, row_norm
     from .frame import drawn_positions
     xd = drawn_positions(model, state.x, view.scale)
     if model.n_rods:

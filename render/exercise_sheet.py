@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
 
-from engine.exercise import KN, question_text  # noqa: E402
+from engine.lessons.exercise import KN, question_text  # noqa: E402
 
 A4 = (8.27, 11.69)          # inches
 PDF_METADATA = {"CreationDate": None, "ModDate": None, "Creator": "FPM Studio (fpm exercise)"}

@@ -54,7 +54,7 @@ def _support(d, p, sup, s):
 def panel_geometry(model, check, k, size, margins=(50, 70, 50, 50)):
     """Pixel positions of the structure (P) and of its shape displaced along mode k (Q), both
     (N, 2), and the joint indices. The largest mode arrow is 12% of the structure's size."""
-    from engine.check import structure_joints
+    from engine.analysis.check import structure_joints
     joints = np.flatnonzero(structure_joints(model))
     x = model.x0[:, :2]
     xj = x[joints] if len(joints) else x

@@ -76,7 +76,7 @@ def draw_overlay(im, fr):
     if legend:
         _legend(d, legend, lay, font(max(9, s - 2)))
     if fr.colourbar and lay.colourbar:
-        bar, pos = _colourbar_image(fr.colourbar[0], fr.colourbar[1], lay.colourbar, s,
+        bar, pos = colourbar_image(fr.colourbar[0], fr.colourbar[1], lay.colourbar, s,
                                     tuple(fr.colourbar[2]) if len(fr.colourbar) > 2 else ())
         im.paste(bar, pos, bar)
     return im
@@ -150,7 +150,7 @@ def _arrow(d, tail, head, rgb, width):
 
 
 @lru_cache(maxsize=16)
-def _colourbar_image(fmax, unit, rect, s, marks=()):
+def colourbar_image(fmax, unit, rect, s, marks=()):
     """The colour bar with its ticks, drawn once per (scale, unit, region, yield marks) and pasted
     each frame."""
     from PIL import Image

@@ -93,7 +93,7 @@ def page_data(model, view, rec, fmax, cam3d=None):
                 mv.append([m.particle_ids[a], m.particle_ids[b], round(float(w), 6),
                            np.round(m.move_force[k] * m.moving_factor(t)[k], fdec).tolist()])
         moving.append(mv)
-    from engine.result import buckled, yielded
+    from engine.model.model import buckled, yielded
     halos = []    # per frame: [[rod, 1 has yielded | 2 yielding | 3 buckled], ...] (the frames' rule)
     for (_, _, f, _, _), plastic in zip(rec.frames, rec.plastic):
         f = np.asarray(f, float)

@@ -229,7 +229,7 @@ def reach_peak(model):
     solution. Each rod's force in each direction is the linear envelope's, capped at the rod's
     yield force in that direction (a rod never carries more), together with, up to
     DENSE_MAX_PARTICLES, the elastic–plastic path of the nodal loads to their full value
-    (engine.collapse.forces_along_path: once a rod yields the others carry its share). source is
+    (engine.analysis.collapse.forces_along_path: once a rod yields the others carry its share). source is
     "yield" when the peak is a yield force, else "linear"."""
     env = linear_envelope(model)
     if env is None or not env["N"].size:
@@ -237,7 +237,7 @@ def reach_peak(model):
     N = env["N"]
     limited = np.isfinite(model.yield_tension).any() or np.isfinite(model.yield_compression).any()
     if limited and model.n_loads and model.n_particles <= DENSE_MAX_PARTICLES:
-        from engine.collapse import forces_along_path
+        from engine.analysis.collapse import forces_along_path
         N = np.concatenate([N, forces_along_path(model, 1.0)])
     ten = np.minimum(np.maximum(N, 0.0), model.yield_tension[None, :]).max(axis=0)
     com = np.minimum(np.maximum(-N, 0.0), model.yield_compression[None, :]).max(axis=0)

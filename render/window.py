@@ -1,5 +1,5 @@
 """The interactive GGUI window (`fpm view`): the lecture drawing plus an imgui control panel;
-an event handler turns input into `engine.commands.Session` commands on the live simulation.
+an event handler turns input into `engine.session.commands.Session` commands on the live simulation.
 
 Each frame draws the lecture frame's geometry with GGUI canvas primitives and its text as a
 layer rebuilt only when it changes (`render/window_draw.py`, `render/live.py`); the panel is imgui
@@ -22,8 +22,8 @@ import time
 
 import numpy as np
 
-from engine.commands import CommandError, fresh_id
-from engine.result import yielded
+from engine.session.commands import CommandError, fresh_id
+from engine.model.model import yielded
 from render.frame import (Camera, build_frame, can_touch, colour_scale, drawn_positions, live_contact_scale,
                           model_position, view_bounds)
 from render.overlay import draw_overlay

@@ -19,8 +19,8 @@ import warnings
 
 import numpy as np
 
-from engine.commands import CommandError
-from engine.result import buckled, yielded
+from engine.session.commands import CommandError
+from engine.model.model import buckled, yielded
 from render.frame import can_touch, live_contact_scale, model_position
 from render.orbit import OrbitCamera
 from render.window import ViewerApp

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from engine.result import buckled, yielded
+from engine.model.model import buckled, yielded
 from render.frame import BUCKLE_HALO, GHOST, NODE, YIELD_HALO, build_frame
 
 PANEL = (0.68, 0.0, 0.32, 1.0)   # imgui rectangle: x, y, width, height as window fractions

@@ -178,7 +178,7 @@ class ControlPanel:
         _ = unit
 
     def run_force_method(self, redundant):
-        from engine.force_method import ForceMethodError, force_method
+        from engine.lessons.force_method import ForceMethodError, force_method
         try:
             res = force_method(self.s.model, redundant)
             self.fm_result, self.fm_stage, self.stage_image = res, 0, None

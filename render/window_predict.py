@@ -1,9 +1,9 @@
 """The window's predict mode (see docs/exercises.md): before running, a student selects a rod
 and sets its predicted force with a slider (sign and value, tension positive). Once the
 structure is at rest under its full loads the panel grades the prediction against the engine's
-force there — the rule of `fpm exercise check` (engine/exercise.py), the tolerance floor being
+force there — the rule of `fpm exercise check` (engine/lessons/exercise.py), the tolerance floor being
 the largest rod force of the structure — and shows the worked step for that rod
-(engine/exercise_worked.py). `Prediction` is the logic (tested without a window);
+(engine/lessons/exercise_worked.py). `Prediction` is the logic (tested without a window);
 `predict_panel` its imgui lines, called from the rod's selection panel."""
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from engine import exercise as ex
-from engine import statics
+from engine.lessons import exercise as ex
+from engine.analysis import statics
 from render.window_state import AT_REST, REST_SAMPLES
 
 SLIDER_LABEL = "predicted N kN"
@@ -93,7 +93,7 @@ class Prediction:
             if not ok:
                 out["feedback"] = ex.Hints(sol, [q], {"q": engine}).number(q, self.value_kn, engine, floor)
             try:
-                from engine.exercise_worked import worked_rod
+                from engine.lessons.exercise_worked import worked_rod
                 w = worked_rod(sol, m.rod_ids[self.rod])
                 out["lines"] = [f"worked step ({w.method}):"] + w.lines
             except (AssertionError, ValueError, np.linalg.LinAlgError) as exc:
@@ -104,7 +104,7 @@ class Prediction:
 def _solution(m):
     """The linear solution of the window's model under its full loads (gravity included), as
     an exercise Solution."""
-    from engine.check import check_structure
+    from engine.analysis.check import check_structure
     F = m.external_force(math.inf)
     s = statics.solve(m, F=F)
     return ex.Solution(m, check_structure(m), F, s["N"], s["reaction"], None)

@@ -6,7 +6,7 @@ whole steps of dt (the remainder carries over), but never spends more than SIM_B
 stepping; when that cap bites the indicator says how far behind real time the run is.
 
 The verdict (diverged, collapsed, equilibrium, completed) is the engine's run watch
-(engine/watch.py), the one `fpm run` uses: the frame's steps stop at the watch's stops, so the
+(engine/run/watch.py), the one `fpm run` uses: the frame's steps stop at the watch's stops, so the
 window reaches the same status at the same simulated time as `fpm run` on the same scene. An edit,
 a reset or a dt change starts a new watch from where the run stands.
 """
@@ -17,9 +17,10 @@ import time
 
 import numpy as np
 
-from engine import stability, statics
-from engine.result import balance_error
-from engine.watch import RunWatch
+from engine.run import stability
+from engine.analysis import statics
+from engine.run.result import balance_error
+from engine.run.watch import RunWatch
 
 SIM_BUDGET = 0.018        # [s] of stepping per frame at most (keeps the window responsive)
 CHECK_MAX = 400           # particles: above this the dense structure check would stall the window
@@ -29,12 +30,12 @@ REST_SAMPLES = 3          # ... at this many different times in a row
 
 def structure_check(model):
     """(message, mechanisms) with mechanisms a list of (kind, description, mode {id: [ux, uy]}).
-    Uses engine.check (docs/files.md) when present; else the null space of the stiffness matrix."""
+    Uses engine.analysis.check (docs/files.md) when present; else the null space of the stiffness matrix."""
     if model.n_particles > CHECK_MAX:
         return (f"structure check not run in the window ({model.n_particles} particles > {CHECK_MAX}; "
                 "use fpm check)"), [], True
     try:
-        from engine.check import check_structure
+        from engine.analysis.check import check_structure
     except ImportError:
         check_structure = None
     if check_structure is not None:
@@ -79,7 +80,7 @@ def linear_forces(model, effects):
         return None, f"more than {CHECK_MAX} particles"
     try:
         if getattr(model, "beams", None) is not None:     # a frame: its own solve (3 dof a node)
-            from engine import frame_statics
+            from engine.analysis import frame_statics
             N = frame_statics.solve(model)["N"]
         else:
             N = statics.solve(model)["N"]
@@ -143,7 +144,7 @@ class RunMonitor:
         s.run.arm_equilibrium()
         self.watch = RunWatch(s.sim, s.run.settings_now())
         e = s.sim.measure()
-        self.base_e = e                 # the ledger at the base, for engine.result.balance_error
+        self.base_e = e                 # the ledger at the base, for engine.run.result.balance_error
         self._base_key = self._key()
         self.first, self.message, self.marked, self.note = None, "", [], ""
 
@@ -240,7 +241,7 @@ class RunMonitor:
         self.go_on()
 
     def _balance(self):
-        """The energy balance since the last edit, by the result file's rule (engine/result.py)."""
+        """The energy balance since the last edit, by the result file's rule (engine/run/result.py)."""
         self.balance = balance_error(self.s.sim.measure(), self.base_e)
 
     # -- readouts ---------------------------------------------------------------------------------

@@ -1,14 +1,14 @@
 """Frame writers: numbered PNGs and a GIF with ONE shared palette (FACTS.md: fast and small;
 per-frame quantising is ~8× slower). Files are written to a temporary name, fsynced and renamed,
 so an error never leaves half a file, nor an interrupt a partial frame set (the temporaries are
-registered in engine/result.py and removed on SIGINT/SIGTERM)."""
+registered in engine/run/result.py and removed on SIGINT/SIGTERM)."""
 import os
 import re
 import shutil
 
 from PIL import Image
 
-from engine.result import atomic_path, forget_temp, fsync_path, new_temp
+from engine.run.result import atomic_path, forget_temp, fsync_path, new_temp
 
 from .frame import (COMPRESSION, DISC_FILL, GHOST, LOAD, NEUTRAL, NODE, REACTION, TENSION,
                     YIELD_HALO, BUCKLE_HALO, colour_table)

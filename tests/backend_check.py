@@ -19,11 +19,11 @@ def main(arch):
     if out["ran_on"] in ("x64", "arm64"):
         print(json.dumps(out))          # no such backend here: Taichi fell back to the CPU
         return 0
-    from engine import reference
-    from engine.model import build_model
-    from engine.scene import load_scene
-    from engine.runner import make_simulation, run, settings_for
-    from engine.simulation import Simulation
+    from engine.core import reference
+    from engine.model.model import build_model
+    from engine.model.scene import load_scene
+    from engine.run.runner import make_simulation, run, settings_for
+    from engine.core.simulation import Simulation
     from tests.test_effects import random_truss
     m = build_model(random_truss(seed=3, n=24))
     eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})

@@ -30,14 +30,14 @@ def ti():
 
 
 def load(name):
-    from engine.scene import load_scene
+    from engine.model.scene import load_scene
     return load_scene(scene_path(name))
 
 
 def simulate(scene_or_name, model=None, **overrides):
     """Run a scene through the engine (no subprocess). Returns (model, settings, outcome)."""
-    from engine.model import build_model
-    from engine.runner import make_simulation, run, settings_for
+    from engine.model.model import build_model
+    from engine.run.runner import make_simulation, run, settings_for
     scene = load(scene_or_name) if isinstance(scene_or_name, str) else scene_or_name
     model = model or build_model(scene)
     layout = overrides.pop("layout", "auto")
@@ -70,7 +70,7 @@ def fresh_taichi_per_module(request):
     import fcntl
     import taichi
     import tools.backend as backend
-    from engine import pool
+    from engine.core import pool
     path = os.path.join(KERNEL_CACHE, request.module.__name__.rsplit(".", 1)[-1])
     os.makedirs(path, exist_ok=True)
     with open(path + ".lock", "w") as lock:

@@ -95,9 +95,9 @@ def test_wall_times_monotone_and_honest(study):
 def test_recommendation_meets_its_claim(study):
     """Rerun the recommended setting the way `fpm run --dt --integrator --precision` does and
     compare with the reference (a run at 10× finer dt) and with the closed form."""
-    from engine.model import build_model
-    from engine.runner import make_simulation, run, settings_for
-    from engine.scene import load_scene
+    from engine.model.model import build_model
+    from engine.run.runner import make_simulation, run, settings_for
+    from engine.model.scene import load_scene
     scene_p = study["scene"]
     assert "not exact" in scene_p.reference_kind
     best = accuracy_sweep.recommend(study["rows"], TARGET, scene_p.key)

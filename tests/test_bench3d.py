@@ -3,8 +3,8 @@ carrying its loads, and the interleaved 3D/2D table on tiny sizes."""
 import numpy as np
 import pytest
 
-from engine import statics
-from engine.check import check_structure
+from engine.analysis import statics
+from engine.analysis.check import check_structure
 from tools.bench3d import bench_3d, lattice3d_model, markdown_3d
 from tools.scene_gen import lattice3d
 

@@ -8,9 +8,9 @@ def test_taylor2_newtons_cradle_reports_divergence_instead_of_crashing():
     indexed cells out of bounds and the process died (segmentation fault). Now the run reports
     `diverged`, located at a step, with finite numbers; at taylor2's own auto step it completes."""
     import numpy as np
-    from engine.stability import auto_dt
+    from engine.run.stability import auto_dt
     model = load("newtons_cradle.yaml")
-    from engine.model import build_model
+    from engine.model.model import build_model
     m = build_model(model)
     dt = auto_dt(m, frozenset({"rods", "damping", "collisions", "gravity"}), 3.0, "verlet")
     model, st, out = simulate("newtons_cradle.yaml", integrator="taylor2", dt=dt)
@@ -24,7 +24,7 @@ def test_taylor2_newtons_cradle_reports_divergence_instead_of_crashing():
 def test_a_rodless_divergence_names_the_contact_step_not_an_infinite_limit():
     """Two discs and a dt of 1e308 s: no rod bounds the step, so the message gives the contacts'
     step (what dt: auto would use), never "stable limit inf s"."""
-    from engine.stability import auto_dt
+    from engine.run.stability import auto_dt
     model, st, out = simulate("collision_iv.yaml", dt=1e308)
     assert out.status == "diverged"
     assert "inf s" not in out.message

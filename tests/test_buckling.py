@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from engine.model import build_model
-from engine.result import buckled, yielded
-from engine.scene import SceneError
-from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
+from engine.model.model import build_model
+from engine.model.model import buckled, yielded
+from engine.model.scene import SceneError
+from engine.core.pool import acquire      # a kept, compiled Simulation re-filled (engine/core/pool.py)
 from tests.test_effects import scene
 
 EI, L, EA = 1.0e4, 1.0, 1.0e8
@@ -97,8 +97,8 @@ def test_slender_diagonal_buckles_before_any_rod_yields():
     0.3 s (150 kN): past AC's buckling load (141.3 kN, exact event-to-event) and below BD's
     yield (237.3 kN). The result says AC buckled, not yielded, carrying its Euler load, and no
     other rod is on a limit."""
-    from engine.collapse import event_to_event
-    from engine.result import build_result
+    from engine.analysis.collapse import event_to_event
+    from engine.run.result import build_result
     from tests.conftest import load, simulate
     sc = load("buckling_lesson.yaml")
     m = build_model(sc)

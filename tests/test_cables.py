@@ -9,10 +9,11 @@ which cables must be taut; a slack cable is drawn dashed.
 import numpy as np
 import pytest
 
-from engine import reference, statics
-from engine.model import build_model
-from engine.runner import make_simulation, run, settings_for
-from engine.scene import SceneError, load_scene
+from engine.core import reference
+from engine.analysis import statics
+from engine.model.model import build_model
+from engine.run.runner import make_simulation, run, settings_for
+from engine.model.scene import SceneError, load_scene
 
 # The three-rod node of tests/test_member_loss.py with BN a cable 1 cm too long: slack under a
 # load that moves N by 1e-5 m.
@@ -182,7 +183,7 @@ rods:
 
 
 def test_the_structure_check_says_which_cables_must_be_taut(tmp_path):
-    from engine.check import check_structure
+    from engine.analysis.check import check_structure
     # a mast held at its top by two guys: either guy alone holds it in the linear check, so
     # neither must be taut by itself, but with both slack the top is free
     c = check_structure(build_model(load_scene("mast.yaml", text=MAST)))

@@ -7,10 +7,10 @@ import time
 import numpy as np
 import pytest
 
-import engine.check as check
-from engine.check import check_structure
-from engine.model import build_model
-from engine.scene import parse_scene
+import engine.analysis.check as check
+from engine.analysis.check import check_structure
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
 from tests.conftest import SCENES, load
 
 
@@ -202,7 +202,7 @@ def test_run_warnings_on_large_models_only_look_for_rigid_body_motions(monkeypat
 def test_sparse_direct_stiffness_equals_dense(monkeypatch):
     """statics.solve above DENSE_MAX takes the sparse path: the same answer on the hyperstatic
     square with a pre-strained rod (rest length ≠ initial distance), and the same mechanism error."""
-    from engine import statics
+    from engine.analysis import statics
     m = build_model(load("hyperstatic_square.yaml"))
     m = m.with_changes(rest_length=m.rest_length * np.array([1, 1, 1, 1, 0.999, 1]))
     dense = statics.solve(m)

@@ -11,8 +11,8 @@ import itertools
 import numpy as np
 import pytest
 
-import engine.check as check
-from engine.check import check_structure
+import engine.analysis.check as check
+from engine.analysis.check import check_structure
 from tests.test_check import truss
 from tests.test_statics3d import rotation, scene3d
 

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from engine.collapse import CollapseWatch
-from engine.model import State, build_model
+from engine.analysis.collapse import CollapseWatch
+from engine.model.model import State, build_model
 from tests.conftest import load, scene_path
 
 
@@ -92,7 +92,7 @@ def test_lesson_renders_to_the_collapse(tmp_path, capsys):
 def test_collapse_message_for_one_rod_in_the_singular():
     # "rods AC reached their limits" for one rod (a braced portal whose brace yields)
     from types import SimpleNamespace
-    from engine.collapse import CollapseWatch
+    from engine.analysis.collapse import CollapseWatch
     w = SimpleNamespace(model=SimpleNamespace(rod_ids=["AD", "AC"]), order=[[1]], on_limit=[1],
                         collapse_time=1.894, size=4.0)
     msg = CollapseWatch.message.fget(w)

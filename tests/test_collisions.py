@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from engine import pool, reference
-from engine.model import build_model
-from engine.scene import parse_scene
-from engine.simulation import Simulation
+from engine.core import pool, reference
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
+from engine.core.simulation import Simulation
 from tests.conftest import load, scene_path, simulate
 from tools import cli
 

@@ -4,10 +4,10 @@ import time
 import numpy as np
 import pytest
 
-from engine.commands import CommandError, Session
-from engine.stages import stage_names as stages
-from engine.model import build_model
-from engine.scene import load_scene, parse_scene
+from engine.session.commands import CommandError, Session
+from engine.core.stages import stage_names as stages
+from engine.model.model import build_model
+from engine.model.scene import load_scene, parse_scene
 from tests.conftest import load
 
 
@@ -75,8 +75,8 @@ def test_save_and_reload_equal(session, tmp_path):
 def test_rod_values_follow_the_loader(session, tmp_path):
     """A yield force of 0 is refused, as the loader refuses `yield_tension: 0`; inf is no limit,
     as the key left out; a saved scene is read back by the loader before it is written."""
-    from engine.commands_scene import SceneWriteError, write_scene
-    from engine.scene import SceneError
+    from engine.session.commands_scene import SceneWriteError, write_scene
+    from engine.model.scene import SceneError
     s = session
     cd = s.model.rod_ids.index("CD")
     doc = s.scene_document()

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from engine.stages import stage_names as stages
-from engine.model import build_model
-from engine.scene import parse_scene
-from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
+from engine.core.stages import stage_names as stages
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
+from engine.core.pool import acquire      # a kept, compiled Simulation re-filled (engine/core/pool.py)
 
 
 def scene(**kw):

@@ -1,16 +1,16 @@
 """The Taichi engine on 3D scenes, against the oracles that already hold in 3D: the 2D run of the
 same truss (set in a vertical plane of space), the direct-stiffness solution of a space truss of
 ≥ 50 rods, the tripod's joint equilibrium, the dome's single yield. Skipped while the engine's
-vector width is 2 only (engine/runner.py: ENGINE_DIMS); they run as soon as 3 is in it."""
+vector width is 2 only (engine/run/runner.py: ENGINE_DIMS); they run as soon as 3 is in it."""
 import copy
 
 import numpy as np
 import pytest
 import yaml
 
-from engine import statics
-from engine.runner import ENGINE_DIMS
-from engine.scene import parse_scene
+from engine.analysis import statics
+from engine.run.runner import ENGINE_DIMS
+from engine.model.scene import parse_scene
 from tests.conftest import load, scene_path, simulate
 from tests.test_reference3d import in_vertical_plane
 

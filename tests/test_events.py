@@ -1,18 +1,18 @@
 """Events: sudden member loss (`events: [{time, remove}]`, docs/dynamics.md).
 
 The settled forces after a removal are checked against the exact direct-stiffness solve of the
-structure without the rod (engine/statics.py) in every layout, integrator and precision; the
+structure without the rod (engine/analysis/statics.py) in every layout, integrator and precision; the
 removed rod is in the result with `removed: true` and force 0; the energy ledger closes with the
 strain energy the rod took away; a removal that leaves a mechanism is a warning and a collapse.
 """
 import numpy as np
 import pytest
 
-from engine import statics
-from engine.model import build_model
-from engine.result import build_result
-from engine.runner import make_simulation, run, settings_for
-from engine.scene import SceneError, load_scene
+from engine.analysis import statics
+from engine.model.model import build_model
+from engine.run.result import build_result
+from engine.run.runner import make_simulation, run, settings_for
+from engine.model.scene import SceneError, load_scene
 from tests.conftest import scene_path
 
 # Two X-braced panels, 2 redundant rods; without AE one is left. Loads of 1 kN give strains

@@ -11,9 +11,9 @@ import pytest
 import yaml
 from scipy.optimize import linprog
 
-from engine import exercise as ex
-from engine.exercise_gen import random_exercise
-from engine.exercise_worked import worked_rod
+from engine.lessons import exercise as ex
+from engine.lessons.exercise_gen import random_exercise
+from engine.lessons.exercise_worked import worked_rod
 from tools.cli import main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -162,7 +162,7 @@ def test_generated_kinds_and_variants_over_seeds():
 
 
 def test_lecturer_scene_questions_match_an_independent_solve():
-    from engine.model import build_model
+    from engine.model.model import build_model
     from tools.cli_helpers import load
     sol = ex.solve_problem(build_model(load(PRATT)))
     qs = ex.scene_questions(sol)
@@ -369,7 +369,7 @@ def test_bad_command_lines(tmp_path, capsys, argv, words):
 # ------------------------------------------------------------------------------- the feedback
 @pytest.fixture(scope="module")
 def pratt():
-    from engine.model import build_model
+    from engine.model.model import build_model
     from tools.cli_helpers import load
     sol = ex.solve_problem(build_model(load(PRATT)))
     return sol, ex.scene_questions(sol)
@@ -477,8 +477,8 @@ class FakeGui:
 
 
 def _two_bar_app():
-    from engine.commands import Session
-    from engine.model import build_model
+    from engine.session.commands import Session
+    from engine.model.model import build_model
     from render.animation import make_view
     from render.window import ViewerApp
     from tools.cli_helpers import load

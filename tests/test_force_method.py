@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 
-from engine import statics
-from engine.force_method import ForceMethodError, force_method
-from engine.model import build_model
+from engine.analysis import statics
+from engine.lessons.force_method import ForceMethodError, force_method
+from engine.model.model import build_model
 from tests.conftest import load, scene_path
 from tools import cli
 
@@ -76,7 +76,7 @@ def test_cli_writes_json_and_png(tmp_path):
 
 def test_rod_between_two_supports_is_refused(tmp_path, capsys):
     # Δ2 = 0: it ended in a raw ZeroDivisionError (exit 1)
-    from engine.scene import load_scene
+    from engine.model.scene import load_scene
     p = tmp_path / "twopin.yaml"
     p.write_text("format: fpm-scene/1\nname: t\nmaterials: {s: {EA: 1.0e8, mass_per_length: 5}}\n"
                  "particles:\n  - {id: A, pos: [0, 0], support: [x, y]}\n  - {id: B, pos: [2, 0], support: [x, y]}\n"

@@ -3,11 +3,11 @@ with a fourth leg (m + r − 3j = 4 + 12 − 15 = 1), against the 3D direct-stif
 import numpy as np
 import pytest
 
-from engine import statics
-from engine.force_method import ForceMethodError, force_method
-from engine.influence import influence
-from engine.model import build_model
-from engine.scene import load_scene
+from engine.analysis import statics
+from engine.lessons.force_method import ForceMethodError, force_method
+from engine.lessons.influence import influence
+from engine.model.model import build_model
+from engine.model.scene import load_scene
 
 # the shipped tripod's legs, a fourth (stiffer) leg to an uneven foot E, a sideways pull on D:
 # nothing symmetric, so no force is a guess
@@ -102,7 +102,7 @@ def test_influence_engine_values_3d(four_legs):
 
 def test_three_panels_3d(four_legs, ed, tmp_path):
     """The three-panel figure through the scene's 3D camera (what `fpm force-method --png` draws)."""
-    from engine.scene import load_scene
+    from engine.model.scene import load_scene
     from tools.force_method_cmd import three_panels
     path, m = four_legs
     png = tmp_path / "fm.png"

@@ -1,9 +1,9 @@
-"""The exact linear frame solve (engine/frame_statics.py) against closed forms."""
+"""The exact linear frame solve (engine/analysis/frame_statics.py) against closed forms."""
 import numpy as np
 import pytest
 
-from engine.frame_statics import solve_frame
-from engine.statics import Mechanism
+from engine.analysis.frame_statics import solve_frame
+from engine.analysis.statics import Mechanism
 
 EI, EA, L, P = 2.0e6, 1.0e12, 3.0, 1.0e4
 

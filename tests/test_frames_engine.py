@@ -1,4 +1,4 @@
-"""Frames in the engine against the exact linear frame solve (engine/frame_statics.py), and a
+"""Frames in the engine against the exact linear frame solve (engine/analysis/frame_statics.py), and a
 cantilever at large deflection against the elastica (an independent ODE solve)."""
 import numpy as np
 import pytest
@@ -6,9 +6,9 @@ import yaml
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from engine import frame_statics
-from engine.model import build_model
-from engine.scene import parse_scene
+from engine.analysis import frame_statics
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
 from tests.conftest import simulate
 
 PORTAL = """

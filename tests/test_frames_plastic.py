@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import yaml
 
-from engine.check import check_structure
-from engine.model import build_model
-from engine.runner import make_simulation, settings_for
-from engine.scene import parse_scene
+from engine.analysis.check import check_structure
+from engine.model.model import build_model
+from engine.run.runner import make_simulation, settings_for
+from engine.model.scene import parse_scene
 from tests.conftest import simulate
 
 MP = 1.0e5          # [N m]

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import yaml
 
-from engine import frame_statics
-from engine.check import check_structure
-from engine.effects import infer_effects
-from engine.model import build_model
-from engine.plan import choose_plan
-from engine.result import build_result
-from engine.scene import parse_scene
+from engine.analysis import frame_statics
+from engine.analysis.check import check_structure
+from engine.model.effects import infer_effects
+from engine.model.model import build_model
+from engine.core.plan import choose_plan
+from engine.run.result import build_result
+from engine.model.scene import parse_scene
 from tests.conftest import load, simulate
 from tests.test_frames_engine import PORTAL
 
@@ -83,9 +83,9 @@ def test_auto_dt_covers_the_rotational_mode():
     # a short, slender-in-axial beam: its ends' rotation is the fastest mode (96EI/(mL³) per
     # unit J against 2EA/(mL) axially: 4.8× here); undamped, 0.97 of the bound stays bounded,
     # 1.05 of it blows up
-    from engine.beams import omega_max
-    from engine.simulation import Simulation
-    from engine.stability import critical_dt
+    from engine.analysis.frame_statics import omega_max
+    from engine.core.simulation import Simulation
+    from engine.run.stability import critical_dt
     doc = {"format": "fpm-scene/1", "materials": {"b": {"type": "beam", "EA": 1e6, "EI": 1e5, "mass_per_length": 10}},
            "particles": [{"id": "A", "pos": [0, 0], "support": "fixed"}, {"id": "B", "pos": [1, 0]},
                          {"id": "C", "pos": [2, 0]}],
@@ -114,8 +114,8 @@ def test_parallel_layouts_refuse_frames():
 
 
 def test_influence_and_force_method_refuse_frames():
-    from engine.force_method import ForceMethodError, parse_redundant
-    from engine.influence import InfluenceError, influence
+    from engine.lessons.force_method import ForceMethodError, parse_redundant
+    from engine.lessons.influence import InfluenceError, influence
     m = portal()
     with pytest.raises(InfluenceError, match="beams"):
         influence(m, "AB", ["B", "M", "C"])
@@ -176,7 +176,7 @@ def test_fpm_check_on_a_frame(tmp_path, capsys):
 
 def test_window_building_refuses_frames_in_one_line():
     # the beams' per-rod and per-particle tables are not carried by live edits yet
-    from engine.commands import CommandError, Session
+    from engine.session.commands import CommandError, Session
     m = build_model(load("propped_cantilever.yaml"))
     s = Session(m)
     for call in (lambda: s.add_particle([1.0, 1.0]), lambda: s.add_rod(0, 2), lambda: s.delete(("rod", 0)),

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import yaml
 
-from engine.model import build_model
-from engine.scene import SceneError, parse_scene
+from engine.model.model import build_model
+from engine.model.scene import SceneError, parse_scene
 
 BASE = """
 format: fpm-scene/1

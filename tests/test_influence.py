@@ -6,9 +6,9 @@ import os
 import numpy as np
 import pytest
 
-from engine import statics
-from engine.influence import influence
-from engine.model import build_model
+from engine.analysis import statics
+from engine.lessons.influence import influence
+from engine.model.model import build_model
 from tests.conftest import SCENES, load
 
 PATH = ["L0", "L1", "L2", "L3", "L4"]
@@ -49,7 +49,7 @@ def test_engine_lines_against_direct_stiffness(pratt, rod):
 
 
 def _loads(m, res):
-    from engine.influence import sample, unit_loads
+    from engine.lessons.influence import sample, unit_loads
     path = [m.particle_ids.index(n) for n in PATH]
     _, seg, frac = sample(m, path)
     return unit_loads(m, path, seg, frac)
@@ -115,7 +115,7 @@ def test_every_case_keeps_the_round_off_floor():
 def test_a_run_that_does_not_settle_says_why():
     # it said "did not reach equilibrium (completed: )"
     from types import SimpleNamespace
-    from engine.force_method import not_settled
+    from engine.lessons.force_method import not_settled
     msg = not_settled("an engine run", SimpleNamespace(status="completed", message=""), 200.0)
     assert "(completed: )" not in msg and msg == "an engine run did not reach equilibrium in 200 s of simulated time"
     msg = not_settled("a stage", SimpleNamespace(status="diverged", message="non-finite state"), 200.0)

@@ -1,12 +1,12 @@
-"""A load crossing at speed against the static influence line (engine/influence_speed.py,
+"""A load crossing at speed against the static influence line (engine/lessons/influence_speed.py,
 `fpm influence --speed/--speeds`, docs/dynamics.md)."""
 import json
 
 import numpy as np
 import pytest
 
-from engine.influence_speed import crossing, static_line
-from engine.model import build_model
+from engine.lessons.influence_speed import crossing, static_line
+from engine.model.model import build_model
 from tests.conftest import load
 
 pytestmark = pytest.mark.heavy    # loads at speed: several full crossings (make test-heavy)
@@ -20,7 +20,7 @@ def pratt():
 
 
 def test_the_static_line_is_the_influence_line(pratt):
-    from engine.influence import influence
+    from engine.lessons.influence import influence
     m, path, r = pratt
     res = influence(m, "U1L2", ["L0", "L1", "L2", "L3", "L4"], engine=False)
     assert np.allclose(static_line(m, path, np.array(res["positions"]), r), res["exact"], rtol=0, atol=1e-12)

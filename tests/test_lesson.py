@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from engine.collapse import event_to_event, residual_forces
-from engine.model import build_model
+from engine.analysis.collapse import event_to_event, residual_forces
+from engine.model.model import build_model
 from tests.conftest import load, simulate
 
 

@@ -1,10 +1,10 @@
 """The shipped dynamics lesson scenes run as their descriptions say (docs/dynamics.md)."""
 import numpy as np
 
-from engine import statics
-from engine.check import check_structure
-from engine.model import build_model
-from engine.result import build_result
+from engine.analysis import statics
+from engine.analysis.check import check_structure
+from engine.model.model import build_model
+from engine.run.result import build_result
 from tests.conftest import load, simulate
 
 

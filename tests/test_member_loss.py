@@ -1,16 +1,16 @@
 """`fpm lesson SCENE --remove ROD`: sudden member loss against the SDOF closed form and the exact
-static solve (tools/member_loss_cmd.py, engine/member_loss.py, docs/dynamics.md)."""
+static solve (tools/member_loss_cmd.py, engine/lessons/member_loss.py, docs/dynamics.md)."""
 import json
 import math
 
 import numpy as np
 import pytest
 
-from engine import statics
-from engine.member_loss import sdof_amplification
-from engine.model import build_model
-from engine.runner import settings_for
-from engine.scene import load_scene
+from engine.analysis import statics
+from engine.lessons.member_loss import sdof_amplification
+from engine.model.model import build_model
+from engine.run.runner import settings_for
+from engine.model.scene import load_scene
 
 # A node N (10 kg) hung from three pins by rods of EA = 1e7 N: AN and CN at 45°, BN vertical.
 # The load is vertical and the structure symmetric, so after BN is cut the motion is the one

@@ -6,10 +6,10 @@ import hashlib
 import numpy as np
 import pytest
 
-from engine import reference
-from engine.model import build_model
-from engine.scene import SceneError
-from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
+from engine.core import reference
+from engine.model.model import build_model
+from engine.model.scene import SceneError
+from engine.core.pool import acquire      # a kept, compiled Simulation re-filled (engine/core/pool.py)
 from tests.test_effects import random_truss, scene
 
 LAYOUTS = ("fused", "atomic", "gather")
@@ -168,8 +168,8 @@ def test_session_drive_load_and_undo():
     """The window's "drive a 100 kN load across": Session.drive_load starts a moving load now;
     it acts where the load is at each step; undo takes it away; a deleted path particle drops
     it; the saved scene keeps it."""
-    from engine.commands import CommandError, Session
-    from engine.scene import parse_scene
+    from engine.session.commands import CommandError, Session
+    from engine.model.scene import parse_scene
     from tests.conftest import load
     s = Session(build_model(load("pratt_bridge.yaml")))
     s.step(10)
@@ -205,8 +205,8 @@ def test_pratt_crossing_follows_the_influence_lines():
     vehicle is at a panel point, every member force equals P × its influence ordinate there,
     from the direct-stiffness solver for a unit load at that point (≤ 1% of the member's peak
     P·|IL|). The diagonal U1L2 changes sign between L1 and L2 (the textbook shape)."""
-    from engine import statics
-    from engine.runner import make_simulation, settings_for
+    from engine.analysis import statics
+    from engine.run.runner import make_simulation, settings_for
     from tests.conftest import load
     sc = load("pratt_crossing.yaml")
     m = build_model(sc)

@@ -9,10 +9,10 @@ import os
 import numpy as np
 import pytest
 
-from engine import stability
-from engine.model import build_model
-from engine.watch import ENERGY_FACTOR, ENERGY_FLOOR
-from engine.scene import SceneError, parse_scene
+from engine.run import stability
+from engine.model.model import build_model
+from engine.run.watch import ENERGY_FACTOR, ENERGY_FLOOR
+from engine.model.scene import SceneError, parse_scene
 from tests.conftest import load, scene_path, simulate
 from tools import cli
 
@@ -105,7 +105,7 @@ def test_fpm_run_of_a_divergence_writes_the_located_state(tmp_path):
 # -- dt: auto per integrator ----------------------------------------------------------------
 def amplification(integrator, omega, c, dt):
     """The step matrix of the damped oscillator u'' = −ω²u − c·u' built by stepping the basis
-    vectors (u, v) = (1, 0) and (0, 1) through each scheme as written in engine/integrators.py
+    vectors (u, v) = (1, 0) and (0, 1) through each scheme as written in engine/core/integrators.py
     (verlet: damping at the half-step velocity; euler: at v_n; taylor2: a at step n)."""
     def step(u, v):
         if integrator == "verlet":          # the state carries a_n = −ω²u_n − c·v_{n−1/2}: use
@@ -170,7 +170,7 @@ def test_taylor2_at_auto_reaches_the_statics(name):
     taylor2's own step, the rod forces those of verlet's run to within the tolerance (1e-7 of
     the load, ×10), and of the linear direct stiffness solver to within the geometric
     nonlinearity (the tripod's apex moves 1e-4 of the leg: 1.1e-4 on AD)."""
-    from engine import statics
+    from engine.analysis import statics
     model, st, out = simulate(name, integrator="taylor2")
     assert out.status == "equilibrium", out.message
     assert st.dt == pytest.approx(stability.SAFETY * stability.critical_dt(model, st.effects, "taylor2").dt)
@@ -235,8 +235,8 @@ def test_the_ledger_closes_with_contacts(make, integrator, rel):
     v + a·dt/2, its free-fall energy). With rods, Verlet's closing kick uses the new acceleration
     where the count used the old one: the ball on the truss closes to 0.79% at dt: auto. (taylor2
     is left out where rods are damped: the scheme itself gains energy, see docs/numerics.md.)
-    The result file and the window use this same rule (engine.result.balance_error)."""
-    from engine.result import balance_error, build_result
+    The result file and the window use this same rule (engine.run.result.balance_error)."""
+    from engine.run.result import balance_error, build_result
     scene = make()
     model, st, out = simulate(scene, integrator=integrator)
     e = out.energy
@@ -307,7 +307,7 @@ def test_the_watch_is_off_on_the_shipped_scenes():
     of the direction-free bound): the watch is off there, their results are untouched."""
     import glob
     import os
-    from engine.effects import infer_effects
+    from engine.model.effects import infer_effects
     for path in glob.glob(scene_path("*.yaml")):
         sc = load(os.path.basename(path))
         m = build_model(sc)
@@ -380,7 +380,7 @@ def test_static_mode_takes_five_times_fewer_steps(name):
     1,069,913 / 25. Before the linear predictor: 2.8, 21, 35, 18.5, 42, 0.7, 1.2 and 814. The
     static answer is the dynamic one (to the tolerance's order) and, when elastic, the direct
     stiffness solver's up to the geometric nonlinearity."""
-    from engine import statics
+    from engine.analysis import statics
     scene = space_cantilever() if name == "space_cantilever" else load(name)
     scene.stop = "equilibrium"
     model, _, dyn = simulate(scene)
@@ -439,7 +439,7 @@ def test_ea_ratio_of_a_million_in_one_truss(integrator):
     scaled with it): dt: auto follows the stiff rod, the run stays finite, its ledger closes
     (verlet), and static mode reaches the direct stiffness answer."""
     import yaml
-    from engine import statics
+    from engine.analysis import statics
     doc = yaml.safe_load(open(scene_path("pratt_bridge.yaml")))
     doc["simulation"].update(duration=0.02, integrator=integrator)
     doc["rods"][11].update(EA=2.0e15, damping=1.0e11)
@@ -449,7 +449,7 @@ def test_ea_ratio_of_a_million_in_one_truss(integrator):
     assert np.isfinite(out.state.x).all()
     assert st.dt < 1e-5                                   # 406 µs for the plain bridge
     if integrator == "verlet":
-        from engine.result import balance_error
+        from engine.run.result import balance_error
         assert abs(balance_error(out.energy)) < 1e-2
         scene.mode = "static"
         _, _, sta = simulate(scene)
@@ -464,7 +464,7 @@ def test_light_node_on_stiff_rods_beside_a_heavy_node():
     the step is set by the light node (2/ω with ω² from 2e9 N/m over 1 kg), nothing diverges, with
     every integrator, and the heavy node (ζ ≈ 0.02, not at rest after 0.5 s) stays within the
     step-load envelope 0 … 2 × its static sag."""
-    from engine import statics
+    from engine.analysis import statics
     doc = truss_doc(gravity=[0, -9.81], particles=[
         {"id": "S", "pos": [0, 0], "support": ["x", "y"]},
         {"id": "a", "pos": [0, -1], "mass": 1.0, "support": ["x"]},
@@ -497,7 +497,7 @@ def test_an_impact_faster_than_a_radius_per_naive_step():
     doc["simulation"].update(duration=0.01)
     scene = parse_scene(doc, "impact.yaml")
     model = build_model(scene)
-    from engine.effects import infer_effects
+    from engine.model.effects import infer_effects
     eff = infer_effects(model, scene.effects)
     rods_only = stability.SAFETY * stability.critical_dt(model, eff).dt
     assert 200.0 * rods_only > 0.02                      # the naive step tunnels
@@ -523,7 +523,7 @@ def test_a_hundred_rod_chain_released_from_the_horizontal():
     for integrator in ("verlet", "euler", "taylor2"):
         model, st, out = simulate(parse_scene(doc, "chain.yaml"), integrator=integrator)
         assert out.status == "completed", (integrator, out.message)
-        from engine.result import rod_geometry
+        from engine.run.result import rod_geometry
         assert np.abs(rod_geometry(model, out.state.x)[1]).max() < 1e-2
         assert out.state.x[-1, 1] < -3.0
 

@@ -7,12 +7,12 @@ import math
 import pytest
 import yaml
 
-from engine import stability
-from engine.commands import Session
-from engine.effects import infer_effects
-from engine.model import build_model
-from engine.runner import make_simulation, run, settings_for
-from engine.scene import parse_scene
+from engine.run import stability
+from engine.session.commands import Session
+from engine.model.effects import infer_effects
+from engine.model.model import build_model
+from engine.run.runner import make_simulation, run, settings_for
+from engine.model.scene import parse_scene
 from tests.conftest import SCENES
 
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from engine.model import build_model
-from engine.scene import load_scene
+from engine.model.model import build_model
+from engine.model.scene import load_scene
 from render.frame import structural_mask
 from tests.conftest import scene_path, simulate
 from tests.picture_scenes import warren_ball

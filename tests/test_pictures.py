@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from engine import statics
-from engine.effects import infer_effects
-from engine.model import build_model
-from engine.scene import load_scene
+from engine.analysis import statics
+from engine.model.effects import infer_effects
+from engine.model.model import build_model
+from engine.model.scene import load_scene
 from render.frame import NEUTRAL, colour_scale_for
 from tests.conftest import SCENES, load
 from render.animation import FrameRenderer, make_view
@@ -64,8 +64,8 @@ def test_schedule_from_zero_keeps_a_sane_scale(tmp_path):
 
 @pytest.mark.parametrize("name", ["hyperstatic_lesson.yaml", "pratt_bridge.yaml"])
 def test_render_window_lesson_force_method_share_one_scale(name):
-    from engine.commands import Session
-    from engine.runner import settings_for
+    from engine.session.commands import Session
+    from engine.run.runner import settings_for
     from render.window import ViewerApp
     from tools.lesson_cmd import figure_renderer
     scene = load(name)
@@ -120,7 +120,7 @@ def test_no_two_labels_overlap_on_the_shipped_scenes(name):
     st.x = x
     derived = {"rod_force": N, "reaction": R}
     if model.beams is not None:         # a frame: its own linear solution, moments drawn
-        from engine import frame_statics
+        from engine.analysis import frame_statics
         lin = frame_statics.solve(model)
         st.x, st.rot["theta"] = model.x0 + lin["u"][:, :2], lin["u"][:, 2]
         derived = {"rod_force": lin["N"], "reaction": lin["reaction"][:, :2], "moment": lin["moment"],
@@ -166,7 +166,7 @@ def test_no_two_labels_overlap_on_a_dense_random_truss(tmp_path):
 def test_camera_holds_every_node_of_every_frame_and_states_its_policy(tmp_path):
     """A rod pendulum swinging through a large angle, drawn at the scene's × 50: the display
     scale is lowered (and said so) and every frame's every node lies in the drawing."""
-    from engine.runner import make_simulation, run, settings_for
+    from engine.run.runner import make_simulation, run, settings_for
     path = tmp_path / "pendulum.yaml"
     path.write_text("""format: fpm-scene/1
 name: pendulum
@@ -248,8 +248,8 @@ view: {scale: 100}
 
 def _linear_force_method(model, rod):
     """The force method's result, its stages from the direct-stiffness solver (the figure test
-    needs the numbers, not the dynamic relaxation that `engine.force_method` runs)."""
-    from engine.force_method import _loads, _unit_action, assemble
+    needs the numbers, not the dynamic relaxation that `engine.lessons.force_method` runs)."""
+    from engine.lessons.force_method import _loads, _unit_action, assemble
     w = model.rod_ids.index(rod)
     base = np.array([r for r in range(model.n_rods) if r != w])
     F = _loads(model)
@@ -266,7 +266,7 @@ def test_collision_frames_follow_the_event_with_velocities(tmp_path):
     frames = tmp_path / "f"
     assert cli.main(["render", scene_path("collision_iii.yaml"), "--frames-dir", str(frames), "--size", "400x250"]) == 0
     import math
-    from engine.runner import settings_for
+    from engine.run.runner import settings_for
     scene = load("collision_iii.yaml")
     model = build_model(scene)
     st = settings_for(scene, model)
@@ -282,7 +282,7 @@ def test_collision_frames_follow_the_event_with_velocities(tmp_path):
 
 def test_linear_envelope_matches_the_direct_stiffness_solver(tmp_path):
     """The envelope behind the colour scale and the camera: conjugate gradients above 60
-    particles, a Cholesky below; both against engine/statics.py (dense, eigenvalue-checked)."""
+    particles, a Cholesky below; both against engine/analysis/statics.py (dense, eigenvalue-checked)."""
     from render import scale
     from tools.bench import lattice_model
     _, model, _ = lattice_model(10, 8, str(tmp_path))          # 99 particles: the CG path
@@ -460,7 +460,7 @@ def test_an_elastic_rod_that_takes_a_yielded_rods_share_is_not_saturated(tmp_pat
     N_rest = np.linalg.solve(A, -(P - (-3.0e4) * e["AE"]))
     linear_peak = np.abs(statics.solve(model, F=model.external_force(2.0))["N"][1:]).max()
     assert np.abs(N_rest).max() > linear_peak * 1.1
-    from engine.collapse import forces_along_path
+    from engine.analysis.collapse import forces_along_path
     path = forces_along_path(model, 1.0)          # λ = 0, the weak leg's yield, full load
     assert len(path) == 3
     assert path[-1] == pytest.approx(np.concatenate([[-3.0e4], N_rest]), rel=1e-9)
@@ -476,7 +476,7 @@ def test_free_ball_drawn_true_structure_magnified_camera_fits_the_drawing(tmp_pa
     from tests.picture_scenes import warren_ball
     scene = load_scene(warren_ball(tmp_path, scale=20))
     model = build_model(scene)
-    from engine.runner import make_simulation, run, settings_for
+    from engine.run.runner import make_simulation, run, settings_for
     st = settings_for(scene, model, duration=0.7)            # the ball lands on T1 at ~0.6 s
     view = make_view(scene, model, size=(800, 500))
     r = FrameRenderer(model, view, st.effects)
@@ -571,7 +571,7 @@ def test_window_text_uses_the_frames_placement_and_stays_off_the_panel(tmp_path)
     """The window's text layer: every rod of the Pratt truss labelled (it drew none: the labels
     were never placed), arrow values and node ids placed without overlap, every text (the colour
     bar's tick values too) left of the panel; the panel's lines wrapped to its width."""
-    from engine.commands import Session
+    from engine.session.commands import Session
     from render import live
     from render.frame import build_frame
     from render.window import ViewerApp

@@ -1,4 +1,4 @@
-"""engine/pool.py: a kept, re-filled simulation gives the result file of a fresh one, byte for byte
+"""engine/core/pool.py: a kept, re-filled simulation gives the result file of a fresh one, byte for byte
 (at a larger capacity, after a bigger model, after a model with moving loads, after another
 collision scene), and is never handed out while someone holds it or after someone changed its
 switches."""
@@ -8,10 +8,10 @@ import weakref
 import numpy as np
 import pytest
 
-from engine import pool
-from engine.model import build_model
-from engine.result import build_result, dumps
-from engine.runner import make_simulation, run, settings_for
+from engine.core import pool
+from engine.model.model import build_model
+from engine.run.result import build_result, dumps
+from engine.run.runner import make_simulation, run, settings_for
 from tests.conftest import load
 
 # (scene, duration or None) in the pooled order: each second one runs on the simulation the first

@@ -6,9 +6,9 @@ import hashlib
 import numpy as np
 import pytest
 
-from engine import reference
-from engine.model import build_model
-from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
+from engine.core import reference
+from engine.model.model import build_model
+from engine.core.pool import acquire      # a kept, compiled Simulation re-filled (engine/core/pool.py)
 from tests.test_effects import random_truss
 
 

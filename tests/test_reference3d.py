@@ -1,4 +1,4 @@
-"""The NumPy reference step (engine/reference.py) in 3D: the oracle the Taichi engine's 3D step is
+"""The NumPy reference step (engine/core/reference.py) in 3D: the oracle the Taichi engine's 3D step is
 checked against. A planar truss run in a vertical plane of space follows its 2D run; an oblique
 rod–mass oscillator follows the closed form; the tripod relaxes to the direct-stiffness answer."""
 import copy
@@ -7,10 +7,12 @@ import numpy as np
 import pytest
 import yaml
 
-from engine import reference, stability, statics
-from engine.effects import infer_effects
-from engine.model import build_model
-from engine.scene import parse_scene
+from engine.core import reference
+from engine.run import stability
+from engine.analysis import statics
+from engine.model.effects import infer_effects
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
 from tests.conftest import scene_path
 
 

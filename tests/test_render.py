@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from engine.model import build_model
-from engine.result import yielded
-from engine.runner import make_simulation, run, settings_for
+from engine.model.model import build_model
+from engine.model.model import yielded
+from engine.run.runner import make_simulation, run, settings_for
 from render.frame import YIELD_HALO
 from tests.conftest import ROOT, load, scene_path
 from tools import cli

@@ -3,9 +3,9 @@ software-rendered picture of a 3D model in states made with the direct-stiffness
 import numpy as np
 import pytest
 
-from engine import statics
-from engine.model import State, build_model
-from engine.scene import load_scene, parse_scene
+from engine.analysis import statics
+from engine.model.model import State, build_model
+from engine.model.scene import load_scene, parse_scene
 from render.animation import FrameRenderer, make_view
 from render.camera3d import Camera3D, build_frame3d, fit
 from tests.conftest import scene_path

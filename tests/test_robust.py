@@ -12,8 +12,8 @@ import zipfile
 import numpy as np
 import pytest
 
-from engine import limits
-from engine.scene import SceneError, load_scene
+from engine.model import limits
+from engine.model.scene import SceneError, load_scene
 from tests.conftest import ROOT, scene_path
 from tools import cli
 
@@ -222,7 +222,7 @@ import os, resource, sys, json, zipfile, zlib
 resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30))       # 1 GiB of address space
 sys.path.insert(0, sys.argv[1])
 import numpy as np
-from engine.scene import SceneError, load_scene
+from engine.model.scene import SceneError, load_scene
 d = sys.argv[2]
 # a zip bomb: a 2 GiB array of zeros deflated to ~9 MB (one compressed 16 MiB block repeated,
 # so the test does not spend seconds compressing 2 GiB)
@@ -290,7 +290,7 @@ def test_output_paths_checked_before_any_work(tmp_path, capsys):
 
 
 def test_atomic_write_cleans_up(tmp_path):
-    from engine.result import atomic_path, temp_paths, write_atomic
+    from engine.run.result import atomic_path, temp_paths, write_atomic
     target = tmp_path / "r.json"
     (tmp_path / ".fpm-999999999-old.json-x.tmp").write_text("")   # left by a killed process
     with pytest.raises(KeyboardInterrupt):
@@ -410,7 +410,7 @@ def test_force_method_with_overflowing_stiffness(capsys):
     """EA 1e308 on the hyperstatic square: sqrt(EA/L0 · m) overflows (the force method's damping,
     the stable step): refused by place before any stage runs, not a wrong 'diverged'."""
     import yaml as _yaml
-    from engine.scene import parse_scene
+    from engine.model.scene import parse_scene
     doc = _yaml.safe_load(open(scene_path("hyperstatic_square.yaml")))
     doc["materials"]["steel"]["EA"] = 1.0e308
     with pytest.raises(SceneError, match=r"x\.yaml: rods\[0\]\.EA: EA/L0 times"):
@@ -445,8 +445,8 @@ def test_a_load_beyond_1e154_newtons_scales_to_inf_without_a_numpy_warning():
     no scale), with no RuntimeWarning printed to the user."""
     import warnings
     import yaml
-    from engine.model import build_model
-    from engine.scene import parse_scene
+    from engine.model.model import build_model
+    from engine.model.scene import parse_scene
     doc = yaml.safe_load("""
 format: fpm-scene/1
 name: huge load

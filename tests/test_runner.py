@@ -4,10 +4,10 @@ import math
 
 import pytest
 
-from engine.model import build_model
-from engine.result import build_result, dumps
-from engine.runner import check_every, make_simulation, run, settings_for
-from engine.scene import parse_scene
+from engine.model.model import build_model
+from engine.run.result import build_result, dumps
+from engine.run.runner import check_every, make_simulation, run, settings_for
+from engine.model.scene import parse_scene
 from tests.conftest import load
 from tools import cli
 

@@ -10,9 +10,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from engine.model import build_model
-from engine.runner import settings_for
-from engine.scene import SceneError, load_scene, parse_scene
+from engine.model.model import build_model
+from engine.run.runner import settings_for
+from engine.model.scene import SceneError, load_scene, parse_scene
 from tests.conftest import SCENES, SHARED
 from tools import cli
 

@@ -5,8 +5,8 @@ import copy
 import numpy as np
 import pytest
 
-from engine.model import build_model
-from engine.scene import SceneError, load_scene, parse_scene
+from engine.model.model import build_model
+from engine.model.scene import SceneError, load_scene, parse_scene
 from tools import cli
 
 TRIPOD = {"format": "fpm-scene/1", "name": "Tripod", "dimension": 3, "gravity": [0, 0, -9.81],

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from engine import statics, stiffness_sparse
-from engine.model import build_model
+from engine.analysis import statics, stiffness_sparse
+from engine.model.model import build_model
 from tests.conftest import load, scene_path
 from tools import cli
 

@@ -7,11 +7,11 @@ import time
 import numpy as np
 import pytest
 
-from engine import statics
-from engine.force_method import ForceMethodError, force_method
-from engine.influence import influence
-from engine.model import build_model
-from engine.scene import parse_scene
+from engine.analysis import statics
+from engine.lessons.force_method import ForceMethodError, force_method
+from engine.lessons.influence import influence
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
 
 PANELS = 20
 
@@ -73,8 +73,8 @@ def test_force_method_settles_on_a_slender_truss():
 
 def test_a_stage_that_does_not_converge_says_so(monkeypatch):
     # no partial answer and one line naming the run, not a traceback (relaxation.NotConverged)
-    from engine import force_method as fm
-    from engine.relaxation import NotConverged
+    from engine.lessons import force_method as fm
+    from engine.run.relaxation import NotConverged
 
     def stuck(sim, st):
         raise NotConverged("static relaxation did not converge: increment 1/1 ...")

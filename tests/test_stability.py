@@ -6,10 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from engine import stability, statics
-from engine.model import build_model
-from engine.scene import parse_scene
-from engine.pool import acquire      # a kept, compiled Simulation re-filled (engine/pool.py)
+from engine.run import stability
+from engine.analysis import statics
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
+from engine.core.pool import acquire      # a kept, compiled Simulation re-filled (engine/core/pool.py)
 from tests.conftest import load, scene_path, simulate
 from tests.test_effects import random_truss
 from tools import cli

@@ -1,6 +1,6 @@
 """Kernel-level tests: each stage of the step run ALONE on a few fields built by hand (no
 Simulation, no scene), against its closed form. The stage functions are the ones the step runs
-(engine/stages.py composes them); `stages.run_alone` launches any list of them.
+(engine/core/stages.py composes them); `stages.run_alone` launches any list of them.
 """
 import math
 from types import SimpleNamespace
@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from engine import stages
-from engine.device import Device
-from engine.kernels import contacts, forces
-from engine.plan import choose_plan
-from engine.stages import Loop, Opt
+from engine.core import stages
+from engine.core.device import Device
+from engine.core.kernels import contacts, forces
+from engine.core.plan import choose_plan
+from engine.core.stages import Loop, Opt
 
 CAPS = {"particles": 3, "rods": 2, "loads": 1, "schedule": 1, "moving": 1, "path": 2}
 

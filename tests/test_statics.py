@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from engine import statics
-from engine.model import build_model
+from engine.analysis import statics
+from engine.model.model import build_model
 from tests.conftest import load, scaled_loads, simulate
 
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import yaml
 
-from engine import statics, stiffness_sparse
-from engine.check import check_structure
-from engine.influence import influence
-from engine.model import build_model
-from engine.scene import parse_scene
+from engine.analysis import statics, stiffness_sparse
+from engine.analysis.check import check_structure
+from engine.lessons.influence import influence
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
 from tests.conftest import scene_path
 
 STEEL = {"EA": 2.0e8, "mass_per_length": 0.0}

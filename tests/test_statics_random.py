@@ -5,7 +5,7 @@ determinate and not; pins and rollers; EA 1e5–1e9 N; up to 33 rods; gravity on
 supports on some, yield limits never reached on some; tolerance 1e-6, 1e-8 or 1e-10) runs in
 static mode (dynamic relaxation) and in dynamic mode with `stop: equilibrium`; both must end in
 `equilibrium` with rod forces within 0.5% of max |N|, reactions within 0.5% of the total load and
-displacements within 1% of the largest, against `engine/statics.py` with the physical
+displacements within 1% of the largest, against `engine/analysis/statics.py` with the physical
 self-weight (lumped mass × g). Strains are 3e-6–3e-5, so the geometric nonlinearity the engine
 has and the linear solver has not stays well inside those bounds (measured: ≤ 4e-4 of max |N|).
 
@@ -18,10 +18,11 @@ import json
 import numpy as np
 import pytest
 
-from engine import relaxation, statics
-from engine.model import build_model
-from engine.runner import make_simulation, run, settings_for
-from engine.scene import parse_scene
+from engine.run import relaxation
+from engine.analysis import statics
+from engine.model.model import build_model
+from engine.run.runner import make_simulation, run, settings_for
+from engine.model.scene import parse_scene
 from trusses import random_truss
 
 EFFECTS = ["rods", "loads", "gravity", "plasticity", "damping"]   # static mode drops damping
@@ -178,7 +179,7 @@ def test_unconverged_relaxation_is_an_error_without_a_result(monkeypatch, tmp_pa
     path = tmp_path / "t.yaml"
     path.write_text(yaml.safe_dump(doc))
     monkeypatch.setattr(relaxation, "MAX_STEPS", 300)
-    from engine import runner          # the command's simulation from the cache (no compile)
+    from engine.run import runner  # the command's simulation from the cache (no compile)
     make = runner.make_simulation
     monkeypatch.setattr(runner, "make_simulation", lambda model, st: make(
         model, st, capacity=CAPACITY, reuse=_SIMS.get((st.mode, st.effects))))

@@ -68,7 +68,7 @@ def test_the_graph_sees_local_and_relative_imports():
     g = import_graph()
     assert "tools.commands" in g["tools.cli"]           # a module-level `from tools import commands`
     assert "tools.run_cmd" in g["tools.commands"]       # an import inside a function
-    assert "engine.statics" in g["engine.force_method"]  # a relative `from . import statics`
+    assert "engine.analysis.statics" in g["engine.lessons.force_method"]  # a relative `from . import statics`
     assert cycles({"p.a": {"p.b"}, "p.b": {"p.a"}}, "p") == [["p.a", "p.b", "p.a"]]
 
 
@@ -79,12 +79,60 @@ def test_engine_never_imports_render_or_tools():
     assert not bad
 
 
-def test_no_import_cycles_in_tools_and_render():
-    # engine/ still has two, both through lazy imports: statics ↔ stiffness_sparse (Mechanism)
-    # and scene ↔ limits (_Ctx), both lazy; they are not broken up yet
+def test_no_import_cycles():
     g = import_graph()
-    for pkg in ("tools", "render"):
+    for pkg in ("engine", "tools", "render"):
         assert cycles(g, pkg) == [], pkg
+
+
+# engine/'s layers, lowest first (docs/architecture.md). A module imports its own layer and the
+# layers below; layers of one rank (core and analysis: the step and the linear answer; lessons
+# and session) never import each other.
+LAYERS = {"model": 0, "core": 1, "analysis": 1, "run": 2, "lessons": 3, "session": 3}
+
+
+def layer(module):
+    """engine.run.runner -> 'run'; the engine package itself -> None."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 2 or (len(parts) == 2 and parts[1] in LAYERS) else None
+
+
+def test_engine_is_in_layers_and_each_imports_only_below():
+    g = import_graph()
+    mods = [m for m in g if m.startswith("engine.")]
+    assert {layer(m) for m in mods} == set(LAYERS)        # every module sits in a layer
+    bad = []
+    for m in mods:
+        for d in g[m]:
+            if not d.startswith("engine.") or layer(d) is None:
+                continue
+            a, b = layer(m), layer(d)
+            if a != b and LAYERS[b] >= LAYERS[a]:
+                bad.append(f"{m} -> {d}")
+    assert bad == []
+
+
+def test_the_layer_rule_can_fail():
+    assert layer("engine.run.runner") == "run" and layer("engine.core.kernels.forces") == "core"
+    assert LAYERS[layer("engine.core.simulation")] >= LAYERS[layer("engine.model.scene")]
+
+
+def private_imports():
+    """(module, 'package.name') for every `from X import _name` of a name from another package."""
+    out = []
+    for name, path in modules().items():
+        package = name.rpartition(".")[0] if not path.endswith("__init__.py") else name
+        for node in ast.walk(ast.parse(open(path, encoding="utf-8").read(), path)):
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                src_pkg = node.module.rpartition(".")[0] if node.module in modules() else node.module
+                for a in node.names:
+                    if a.name.startswith("_") and src_pkg != package:
+                        out.append((name, f"{node.module}.{a.name}"))
+    return out
+
+
+def test_no_private_name_is_imported_across_packages():
+    assert private_imports() == []
 
 
 def test_commands_import_the_cli_helpers_never_the_cli():

@@ -225,9 +225,9 @@ def test_lecture_scene_select_and_fps_line(tmp_path):
 def test_view_run_ends_with_fpm_runs_status_and_time(tmp_path, case):
     """`fpm view SCENE --run` prints on closing the status and time `fpm run` reports for the
     scene: a run to equilibrium, a collapse (2.04 s of simulated time) and a divergence."""
-    from engine.model import build_model
-    from engine.runner import make_simulation, run, settings_for
-    from engine.scene import load_scene
+    from engine.model.model import build_model
+    from engine.run.runner import make_simulation, run, settings_for
+    from engine.model.scene import load_scene
     from tests.test_one_verdict import CASES
     path = tmp_path / f"{case}.yaml"
     path.write_text(yaml.safe_dump(CASES[case]()))

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
-from engine.commands import Session
-from engine.model import build_model
+from engine.session.commands import Session
+from engine.model.model import build_model
 from tests.conftest import load, scene_path
 
 
@@ -116,7 +116,7 @@ def test_pick_drag_pin_load_undo_and_save_in_3d(tmp_path):
     assert len(pos["D"]) == 3 and np.allclose(pos["A"], m.x0[0])
     assert [p.get("support") for p in doc["particles"]][:3] == [["x", "y"], ["x", "y", "z"], ["x", "y", "z"]]
     assert doc["loads"][-1]["force"] == [0.0, -0.0, -1e4] or doc["loads"][-1]["force"] == [0.0, 0.0, -1e4]
-    from engine.scene import parse_scene
+    from engine.model.scene import parse_scene
     back = build_model(parse_scene(doc, "edited_scene.yaml"))
     assert back.dim == 3 and back.support[0].tolist() == [True, True, False]
     assert math.isfinite(float(np.abs(back.x0).sum()))

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from engine.commands import CommandError, Session
-from engine.model import build_model
-from engine.scene import parse_scene
+from engine.session.commands import CommandError, Session
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
 from tests.conftest import load
 
 
@@ -154,6 +154,6 @@ def test_force_error_readout_says_why_there_is_no_linear_solution():
     assert linear_forces(m, frozenset({"rods", "loads"})) == (None, "rods yield under the full load")
     small = m.with_changes(load_force=m.load_force * 0.01)
     N, why = linear_forces(small, frozenset({"rods", "loads"}))
-    from engine import statics
+    from engine.analysis import statics
     assert why == "" and N == pytest.approx(0.01 * statics.solve(m)["N"], rel=1e-9, abs=1e-9)
     assert linear_forces(small, frozenset({"rods", "loads", "collisions"}))[1] == "contacts"

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine import statics
-from engine.model import build_model
-from engine.scene import parse_scene
+from engine.analysis import statics
+from engine.model.model import build_model
+from engine.model.scene import parse_scene
 
 KINDS = ("warren", "pratt", "howe", "xbraced", "cantilever", "cloud")
 COND_MAX = 1e5    # condition number of K_ff: near-mechanisms are left to tests of their own

@@ -1,7 +1,7 @@
 """`fpm accuracy [SCENE --quantity Q]`: what accuracy costs in time.
 
 For each integrator (taylor2, verlet, euler) × precision (f64, f32) and a ladder of dt from the
-stable limit (engine/stability.py) down, the error of a quantity against its reference and the
+stable limit (engine/run/stability.py) down, the error of a quantity against its reference and the
 wall time of the run. Without SCENE, the built-in problems (tools/accuracy_problems.py), all
 with exact references: a rod–mass oscillator (closed form), the two-bar truss and the
 hyperstatic square in the linear range (direct stiffness), an elastic and a yielding rod loaded

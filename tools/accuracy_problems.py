@@ -24,11 +24,11 @@ class Problem:
     title: str               # plain words (chart panel)
     quantity: str            # what is compared, in words
     model: object
-    start: object            # engine.model.State at t = 0
+    start: object            # engine.model.model.State at t = 0
     duration: float          # [s] (the longest run when it stops at equilibrium)
     stop_equilibrium: bool
     tolerance: float
-    limit: float             # stable dt limit [s] (engine/stability.py)
+    limit: float             # stable dt limit [s] (engine/run/stability.py)
     fracs: tuple             # the dt ladder as fractions of the limit, largest first
     measure: object          # (outcome) -> np.ndarray
     reference: np.ndarray = None
@@ -60,7 +60,7 @@ def rel_error(value, ref, scale=None):
 
 
 def _critical(model, effects):
-    from engine.stability import critical_dt
+    from engine.run.stability import critical_dt
     return critical_dt(model, effects).dt
 
 
@@ -69,8 +69,8 @@ def oscillator(periods=40.25):
     periods is max(|Δx|, |Δv|/ω) / A: it sees a phase error (verlet; euler's positions lag half
     a step, first order) and an amplitude error (taylor2 gains energy every step) alike. At
     40.25 periods the mass passes through its rest position (x − L = 0, speed Aω)."""
-    from engine.model import build_model
-    from engine.scene import parse_scene
+    from engine.model.model import build_model
+    from engine.model.scene import parse_scene
     k, m, L, A = 1.0e4, 1.0, 1.0, 1.0e-3
     doc = {"format": "fpm-scene/1", "particles": [{"id": "A", "pos": [0, 0], "support": ["x", "y"]},
            {"id": "B", "pos": [L, 0], "mass": m, "support": ["y"]}],
@@ -92,9 +92,9 @@ def oscillator(periods=40.25):
 
 
 def _truss(name, factor, key, title):
-    from engine import statics
-    from engine.model import build_model
-    from engine.scene import load_scene
+    from engine.analysis import statics
+    from engine.model.model import build_model
+    from engine.model.scene import load_scene
     scene = load_scene(os.path.join(scene_dir(), name))
     model = build_model(scene)
     model = model.with_changes(load_force=model.load_force * factor)
@@ -104,7 +104,7 @@ def _truss(name, factor, key, title):
         start=model.state(), duration=float(scene.duration), stop_equilibrium=True,
         tolerance=1e-9, limit=_critical(model, EFFECTS), fracs=(0.9, 0.3, 0.1, 0.03),
         measure=lambda out: out.derived["rod_force"], reference=N,
-        reference_kind="linear solution (engine/statics.py)",
+        reference_kind="linear solution (engine/analysis/statics.py)",
         note="smaller steps only cost time: at rest the answer does not depend on dt\n"
              "(what is left in f64 is the linear solution's own small-strain error)")
 
@@ -125,8 +125,8 @@ def plastic():
     at B rises to Pmax in RISE seconds and returns to 0. Exact (quasi-static):
     εp2 = (Pmax − Fy)/EA1 − Fy/EA2. A faster rise leaves more of the dynamic and viscous response
     in the answer (rise 1 s: 1.5e-3 whatever dt; 5 s: 3e-4; 10 s: 1.5e-4)."""
-    from engine.model import build_model
-    from engine.scene import parse_scene
+    from engine.model.model import build_model
+    from engine.model.scene import parse_scene
     EA1, EA2, Fy, Pmax, RISE = 1e6, 2e6, 1e3, 2e3, 5.0
     doc = {"format": "fpm-scene/1", "particles": [
         {"id": "A", "pos": [0, 0], "support": ["x", "y"]}, {"id": "B", "pos": [1, 0], "mass": 1.0, "support": ["y"]}],

@@ -2,7 +2,7 @@
 
 Q is `rod:ID.force` (strain, plastic_strain, length), `node:ID.displacement` (position,
 velocity, reaction) or `state` (every particle's displacement). The reference is exact where
-one exists: the linear direct-stiffness solution (engine/statics.py) when the scene runs to
+one exists: the linear direct-stiffness solution (engine/analysis/statics.py) when the scene runs to
 equilibrium in the linear range (no rod at or past yield, strains at most a tenth of the error
 target, no contacts); otherwise a run at a much finer dt (verlet f64), which the output says.
 """
@@ -27,7 +27,7 @@ class QuantityError(ValueError):
 
 def parse_quantity(text, scene):
     """('state', None, None) | ('node'|'rod', index, quantity)."""
-    from engine.scene import NODE_QUANTITIES, ROD_QUANTITIES
+    from engine.model.scene import NODE_QUANTITIES, ROD_QUANTITIES
     where = f"--quantity {text}"
     if text == "state":
         return "state", None, None
@@ -47,7 +47,7 @@ def parse_quantity(text, scene):
 
 
 def _measure(model, kind, index, q):
-    from engine.runner import probe_value
+    from engine.run.runner import probe_value
 
     def value(out):
         if kind == "state":
@@ -58,7 +58,7 @@ def _measure(model, kind, index, q):
 
 def _linear(model, effects, kind, index, q, target):
     """(reference, why) from the linear solution, or (None, why not)."""
-    from engine import statics
+    from engine.analysis import statics
     if effects & {"collisions", "walls"}:
         return None, "contacts"
     if kind != "state" and q not in LINEAR_QUANTITIES:
@@ -75,17 +75,17 @@ def _linear(model, effects, kind, index, q, target):
         return None, f"strains up to {eps:.1g}: the linear solution is off by about that much"
     u = sol["u"]
     if kind == "state":
-        return u.reshape(-1), "linear solution (engine/statics.py)"
+        return u.reshape(-1), "linear solution (engine/analysis/statics.py)"
     if kind == "node":
-        return (u[index] if q == "displacement" else sol["reaction"][index]), "linear solution (engine/statics.py)"
-    return np.array([N[index] if q == "force" else N[index] / model.EA[index]]), "linear solution (engine/statics.py)"
+        return (u[index] if q == "displacement" else sol["reaction"][index]), "linear solution (engine/analysis/statics.py)"
+    return np.array([N[index] if q == "force" else N[index] / model.EA[index]]), "linear solution (engine/analysis/statics.py)"
 
 
 def scene_problem(path, quantity="state", target=1e-3, fracs=None):
-    from engine import stability
-    from engine.effects import infer_effects
-    from engine.model import build_model
-    from engine.scene import SceneError, load_scene
+    from engine.run import stability
+    from engine.model.effects import infer_effects
+    from engine.model.model import build_model
+    from engine.model.scene import SceneError, load_scene
     scene = load_scene(path)
     if scene.mode == "static":
         raise SceneError(f"{path}: simulation.mode is static (dynamic relaxation has no physical time "

@@ -4,7 +4,7 @@ One engine (`Simulation`) is built per integrator × precision and reused for ev
 dt of the sweep (`upload_model`, `dt` set between runs), so kernels compile once per
 configuration; a warm-up run on each problem compiles and primes every kernel a run uses.
 
-Each row is one run of `engine.runner.run` (its steps, its status, the quantity at its end).
+Each row is one run of `engine.run.runner.run` (its steps, its status, the quantity at its end).
 Its wall time is steps × the time per step, and the time per step is the minimum over
 BLOCK_REPEATS blocks of at least BLOCK_SECONDS of the same engine on the same problem
 (`step_time`): a single short run on a shared machine is mostly noise, while the cost of a
@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from engine.scene import INTEGRATORS   # the loader's names: taylor2, verlet, euler
+from engine.model.scene import INTEGRATORS   # the loader's names: taylor2, verlet, euler
 from tools.accuracy_problems import rel_error
 
 PRECISIONS = ("f64", "f32")
@@ -29,7 +29,7 @@ MAX_STRETCHES = 40        # stretches of steps per block (short ones when the ru
 
 
 def _settings(problem, sim, dt, duration=None):
-    from engine.runner import RunSettings
+    from engine.run.runner import RunSettings
     return RunSettings(dt=dt, integrator=sim.integrator_name, precision=sim.precision,
                        duration=problem.duration if duration is None else duration,
                        stop_equilibrium=problem.stop_equilibrium, tolerance=problem.tolerance,
@@ -51,7 +51,7 @@ class Engines:
         self.loaded = {}
 
     def get(self, integrator, precision, problem):
-        from engine.runner import RunSettings, make_simulation
+        from engine.run.runner import RunSettings, make_simulation
         key = (integrator, precision)
         if key not in self.sims:
             st = RunSettings(dt=problem.limit * 0.5, integrator=integrator, precision=precision,
@@ -76,7 +76,7 @@ class Engines:
 def threshold(problem, precision):
     """The equilibrium threshold `make_simulation` would set (tolerance × load, or the round-off
     floor), or −1 (never) for a problem that runs its whole duration."""
-    from engine.runner import roundoff_force
+    from engine.run.runner import roundoff_force
     if not problem.stop_equilibrium:
         return -1.0
     scale = problem.model.load_scale()
@@ -90,7 +90,7 @@ def start(sim, problem, dt):
 
 
 def _run(sim, st):
-    from engine.runner import run
+    from engine.run.runner import run
     return run(sim, st)
 
 

@@ -78,7 +78,7 @@ def time_interleaved(sims, steps, repeats):
 
 
 def numpy_step_time(model, effects, repeats, budget=0.5):
-    from engine import reference
+    from engine.core import reference
     st = model.state()
     a, st = reference.initial_accel(model, st, effects)
     t0 = time.perf_counter()
@@ -95,9 +95,9 @@ def numpy_step_time(model, effects, repeats, budget=0.5):
 
 
 def bench_lattices(sizes, repeats, tmp, log):
-    from engine.effects import infer_effects
-    from engine.simulation import Simulation
-    from engine.stability import auto_dt
+    from engine.model.effects import infer_effects
+    from engine.core.simulation import Simulation
+    from engine.run.stability import auto_dt
     rows = []
     for nx, ny in sizes:
         scene, model, load_s = lattice_model(nx, ny, tmp)
@@ -126,11 +126,11 @@ def bench_lattices(sizes, repeats, tmp, log):
 
 
 def bench_discs(sizes, repeats, log):
-    from engine.scene import parse_scene
-    from engine.model import build_model
-    from engine.effects import infer_effects
-    from engine.simulation import Simulation
-    from engine.stability import auto_dt
+    from engine.model.scene import parse_scene
+    from engine.model.model import build_model
+    from engine.model.effects import infer_effects
+    from engine.core.simulation import Simulation
+    from engine.run.stability import auto_dt
     from tools.scene_gen import disc_box
     rows = []
     for n in sizes:
@@ -153,8 +153,8 @@ def bench_discs(sizes, repeats, log):
 
 
 def bench_effects(nx, ny, repeats, tmp, log):
-    from engine.simulation import Simulation
-    from engine.stability import auto_dt
+    from engine.core.simulation import Simulation
+    from engine.run.stability import auto_dt
     scene, model, _ = lattice_model(nx, ny, tmp)
     model = model.with_changes(gravity=np.array([0.0, -9.81]))
     sets = [("rods", {"rods"}), ("rods+plasticity", {"rods", "plasticity"}),
@@ -179,8 +179,8 @@ def bench_effects(nx, ny, repeats, tmp, log):
 def bench_startup(log):
     code = ("import time; t0 = time.perf_counter(); import sys; sys.path.insert(0, %r)\n"
             "from tools.backend import init; init('cpu')\n"
-            "from engine.scene import load_scene; from engine.model import build_model\n"
-            "from engine.runner import settings_for, make_simulation\n"
+            "from engine.model.scene import load_scene; from engine.model.model import build_model\n"
+            "from engine.run.runner import settings_for, make_simulation\n"
             "sc = load_scene(%r); m = build_model(sc); st = settings_for(sc, m)\n"
             "sim = make_simulation(m, st); sim.advance(1); print(time.perf_counter() - t0)") % (
         ROOT, os.path.join(scene_dir(), "two_bar.yaml"))
@@ -197,9 +197,9 @@ def bench_startup(log):
 
 
 def bench_realtime(repeats, log):
-    from engine.model import build_model
-    from engine.runner import make_simulation, settings_for
-    from engine.scene import load_scene
+    from engine.model.model import build_model
+    from engine.run.runner import make_simulation, settings_for
+    from engine.model.scene import load_scene
     from render.animation import FrameRenderer, make_view
     rows = []
     for name in ("two_bar.yaml", "hyperstatic_square.yaml", "pratt_bridge.yaml", "newtons_cradle.yaml"):
@@ -229,7 +229,7 @@ def bench_realtime(repeats, log):
 
 def bench_render(repeats, tmp, log):
     """Software at both sizes; GGUI (one window per process, FACTS.md) at 1280×720 only."""
-    from engine.effects import infer_effects
+    from engine.model.effects import infer_effects
     from render.frame import View
     from render.ggui import GguiCanvas, vulkan_available
     from render.writer import GifWriter
@@ -328,7 +328,7 @@ def c_step_time(exe, data, steps, integrator, dt, threads, wait="active"):
 def runner_overhead(sim, model, st, steps):
     """Seconds per step of `advance` alone and of the runner's `run` (checks, snapshots, the
     final result) over the same `steps`, in this process, in turn, the faster of two each."""
-    from engine.runner import run
+    from engine.run.runner import run
     st.duration = steps * st.dt
     adv, full = [], []
     for _ in range(2):
@@ -373,9 +373,9 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
     on one round, not on one column), with its range. Where the engine runs in parallel, also
     the engine against the C library in `turns` rounds of ~0.1 s blocks, each side in a worker
     process (tools/bench_turns.py): the ratio this machine's drift cannot blur."""
-    from engine.effects import infer_effects
-    from engine.runner import make_simulation, settings_for
-    from engine.stability import auto_dt
+    from engine.model.effects import infer_effects
+    from engine.run.runner import make_simulation, settings_for
+    from engine.run.stability import auto_dt
     from tools import bench_turns
     exe, note = compile_c(tmp)
     lib = compile_c(tmp, shared=True)[0] if exe else None
@@ -588,7 +588,7 @@ def cmd_bench(args):
             from tools import bench_turns
             if not os.path.isfile(os.path.join(args.against, "engine", "simulation.py")):
                 print(f"fpm bench: --against {args.against}: not a checkout of FPM Studio "
-                      "(no engine/simulation.py there)", file=sys.stderr)
+                      "(no engine/core/simulation.py there)", file=sys.stderr)
                 return 2
             rows = bench_turns.AGAINST_QUICK if args.quick else bench_turns.AGAINST_ROWS
             res["against"] = {"other": os.path.abspath(args.against),
@@ -637,7 +637,7 @@ def cmd_bench(args):
     with open(os.path.join(args.output, "bench.md"), "w") as fh:
         fh.write(markdown(res))
     if args.doc:
-        from engine.result import write_atomic
+        from engine.run.result import write_atomic
         write_atomic(args.doc, markdown(res))
         log(f"fpm bench: wrote {args.doc}")
     log(f"fpm bench: wrote {args.output}/bench.json and bench.md")

@@ -33,9 +33,9 @@ def bench_3d(sizes, repeats, tmp, log, layouts=LAYOUTS):
     are medians over the rounds, `ratio` the median of each round's 3D/2D ratio (so a slow spell
     of the shared machine falls on both), `ratio_range` its spread."""
     import statistics
-    from engine.effects import infer_effects
-    from engine.simulation import Simulation
-    from engine.stability import auto_dt
+    from engine.model.effects import infer_effects
+    from engine.core.simulation import Simulation
+    from engine.run.stability import auto_dt
     from tools.bench_common import calibrate, lattice_model, steps_for, time_block
     (nx, ny), n = sizes
     _, m2, _ = lattice_model(nx, ny, tmp)

@@ -11,8 +11,8 @@ def lattice_scene(folder, stem, arrays, name, loads, fy, damping, extra=""):
     """Write arrays as STEM.npz and a scene STEM.yaml around them (the bench lattices' material:
     EA 1e7 N, yield ±fy, the damping, 1 kg/m; `loads` as (node, force) pairs), then load it
     through the scene loader: (scene, model, seconds to load)."""
-    from engine.model import build_model
-    from engine.scene import load_scene
+    from engine.model.model import build_model
+    from engine.model.scene import load_scene
     np.savez(os.path.join(folder, f"{stem}.npz"), **arrays)
     lines = "\n".join(f"  - {{node: p{k}, force: [{', '.join(repr(float(c)) for c in f)}]}}" for k, f in loads)
     with open(os.path.join(folder, f"{stem}.yaml"), "w") as fh:

@@ -12,8 +12,8 @@ per-round ratios, with their quartiles, and each side's median rate.
 
 Workers (`python tools/bench_turns.py --worker KIND ARG`, one JSON object per line each way):
   engine ROOT  the engine of the checkout at ROOT, through the API that checkouts since 7f015dc
-               share (lattice_model, engine.runner.settings_for / make_simulation,
-               engine.scene.load_scene, engine.model.build_model, Simulation.advance)
+               share (lattice_model, engine.run.runner.settings_for / make_simulation,
+               engine.model.scene.load_scene, engine.model.model.build_model, Simulation.advance)
   c LIBRARY    the plain C reference built as a shared library, on a file from
                tools.bench.write_c_input
 """
@@ -174,9 +174,9 @@ def engine_worker(root, reply):
     from tools.backend import init
     init("cpu")
     import taichi as ti
-    from engine.model import build_model
-    from engine.runner import make_simulation, settings_for
-    from engine.scene import load_scene
+    from engine.model.model import build_model
+    from engine.run.runner import make_simulation, settings_for
+    from engine.model.scene import load_scene
     lattice_model = _lattice_writer()
     tmp = tempfile.mkdtemp()
 

@@ -1,6 +1,6 @@
 /* Plain C reference of the engine's gather step (fpm bench, end-to-end table).
 
-   The same step as engine/simulation.py's gather layout on the same lattice: pass 1 over the
+   The same step as engine/core/simulation.py's gather layout on the same lattice: pass 1 over the
    rods (Hooke, elastic–perfectly-plastic return map, axial damping, the damping power summed),
    each storing its force on its first node; pass 2 over the particles, summing the constant
    nodal loads and their rods' stored forces over the CSR adjacency, supports, a = F/m and the

@@ -27,8 +27,8 @@ def cmd_check(args):
     for p in (args.output, args.png):
         check_output_folder(p, InputError)
     scene = load(args.scene)
-    from engine.check import check_structure
-    from engine.model import build_model
+    from engine.analysis.check import check_structure
+    from engine.model.model import build_model
     model = build_model(scene)
     c = check_structure(model)
     if args.output:

@@ -55,8 +55,8 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as e:         # a usage error (one line, exit 2) or --help (exit 0)
         return e.code if isinstance(e.code, int) else 2
-    from engine.result import remove_temps
-    from engine.scene import SceneError
+    from engine.run.result import remove_temps
+    from engine.model.scene import SceneError
     old_term = _catch_sigterm()
     try:
         validate_args(args)
@@ -85,7 +85,7 @@ def main(argv=None) -> int:
 def _stop(code, what, argv):
     """After Ctrl-C or SIGTERM: temp files removed, one line; from the console, leave at once
     (interpreter and Taichi teardown, or a worker still in LAPACK, would take seconds)."""
-    from engine.result import remove_temps
+    from engine.run.result import remove_temps
     remove_temps()
     print(f"fpm: {what}", file=sys.stderr)
     if argv is None:

@@ -109,7 +109,7 @@ def check_output_path(opt, path, folder=False, create_parents=False):
 
 def write_json(path, doc):
     """A command's JSON document: atomically to `path`, or on stdout when no path is given."""
-    from engine.result import write_atomic
+    from engine.run.result import write_atomic
     text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
     if path:
         write_atomic(path, text)
@@ -133,7 +133,7 @@ def progress_printer(label, stream=None):
 
 
 def parse_size(text):
-    from engine.limits import SIZE_RANGE, parse_size_text
+    from engine.model.limits import SIZE_RANGE, parse_size_text
     wh = parse_size_text(text)
     lo, hi = SIZE_RANGE
     if wh is None or not all(lo <= c <= hi for c in wh):
@@ -142,22 +142,22 @@ def parse_size(text):
 
 
 def load(path):
-    from engine.scene import load_scene
+    from engine.model.scene import load_scene
     try:
         size = os.path.getsize(path)
     except OSError:
         size = 0
-    from engine.limits import MAX_SCENE_BYTES, limit_from_env
+    from engine.model.limits import MAX_SCENE_BYTES, limit_from_env
     if 1 << 20 < size <= limit_from_env("FPM_MAX_SCENE_MB", MAX_SCENE_BYTES):     # seconds of parsing
         print(f"fpm: reading {os.path.basename(path)} ({size / (1 << 20):.1f} MB)…", file=sys.stderr)
     scene = load_scene(path)
     if not len(scene.particle_ids):     # nothing to run, check or draw (render and check --png crashed)
-        from engine.scene import SceneError
+        from engine.model.scene import SceneError
         raise SceneError(f"{path}: particles: the scene has no particles (list at least one, or give arrays:)")
     return scene
 
 
 def add_max_steps(parser):
-    from engine.limits import MAX_STEPS
+    from engine.model.limits import MAX_STEPS
     parser.add_argument("--max-steps", type=whole_number, default=None, metavar="N",
                         help=f"refuse a run of more steps than N (default {MAX_STEPS:.0e})")

@@ -63,7 +63,7 @@ def cmd_exercise(args):
     check_output_path("-o", args.out, folder=True, create_parents=True)
     if args.random is not None:
         seed = 1 if args.seed is None else args.seed
-        from engine.exercise_gen import random_exercise
+        from engine.lessons.exercise_gen import random_exercise
         problems = [(pid, doc, _scene_text(doc), qs, sol) for pid, doc, qs, sol in random_exercise(args.random, seed)]
     else:
         seed = None
@@ -79,9 +79,9 @@ def cmd_exercise(args):
 
 # ------------------------------------------------------------------------------------ making
 def _scene_problem(path):
-    from engine.exercise import scene_questions, solve_problem
-    from engine.model import build_model
-    from engine.scene import SceneError
+    from engine.lessons.exercise import scene_questions, solve_problem
+    from engine.model.model import build_model
+    from engine.model.scene import SceneError
     from tools.cli_helpers import load
     from tools.shipped import resolve_scene
     path = resolve_scene(path)                   # a shipped scene by its short name
@@ -147,7 +147,7 @@ def _sha(text):
 
 def make_files(problems, seed):
     """{file name: bytes} of an exercise: problems [(pid, scene doc, scene text, questions, Solution)]."""
-    from engine.exercise import FORMAT, question_text
+    from engine.lessons.exercise import FORMAT, question_text
     from render.exercise_sheet import render_pages, sheet_figure
     ex = {"format": FORMAT, "seed": seed, "problems": []}
     files = {}
@@ -177,7 +177,7 @@ def _write_all(folder, files, pages=()):
     page images of an earlier, longer document (PREFIX-K.png for each prefix in `pages`, K past
     the pages written) are removed, so that the folder shows one document."""
     import re
-    from engine.result import atomic_path
+    from engine.run.result import atomic_path
     for name, data in files.items():
         with atomic_path(os.path.join(folder, name)) as tmp:
             with open(tmp, "wb") as f:
@@ -197,15 +197,15 @@ class _Ctx:
         self.file = os.path.basename(path)
 
     def fail(self, place, msg):
-        from engine.exercise import ExerciseError
+        from engine.lessons.exercise import ExerciseError
         raise ExerciseError(f"{self.file}: {place}: {msg}" if place else f"{self.file}: {msg}")
 
 
 def read_exercise(path):
     """[(problem dict, Solution)] from exercise.json and its scene files; InputError on anything wrong."""
-    from engine.exercise import FORMAT, solve_problem
-    from engine.model import build_model
-    from engine.scene import SceneError, load_scene
+    from engine.lessons.exercise import FORMAT, solve_problem
+    from engine.model.model import build_model
+    from engine.model.scene import SceneError, load_scene
     from tools.cli_helpers import InputError
     name = os.path.basename(path)
     try:
@@ -251,7 +251,7 @@ def read_exercise(path):
 
 def _check_questions(sol, p, place):
     import numpy as np
-    from engine.exercise import UNITS
+    from engine.lessons.exercise import UNITS
     from tools.cli_helpers import InputError
     m = sol.model
     for k, q in enumerate(p["questions"]):
@@ -277,8 +277,8 @@ def _check_questions(sol, p, place):
 
 
 def read_answers_file(path, problems):
-    from engine.exercise import ExerciseError, read_answers
-    from engine.limits import parse_yaml
+    from engine.lessons.exercise import ExerciseError, read_answers
+    from engine.model.limits import parse_yaml
     from tools.cli_helpers import InputError
     ctx = _Ctx(path)
     try:
@@ -313,7 +313,7 @@ def cmd_check(ex_path, answers_path, out, solution, engine=True):
             raise InputError(f"{opt} {path}: is an input of the check; give another file name")
     problems = read_exercise(ex_path)
     answers = read_answers_file(answers_path, problems)
-    from engine.exercise import engine_solution, grade
+    from engine.lessons.exercise import engine_solution, grade
     runs = None
     if engine:
         from tools.backend import init
@@ -333,7 +333,7 @@ def cmd_check(ex_path, answers_path, out, solution, engine=True):
 
 
 def solution_files(problems, g, solution):
-    from engine.exercise_worked import worked_rod
+    from engine.lessons.exercise_worked import worked_rod
     from render.exercise_sheet import render_pages, solution_figure, summary_figure
     titles = {p["id"]: p.get("title", "") for p, _ in problems}
 

@@ -21,8 +21,8 @@ def cmd_force_method(args):
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
     scene = load(args.scene)
-    from engine.force_method import ForceMethodError, force_method
-    from engine.model import build_model
+    from engine.lessons.force_method import ForceMethodError, force_method
+    from engine.model.model import build_model
     model = build_model(scene)
     if model.has_yield or model.n_loads and (np.any(model.load_ramp > 0) or np.any(model.load_sched_start >= 0)):
         print("fpm: warning: superposition holds only in the linear range; the stages run elastic, "
@@ -50,7 +50,7 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     Δ0 = Δ1 + X·Δ2. Returns where the check line was drawn (for tests): {"text", "xy", "font_px"}."""
     from PIL import Image, ImageDraw
     from render.frame import Layout, build_frame, colour_scale_for, fit_camera
-    from render.overlay import _colourbar_image, draw_overlay, font
+    from render.overlay import colourbar_image, draw_overlay, font
     from render.software import draw_geometry
     from render.animation import make_view
     st = res.stages
@@ -107,7 +107,7 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
         im = draw_overlay(im, fr)
         ImageDraw.Draw(im).line([(panel[0] - 1, 10), (panel[0] - 1, panel[1] - 10)], fill=(225, 225, 225))
         out.paste(im, (k * panel[0], 0))
-    bar, _ = _colourbar_image(fmax, unit, (0, 0, bar_w, panel[1] - 40), lay.text_px)
+    bar, _ = colourbar_image(fmax, unit, (0, 0, bar_w, panel[1] - 40), lay.text_px)
     out.paste(bar, (panel[0] * 3, 40), bar)
     d = ImageDraw.Draw(out)
     fpx = 17

@@ -44,8 +44,8 @@ def cmd_influence(args):
         check_output_folder(p, InputError)
     speeds = parse_speeds(args, InputError)
     scene = load(args.scene)
-    from engine.influence import InfluenceError, influence, public
-    from engine.model import build_model
+    from engine.lessons.influence import InfluenceError, influence, public
+    from engine.model.model import build_model
     model = build_model(scene)
     path = [s.strip() for s in args.path.split(",")] if args.path.strip() else []
     for k, s in enumerate(path):
@@ -60,7 +60,7 @@ def cmd_influence(args):
         raise InputError(str(e))
     runs = []
     if speeds:
-        from engine.influence_speed import crossing
+        from engine.lessons.influence_speed import crossing
         r = model.rod_ids.index(args.rod)
         ids = {pid: i for i, pid in enumerate(model.particle_ids)}
         for v in speeds:
@@ -136,7 +136,7 @@ def plot(model, res, path, runs=()):
     # along x when the path runs left to right (the truss above lines up with the axis)
     xs = model.x0[nodes, 0]
     along_x = bool(np.all(np.diff(xs) > 0))
-    from engine.model import row_norm
+    from engine.model.model import row_norm
     seg_len = row_norm(np.diff(model.x0[nodes], axis=0))
     up = model.x0.shape[1] - 1             # the truss drawn in elevation: x and y (z in 3D)
     start = np.concatenate([[0.0], np.cumsum(seg_len)])

@@ -37,9 +37,9 @@ def cmd_lesson(args):
                          "history probe {node: X, quantity: displacement}")
     from tools.backend import init
     init("cpu")
-    from engine.collapse import event_to_event
-    from engine.model import build_model
-    from engine.runner import make_simulation, run, settings_for
+    from engine.analysis.collapse import event_to_event
+    from engine.model.model import build_model
+    from engine.run.runner import make_simulation, run, settings_for
     model = build_model(scene)
     st = settings_for(scene, model, max_steps=args.max_steps)
     renderer = figure_renderer(scene, model, st)

@@ -2,10 +2,10 @@
 
 The scene runs with one event, the rod removed at T (the scene's own events are replaced by it);
 every rod's force is recorded on a fixed grid of steps; DIR/member_loss.json holds, per rod, the
-static force before the loss and after it (exact, linear: engine/statics.py), the peak of the
+static force before the loss and after it (exact, linear: engine/analysis/statics.py), the peak of the
 run and the amplification (peak − before)/(after_static − before); DIR/member_loss.png draws the
 histories with those lines, and the amplifications against the undamped 2.0 and the SDOF
-estimate for the scene's damping (engine/member_loss.py).
+estimate for the scene's damping (engine/lessons/member_loss.py).
 """
 import math
 import os
@@ -19,7 +19,7 @@ SAMPLES = 4_000      # force samples over the run at most (every k-th step, k fr
 def cmd_member_loss(args):
     from tools.cli_helpers import InputError, load, progress_printer
     scene = load(args.scene)
-    from engine.model import build_model
+    from engine.model.model import build_model
     model = build_model(scene)
     name = os.path.basename(args.scene)
     if args.remove not in model.rod_ids:
@@ -33,7 +33,7 @@ def cmd_member_loss(args):
         raise InputError(f"--at: the loss must happen during the run (0 ≤ T < {scene.duration:g} s, "
                          f"the scene's duration), got {at:g}")
     model = model.with_changes(events=((float(at), r),))
-    from engine.runner import settings_for
+    from engine.run.runner import settings_for
     st = settings_for(scene, model, max_steps=args.max_steps)
     for w in st.warnings:
         print(f"fpm: warning: {w}", file=sys.stderr)
@@ -64,10 +64,10 @@ def cmd_member_loss(args):
 def run_member_loss(model, st, rod, at, progress=None, samples=SAMPLES) -> dict:
     """Run `model` (its one event: `rod` removed at `at`) under the settings, recording every
     rod's force every k-th step (at most `samples` samples); returns the lesson's numbers
-    (`doc`, `info`: engine.member_loss.member_loss), `times` (K,), `forces` (K, R) and the
+    (`doc`, `info`: engine.lessons.member_loss.member_loss), `times` (K,), `forces` (K, R) and the
     run's `outcome`."""
-    from engine.member_loss import member_loss
-    from engine.runner import make_simulation, run
+    from engine.lessons.member_loss import member_loss
+    from engine.run.runner import make_simulation, run
     total = max(1, math.ceil(st.duration / st.dt * (1 - 1e-12)))
     every = max(1, -(-total // samples))
     # the forces as history rows (a row stops the steps but checks nothing: cheaper than frames)

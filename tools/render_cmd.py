@@ -49,8 +49,8 @@ def cmd_render(args):
         raise InputError(f"--scale: must be positive, got {args.scale}")
     scene = load(args.scene)
     size = parse_size(args.size) if args.size else parse_size(str(scene.view.get("size", "800x500")))
-    from engine.model import build_model
-    from engine.runner import make_simulation, run, settings_for
+    from engine.model.model import build_model
+    from engine.run.runner import make_simulation, run, settings_for
     model = build_model(scene)
     st = settings_for(scene, model, duration=args.duration, max_steps=args.max_steps)
     # an animation shows the whole duration, except that a scene with `stop: equilibrium` stops
@@ -70,7 +70,7 @@ def cmd_render(args):
     every = max(1, math.ceil(total / (n_frames - 1)))
     if not args.frames and "frames" not in scene.view and "collisions" in st.effects:
         every = max(1, total // (n_frames - 1))      # at least n_frames, as far as the steps allow
-    from engine.limits import check_frames_pixels
+    from engine.model.limits import check_frames_pixels
 
     def too_many(place, msg):
         raise InputError(f"{'--frames' if args.frames else place}: {msg}")

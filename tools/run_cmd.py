@@ -3,7 +3,7 @@ import argparse
 import os
 import sys
 
-from engine.scene import INTEGRATORS
+from engine.model.scene import INTEGRATORS
 from tools.cli_helpers import InputError, add_max_steps, load, progress_printer
 
 
@@ -28,8 +28,8 @@ def add_parser(sub):
 
 def cmd_run(args) -> int:
     scene = load(args.scene)
-    from engine.model import build_model
-    from engine.runner import settings_for
+    from engine.model.model import build_model
+    from engine.run.runner import settings_for
     if args.dt is not None and not args.dt > 0:
         raise InputError(f"--dt: must be a positive number of seconds, got {args.dt}")
     if args.duration is not None and not args.duration > 0:
@@ -45,8 +45,8 @@ def cmd_run(args) -> int:
         print(f"fpm: warning: {w}", file=sys.stderr)
     from tools.backend import init
     init(args.arch)
-    from engine.result import build_result, dumps, write_atomic
-    from engine.runner import make_simulation, run
+    from engine.run.result import build_result, dumps, write_atomic
+    from engine.run.runner import make_simulation, run
     sim = make_simulation(model, st)
     outcome = run(sim, st, probes=scene.probes if args.history else (),
                   history_every=scene.history_every,

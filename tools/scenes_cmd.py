@@ -10,7 +10,7 @@ def add_parser(sub):
 
 
 def cmd_scenes(args) -> int:
-    from engine.scene import SceneError, load_scene
+    from engine.model.scene import SceneError, load_scene
     from tools.shipped import shipped_scenes
     for name, path in shipped_scenes():
         try:

@@ -52,18 +52,18 @@ def cmd_view(args):
         return 1
     from tools.backend import init
     init("cpu")
-    from engine.commands import Session
-    from engine.model import build_model
-    from engine.scene import parse_scene
+    from engine.session.commands import Session
+    from engine.model.model import build_model
+    from engine.model.scene import parse_scene
     from render.window import ViewerApp
     from render.animation import make_view
     if scene is None:
         scene = parse_scene({"format": "fpm-scene/1", "name": "New structure"}, "new.yaml")
     model = build_model(scene)
-    from engine.check import run_warnings
+    from engine.analysis.check import run_warnings
     for w in run_warnings(model):
         print(f"fpm: warning: {w}", file=sys.stderr)
-    if args.scene:     # fpm run's settings: the same verdict (engine/watch.py); what it refuses, too
+    if args.scene:     # fpm run's settings: the same verdict (engine/run/watch.py); what it refuses, too
         session = Session.for_scene(scene, model)
     else:              # an empty canvas: an open-ended live run
         session = Session(model, integrator=scene.integrator, precision=scene.precision)

@@ -1,0 +1,1 @@
+"""The analysis layer: linear statics (dense and sparse), the structure check, the event-to-event plastic path."""

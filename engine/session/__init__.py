@@ -1,0 +1,1 @@
+"""The session layer: the window's live edits and run control."""
