@@ -74,3 +74,32 @@ def test_an_unfinished_run_says_running():
     for _ in range(3):
         mon.advance(1 / 60)
     assert mon.status == "" and mon.closing_line() == f"status running at t = {session.sim.t:.6g} s"
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 333, 4096])
+def test_a_divergence_is_placed_at_one_step_whoever_notices_it(chunk):
+    """The watch driven as a window under load drives it: pieces of `chunk` steps between its
+    stops and a finiteness guard after each (a frame), never the run's own grid of checks only.
+    Wherever the blow-up is noticed, the replay covers the grid's interval, so the located step
+    and time are `fpm run`'s (with the replay over the noticed span instead, a loaded window
+    reported t = 0.000631 s where fpm run reports 0.00189 s: the energy check is not monotonic
+    across the blow-up's oscillation, and bisection found another crossing)."""
+    from engine.run.watch import RunWatch
+    doc = CASES["diverged"]()
+    scene = parse_scene(copy.deepcopy(doc), "case.yaml")
+    model = build_model(scene)
+    st = settings_for(scene, model)
+    out = run(make_simulation(model, st), st)
+    assert out.status == "diverged"
+    st = settings_for(scene, model)
+    w = RunWatch(make_simulation(model, st), st)
+    for _ in range(1_000_000):
+        if w.ended:
+            break
+        stop = w.next_stop()
+        k = w.sim.advance(min(chunk, stop - w.done))
+        w.stepped(k)
+        if w.done == stop:
+            w.at_stop()
+        w.guard()
+    assert (w.status, w.time) == (out.status, out.time)

@@ -90,15 +90,21 @@ def check(sim, e, ledger, since):
     return None
 
 
-def locate_blowup(sim, snap, span, ok):
+def locate_blowup(sim, snap, span, ok, noticed=None):
     """Replay the `span` steps after the snapshot `snap` (the last check, which passed) by
     bisection and leave `sim` at the last state that passes `ok(sim.measure())`: returns
     (k, e) with k the steps after `snap` to it and e the ledger of step k + 1, the first that
-    fails. Costs about 2 × `span` steps and log2(span) snapshots; runs only after a divergence
-    (docs/numerics.md)."""
+    fails. `noticed` (≤ span): where the failure was seen, used instead of `span` when the state
+    after `span` steps passes (a failure that did not last). Costs about 2 × `span` steps and
+    log2(span) snapshots; runs only after a divergence (docs/numerics.md)."""
     threshold = float(sim.d.ctl.eq_threshold[None])
     sim.set_equilibrium_threshold(-1.0)      # no equilibrium stop inside the replay
     sim.restore(snap)
+    if noticed is not None and noticed < span:
+        sim.advance(span)
+        if ok(sim.measure()):
+            span = noticed
+        sim.restore(snap)
     lo, hi, base = 0, span, snap
     while hi - lo > 1:
         mid = (lo + hi) // 2
@@ -211,16 +217,21 @@ class RunWatch:
             status, message, keep = verdict
             if keep in ("last", "now"):     # replay from the last check: the step before the blow-up
                 snap, _, done_good = self.good
-                k, bad = locate_blowup(sim, snap, done - done_good,
-                                       lambda e_: check(sim, e_, self.ledger, 0.0) is None)
+                # the replay runs from the last check of the grid to the next one, wherever the
+                # blow-up was noticed (a run at the grid, a render at a frame, the window at a
+                # frame's finiteness guard): the same interval, so the same step for all of them
+                grid = min((done_good // self.every + 1) * self.every, self.total)
+                ok = lambda e_: check(sim, e_, self.ledger, 0.0) is None      # noqa: E731
+                k, bad = locate_blowup(sim, snap, max(grid, done) - done_good, ok,
+                                       noticed=done - done_good)
                 self.done = done_good + k
                 message = blowup_message(bad, self.ledger, self.done + 1, sim.t + sim.dt)
                 self.kept_time = sim.t
             self._end(status, stability.diagnose(sim.model, st.effects, sim.dt, st.integrator, sim.get_state(),
                                                  message, strain_bound=keep == "strain", step=self.done))
             return
-        if checking and done < self.total and not sim.reached_equilibrium:
-            self.good = (sim.snapshot(), sim.t, done)
+        if done % self.every == 0 and done < self.total and not sim.reached_equilibrium:
+            self.good = (sim.snapshot(), sim.t, done)      # the grid's checks only (see above)
         if sim.reached_equilibrium:
             self._end("equilibrium", "")
         elif done >= self.total:
