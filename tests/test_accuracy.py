@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from tests.conftest import scene_path
-from tools import accuracy_problems as problems
-from tools import accuracy_report, accuracy_sweep
-from tools.accuracy_scene import QuantityError, scene_problem
+from tools.accuracy import problems
+from tools.accuracy import report as accuracy_report
+from tools.accuracy import sweep as accuracy_sweep
+from tools.accuracy.scene import QuantityError, scene_problem
 from tools import cli
 
 OSC_SCENE = """format: fpm-scene/1

@@ -7,7 +7,7 @@ every kernel (what a new user waits for, or anyone after the shared cache was cl
 run` loads them from that cache (what the user waits for from then on). A private cache keeps
 the numbers independent of whatever else has filled or cleaned the user's own cache.
 
-    python -m tools.accuracy_bench [--quick]      (also a row of `fpm bench`)
+    python -m tools.accuracy.bench [--quick]      (also a row of `fpm bench`)
 """
 from __future__ import annotations
 
@@ -63,7 +63,7 @@ def bench_markdown(row):
 
 def main(argv=None):
     import argparse
-    ap = argparse.ArgumentParser(prog="python -m tools.accuracy_bench", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m tools.accuracy.bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="the study's --quick ladder")
     args = ap.parse_args(argv)
     row = bench_row(lambda s: print(s, file=sys.stderr, flush=True), args.quick)

@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from tools.accuracy_problems import Problem
+from tools.accuracy.problems import Problem
 
 FRACS = (0.9, 0.3, 0.1, 0.03)
 QUICK_FRACS = (0.9, 0.3, 0.1)

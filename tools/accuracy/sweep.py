@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from engine.model.scene import INTEGRATORS   # the loader's names: taylor2, verlet, euler
-from tools.accuracy_problems import rel_error
+from tools.accuracy.problems import rel_error
 
 PRECISIONS = ("f64", "f32")
 BLOCK_SECONDS = 0.005     # a timed block of steps lasts at least this long [s] ...

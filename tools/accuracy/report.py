@@ -5,7 +5,7 @@ import csv
 import math
 import os
 
-from tools.accuracy_sweep import (BLOCK_REPEATS, BLOCK_SECONDS, INTEGRATORS, TIE, observed_order, recommend,
+from tools.accuracy.sweep import (BLOCK_REPEATS, BLOCK_SECONDS, INTEGRATORS, TIE, observed_order, recommend,
                                   recommendation_line)
 
 COLUMNS = ("problem", "integrator", "precision", "dt_fraction", "dt", "steps", "simulated_s", "status",
@@ -74,5 +74,5 @@ def write_outputs(rows, problems, folder, target, took, workers):
         w.writerows(rows)
     with open(os.path.join(folder, "accuracy.md"), "w") as fh:
         fh.write(markdown(rows, problems, target, took, workers))
-    from tools.accuracy_chart import chart
+    from tools.accuracy.chart import chart
     chart(rows, problems, os.path.join(folder, "accuracy.png"), target)

@@ -2,14 +2,14 @@
 
 For each integrator (taylor2, verlet, euler) × precision (f64, f32) and a ladder of dt from the
 stable limit (engine/run/stability.py) down, the error of a quantity against its reference and the
-wall time of the run. Without SCENE, the built-in problems (tools/accuracy_problems.py), all
+wall time of the run. Without SCENE, the built-in problems (tools/accuracy/problems.py), all
 with exact references: a rod–mass oscillator (closed form), the two-bar truss and the
 hyperstatic square in the linear range (direct stiffness), an elastic and a yielding rod loaded
 past yield and unloaded (closed-form plastic strain). With SCENE, the quantity Q of that scene
-(tools/accuracy_scene.py). Ends with a recommendation: the cheapest setting whose error is at
+(tools/accuracy/scene.py). Ends with a recommendation: the cheapest setting whose error is at
 most --target. Writes accuracy.csv, accuracy.md and accuracy.png into the output folder.
 
-Timing (tools/accuracy_sweep.py): one engine per integrator × precision, compiled and warmed up
+Timing (tools/accuracy/sweep.py): one engine per integrator × precision, compiled and warmed up
 before any timing; the minimum of repeated runs. The configurations are shared among worker
 processes (two by default), each timing its own runs.
 """
@@ -20,7 +20,7 @@ import os
 import sys
 import time
 
-from tools.accuracy_sweep import INTEGRATORS, PRECISIONS
+from tools.accuracy.sweep import INTEGRATORS, PRECISIONS
 
 QUICK = {"oscillator": (0.9, 0.1, 0.003, 0.001, 0.0003), "two_bar": (0.9, 0.1), "square": (0.9, 0.1),
          "plastic": (0.9, 0.1)}
@@ -48,10 +48,10 @@ def add_parser(sub):
 # -- the problems, built the same way in every worker --------------------------------------------
 def build_problems(spec):
     if spec[0] == "builtin":
-        from tools.accuracy_problems import BUILTIN
+        from tools.accuracy.problems import BUILTIN
         return [BUILTIN[k]() for k in spec[1]]
     _, path, quantity, target, fracs = spec
-    from tools.accuracy_scene import scene_problem
+    from tools.accuracy.scene import scene_problem
     return [scene_problem(path, quantity, target, fracs)]
 
 
@@ -78,7 +78,7 @@ def _job(job):
     spec, integ, prec, quick = job
     from tools.backend import init
     init("cpu")
-    from tools.accuracy_sweep import Engines, sweep
+    from tools.accuracy.sweep import Engines, sweep
     problems = _with_fracs(build_problems(spec), spec, quick)
     engines = Engines(problems)
     rows, refs = sweep(problems, (integ,), (prec,), engines=engines, on_row=_line, reference_runs=True)
@@ -131,7 +131,7 @@ def study(spec, quick=False, workers=2, configs=CONFIGS):
         for p in problems:
             if p.key in refs:
                 p.reference = refs[p.key]
-    from tools.accuracy_sweep import fill_errors
+    from tools.accuracy.sweep import fill_errors
     fill_errors(rows, problems)
     order = {p.key: k for k, p in enumerate(problems)}
     rows.sort(key=lambda r: (order[r["problem"]], INTEGRATORS.index(r["integrator"]),
@@ -157,7 +157,7 @@ def cmd_accuracy(args):
         where = "is not a folder" if not os.path.isdir(up) else "is not writable"
         raise InputError(f"-o {args.output}: {up} {where}")
     if args.scene:
-        from tools.accuracy_scene import QUICK_FRACS, QuantityError, scene_problem
+        from tools.accuracy.scene import QUICK_FRACS, QuantityError, scene_problem
         try:
             args.quantity = args.quantity or "state"
             scene_problem(args.scene, args.quantity, args.target)     # bad input: exit 2 before any work
@@ -165,10 +165,10 @@ def cmd_accuracy(args):
             raise InputError(str(e))
         spec = ("scene", args.scene, args.quantity, args.target, QUICK_FRACS if args.quick else None)
     else:
-        from tools.accuracy_problems import BUILTIN
+        from tools.accuracy.problems import BUILTIN
         spec = ("builtin", tuple(BUILTIN))
     rows, problems, took, built = study(spec, args.quick, args.workers)
-    from tools.accuracy_report import recommendations, workers_text, write_outputs
+    from tools.accuracy.report import recommendations, workers_text, write_outputs
     lines = recommendations(rows, problems, args.target)
     write_outputs(rows, problems, args.output, args.target, took, args.workers)
     print(f"fpm accuracy: {len(rows)} runs in {took:.1f} s ({workers_text(args.workers)}, "
@@ -182,11 +182,11 @@ def cmd_accuracy(args):
 
 
 def bench_row(log, quick=False):
-    """`fpm bench`'s accuracy row (tools/accuracy_bench.py)."""
-    from tools.accuracy_bench import bench_row as row
+    """`fpm bench`'s accuracy row (tools/accuracy/bench.py)."""
+    from tools.accuracy.bench import bench_row as row
     return row(log, quick)
 
 
 def bench_markdown(row):
-    from tools.accuracy_bench import bench_markdown as md
+    from tools.accuracy.bench import bench_markdown as md
     return md(row)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import textwrap
 
-from tools.accuracy_sweep import INTEGRATORS, recommend
+from tools.accuracy.sweep import INTEGRATORS, recommend
 
 DPI = 90
 COLOURS = {"verlet": "#1f77b4", "euler": "#ff7f0e", "taylor2": "#d62728"}

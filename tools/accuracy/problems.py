@@ -2,7 +2,7 @@
 
 A `Problem` is a model with a start state, a duration (or a run to equilibrium), a quantity read
 from the final state and the reference it is compared with. The built-in problems have exact
-references (a closed form or the linear direct-stiffness solution); `tools/accuracy_scene.py`
+references (a closed form or the linear direct-stiffness solution); `tools/accuracy/scene.py`
 makes one from a user's scene.
 """
 from __future__ import annotations
