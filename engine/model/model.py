@@ -1,7 +1,8 @@
 """Scene → Model → State (STYLE §1).
 
-`build_model(scene)` turns a validated scene into plain NumPy arrays: ids → indices, half of each
-rod's mass added to its end particles, rest lengths defaulted, load tables flattened. The `Model`
+`build_model(scene)` turns a validated scene into plain NumPy arrays through the one builder
+(engine/model/builder.py): ids → indices, half of each rod's mass added to its end particles,
+rest lengths defaulted, load tables flattened. The `Model`
 holds what does not change while running; `model.state()` gives the integrated `State`
 (x, v, plastic strain). Both are plain NumPy: the Taichi engine (`simulation.py`), the NumPy
 reference step (`reference.py`) and the direct-stiffness solver (`statics.py`) all start from them.
@@ -12,7 +13,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from engine.model.beams import build_beams
+from engine.model.builder import (Tables, lumped_mass, model_fields, path_distances, row_norm,  # noqa: F401
+                                  scene_tables, tables_of)   # lumped_mass: imported from here too
 from engine.model.scene import Scene
 
 
@@ -209,6 +211,16 @@ class Model:
     def with_changes(self, **kw) -> "Model":
         return replace(self, **kw)
 
+    @classmethod
+    def from_tables(cls, tables: Tables) -> "Model":
+        """The model of particle, rod, load and moving-load tables (engine/model/builder.py: lumped
+        masses, compression limits, schedules, paths, cables, beams derived there)."""
+        return cls(**model_fields(tables))
+
+    def tables(self) -> Tables:
+        """This model's tables: `Model.from_tables(m.tables())` has m's arrays, bit for bit."""
+        return tables_of(self)
+
     def with_moving_load(self, path, force, speed, start=0.0, ramp=0.0) -> "Model":
         """This model plus a load `force` [N] travelling along the particles `path` (indices) at
         `speed` [m/s] from time `start` [s] (distances from the reference positions x0)."""
@@ -268,117 +280,16 @@ def path_share(nodes, s_nodes, s):
     return int(nodes[q]), int(nodes[q + 1]), float(w)
 
 
-def path_distances(x0, nodes) -> np.ndarray:
-    """(P,) cumulative distance along a path of particles from its first one [m]."""
-    seg = row_norm(x0[nodes[1:]] - x0[nodes[:-1]]) if len(nodes) > 1 else np.zeros(0)
-    return np.concatenate([[0.0], np.cumsum(seg)])
 
 
-def row_norm(d) -> np.ndarray:
-    """(K,) length of each row of d (K, 2 or 3), as np.hypot (so 2D is bit for bit hypot's)."""
-    d = np.asarray(d, float)
-    r = np.hypot(d[:, 0], d[:, 1])
-    for k in range(2, d.shape[1]):
-        r = np.hypot(r, d[:, k])
-    return r
 
 
-def lumped_mass(n, own_mass, rod_nodes, rod_mass):
-    m = np.array(own_mass, float, copy=True)
-    if len(rod_nodes):
-        np.add.at(m, rod_nodes[:, 0], 0.5 * rod_mass)
-        np.add.at(m, rod_nodes[:, 1], 0.5 * rod_mass)
-    return m
 
 
 def build_model(scene: Scene) -> Model:
-    n = len(scene.particle_ids)
-    starts, lens, st, sf = [], [], [], []
-    for ld in scene.loads:
-        if ld["schedule"]:
-            starts.append(len(st)); lens.append(len(ld["schedule"]))
-            st += [p[0] for p in ld["schedule"]]; sf += [p[1] for p in ld["schedule"]]
-        else:
-            starts.append(-1); lens.append(0)
-    L = len(scene.loads)
-    dim = getattr(scene, "dim", 2)
-    mv = _moving_tables(scene, st, sf, dim)
-    fyc, pe = _compression_limits(scene)
-    frame = build_beams(scene, scene.rod_mass.astype(float), scene.rod_rest_length.astype(float))
-    if frame is not None and pe is not None:     # a beam buckles by its own bending, not by a cap
-        fyc, pe = np.where(frame.is_beam, scene.rod_yield_compression, fyc), np.where(frame.is_beam, np.inf, pe)
-    return Model(
-        name=scene.name, particle_ids=list(scene.particle_ids), rod_ids=list(scene.rod_ids),
-        x0=scene.particle_pos.astype(float), v0=scene.particle_vel.astype(float),
-        own_mass=scene.particle_mass.astype(float),
-        mass=lumped_mass(n, scene.particle_mass, scene.rod_nodes, scene.rod_mass),
-        radius=scene.particle_radius.astype(float), support=scene.particle_support.astype(bool),
-        rod_nodes=scene.rod_nodes.astype(np.int32), rest_length=scene.rod_rest_length.astype(float),
-        EA=scene.rod_EA.astype(float), yield_tension=scene.rod_yield_tension.astype(float),
-        yield_compression=fyc, euler_load=pe,
-        damping=scene.rod_damping.astype(float), rod_mass=scene.rod_mass.astype(float),
-        load_node=np.array([ld["node"] for ld in scene.loads], np.int32).reshape(L),
-        load_force=np.array([ld["force"] for ld in scene.loads], float).reshape(L, dim),
-        load_ramp=np.array([ld["ramp"] or 0.0 for ld in scene.loads], float).reshape(L),
-        load_sched_start=np.array(starts, np.int32).reshape(L),
-        load_sched_len=np.array(lens, np.int32).reshape(L),
-        sched_t=np.array(st, float), sched_f=np.array(sf, float),
-        gravity=np.array(scene.gravity if scene.gravity else (0.0,) * dim, float),
-        restitution=float(scene.restitution), walls=scene.walls, dim=dim,
-        tension_only=_tension_only(scene),
-        events=tuple((float(e["time"]), int(e["rod"])) for e in getattr(scene, "events", ()) or ()),
-        beams=frame, **mv)
-
-
-def _tension_only(scene):
-    """(R,) bool of the scene's cables, or None when it has none (the engine compiles no cable
-    branch then)."""
-    t = getattr(scene, "rod_tension_only", None)
-    return np.asarray(t, bool) if t is not None and np.any(t) else None
-
-
-def _compression_limits(scene):
-    """(R,) compression limit min(Fy_c, P_E) [N] and (R,) Euler load P_E = π²EI/(k·L0)² [N]
-    (inf where the rod has no EI): a pinned–pinned rod of effective length k·L0 buckles there,
-    and in this axial model it then carries P_E, elastic–perfectly plastic (docs/numerics.md)."""
-    EI = getattr(scene, "rod_EI", None)
-    fyc = scene.rod_yield_compression.astype(float)
-    if EI is None:
-        return fyc, None
-    k = scene.rod_buckling_k
-    L = scene.rod_rest_length
-    with np.errstate(invalid="ignore"):
-        pe = np.where(np.isfinite(EI), np.pi ** 2 * EI / (k * L) ** 2, np.inf)
-    return np.minimum(fyc, pe), pe
-
-
-def _moving_tables(scene, sched_t, sched_f, dim=2):
-    """The moving loads as flat arrays (their schedules appended to sched_t/sched_f)."""
-    mov = getattr(scene, "moving_loads", None) or []
-    x0 = scene.particle_pos.astype(float)
-    t = {k: [] for k in ("force", "speed", "start", "ramp", "ss", "sl", "ps", "pl")}
-    nodes, dist = [], []
-    for ld in mov:
-        path = np.asarray(ld["path"], np.int32)
-        t["force"].append(ld["force"]); t["speed"].append(ld["speed"]); t["start"].append(ld["start"])
-        t["ramp"].append(ld.get("ramp") or 0.0)
-        if ld.get("schedule"):
-            t["ss"].append(len(sched_t)); t["sl"].append(len(ld["schedule"]))
-            sched_t += [p[0] for p in ld["schedule"]]; sched_f += [p[1] for p in ld["schedule"]]
-        else:
-            t["ss"].append(-1); t["sl"].append(0)
-        t["ps"].append(len(nodes)); t["pl"].append(len(path))
-        nodes += list(path); dist += list(path_distances(x0, path))
-    M = len(mov)
-    return dict(move_force=np.array(t["force"], float).reshape(M, dim),
-                move_speed=np.array(t["speed"], float).reshape(M),
-                move_start=np.array(t["start"], float).reshape(M),
-                move_ramp=np.array(t["ramp"], float).reshape(M),
-                move_sched_start=np.array(t["ss"], np.int32).reshape(M),
-                move_sched_len=np.array(t["sl"], np.int32).reshape(M),
-                move_path_start=np.array(t["ps"], np.int32).reshape(M),
-                move_path_len=np.array(t["pl"], np.int32).reshape(M),
-                path_node=np.array(nodes, np.int32), path_s=np.array(dist, float))
+    """The scene's model: its tables (engine/model/builder.py `scene_tables`) built by the one
+    builder, which the window's edits use too (engine/model/edits.py)."""
+    return Model.from_tables(scene_tables(scene))
 
 
 # -- what a rod's force means for its limits (one rule: every command and picture uses it) ------
