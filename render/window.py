@@ -244,7 +244,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
             if key == " ":
                 s.toggle_run()
             elif key == "s":
-                s.step()
+                s.run.step()
             elif key == "r":
                 s.reset()
             elif key == "l":

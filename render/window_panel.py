@@ -47,7 +47,7 @@ class ControlPanel:
         if gui.button("Run / pause"):
             s.toggle_run()
         if gui.button("Step"):
-            s.step()
+            s.run.step()
         if gui.button("Reset"):
             s.reset()
         if gui.button("Undo (z)"):
@@ -58,8 +58,8 @@ class ControlPanel:
         if _moved(sp, mon.speed):
             mon.speed = float(sp)
             s.log.append(("speed", {"speed": mon.speed}))
-        fr = gui.slider_float("dt / stable dt", s.dt_fraction, 0.05, 1.2)
-        if _moved(fr, s.dt_fraction):
+        fr = gui.slider_float("dt / stable dt", s.run.dt_fraction, 0.05, 1.2)
+        if _moved(fr, s.run.dt_fraction):
             s.set_dt_fraction(fr)
         for line in mon.accuracy_text():
             self._wrapped(gui, line)

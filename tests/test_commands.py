@@ -18,10 +18,10 @@ def session():
 
 def test_edit_EA_mid_run_takes_effect_next_step(session):
     s = session
-    s.step(2000)
+    s.run.step(2000)
     cd = s.model.rod_ids.index("CD")
     s.set_rod(cd, "EA", 2.0e8)
-    s.step(1)
+    s.run.step(1)
     st = s.state()
     a, b = s.model.rod_nodes[cd]
     L = np.hypot(*(st.x[b] - st.x[a]))
@@ -45,7 +45,7 @@ def test_deleted_rod_takes_its_mass_share(session):
 
 def test_undo_restores_the_exact_model_and_redo_reapplies(session):
     s = session
-    s.step(500)
+    s.run.step(500)
     before_model, before_state = s.model, s.state()
     s.set_rod(0, "damping", 123.0)
     s.delete(("rod", 2))
@@ -99,13 +99,13 @@ def test_rod_values_follow_the_loader(session, tmp_path):
 
 def test_build_without_recompiling(session):
     s = session
-    s.step(10)
+    s.run.step(10)
     sim_before = s.sim
     t0 = time.perf_counter()
     i = s.add_particle([2.5, 0.5])
     s.add_rod(s.model.particle_ids.index("B"), i)
     s.add_rod(s.model.particle_ids.index("C"), i)
-    s.step(10)
+    s.run.step(10)
     took = time.perf_counter() - t0
     assert s.sim is sim_before        # same compiled kernels, bigger counts
     assert took < 1.0                 # no compile (a compile here costs ≈ 1 s)
@@ -115,10 +115,10 @@ def test_build_without_recompiling(session):
 def test_load_factor_slider_makes_cd_yield():
     s = Session(build_model(load("hyperstatic_square.yaml")))
     s.set_load_factor(0.8)             # 208 kN < 240 kN: elastic
-    s.step(40000)
+    s.run.step(40000)
     assert not np.any(s.state().eps_p)
     s.set_load_factor(1.0)             # 260 kN: CD yields
-    s.step(40000)
+    s.run.step(40000)
     cd = s.model.rod_ids.index("CD")
     assert s.state().eps_p[cd] > 0 and np.count_nonzero(s.state().eps_p) == 1
 
@@ -137,7 +137,7 @@ def test_drag_is_a_kinematic_grab(session):
     b = s.model.particle_ids.index("B")
     s.grab_start(b)
     s.grab_move([1.52, 0.01])
-    s.step(50)
+    s.run.step(50)
     assert s.state().x[b] == pytest.approx([1.52, 0.01])
     assert np.hypot(*s.sim.derived()["reaction"][b]) > 0      # the hand holds it
     s.grab_end()

@@ -172,14 +172,14 @@ def test_session_drive_load_and_undo():
     from engine.model.scene import parse_scene
     from tests.conftest import load
     s = Session(build_model(load("pratt_bridge.yaml")))
-    s.step(10)
+    s.run.step(10)
     before, t0 = s.model, s.sim.t
     deck = ["L0", "L1", "L2", "L3", "L4"]
     assert s.deck_path() == deck
     k = s.drive_load(None, [0.0, -100e3], speed=4.0)
     assert k == 0 and s.model.n_moving == 1 and s.model.move_start[0] == t0
     assert s.log[-1][0] == "drive_load"
-    s.step(2000)                             # dt·2000 later the load is between L0 and L1
+    s.run.step(2000)                             # dt·2000 later the load is between L0 and L1
     at = s.model.moving_position(0, s.sim.t)
     ids = s.model.particle_ids
     assert at is not None and ids[at[0]] == "L0" and ids[at[1]] == "L1"

@@ -152,6 +152,13 @@ def lumped_mass(n, own_mass, rod_nodes, rod_mass):
     return m
 
 
+def rod_lengths(pos, nodes) -> np.ndarray:
+    """(R,) the distance between each rod's ends at positions `pos` [m]: a rod's rest length when
+    none is given (the loader's rule, engine/model/scene.py, and a rod the window adds)."""
+    nodes = np.asarray(nodes, int).reshape(-1, 2)
+    return np.linalg.norm(pos[nodes[:, 1]] - pos[nodes[:, 0]], axis=1) if len(nodes) else np.zeros(0)
+
+
 def row_norm(d) -> np.ndarray:
     """(K,) length of each row of d (K, 2 or 3), as np.hypot (so 2D is bit for bit hypot's)."""
     d = np.asarray(d, float)
@@ -304,11 +311,10 @@ def euler_loads(scene):
 
 
 def tables_of(model) -> Tables:
-    """A model's tables (`model_fields` of them gives its arrays again). A static-mode model
-    (relaxation masses, `body_mass`) is not one the tables describe: ValueError."""
+    """A model's tables (`model_fields` of them gives its arrays again). The masses are lumped
+    again from own and rod masses: a static-mode model's relaxation masses (`mass` with
+    `body_mass`, engine/run/relaxation.py) are not in the tables."""
     m = model
-    if getattr(m, "body_mass", None) is not None:
-        raise ValueError("a model with relaxation masses (static mode) has no tables")
     b, dim = m.beams, m.dim
 
     def schedules(starts, lens):

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from engine.model import beams, limits
+from engine.model.builder import rod_lengths
 
 FORMAT = "fpm-scene/1"
 INTEGRATORS = ("taylor2", "verlet", "euler")
@@ -436,7 +437,7 @@ def _rods(ctx, rlist, arr, mats, p):
 def _rod_properties(ctx, props, nodes, pos, rod_ids, r0, ids):
     """Defaults and per-rod checks, vectorised for large models: rest length (the initial
     distance unless given), positive EA, mass, yield limits (inf = elastic), damping, EI, k."""
-    geo = np.linalg.norm(pos[nodes[:, 1]] - pos[nodes[:, 0]], axis=1) if len(nodes) else np.zeros(0)
+    geo = rod_lengths(pos, nodes)
     limits.check_rods(ctx, rod_ids, nodes, pos, geo, r0, ids)
     rest = np.where(np.isnan(props["rest_length"]), geo, props["rest_length"])
     for j in np.flatnonzero(~(rest > 0)):

@@ -1,22 +1,16 @@
-"""A model with some rods left out: the one place that lists the Model arrays kept per rod
-(Session.delete in engine/session/commands.py, the force method's stage models)."""
+"""A model with some rods left out (the force method's stage models): the rod columns of the
+builder's tables (engine/model/builder.py), taken row by row."""
 from __future__ import annotations
 
-import numpy as np
+from engine.model.builder import model_fields, tables_of
+
+ROD_FIELDS = ("rod_ids", "rod_nodes", "rest_length", "EA", "yield_tension", "yield_compression",
+              "euler_load", "damping", "rod_mass", "tension_only", "events")
 
 
-def rod_subset(model, keep, rod_nodes=None) -> dict:
+def rod_subset(model, keep) -> dict:
     """`Model.with_changes` keywords for only the rods `keep` (a boolean mask or indices, in
-    order); `rod_nodes` replaces their end indices (after a particle was deleted). Particle
-    masses are the caller's: lumped again or kept."""
-    sel = np.flatnonzero(keep) if np.asarray(keep).dtype == bool else np.asarray(keep, int)
-    new_index = {int(r): k for k, r in enumerate(sel)}     # the events of the rods kept
-    cables = model.tension_only
-    return dict(
-        tension_only=None if cables is None else np.asarray(cables, bool)[sel],
-        events=tuple((t, new_index[r]) for t, r in model.events if r in new_index),
-        rod_ids=[model.rod_ids[r] for r in sel],
-        rod_nodes=model.rod_nodes[sel] if rod_nodes is None else rod_nodes,
-        rest_length=model.rest_length[sel], EA=model.EA[sel], yield_tension=model.yield_tension[sel],
-        yield_compression=model.yield_compression[sel], damping=model.damping[sel],
-        rod_mass=model.rod_mass[sel], euler_load=None if model.euler_load is None else model.euler_load[sel])
+    order), their events renumbered. Particle masses are the caller's: lumped again
+    (engine/model/edits.py `delete_rod`) or kept (the force method's stages)."""
+    fields = model_fields(tables_of(model).keep_rods(keep))
+    return {k: fields[k] for k in ROD_FIELDS}

@@ -3,8 +3,12 @@
 A `Session` owns the model (plain NumPy) and its edits with undo/redo; it runs through a
 `RunControl` (engine/session/commands_run.py: the cached Taichi simulations, run/pause, substeps, dt) and
 saves through the scene writer (engine/session/commands_scene.py, checked by the loader). Each edit is a
-command: it snapshots (model, state) for undo, changes the model, and the change takes effect in
-the next step. Rod values are checked by the loader's own rule (engine/model/scene.py). Dragging is a
+command: it snapshots (model, state) for undo, makes the new model with a Model → Model edit
+(engine/model/edits.py: the one builder, no Taichi), carries the state along, and hands the
+model to the simulation: the change takes effect in the next step. Rod values are checked by
+the loader's own rule (engine/model/scene.py). Running, pausing, substeps and the dt fraction
+are `session.run`'s (RunControl); `sim`, `running` and `state()` stay here as the window's
+shorthand. Dragging is a
 kinematic grab: the grabbed particle is held at the cursor (both components restrained while
 held; its reaction is the force the hand applies) and released with the drag velocity.
 """
@@ -17,19 +21,12 @@ import numpy as np
 
 from engine.session.commands_run import RunControl
 from engine.session.commands_scene import SceneWriteError, scene_document, write_scene
+from engine.model import edits
+from engine.model.edits import EditError, fresh_id, loader_rule  # noqa: F401 (the window's names)
 from engine.model.effects import infer_effects
-from engine.model.model import Model, State, lumped_mass, row_norm
-from engine.model.scene import SceneError, Ctx, rod_prop
-from engine.model.subset import rod_subset
+from engine.model.model import Model, State, row_norm
 
-ROD_KEYS = ("EA", "yield_tension", "yield_compression", "damping")
-DAMPING_RATIO = 0.25   # a first rod's damping: this fraction of the rod–mass pair's critical
-                       # damping 2√(k m), about what the lecture scenes use (hyperstatic square ≈ 0.25)
-PARTICLE_KEYS = ("mass", "radius", "support_x", "support_y")
-
-
-class CommandError(ValueError):
-    """An edit that cannot be applied (shown to the user, nothing changed)."""
+CommandError = EditError     # an edit that cannot be applied (shown to the user, nothing changed)
 
 
 class Session:
@@ -79,14 +76,6 @@ class Session:
     def running(self, on):
         self.run.running = on
 
-    @property
-    def substeps(self):
-        return self.run.substeps
-
-    @property
-    def dt_fraction(self):
-        return self.run.dt_fraction
-
     def _make_sim(self, state):
         self.run.load(self.model, self.effects, state)
 
@@ -106,13 +95,6 @@ class Session:
         self.run.toggle()
         self.log.append(("run" if self.running else "pause", {}))
 
-    def step(self, n=None):
-        """Advance one frame's worth of substeps (or n)."""
-        return self.run.step(n)
-
-    def frame(self):
-        self.run.frame()
-
     def reset(self):
         self.undo_stack.append(self._snapshot())
         self.model, st = self._initial[0], self._initial[1].copy()
@@ -124,10 +106,7 @@ class Session:
     def set_dt_fraction(self, fraction):
         """dt = fraction × the stable limit (above 1 the explicit step diverges: the paper's lesson)."""
         self.run.set_dt_fraction(fraction, self.model, self.effects, self.state())
-        self.log.append(("dt_fraction", {"fraction": self.dt_fraction, "dt": self.sim.dt}))
-
-    def set_substeps(self, n):
-        self.run.set_substeps(n)
+        self.log.append(("dt_fraction", {"fraction": self.run.dt_fraction, "dt": self.sim.dt}))
 
     # -- selection ----------------------------------------------------------------------------
     def pick(self, point, tolerance, positions=None):
@@ -160,101 +139,67 @@ class Session:
 
     # -- property edits -----------------------------------------------------------------------
     def set_rod(self, r, key, value):
-        """Rod r's `key` to `value`, checked by the loader's rule for that key (engine/model/scene.py:
-        EA and yield forces positive, damping not negative); a yield force of inf is no limit,
-        as the key left out of a scene."""
-        if key not in ROD_KEYS:
-            raise CommandError(f"unknown rod property '{key}'")
-        value = float(value)
-        if not (key.startswith("yield") and value == math.inf):
-            value = loader_rule(key, value, f"rod {self.model.rod_ids[r]}: {key}")
-        arr = getattr(self.model, key).copy()
-        arr[r] = value
-        if key == "yield_compression" and self.model.euler_load is not None:
-            arr[r] = min(arr[r], self.model.euler_load[r])     # buckling still limits it
-        self._apply("set_rod", self.model.with_changes(**{key: arr}),
-                    rod=self.model.rod_ids[r], key=key, value=value)
+        """Rod r's `key` to `value`, checked by the loader's rule (engine/model/edits.py `set_rod`)."""
+        new = edits.set_rod(self.model, r, key, value)
+        self._apply("set_rod", new, rod=self.model.rod_ids[r], key=key, value=float(value))
 
     def set_particle(self, i, key, value):
-        m = self.model
-        if key == "mass":
-            own = m.own_mass.copy()
-            own[i] = max(float(value), 0.0)
-            new = m.with_changes(own_mass=own, mass=lumped_mass(m.n_particles, own, m.rod_nodes, m.rod_mass))
-        elif key == "radius":
-            rad = m.radius.copy()
-            rad[i] = max(float(value), 0.0)
-            new = m.with_changes(radius=rad)
-        elif key in ("support_x", "support_y", "support_z")[:m.dim]:
-            sup = m.support.copy()
-            sup[i, "xyz".index(key[-1])] = bool(value)
-            new = m.with_changes(support=sup)
-        else:
-            raise CommandError(f"unknown particle property '{key}'")
-        if new.mass[i] <= 0 and not new.support[i].all():
-            raise CommandError(f"particle '{m.particle_ids[i]}' would have no mass and not be fully supported")
+        new = edits.set_particle(self.model, i, key, value)
         st = self.state()
         st.v[new.support] = 0.0
-        self._apply("set_particle", new, st, particle=m.particle_ids[i], key=key, value=value)
+        self._apply("set_particle", new, st, particle=self.model.particle_ids[i], key=key, value=value)
 
     def set_support(self, i, restrained):
-        """Restrain (True) or free each of x, y of particle i in one undoable step."""
-        m = self.model
-        sup = m.support.copy()
-        sup[i] = np.asarray(restrained, bool)
-        new = m.with_changes(support=sup)
-        if new.mass[i] <= 0 and not sup[i].all():
-            raise CommandError(f"particle '{m.particle_ids[i]}' has no mass: it must stay fully supported")
+        """Restrain (True) or free each component of particle i in one undoable step."""
+        new = edits.set_support(self.model, i, restrained)
         st = self.state()
         st.v[new.support] = 0.0
-        self._apply("support", new, st, particle=m.particle_ids[i], support=[c for c, r in zip("xyz", sup[i]) if r])
+        self._apply("support", new, st, particle=self.model.particle_ids[i],
+                    support=[c for c, r in zip("xyz", new.support[i]) if r])
+
+    def _scaled(self, model):
+        """`model` with every load at its base value × the load factor."""
+        return edits.set_load_forces(model, self.base_load_force * self.load_factor)
 
     def set_load_factor(self, factor):
         """One slider for the paper's lesson: every load × factor (raise it until CD yields)."""
         self.load_factor = float(factor)
-        new = self.model.with_changes(load_force=self.base_load_force * self.load_factor)
-        self._apply("load_factor", new, factor=self.load_factor)
+        self._apply("load_factor", self._scaled(self.model), factor=self.load_factor)
 
     def set_load(self, k, magnitude, angle_deg):
         """Load k to `magnitude` [N] at `angle_deg` from +x (the base value; the factor applies)."""
-        base = self.base_load_force.copy()
         a = math.radians(angle_deg)
-        base[k] = [magnitude * math.cos(a), magnitude * math.sin(a)]
-        self.base_load_force = base
-        self._apply("set_load", self.model.with_changes(load_force=base * self.load_factor),
-                    load=k, magnitude=magnitude, angle=angle_deg)
+        self._set_base(k, [magnitude * math.cos(a), magnitude * math.sin(a)])
+        self._apply("set_load", self._scaled(self.model), load=k, magnitude=magnitude, angle=angle_deg)
 
     def set_load_force(self, k, force):
         """Load k to the vector `force` [N] (dim components; the base value, the factor applies)."""
+        self._set_base(k, np.asarray(force, float).reshape(self.model.dim))
+        self._apply("set_load", self._scaled(self.model), load=k,
+                    force=[float(v) for v in self.base_load_force[k]])
+
+    def _set_base(self, k, force):
         base = self.base_load_force.copy()
-        base[k] = np.asarray(force, float).reshape(self.model.dim)
+        base[k] = force
         self.base_load_force = base
-        self._apply("set_load", self.model.with_changes(load_force=base * self.load_factor),
-                    load=k, force=[float(v) for v in base[k]])
 
     def add_load(self, i, force):
+        """A load `force` [N] on particle i (the base value; the factor applies)."""
         self._not_on_frames("adding a load")
-        m = self.model
-        base = np.vstack([self.base_load_force, np.asarray(force, float)[None, :]])
-        self.base_load_force = base
-        new = m.with_changes(load_node=np.append(m.load_node, np.int32(i)).astype(np.int32),
-                             load_force=base * self.load_factor,
-                             load_ramp=np.append(m.load_ramp, 0.0),
-                             load_sched_start=np.append(m.load_sched_start, -1).astype(np.int32),
-                             load_sched_len=np.append(m.load_sched_len, 0).astype(np.int32))
-        self._apply("add_load", new, node=m.particle_ids[i], force=list(map(float, force)))
+        new = edits.add_load(self.model, i, force)
+        self.base_load_force = np.vstack([self.base_load_force, np.asarray(force, float).reshape(1, -1)])
+        self._apply("add_load", self._scaled(new), node=self.model.particle_ids[i], force=list(map(float, force)))
+
+    def remove_load(self, k):
+        """Nodal load k taken away."""
+        self._not_on_frames("removing a load")
+        new = edits.remove_load(self.model, k)
+        self.base_load_force = np.delete(self.base_load_force, k, axis=0)
+        self._apply("remove_load", new, load=k, node=self.model.particle_ids[self.model.load_node[k]])
 
     def deck_path(self) -> list:
-        """A path for "drive a load across": the structure's lowest particles (within 1% of its
-        size of the lowest one), left to right, as ids; [] when fewer than two."""
-        m = self.model
-        if m.n_particles < 2:
-            return []
-        x = m.x0
-        size = float(np.ptp(x, axis=0).max()) or 1.0
-        low = np.flatnonzero(x[:, 1] <= x[:, 1].min() + 0.01 * size)
-        low = low[np.argsort(x[low, 0], kind="stable")]
-        return [m.particle_ids[i] for i in low] if len(low) >= 2 else []
+        """A path for "drive a load across" as ids (engine/model/edits.py `deck_path`)."""
+        return [self.model.particle_ids[i] for i in edits.deck_path(self.model)]
 
     def drive_load(self, path=None, force=(0.0, -100e3), speed=2.0, start=None):
         """Send a load `force` [N] (fx, fy; default 100 kN down) across the structure: it
@@ -267,29 +212,13 @@ class Session:
         index = {pid: i for i, pid in enumerate(m.particle_ids)}
         nodes = []
         for p in path:
-            if isinstance(p, str):
-                if p not in index:
-                    raise CommandError(f"unknown particle '{p}'")
-                p = index[p]
-            p = int(p)
-            if not 0 <= p < m.n_particles:
-                raise CommandError(f"no particle {p}")
-            if nodes and (p == nodes[-1] or not np.any(m.x0[p] != m.x0[nodes[-1]])):
-                raise CommandError(f"the path's segment from '{m.particle_ids[nodes[-1]]}' to "
-                                   f"'{m.particle_ids[p]}' has zero length")
-            nodes.append(p)
-        if len(nodes) < 2:
-            raise CommandError("a moving load needs a path of at least two particles")
-        speed = float(speed)
-        if not (math.isfinite(speed) and speed > 0):
-            raise CommandError("the speed must be a positive number [m/s]")
-        force = np.asarray(force, float).reshape(2)
-        if not np.isfinite(force).all():
-            raise CommandError("the force must be finite")
+            if isinstance(p, str) and p not in index:
+                raise CommandError(f"unknown particle '{p}'")
+            nodes.append(index[p] if isinstance(p, str) else int(p))
         t0 = self.sim.t if start is None else float(start)
-        new = m.with_moving_load(nodes, force, speed, start=t0)
+        new = edits.add_moving_load(m, nodes, np.asarray(force, float).reshape(2), speed, start=t0)
         self._apply("drive_load", new, path=[m.particle_ids[i] for i in nodes],
-                    force=[float(v) for v in force], speed=speed, start=t0)
+                    force=[float(v) for v in new.move_force[-1]], speed=float(speed), start=t0)
         return new.n_moving - 1
 
     def set_effect(self, name, on):
@@ -310,57 +239,23 @@ class Session:
 
     def add_particle(self, pos, mass=1.0, pid=None):
         self._not_on_frames("adding a particle")
-        m, st = self.model, self.state()
-        pid = pid or fresh_id(m.particle_ids, "N")
-        own = np.append(m.own_mass, mass)
-        new = m.with_changes(
-            particle_ids=m.particle_ids + [pid], x0=np.vstack([m.x0, pos]), v0=np.vstack([m.v0, np.zeros(m.dim)]),
-            own_mass=own, radius=np.append(m.radius, 0.0), support=np.vstack([m.support, np.zeros(m.dim, bool)]),
-            mass=lumped_mass(m.n_particles + 1, own, m.rod_nodes, m.rod_mass))
-        st2 = State(np.vstack([st.x, pos]), np.vstack([st.v, np.zeros(m.dim)]), st.eps_p, st.t)
-        self._apply("add_particle", new, st2, id=pid, pos=list(map(float, pos)))
+        new = edits.add_particle(self.model, pos, mass, pid)
+        st = self.state()
+        st2 = State(np.vstack([st.x, new.x0[-1]]), np.vstack([st.v, np.zeros(new.dim)]), st.eps_p, st.t)
+        self._apply("add_particle", new, st2, id=new.particle_ids[-1], pos=list(map(float, pos)))
         return new.n_particles - 1
 
     def rod_between(self, i, j):
         """Index of the rod joining particles i and j (either way round), else None."""
-        n = self.model.rod_nodes
-        hit = np.flatnonzero(((n[:, 0] == i) & (n[:, 1] == j)) | ((n[:, 0] == j) & (n[:, 1] == i)))
-        return int(hit[0]) if len(hit) else None
+        return edits.rod_between(self.model, i, j)
 
     def add_rod(self, i, j, EA=None, rid=None, **props):
+        """A rod from i to j, its rest length their distance now (engine/model/edits.py `add_rod`)."""
         self._not_on_frames("adding a rod")
         m, st = self.model, self.state()
-        if i == j:
-            raise CommandError("a rod needs two different particles")
-        dup = self.rod_between(i, j)
-        if dup is not None:
-            raise CommandError(f"no rod added: {m.rod_ids[dup]} already joins "
-                               f"{m.particle_ids[i]} and {m.particle_ids[j]}")
-        d = st.x[j] - st.x[i]
-        L0 = float(np.hypot(*d)) if m.dim == 2 else float(np.linalg.norm(d))
-        if L0 <= 0:
-            raise CommandError("the two particles are at the same place")
-        EA_new = EA or (float(np.median(m.EA)) if m.n_rods else 1e7)
-        mpl = float(np.median(m.rod_mass / m.rest_length)) if m.n_rods else 0.0
-        if m.n_rods:
-            damping = float(np.median(m.damping))
-        else:   # the first rod: damped like a lecture scene, so a first triangle settles
-            m_end = 0.5 * (m.mass[i] + m.mass[j]) + 0.5 * mpl * L0
-            damping = DAMPING_RATIO * 2.0 * math.sqrt(EA_new / L0 * max(m_end, 1e-9))
-        rid = rid or fresh_id(m.rod_ids, "R")
-        rod_mass = np.append(m.rod_mass, mpl * L0)
-        nodes = np.vstack([m.rod_nodes, [i, j]]).astype(np.int32)
-        new = m.with_changes(
-            rod_ids=m.rod_ids + [rid], rod_nodes=nodes, rest_length=np.append(m.rest_length, L0),
-            EA=np.append(m.EA, EA_new),
-            yield_tension=np.append(m.yield_tension, props.get("yield_tension", np.inf)),
-            yield_compression=np.append(m.yield_compression, props.get("yield_compression", np.inf)),
-            damping=np.append(m.damping, props.get("damping", damping)), rod_mass=rod_mass,
-            euler_load=None if m.euler_load is None else np.append(m.euler_load, np.inf),
-            tension_only=None if m.tension_only is None else np.append(m.tension_only, False),
-            mass=lumped_mass(m.n_particles, m.own_mass, nodes, rod_mass))
+        new = edits.add_rod(m, i, j, EA=EA, rid=rid, x=st.x, **props)
         st2 = State(st.x, st.v, np.append(st.eps_p, 0.0), st.t)
-        self._apply("add_rod", new, st2, id=rid, nodes=[m.particle_ids[i], m.particle_ids[j]])
+        self._apply("add_rod", new, st2, id=new.rod_ids[-1], nodes=[m.particle_ids[i], m.particle_ids[j]])
         return new.n_rods - 1
 
     def delete(self, item):
@@ -368,35 +263,17 @@ class Session:
         kind, k = item
         m, st = self.model, self.state()
         if kind == "rod":
+            new = edits.delete_rod(m, k)
             keep = np.arange(m.n_rods) != k
-            rods = rod_subset(m, keep)
-            new = m.with_changes(**rods, mass=lumped_mass(m.n_particles, m.own_mass, rods["rod_nodes"],
-                                                          rods["rod_mass"]))
             st2 = State(st.x, st.v, st.eps_p[keep], st.t)
             name = m.rod_ids[k]
         else:
+            new = edits.delete_particle(m, k)
             keep_p = np.arange(m.n_particles) != k
             keep_r = ~(m.rod_nodes == k).any(axis=1)
-            remap = np.cumsum(keep_p) - 1
-            nodes = remap[m.rod_nodes[keep_r]].astype(np.int32)
-            keep_l = m.load_node != k
-            own = m.own_mass[keep_p]
-            new = m.with_changes(
-                particle_ids=[p for q, p in enumerate(m.particle_ids) if q != k], x0=m.x0[keep_p],
-                v0=m.v0[keep_p], own_mass=own, radius=m.radius[keep_p], support=m.support[keep_p],
-                **rod_subset(m, keep_r, rod_nodes=nodes),
-                mass=lumped_mass(int(keep_p.sum()), own, nodes, m.rod_mass[keep_r]),
-                load_node=remap[m.load_node[keep_l]].astype(np.int32), load_force=m.load_force[keep_l],
-                load_ramp=m.load_ramp[keep_l], load_sched_start=m.load_sched_start[keep_l],
-                load_sched_len=m.load_sched_len[keep_l])
-            new = _moving_without(new, m, k, remap)
-            self.base_load_force = self.base_load_force[keep_l]
+            self.base_load_force = self.base_load_force[m.load_node != k]
             st2 = State(st.x[keep_p], st.v[keep_p], st.eps_p[keep_r], st.t)
             name = m.particle_ids[k]
-        bad = np.flatnonzero((new.mass <= 0) & ~new.support.all(axis=1))
-        if len(bad):
-            raise CommandError(f"deleting '{name}' would leave particle '{new.particle_ids[bad[0]]}' "
-                               "without mass; give it a mass or a support first")
         self.selection = None
         self._apply("delete", new, st2, kind=kind, id=name)
 
@@ -463,39 +340,3 @@ class Session:
         except SceneWriteError as e:
             raise CommandError(str(e)) from None
         self.log.append(("save", {"path": os.path.basename(path)}))
-
-
-def loader_rule(key, value, place):
-    """`value` checked as the scene loader checks rod property `key` (engine/model/scene.py), or
-    CommandError with the loader's words."""
-    try:
-        return rod_prop(Ctx(None), key, value, place)
-    except SceneError as e:
-        raise CommandError(str(e).removeprefix("<scene>: ")) from None
-
-
-def _moving_without(new, old, k, remap):
-    """`new` (particle k of `old` deleted) with the moving loads whose path uses k dropped and
-    the others' paths renumbered."""
-    out = new.with_changes(**{f: getattr(Model, "__dataclass_fields__")[f].default_factory()
-                              for f in ("move_force", "move_speed", "move_start", "move_ramp",
-                                        "move_sched_start", "move_sched_len", "move_path_start",
-                                        "move_path_len", "path_node", "path_s")})
-    for q, path in enumerate(old.moving_paths()):
-        if k in path:
-            continue
-        out = out.with_moving_load(remap[path], old.move_force[q], old.move_speed[q],
-                                   old.move_start[q], old.move_ramp[q])
-        if old.move_sched_start[q] >= 0:         # keep its schedule rows (they stay in sched_*)
-            out.move_sched_start[-1] = old.move_sched_start[q]
-            out.move_sched_len[-1] = old.move_sched_len[q]
-    return out
-
-
-def fresh_id(ids, prefix):
-    """The id the next add gives: prefix + the first free number from len(ids) + 1 ("N4")."""
-    taken = set(ids)
-    k = len(ids) + 1
-    while f"{prefix}{k}" in taken:
-        k += 1
-    return f"{prefix}{k}"

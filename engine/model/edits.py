@@ -1,0 +1,228 @@
+"""The window's edits as Model → Model functions: no Taichi, no simulation.
+
+Each edit reads the model's tables (engine/model/builder.py), changes rows, and builds the new
+model with the one builder, so it gives the model the loader gives for the scene with that edit
+(masses lumped, compression limits capped, schedules and paths laid out as `build_model` does).
+The model passed in is left as it is: undo is keeping it. An edit that cannot be applied raises
+`EditError` (one line for the user) and changes nothing. `Session` (engine/session/commands.py)
+carries the state along, keeps undo/redo, and hands the new model to the simulation.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from engine.model.builder import rod_lengths
+from engine.model.model import Model
+from engine.model.scene import Ctx, SceneError, rod_prop
+
+ROD_KEYS = ("EA", "yield_tension", "yield_compression", "damping")
+PARTICLE_KEYS = ("mass", "radius", "support_x", "support_y", "support_z")
+DAMPING_RATIO = 0.25   # a first rod's damping: this fraction of the rod–mass pair's critical
+                       # damping 2√(k m), about what the lecture scenes use (hyperstatic square ≈ 0.25)
+
+
+class EditError(ValueError):
+    """An edit that cannot be applied (shown to the user, nothing changed)."""
+
+
+# -- particles ------------------------------------------------------------------------------------
+def add_particle(model: Model, pos, mass=1.0, pid=None) -> Model:
+    """A free particle at `pos` [m] with own mass `mass` [kg], id `pid` (default `fresh_id`)."""
+    t = model.tables()
+    pid = pid or fresh_id(model.particle_ids, "N")
+    if pid in model.particle_ids:
+        raise EditError(f"a particle '{pid}' is already there")
+    pos = np.asarray(pos, float).reshape(model.dim)
+    if not float(mass) > 0:
+        raise EditError(f"particle '{pid}' would have no mass and not be fully supported")
+    return Model.from_tables(t.with_changes(particles=t.particles.append(ids=pid, x0=pos, own_mass=float(mass))))
+
+
+def delete_particle(model: Model, i: int) -> Model:
+    """Particle i and the rods, loads and moving loads on it."""
+    keep = np.arange(model.n_particles) != i
+    new = Model.from_tables(model.tables().keep_particles(keep))
+    return _checked(new, f"deleting '{model.particle_ids[i]}'")
+
+
+def set_particle(model: Model, i: int, key: str, value) -> Model:
+    """Particle i's own `mass` [kg] (masses lumped again), `radius` [m] (both at least 0) or
+    `support_x`/`support_y`/`support_z` (bool)."""
+    t = model.tables()
+    if key == "mass":
+        p = t.particles.set("own_mass", i, max(float(value), 0.0))
+    elif key == "radius":
+        p = t.particles.set("radius", i, max(float(value), 0.0))
+    elif key in PARTICLE_KEYS[2:2 + model.dim]:
+        row = model.support[i].copy()
+        row["xyz".index(key[-1])] = bool(value)
+        p = t.particles.set("support", i, row)
+    else:
+        raise EditError(f"unknown particle property '{key}'")
+    new = Model.from_tables(t.with_changes(particles=p))
+    if new.mass[i] <= 0 and not new.support[i].all():
+        raise EditError(f"particle '{model.particle_ids[i]}' would have no mass and not be fully supported")
+    return new
+
+
+def set_support(model: Model, i: int, restrained) -> Model:
+    """Restrain (True) or free each component of particle i."""
+    t = model.tables()
+    row = np.asarray(restrained, bool).reshape(model.dim)
+    if model.mass[i] <= 0 and not row.all():
+        raise EditError(f"particle '{model.particle_ids[i]}' has no mass: it must stay fully supported")
+    return Model.from_tables(t.with_changes(particles=t.particles.set("support", i, row)))
+
+
+# -- rods -----------------------------------------------------------------------------------------
+def rod_between(model: Model, i: int, j: int):
+    """Index of the rod joining particles i and j (either way round), else None."""
+    n = model.rod_nodes
+    hit = np.flatnonzero(((n[:, 0] == i) & (n[:, 1] == j)) | ((n[:, 0] == j) & (n[:, 1] == i)))
+    return int(hit[0]) if len(hit) else None
+
+
+def add_rod(model: Model, i: int, j: int, EA=None, rid=None, x=None, **props) -> Model:
+    """A rod from particle i to j, its rest length their distance at positions `x` (default the
+    reference positions x0; the loader's rule, `rod_lengths`). Not given: EA the median of the
+    rods' (1e7 N for a first rod), mass per length the median, damping the median (a first
+    rod: DAMPING_RATIO of its critical damping), no yield limits. `props`: yield_tension,
+    yield_compression, damping."""
+    m = model
+    if i == j:
+        raise EditError("a rod needs two different particles")
+    dup = rod_between(m, i, j)
+    if dup is not None:
+        raise EditError(f"no rod added: {m.rod_ids[dup]} already joins {m.particle_ids[i]} and {m.particle_ids[j]}")
+    unknown = set(props) - set(ROD_KEYS)
+    if unknown:
+        raise EditError(f"unknown rod property '{sorted(unknown)[0]}'")
+    x = m.x0 if x is None else np.asarray(x, float)
+    L0 = float(rod_lengths(x, np.array([[i, j]]))[0])
+    if L0 <= 0:
+        raise EditError("the two particles are at the same place")
+    EA_new = float(EA or (np.median(m.EA) if m.n_rods else 1e7))
+    mpl = float(np.median(m.rod_mass / m.rest_length)) if m.n_rods else 0.0
+    if m.n_rods:
+        damping = float(np.median(m.damping))
+    else:   # the first rod: damped like a lecture scene, so a first triangle settles
+        m_end = 0.5 * (m.mass[i] + m.mass[j]) + 0.5 * mpl * L0
+        damping = DAMPING_RATIO * 2.0 * math.sqrt(EA_new / L0 * max(m_end, 1e-9))
+    rid = rid or fresh_id(m.rod_ids, "R")
+    if rid in m.rod_ids:
+        raise EditError(f"a rod '{rid}' is already there")
+    t = m.tables()
+    row = dict(ids=rid, nodes=[i, j], rest_length=L0, EA=EA_new, mass=mpl * L0,
+               damping=props.get("damping", damping))
+    for key in ("yield_tension", "yield_compression"):
+        if key in props:
+            row[key] = props[key]
+    return Model.from_tables(t.with_changes(rods=t.rods.append(**row)))
+
+
+def delete_rod(model: Model, r: int) -> Model:
+    """Rod r (its events with it); its mass share leaves its end particles."""
+    new = Model.from_tables(model.tables().keep_rods(np.arange(model.n_rods) != r))
+    return _checked(new, f"deleting '{model.rod_ids[r]}'")
+
+
+def set_rod(model: Model, r: int, key: str, value) -> Model:
+    """Rod r's `key` (ROD_KEYS) to `value`, checked by the loader's rule for that key
+    (engine/model/scene.py: EA and yield forces positive, damping not negative); a yield force of
+    inf is no limit, as the key left out. The compression limit stays capped by the Euler load."""
+    if key not in ROD_KEYS:
+        raise EditError(f"unknown rod property '{key}'")
+    value = float(value)
+    if not (key.startswith("yield") and value == math.inf):
+        value = loader_rule(key, value, f"rod {model.rod_ids[r]}: {key}")
+    t = model.tables()
+    return Model.from_tables(t.with_changes(rods=t.rods.set(key, r, value)))
+
+
+# -- loads ----------------------------------------------------------------------------------------
+def add_load(model: Model, i: int, force) -> Model:
+    """A constant nodal load `force` [N] (dim components) on particle i."""
+    t = model.tables()
+    return Model.from_tables(t.with_changes(loads=t.loads.append(
+        node=i, force=np.asarray(force, float).reshape(model.dim))))
+
+
+def remove_load(model: Model, k: int) -> Model:
+    """Nodal load k (its schedule rows with it)."""
+    t = model.tables()
+    return Model.from_tables(t.with_changes(loads=t.loads.without(k)))
+
+
+def set_load_forces(model: Model, forces) -> Model:
+    """Every nodal load's force [N] to the rows of `forces` (L, dim)."""
+    t = model.tables()
+    F = np.asarray(forces, float).reshape(model.n_loads, model.dim)
+    return Model.from_tables(t.with_changes(loads=t.loads.replace(force=F)))
+
+
+def add_moving_load(model: Model, path, force, speed, start=0.0, ramp=0.0) -> Model:
+    """A load `force` [N] travelling along the particles `path` (indices, at least two, no
+    zero-length segment) at `speed` [m/s] from time `start` [s] (docs/scene-format.md)."""
+    m = model
+    nodes = []
+    for p in path:
+        p = int(p)
+        if not 0 <= p < m.n_particles:
+            raise EditError(f"no particle {p}")
+        if nodes and (p == nodes[-1] or not np.any(m.x0[p] != m.x0[nodes[-1]])):
+            raise EditError(f"the path's segment from '{m.particle_ids[nodes[-1]]}' to "
+                            f"'{m.particle_ids[p]}' has zero length")
+        nodes.append(p)
+    if len(nodes) < 2:
+        raise EditError("a moving load needs a path of at least two particles")
+    speed = float(speed)
+    if not (math.isfinite(speed) and speed > 0):
+        raise EditError("the speed must be a positive number [m/s]")
+    force = np.asarray(force, float).reshape(m.dim)
+    if not np.isfinite(force).all():
+        raise EditError("the force must be finite")
+    t = m.tables()
+    return Model.from_tables(t.with_changes(moving=t.moving.append(
+        force=force, speed=speed, start=float(start), ramp=float(ramp), path=np.array(nodes, np.int32))))
+
+
+def deck_path(model: Model) -> list:
+    """A path for "drive a load across": the structure's lowest particles (within 1% of its
+    size of the lowest one), left to right, as indices; [] when fewer than two."""
+    if model.n_particles < 2:
+        return []
+    x = model.x0
+    size = float(np.ptp(x, axis=0).max()) or 1.0
+    low = np.flatnonzero(x[:, 1] <= x[:, 1].min() + 0.01 * size)
+    low = low[np.argsort(x[low, 0], kind="stable")]
+    return [int(i) for i in low] if len(low) >= 2 else []
+
+
+# -- shared ---------------------------------------------------------------------------------------
+def loader_rule(key, value, place):
+    """`value` checked as the scene loader checks rod property `key` (engine/model/scene.py), or
+    EditError with the loader's words."""
+    try:
+        return rod_prop(Ctx(None), key, value, place)
+    except SceneError as e:
+        raise EditError(str(e).removeprefix("<scene>: ")) from None
+
+
+def fresh_id(ids, prefix):
+    """The id the next add gives: prefix + the first free number from len(ids) + 1 ("N4")."""
+    taken = set(ids)
+    k = len(ids) + 1
+    while f"{prefix}{k}" in taken:
+        k += 1
+    return f"{prefix}{k}"
+
+
+def _checked(new: Model, what: str) -> Model:
+    """`new`, unless a particle in it has no mass and is not fully supported (it could not move)."""
+    bad = np.flatnonzero((new.mass <= 0) & ~new.support.all(axis=1))
+    if len(bad):
+        raise EditError(f"{what} would leave particle '{new.particle_ids[bad[0]]}' without mass; "
+                        "give it a mass or a support first")
+    return new
