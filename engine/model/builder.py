@@ -26,17 +26,19 @@ import numpy as np
 
 from engine.model.beams import Beams, lumped_inertia
 
-# Each table's columns and the value a new row takes when an edit does not give one (None: the
-# edit must give it). A column may be absent (None): euler_load without any EI, tension_only
+# Each table's columns and the value a new row takes when an edit does not give one (REQUIRED:
+# the edit must give it). A column may be absent (None): euler_load without any EI, tension_only
 # without cables, the frame columns (rz, own_inertia; is_beam, EI, release, plastic_moment;
 # moment) without beams.
-PARTICLE = {"ids": None, "x0": None, "v0": 0.0, "own_mass": 0.0, "radius": 0.0, "support": False,
+REQUIRED = object()
+PARTICLE = {"ids": REQUIRED, "x0": REQUIRED, "v0": 0.0, "own_mass": 0.0, "radius": 0.0, "support": False,
             "rz": False, "own_inertia": 0.0}
-ROD = {"ids": None, "nodes": None, "rest_length": None, "EA": None, "yield_tension": np.inf,
+ROD = {"ids": REQUIRED, "nodes": REQUIRED, "rest_length": REQUIRED, "EA": REQUIRED, "yield_tension": np.inf,
        "yield_compression": np.inf, "damping": 0.0, "mass": 0.0, "euler_load": np.inf,
        "tension_only": False, "is_beam": False, "EI": 0.0, "release": False, "plastic_moment": np.inf}
-LOAD = {"node": None, "force": None, "ramp": 0.0, "schedule": None, "moment": 0.0}
-MOVING = {"force": None, "speed": None, "start": 0.0, "ramp": 0.0, "schedule": None, "path": None}
+LOAD = {"node": REQUIRED, "force": REQUIRED, "ramp": 0.0, "schedule": None, "moment": 0.0}
+MOVING = {"force": REQUIRED, "speed": REQUIRED, "start": 0.0, "ramp": 0.0, "schedule": None,
+          "path": REQUIRED}
 
 
 class Table:
@@ -70,7 +72,7 @@ class Table:
             raise KeyError(f"no column {sorted(unknown)}")
         n, out = len(self), {}
         for k, col in self.cols.items():
-            if k not in row and self.spec[k] is None:
+            if k not in row and self.spec[k] is REQUIRED:
                 raise KeyError(f"a new row needs '{k}'")
             value = row.get(k, self.spec[k])
             if col is None:
