@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from engine.session.commands import CommandError, Session
-from engine.core.stages import stage_names as stages
 from engine.model.model import build_model
 from engine.model.scene import load_scene, parse_scene
 from tests.conftest import load
@@ -123,13 +122,68 @@ def test_load_factor_slider_makes_cd_yield():
     assert s.state().eps_p[cd] > 0 and np.count_nonzero(s.state().eps_p) == 1
 
 
-def test_toggle_effect_changes_the_passes(session):
+def test_toggle_damping_changes_the_step(session):
+    """Damping off: the rods dissipate nothing; on again: they do."""
     s = session
-    assert "eval_gravity" not in stages(s.sim.passes)
-    s.set_effect("gravity", True)
-    assert "eval_gravity" in stages(s.sim.passes)
     s.set_effect("damping", False)
-    assert "eval_rod_damping" not in stages(s.sim.passes)
+    s.run.step(3000)
+    e = s.sim.measure()
+    assert e["dissipated_damping"] == 0.0 and e["kinetic"] > 0
+    s.set_effect("damping", True)
+    s.run.step(3000)
+    assert s.sim.measure()["dissipated_damping"] > 0
+
+
+def test_toggle_gravity_changes_the_step():
+    """The square with gravity: switched off, the free corner B falls less (same start, undo)."""
+    m = build_model(load("hyperstatic_square.yaml"))
+    s = Session(m.with_changes(gravity=np.array([0.0, -9.81])))
+    b = s.model.particle_ids.index("B")
+    s.set_effect("gravity", False)
+    s.run.step(2000)
+    y_off = s.state().x[b, 1]
+    assert s.undo() and s.sim.t == 0.0
+    s.run.step(2000)
+    assert s.state().x[b, 1] < y_off
+
+
+def test_the_printed_passes_are_the_plans(session):
+    """The one check of names: what the event log prints is `stages.passes` of the plan run."""
+    from engine.core.stages import passes
+    s = session
+    s.set_effect("gravity", True)
+    name, details = s.log[-1]
+    assert name == "effect" and details["passes"] == list(passes(s.sim.plan))
+
+
+def test_removing_and_adding_loads_moves_the_node(session):
+    """Without its load the square stays where it is; a load at B then moves B along it."""
+    s = session
+    s.remove_load(0)
+    assert s.model.n_loads == 0 and s.base_load_force.shape == (0, 2)
+    s.run.step(500)
+    x0 = s.state().x.copy()
+    assert np.array_equal(x0, s.model.x0)
+    b = s.model.particle_ids.index("B")
+    s.add_load(b, [0.0, -1.0e5])
+    s.run.step(500)
+    assert s.state().x[b, 1] < x0[b, 1] - 1e-6
+    assert s.undo() and s.model.n_loads == 0
+
+
+def test_deleting_the_only_damped_rod_leaves_no_damping():
+    """Damping on one rod only: deleted, the square dissipates nothing in damping."""
+    m = build_model(load("hyperstatic_square.yaml"))
+    damping = np.zeros(m.n_rods)
+    cd = m.rod_ids.index("CD")
+    damping[cd] = 2.0e4
+    s = Session(m.with_changes(damping=damping))
+    s.run.step(2000)
+    assert s.sim.measure()["dissipated_damping"] > 0
+    s.delete(("rod", cd))
+    s.sim.reset_ledgers()
+    s.run.step(2000)
+    assert s.sim.measure()["dissipated_damping"] == 0.0
 
 
 def test_drag_is_a_kinematic_grab(session):
