@@ -169,6 +169,9 @@ def test_removing_and_adding_loads_moves_the_node(session):
     s.run.step(500)
     assert s.state().x[b, 1] < x0[b, 1] - 1e-6
     assert s.undo() and s.model.n_loads == 0
+    s.reset()                                  # the scene's load again, at its base value
+    s.set_load_factor(0.5)
+    assert s.model.n_loads == 1 and s.model.load_force[0] == pytest.approx([130e3, 0.0])
 
 
 def test_deleting_the_only_damped_rod_leaves_no_damping():

@@ -10,7 +10,8 @@ ROD_FIELDS = ("rod_ids", "rod_nodes", "rest_length", "EA", "yield_tension", "yie
 
 def rod_subset(model, keep) -> dict:
     """`Model.with_changes` keywords for only the rods `keep` (a boolean mask or indices, in
-    order), their events renumbered. Particle masses are the caller's: lumped again
-    (engine/model/edits.py `delete_rod`) or kept (the force method's stages)."""
+    order), their events renumbered. The particle masses are left to the caller (the force
+    method's stages keep the whole structure's; engine/model/edits.py `delete_rod` builds a
+    model whose masses are lumped again)."""
     fields = model_fields(tables_of(model).keep_rods(keep))
     return {k: fields[k] for k in ROD_FIELDS}

@@ -44,7 +44,7 @@ class Session:
         self.grab = None               # (i, saved support row)
         self.undo_stack, self.redo_stack = [], []
         self.log = []                  # (command, details) applied, for the window's event log
-        self._initial = (model, model.state())
+        self._initial = (model, model.state(), self.base_load_force.copy())
         self._make_sim(model.state())
 
     @classmethod
@@ -98,7 +98,7 @@ class Session:
     def reset(self):
         self.undo_stack.append(self._snapshot())
         self.model, st = self._initial[0], self._initial[1].copy()
-        self.load_factor = 1.0
+        self.load_factor, self.base_load_force = 1.0, self._initial[2].copy()   # the scene's loads
         self._make_sim(st)
         self.sim.reset_ledgers()
         self.log.append(("reset", {}))
