@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from engine.session.commands import CommandError, Session
-from engine.core.stages import stage_names as stages
 from engine.model.model import build_model
 from engine.model.scene import load_scene, parse_scene
 from tests.conftest import load
@@ -18,10 +17,10 @@ def session():
 
 def test_edit_EA_mid_run_takes_effect_next_step(session):
     s = session
-    s.step(2000)
+    s.run.step(2000)
     cd = s.model.rod_ids.index("CD")
     s.set_rod(cd, "EA", 2.0e8)
-    s.step(1)
+    s.run.step(1)
     st = s.state()
     a, b = s.model.rod_nodes[cd]
     L = np.hypot(*(st.x[b] - st.x[a]))
@@ -45,7 +44,7 @@ def test_deleted_rod_takes_its_mass_share(session):
 
 def test_undo_restores_the_exact_model_and_redo_reapplies(session):
     s = session
-    s.step(500)
+    s.run.step(500)
     before_model, before_state = s.model, s.state()
     s.set_rod(0, "damping", 123.0)
     s.delete(("rod", 2))
@@ -99,13 +98,13 @@ def test_rod_values_follow_the_loader(session, tmp_path):
 
 def test_build_without_recompiling(session):
     s = session
-    s.step(10)
+    s.run.step(10)
     sim_before = s.sim
     t0 = time.perf_counter()
     i = s.add_particle([2.5, 0.5])
     s.add_rod(s.model.particle_ids.index("B"), i)
     s.add_rod(s.model.particle_ids.index("C"), i)
-    s.step(10)
+    s.run.step(10)
     took = time.perf_counter() - t0
     assert s.sim is sim_before        # same compiled kernels, bigger counts
     assert took < 1.0                 # no compile (a compile here costs ≈ 1 s)
@@ -115,21 +114,79 @@ def test_build_without_recompiling(session):
 def test_load_factor_slider_makes_cd_yield():
     s = Session(build_model(load("hyperstatic_square.yaml")))
     s.set_load_factor(0.8)             # 208 kN < 240 kN: elastic
-    s.step(40000)
+    s.run.step(40000)
     assert not np.any(s.state().eps_p)
     s.set_load_factor(1.0)             # 260 kN: CD yields
-    s.step(40000)
+    s.run.step(40000)
     cd = s.model.rod_ids.index("CD")
     assert s.state().eps_p[cd] > 0 and np.count_nonzero(s.state().eps_p) == 1
 
 
-def test_toggle_effect_changes_the_passes(session):
+def test_toggle_damping_changes_the_step(session):
+    """Damping off: the rods dissipate nothing; on again: they do."""
     s = session
-    assert "eval_gravity" not in stages(s.sim.passes)
-    s.set_effect("gravity", True)
-    assert "eval_gravity" in stages(s.sim.passes)
     s.set_effect("damping", False)
-    assert "eval_rod_damping" not in stages(s.sim.passes)
+    s.run.step(3000)
+    e = s.sim.measure()
+    assert e["dissipated_damping"] == 0.0 and e["kinetic"] > 0
+    s.set_effect("damping", True)
+    s.run.step(3000)
+    assert s.sim.measure()["dissipated_damping"] > 0
+
+
+def test_toggle_gravity_changes_the_step():
+    """The square with gravity: switched off, the free corner B falls less (same start, undo)."""
+    m = build_model(load("hyperstatic_square.yaml"))
+    s = Session(m.with_changes(gravity=np.array([0.0, -9.81])))
+    b = s.model.particle_ids.index("B")
+    s.set_effect("gravity", False)
+    s.run.step(2000)
+    y_off = s.state().x[b, 1]
+    assert s.undo() and s.sim.t == 0.0
+    s.run.step(2000)
+    assert s.state().x[b, 1] < y_off
+
+
+def test_the_printed_passes_are_the_plans(session):
+    """The one check of names: what the event log prints is `stages.passes` of the plan run."""
+    from engine.core.stages import passes
+    s = session
+    s.set_effect("gravity", True)
+    name, details = s.log[-1]
+    assert name == "effect" and details["passes"] == list(passes(s.sim.plan))
+
+
+def test_removing_and_adding_loads_moves_the_node(session):
+    """Without its load the square stays where it is; a load at B then moves B along it."""
+    s = session
+    s.remove_load(0)
+    assert s.model.n_loads == 0 and s.base_load_force.shape == (0, 2)
+    s.run.step(500)
+    x0 = s.state().x.copy()
+    assert np.array_equal(x0, s.model.x0)
+    b = s.model.particle_ids.index("B")
+    s.add_load(b, [0.0, -1.0e5])
+    s.run.step(500)
+    assert s.state().x[b, 1] < x0[b, 1] - 1e-6
+    assert s.undo() and s.model.n_loads == 0
+    s.reset()                                  # the scene's load again, at its base value
+    s.set_load_factor(0.5)
+    assert s.model.n_loads == 1 and s.model.load_force[0] == pytest.approx([130e3, 0.0])
+
+
+def test_deleting_the_only_damped_rod_leaves_no_damping():
+    """Damping on one rod only: deleted, the square dissipates nothing in damping."""
+    m = build_model(load("hyperstatic_square.yaml"))
+    damping = np.zeros(m.n_rods)
+    cd = m.rod_ids.index("CD")
+    damping[cd] = 2.0e4
+    s = Session(m.with_changes(damping=damping))
+    s.run.step(2000)
+    assert s.sim.measure()["dissipated_damping"] > 0
+    s.delete(("rod", cd))
+    s.sim.reset_ledgers()
+    s.run.step(2000)
+    assert s.sim.measure()["dissipated_damping"] == 0.0
 
 
 def test_drag_is_a_kinematic_grab(session):
@@ -137,7 +194,7 @@ def test_drag_is_a_kinematic_grab(session):
     b = s.model.particle_ids.index("B")
     s.grab_start(b)
     s.grab_move([1.52, 0.01])
-    s.step(50)
+    s.run.step(50)
     assert s.state().x[b] == pytest.approx([1.52, 0.01])
     assert np.hypot(*s.sim.derived()["reaction"][b]) > 0      # the hand holds it
     s.grab_end()
