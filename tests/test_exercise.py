@@ -493,7 +493,7 @@ def test_predict_mode_grades_once_at_rest(predicted, right, words):
     """Two-bar truss, P = 10 kN: each bar carries P/(2 sin 45°) = 7.07 kN in compression. The
     prediction is set while paused at t = 0, locked once running, graded at rest with the
     worked step (joint C)."""
-    from render.window_predict import SLIDER_LABEL, predict_panel
+    from render.window.predict import SLIDER_LABEL, predict_panel
     app = _two_bar_app()
     s = app.s
     on = {"predict its force before running": True}

@@ -38,7 +38,7 @@ CASES = {"equilibrium": lambda: scene_doc("two_bar.yaml"),
 
 def window_verdict(scene, frame_dt):
     """Drive the window's run monitor (no window) until its run ends; (status, time, line)."""
-    from render.window_state import RunMonitor
+    from render.window.state import RunMonitor
     session = Session.for_scene(scene)
     mon = RunMonitor(session)
     session.running = True
@@ -67,7 +67,7 @@ def test_the_window_ends_as_fpm_run_does(expected):
 
 
 def test_an_unfinished_run_says_running():
-    from render.window_state import RunMonitor
+    from render.window.state import RunMonitor
     session = Session.for_scene(parse_scene(scene_doc("hyperstatic_lesson.yaml"), "l.yaml"))
     mon = RunMonitor(session)
     session.running = True

@@ -572,11 +572,11 @@ def test_window_text_uses_the_frames_placement_and_stays_off_the_panel(tmp_path)
     were never placed), arrow values and node ids placed without overlap, every text (the colour
     bar's tick values too) left of the panel; the panel's lines wrapped to its width."""
     from engine.session.commands import Session
-    from render import live
+    import render.window.canvas as live
     from render.frame import build_frame
     from render.window import ViewerApp
-    from render.window_draw import PANEL
-    from render.window_panel import PANEL_CHAR_PX, _wrap
+    from render.window.draw2d import PANEL
+    from render.window.panel import PANEL_CHAR_PX, wrap_lines
     from tests.conftest import simulate
     scene = load("pratt_bridge.yaml")
     model, st, out = simulate(scene)
@@ -586,7 +586,7 @@ def test_window_text_uses_the_frames_placement_and_stays_off_the_panel(tmp_path)
     view.node_ids = True
     fr = build_frame(model, out.state, out.derived, view, app.camera, app.fmax, out.time, effects=st.effects)
     P = app.camera.px(out.state.x)
-    items = app._text_items(fr, P)
+    items = app.text_items(fr, P)
     boxed = [it for it in items if it[0] == "boxed"]
     assert len(boxed) == model.n_rods
     assert sum(1 for it in items if it[2] in model.particle_ids) == model.n_particles
@@ -602,7 +602,7 @@ def test_window_text_uses_the_frames_placement_and_stays_off_the_panel(tmp_path)
     for i, a in enumerate(boxes):
         for b in boxes[i + 1:]:
             assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
-    chars = app._wrap_chars()
+    chars = app.wrap_chars()
     assert chars * PANEL_CHAR_PX <= PANEL[2] * app.W - 40
     line = "force error vs linear solution: once the loads are fully applied and the structure is at rest"
-    assert all(len(x) <= chars for x in _wrap(line, chars)) and len(_wrap(line, chars)) > 1
+    assert all(len(x) <= chars for x in wrap_lines(line, chars)) and len(wrap_lines(line, chars)) > 1

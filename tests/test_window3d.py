@@ -1,4 +1,4 @@
-"""The 3D window (render/window3d.py, render/orbit.py): the orbit camera against GGUI's own
+"""The 3D window (render/window/app3d.py, render/orbit.py): the orbit camera against GGUI's own
 camera matrices, picking, dragging in the view plane, 3D edits and saving on a live Session, and
 the real window under Xvfb (opens, orbits with an xdotool drag, the screenshot shows the whole
 structure)."""
@@ -16,7 +16,7 @@ from tests.conftest import load, scene_path
 
 def app3d(name="tripod.yaml"):
     from render.animation import make_view
-    from render.window3d import ViewerApp3D
+    from render.window.app3d import ViewerApp3D
     sc = load(name)
     m = build_model(sc)
     return ViewerApp3D(Session(m, requested_effects=sc.effects), make_view(sc, m, None, (870, 720)),
@@ -70,7 +70,7 @@ def test_pick_drag_pin_load_undo_and_save_in_3d(tmp_path):
     app.on_click(cursor(*D))
     assert s.grab is not None and s.selection == ("particle", 3)
     app.on_drag(cursor(D[0] + 40, D[1]))
-    xd = app._drawn()[3]
+    xd = app.drawn()[3]
     P, z = app.cam.project(xd)
     assert np.allclose(P[0], [D[0] + 40, D[1]], atol=1e-6)
     _, z0 = app.cam.project(m.x0[3])
@@ -177,7 +177,7 @@ def test_build_on_the_work_plane_in_3d():
     (z of the lowest joints; it projects back under the cursor, or onto a grid point within the
     snap radius), a click on a particle then on empty space chains a rod at that particle's
     height; undo removes both."""
-    from render.window_draw import SNAP_PX
+    from render.window.draw2d import SNAP_PX
     app = app3d()
     s = app.s
     cursor = lambda x, y: (x / app.W, 1 - y / app.H)

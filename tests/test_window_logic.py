@@ -1,5 +1,5 @@
 """The window's logic without a window: build-mode clicks, real-time pacing, divergence and
-collapse diagnosis (render/window.py, render/window_state.py on a live Session)."""
+collapse diagnosis (render/window/app2d.py, render/window/state.py on a live Session)."""
 import math
 
 import numpy as np
@@ -53,8 +53,8 @@ def test_clicks_round_a_triangle_make_three_rods_and_undo_empties():
 def test_real_time_pacing_follows_the_wall_clock_times_the_speed(monkeypatch):
     # the pacing arithmetic, not the stepping budget: a loaded test host must not make the
     # budget's cap bite (it is what keeps a slow machine's window responsive)
-    import render.window_state
-    monkeypatch.setattr(render.window_state, "SIM_BUDGET", 10.0)
+    import render.window.state
+    monkeypatch.setattr(render.window.state, "SIM_BUDGET", 10.0)
     app = app_for(load("hyperstatic_square.yaml"))
     s, mon = app.s, app.mon
     s.running = True
@@ -120,7 +120,7 @@ def test_force_method_line_and_stage_picture():
         def set_image(self, img):
             self.img = img
     cv = Canvas()
-    app._draw_stage(cv)                                   # the stage as one still picture
+    app.draw_stage(cv)                                   # the stage as one still picture
     assert cv.img.shape == (app.W, app.H, 4) and cv.img.dtype == np.uint8
     assert cv.img[: app.cw, :, :3].std() > 10
 
@@ -149,7 +149,7 @@ def test_force_error_readout_at_rest_is_the_large_displacement_deviation():
 
 
 def test_force_error_readout_says_why_there_is_no_linear_solution():
-    from render.window_state import linear_forces
+    from render.window.state import linear_forces
     m = build_model(load("hyperstatic_square.yaml"))     # 260 kN: CD yields
     assert linear_forces(m, frozenset({"rods", "loads"})) == (None, "rods yield under the full load")
     small = m.with_changes(load_force=m.load_force * 0.01)

@@ -55,7 +55,7 @@ def cmd_view(args):
     from engine.session.commands import Session
     from engine.model.model import build_model
     from engine.model.scene import parse_scene
-    from render.window import ViewerApp
+    from render.window import ViewerApp, ViewerApp3D
     from render.animation import make_view
     if scene is None:
         scene = parse_scene({"format": "fpm-scene/1", "name": "New structure"}, "new.yaml")
@@ -69,10 +69,9 @@ def cmd_view(args):
         session = Session(model, integrator=scene.integrator, precision=scene.precision)
     session.running = bool(args.run)
     view = make_view(scene, model, None, (int(size[0] * 0.68), size[1]))
-    if model.dim == 3:                     # a GGUI 3D scene with an orbit camera
-        from render.window3d import ViewerApp3D as ViewerApp  # noqa: F811
-    app = ViewerApp(session, view, scene.name, size=size, log_path=args.log,
-                    out_dir=os.path.dirname(os.path.abspath(args.screenshot)) if args.screenshot else ".")
+    window = ViewerApp3D if model.dim == 3 else ViewerApp      # 3D: a GGUI scene, an orbit camera
+    app = window(session, view, scene.name, size=size, log_path=args.log,
+                 out_dir=os.path.dirname(os.path.abspath(args.screenshot)) if args.screenshot else ".")
     app.run(exit_after=args.exit_after, screenshot=args.screenshot)
     if args.exit_after is not None:
         print(app.summary)                 # docs/user-guide.md: the fps line, for measuring from outside

@@ -1,40 +1,46 @@
-"""The interactive GGUI window (`fpm view`): the lecture drawing plus an imgui control panel;
-an event handler turns input into `engine.session.commands.Session` commands on the live simulation.
+"""The interactive GGUI window (`fpm view`) for 2D scenes: the lecture drawing plus an imgui
+control panel; each input becomes an `engine.session.commands.Session` command on the live run.
 
-Each frame draws the lecture frame's geometry with GGUI canvas primitives and its text as a
-layer rebuilt only when it changes (`render/window_draw.py`, `render/live.py`); the panel is imgui
-(`render/window_panel.py`). Clicks on the panel never
-reach the canvas (they are filtered by the panel rectangle). Simulated time follows the wall
-clock (× a speed factor) as far as the machine keeps up (`render/window_state.py`).
+The event loop is render/window/loop.py (shared with the 3D window, render/window/app3d.py), the
+keys are the tables of render/window/keys.py (the panel's key help is made from them), the run
+monitor is render/window/state.py. Each frame draws the lecture frame's geometry with GGUI canvas
+primitives and its text as a layer rebuilt only when it changes (render/window/draw2d.py,
+canvas.py); the panel is imgui (render/window/panel.py). Clicks on the panel never reach the
+canvas (they are filtered by the panel rectangle). Simulated time follows the wall clock (× a
+speed factor) as far as the machine keeps up.
 
 Mouse: click a particle or rod to select it; drag a particle to move it (kinematic grab: it is
 held at the cursor and released with the drag velocity). Build mode: click empty space to add a
 particle (snapped to a 0.25 m grid within SNAP_PX pixels); click a particle to start a rod, then
 particles one after the other to chain rods (empty space: a new particle joined to the chain);
-right click (or c) ends the chain. The status line says what the next click does.
-Keys: space run/pause, s step, r reset, l labels, i node ids, b build mode, f pin/unpin the
-selected particle, x/Delete delete selection, z undo, y redo, Up / Down load factor × 1.1 / ÷ 1.1,
-p screenshot, w save scene, Esc quit (or end a rod chain).
+right click, c or Esc ends the chain. The status line says what the next click does.
 """
+import dataclasses
 import json
 import os
 import time
 
 import numpy as np
 
-from engine.session.commands import CommandError, fresh_id
+from engine.session.commands import fresh_id
 from engine.model.model import yielded
-from render.frame import (Camera, build_frame, can_touch, colour_scale, drawn_positions, live_contact_scale,
-                          model_position, view_bounds)
+from render.frame import Camera, build_frame, colour_scale, drawn_positions, model_position, view_bounds
 from render.overlay import draw_overlay
 from render.software import draw_geometry
 
-from render.window_draw import HIGHLIGHT, PANEL, SNAP_PX, LiveDrawing
-from render.window_panel import ControlPanel
+from render.window.draw2d import HIGHLIGHT, PANEL, SNAP_PX, LiveDrawing
+from render.window.keys import TABLES, mode
+from render.window.loop import guarded, press_key, run as run_loop
+from render.window.panel import ControlPanel
+
+LOAD_STEP = 1.1          # Up / Down: the load factor × / ÷ this
+ZOOM_STEP = 1.25         # + / -: the view × / ÷ this
 
 
 
 class ViewerApp(LiveDrawing, ControlPanel):
+    dim = 2
+
     def __init__(self, session, view, scene_name, size=(1280, 720), log_path=None, out_dir="."):
         self.s = session
         self.view = view
@@ -51,13 +57,17 @@ class ViewerApp(LiveDrawing, ControlPanel):
         self.fm_result = None
         self.fm_stage = None                         # None: live simulation; 0, 1, 2: a stage
         self.node_ids = False
+        self.show_keys = False                       # the panel's key help (made from keys.py)
         self.cursor = None                           # last cursor position on the canvas [px]
         self.text_key, self.text_at, self.text_boxes = None, -1e9, np.zeros((0, 4))
         self.text_builds = 0
         self.text_cost = 0.0                         # [s] the last text layer rebuild
         self.timings = []                            # per frame: sim, geometry, text, panel, present [ms]
         self.stage_image = None
-        from render.window_state import RunMonitor
+        self.closing = False                         # Esc: the loop closes the window after this frame
+        self.shot_path = None                        # a screenshot the loop saves with the next frame
+        self.canvas = self.prims = self.text = None  # the GGUI resources (open)
+        from render.window.state import RunMonitor
         self.mon = RunMonitor(session)
         self._fit_camera()
         if log_path:
@@ -102,12 +112,15 @@ class ViewerApp(LiveDrawing, ControlPanel):
     def in_panel(self, cursor):
         return cursor[0] >= PANEL[0]
 
+    def drawn(self):
+        """The particles where they are drawn [m], (n_particles, dim): the live positions with
+        the displacements magnified by the view's scale."""
+        return drawn_positions(self.s.model, self.s.state().x, self.view.scale)
+
     def layout_record(self):
         """Pixel positions of the particles and rod midpoints (for tests and logs)."""
-        st = self.s.state()
         m = self.s.model
-        xd = drawn_positions(m, st.x, self.view.scale)
-        P = self.camera.px(xd)
+        P = self.camera.px(self.drawn())
         return {"particles": {pid: [float(P[i, 0]), float(P[i, 1])] for i, pid in enumerate(m.particle_ids)},
                 "rods": {rid: [float((P[a, 0] + P[b, 0]) / 2), float((P[a, 1] + P[b, 1]) / 2)]
                          for rid, (a, b) in zip(m.rod_ids, m.rod_nodes)},
@@ -168,8 +181,30 @@ class ViewerApp(LiveDrawing, ControlPanel):
         return (f"rod from {a}: click a particle to join it, empty space: new particle {nxt} joined to {a}; "
                 "right click / c: stop")
 
-    # -- input --------------------------------------------------------------------------------
-    def on_click(self, cursor):
+    # -- input (the loop, render/window/loop.py, calls these; each runs guarded) ----------------
+    def on_click(self, cursor, pan=False):
+        """A left click at the GGUI cursor (x, y in [0, 1], y up); `pan` (shift held): 3D only."""
+        return guarded(self, self.click, cursor, pan)
+
+    def on_right_click(self, cursor):
+        """Right click: ends the rod chain being drawn (3D: and starts a pan)."""
+        return guarded(self, self.right_click, cursor)
+
+    def on_drag(self, cursor):
+        return guarded(self, self.drag_to, cursor)
+
+    def end_drag(self):
+        return guarded(self, self.release)
+
+    def on_key(self, key):
+        """A key press: its action in this mode's key table (render/window/keys.py)."""
+        return press_key(self, key)
+
+    def key_table(self):
+        """The key table of the window's mode (2D or 3D, build mode or not)."""
+        return TABLES[mode(self.dim, self.build_mode)]
+
+    def click(self, cursor, pan=False):
         if self.in_panel(cursor):
             return
         p = self.to_world(cursor)
@@ -177,16 +212,15 @@ class ViewerApp(LiveDrawing, ControlPanel):
         s.log.append(("click", {"px": [round(cursor[0] * self.W, 1), round((1 - cursor[1]) * self.H, 1)]}))
         self.message = ""
         item = self._pick_drawn(p, SNAP_PX / self.camera.scale)
-        try:
-            if self.build_mode:
-                self._build_click(p, item)
-            else:
-                s.select(item)
-                if item is not None and item[0] == "particle":
-                    s.grab_start(item[1])
-        except CommandError as e:
-            self.message = str(e)
-            s.log.append(("refused", {"message": str(e)}))
+        if self.build_mode:
+            self._build_click(p, item)
+        else:
+            s.select(item)
+            if item is not None and item[0] == "particle":
+                s.grab_start(item[1])
+
+    def right_click(self, cursor):
+        self.end_chain()
 
     def _build_click(self, p, item):
         s = self.s
@@ -226,10 +260,9 @@ class ViewerApp(LiveDrawing, ControlPanel):
 
     def _pick_drawn(self, p, tol):
         """Hit-test on the drawn (magnified) positions."""
-        m = self.s.model
-        return self.s.pick(p, tol, positions=drawn_positions(m, self.s.state().x, self.view.scale))
+        return self.s.pick(p, tol, positions=self.drawn())
 
-    def on_drag(self, cursor):
+    def drag_to(self, cursor):
         if self.s.grab is None:
             return
         i = self.s.grab[0]
@@ -238,56 +271,98 @@ class ViewerApp(LiveDrawing, ControlPanel):
         # the drawing magnifies displacements: invert it for the model position
         self.s.grab_move(model_position(m, i, p, self.view.scale))
 
-    def on_key(self, key):
+    def release(self):
+        if self.s.grab is not None:
+            self.s.grab_end()
+
+    # -- the keys' actions (render/window/keys.py names them: do_<action>) ---------------------
+    def do_run_pause(self):
+        self.s.toggle_run()
+
+    def do_step(self):
+        self.s.step()
+
+    def do_reset(self):
+        self.s.reset()
+
+    def do_load_up(self):
+        self.s.set_load_factor(self.s.load_factor * LOAD_STEP)
+
+    def do_load_down(self):
+        self.s.set_load_factor(self.s.load_factor / LOAD_STEP)
+
+    def do_zoom_in(self):
+        self.zoom(ZOOM_STEP)
+
+    def do_zoom_out(self):
+        self.zoom(1 / ZOOM_STEP)
+
+    def do_fit_view(self):
+        self._fit_camera()
+        self.s.log.append(("view", {"fit": True}))
+
+    def do_labels(self):
+        self.view.labels = not self.view.labels
+        self.s.log.append(("labels", {"on": self.view.labels}))
+
+    def do_node_ids(self):
+        self.node_ids = not self.node_ids
+        self.s.log.append(("node_ids", {"on": self.node_ids}))
+
+    def do_build_mode(self):
+        self.build_mode = not self.build_mode
+        self.pending_rod = None
+        self.s.log.append(("build_mode", {"on": self.build_mode}))
+
+    def do_end_chain(self):
+        self.end_chain()
+
+    def do_pin(self):
         s = self.s
-        try:
-            if key == " ":
-                s.toggle_run()
-            elif key == "s":
-                s.step()
-            elif key == "r":
-                s.reset()
-            elif key == "l":
-                self.view.labels = not self.view.labels
-                s.log.append(("labels", {"on": self.view.labels}))
-            elif key == "i":
-                self.node_ids = not self.node_ids
-                s.log.append(("node_ids", {"on": self.node_ids}))
-            elif key == "b":
-                self.build_mode = not self.build_mode
-                self.pending_rod = None
-                s.log.append(("build_mode", {"on": self.build_mode}))
-            elif key == "c":
-                self.end_chain()
-            elif key == "f" and s.selection is not None and s.selection[0] == "particle":
-                k = s.selection[1]
-                s.set_support(k, [not s.model.support[k].all()] * 2)
-            elif key in ("x", "Delete", "BackSpace") and s.selection is not None:
-                self.pending_rod = None
-                s.delete(s.selection)
-            elif key == "z":
-                self.pending_rod = None
-                s.undo()
-                self._clamp_selection()
-            elif key == "y":
-                self.pending_rod = None
-                s.redo()
-                self._clamp_selection()
-            elif key in ("+", "=", "equal", "plus"):
-                s.set_load_factor(s.load_factor * 1.1)
-            elif key in ("-", "minus"):
-                s.set_load_factor(s.load_factor / 1.1)
-            elif key == "p":
-                self.screenshot()
-            elif key == "w":
-                path = os.path.join(self.out_dir, "edited_scene.yaml")
-                s.save(path)
-                self.message = f"saved {path}"
-            else:
-                s.log.append(("key_ignored", {"key": str(key)}))
-        except CommandError as e:
-            self.message = str(e)
-            s.log.append(("refused", {"message": str(e)}))
+        if s.selection is None or s.selection[0] != "particle":
+            self.message = "f pins a particle: select one first"
+            return
+        k = s.selection[1]
+        s.set_support(k, [not s.model.support[k].all()] * s.model.dim)
+
+    def do_delete(self):
+        if self.s.selection is None:
+            self.message = "nothing selected to delete"
+            return
+        self.pending_rod = None
+        self.s.delete(self.s.selection)
+
+    def do_undo(self):
+        self.pending_rod = None
+        self.s.undo()
+        self._clamp_selection()
+
+    def do_redo(self):
+        self.pending_rod = None
+        self.s.redo()
+        self._clamp_selection()
+
+    def do_screenshot(self):
+        self.screenshot()
+
+    def do_save(self):
+        path = os.path.join(self.out_dir, "edited_scene.yaml")
+        self.s.save(path)
+        self.message = f"saved {path}"
+
+    def do_escape(self):
+        """Esc: ends the rod chain being drawn; with none, closes the window."""
+        if self.pending_rod is not None:
+            self.end_chain()
+        else:
+            self.closing = True
+
+    def zoom(self, k):
+        """The 2D view × k about the canvas centre (the drawing's pixels per metre)."""
+        c = self.camera
+        cx, cy = self.cw / 2, self.H / 2
+        self.camera = dataclasses.replace(c, scale=c.scale * k, ox=cx - (cx - c.ox) * k, oy=cy - (cy - c.oy) * k)
+        self.s.log.append(("view", {"scale": self.camera.scale}))
 
     def _clamp_selection(self):
         s = self.s
@@ -314,7 +389,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
                 fh.write(json.dumps(extra) + "\n")
         self.logged = len(self.s.log)
 
-    def _draw_stage(self, canvas):
+    def draw_stage(self, canvas):
         """Force-method stages: a still Pillow frame, uploaded once per stage change."""
         if self.stage_image is None:
             im = self.stage_frame()
@@ -323,94 +398,29 @@ class ViewerApp(LiveDrawing, ControlPanel):
             self.stage_image = np.ascontiguousarray(full[::-1].transpose(1, 0, 2))
         canvas.set_image(self.stage_image)
 
+    # -- the window (render/window/loop.py runs it) ----------------------------------------------
     def run(self, exit_after=None, screenshot=None):
         import taichi as ti
-        from render.live import Prims, TextLayer
         window = ti.ui.Window(f"FPM Studio - {self.name}", (self.W, self.H), vsync=False, show_window=True,
                               fps_limit=60)
-        canvas = window.get_canvas()
-        gui = window.get_gui()
-        prims = Prims(canvas, self.W, self.H)
-        text = TextLayer(prims, self.cw, self.H)
-        self.write_log({"event": "layout", **self.layout_record()})
-        t_start = last = time.perf_counter()
-        frames, closing = 0, False
-        while window.running:
-            t_frame = time.perf_counter()
-            frame_dt, last = t_frame - last, t_frame
-            for e in window.get_events(ti.ui.PRESS):
-                if e.key == ti.ui.LMB:
-                    self.on_click(window.get_cursor_pos())
-                elif e.key == ti.ui.RMB:
-                    self.end_chain()
-                elif e.key == ti.ui.ESCAPE:
-                    if self.build_mode and self.pending_rod is not None:
-                        self.end_chain()
-                    else:
-                        closing = True
-                elif e.key == ti.ui.SPACE:
-                    self.on_key(" ")
-                elif e.key == ti.ui.UP:
-                    self.on_key("+")
-                elif e.key == ti.ui.DOWN:
-                    self.on_key("-")
-                elif isinstance(e.key, str):
-                    self.on_key(e.key)
-            for e in window.get_events(ti.ui.RELEASE):
-                if e.key == ti.ui.LMB and self.s.grab is not None:
-                    self.s.grab_end()
-            cur = window.get_cursor_pos()
-            self.cursor = None if self.in_panel(cur) else (cur[0] * self.W, (1 - cur[1]) * self.H)
-            if self.s.grab is not None and window.is_pressed(ti.ui.LMB):
-                self.on_drag(cur)
+        run_loop(self, window, exit_after=exit_after, screenshot=screenshot)
+
+    def open(self, window):
+        """The drawing's GGUI resources for `window` (the loop calls it once)."""
+        from render.window.canvas import Prims, TextLayer
+        self.canvas = window.get_canvas()
+        self.prims = Prims(self.canvas, self.W, self.H)
+        self.text = TextLayer(self.prims, self.cw, self.H)
+
+    def draw(self, now):
+        """One frame's drawing on the canvas; returns (geometry ms, text ms)."""
+        self.canvas.set_background_color((1.0, 1.0, 1.0))
+        if self.fm_result is not None and self.fm_stage is not None:
             t0 = time.perf_counter()
-            self.mon.advance(frame_dt if frames else 0.0)
-            if self.mon.collapsed_now:           # magnified displacements of a mechanism leave the screen
-                self.mon.collapsed_now = False
-                if self.view.scale != 1.0:
-                    self.view.scale = 1.0
-                    self.message = "displacement scale set to 1 to show the collapse as it is"
-            if self.view.scale > 1.0 and can_touch(self.s.model):      # a free body on the structure
-                k, msg = live_contact_scale(self.s.model, self.view.scale, self.s.state().x)
-                if msg:
-                    self.view.scale, self.message = k, msg
-            t1 = time.perf_counter()
-            canvas.set_background_color((1.0, 1.0, 1.0))
-            if self.fm_result is not None and self.fm_stage is not None:
-                self._draw_stage(canvas)
-                geo_ms, text_ms = 1e3 * (time.perf_counter() - t1), 0.0
-            else:
-                geo_ms, text_ms = self.draw_live(prims, text, t1)
-            t2 = time.perf_counter()
-            self.panel(gui)
-            t3 = time.perf_counter()
-            last_frame = closing or (exit_after is not None and t3 - t_start > exit_after)
-            if last_frame and screenshot:
-                window.save_image(screenshot)      # the real window: frame + imgui panel
-            window.show()
-            t4 = time.perf_counter()
-            frames += 1
-            if frames == 1:
-                t_start = time.perf_counter()       # the first frame compiles kernels: not counted
-            self.timings.append((1e3 * (t4 - t_frame), 1e3 * (t1 - t0), geo_ms, text_ms,
-                                 1e3 * (t3 - t2), 1e3 * (t4 - t3)))
-            if len(self.s.log) > self.logged:
-                self.write_log()
-            if last_frame:
-                break
-        seconds = max(time.perf_counter() - t_start, 1e-9)
-        frames = max(frames - 1, 0)
-        T = np.array(self.timings[1:] or self.timings)
-        self.write_log({"event": "exit", "frames": frames, "seconds": seconds, "t": self.s.sim.t,
-                        "real_time_ratio": self.mon.ratio, "text_pixels": text.pixels,
-                        "median_ms": dict(zip(("frame", "simulation", "geometry", "text", "panel", "present"),
-                                              map(float, np.median(T, axis=0)))),
-                        "layout": self.layout_record()})
-        med = np.median(T, axis=0)
-        self.summary = (f"fpm view: {frames} frames in {seconds:.1f} s, {frames / seconds:.1f} fps "
-                        f"(median frame {med[0]:.1f} ms: simulation {med[1]:.1f} ms, "
-                        f"drawing {np.median(T[:, 2:].sum(axis=1)):.1f} ms)")
-        self.detail = (f"fpm view: median per frame: geometry {med[2]:.1f} ms, text {med[3]:.1f} ms, "
-                       f"panel {med[4]:.1f} ms, present {med[5]:.1f} ms; real time ×{self.mon.ratio:.2f}; "
-                       f"frame p90 {np.percentile(T[:, 0], 90):.0f} ms, max {T[:, 0].max():.0f} ms, "
-                       f"text rebuilds {self.text_builds}, first frame {self.timings[0][0]:.0f} ms")
+            self.draw_stage(self.canvas)
+            return 1e3 * (time.perf_counter() - t0), 0.0
+        return self.draw_live(self.prims, self.text, now)
+
+    def exit_record(self):
+        """What the log's exit record adds for this window."""
+        return {}

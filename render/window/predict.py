@@ -13,7 +13,7 @@ import numpy as np
 
 from engine.lessons import exercise as ex
 from engine.analysis import statics
-from render.window_state import AT_REST, REST_SAMPLES
+from render.window.state import AT_REST, REST_SAMPLES
 
 SLIDER_LABEL = "predicted N kN"
 

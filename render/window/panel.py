@@ -1,4 +1,4 @@
-"""The imgui control panel of `fpm view` (a mixin of `render.window.ViewerApp`): run control,
+"""The imgui control panel of `fpm view` (a mixin of `render.window.app2d.ViewerApp`): run control,
 speed and dt, display toggles, effects, the structure check and diagnosis, the selection's
 properties (numbers with units) and the force method."""
 import math
@@ -6,7 +6,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from render.window_draw import PANEL
+from render.window.draw2d import PANEL
 
 
 def _moved(slider, value):
@@ -19,7 +19,7 @@ PANEL_CHAR_PX = 7.0      # imgui's default font: ~7 px a character
 
 
 @lru_cache(maxsize=256)
-def _wrap(text, width):
+def wrap_lines(text, width):
     """Panel lines of at most `width` characters (cached: the panel is redrawn every frame)."""
     import textwrap
     return tuple(textwrap.wrap(text, width)) or ("",)
@@ -27,33 +27,34 @@ def _wrap(text, width):
 
 class ControlPanel:
     # -- panel --------------------------------------------------------------------------------
-    def _wrap_chars(self):
+    def wrap_chars(self):
         """Characters per panel line: the panel's width over imgui's ~7 px glyphs, less padding
         (a line never runs past the panel's edge, nor under its scroll bar)."""
         return max(20, int((PANEL[2] * self.W - 40) / PANEL_CHAR_PX))
 
     def _wrapped(self, gui, text, width=None, color=None):
-        for line in _wrap(text, width or self._wrap_chars()):
+        for line in wrap_lines(text, width or self.wrap_chars()):
             gui.text(line, color=color) if color else gui.text(line)
 
     def panel(self, gui):
-        s, mon = self.s, self.mon
+        """The panel for this frame (the loop runs it guarded: a refused edit from a slider or a
+        check box is shown as a key's is; the imgui window is closed either way)."""
         gui.begin("Controls", *PANEL)
+        try:
+            self._panel_lines(gui)
+        finally:
+            gui.end()
+
+    def _panel_lines(self, gui):
+        s, mon = self.s, self.mon
         gui.text(f"{self.name}")
         self._wrapped(gui, f"t = {s.sim.t:.4f} s   " + (mon.real_time_text() if s.running else "paused (space)"),
                       color=(1.0, 0.8, 0.3) if mon.ratio < 0.95 and s.running else None)
         if mon.note:                                   # a verdict the live run went on from
             self._wrapped(gui, mon.note)
-        if gui.button("Run / pause"):
-            s.toggle_run()
-        if gui.button("Step"):
-            s.step()
-        if gui.button("Reset"):
-            s.reset()
-        if gui.button("Undo (z)"):
-            self.on_key("z")
-        if gui.button("Redo (y)"):
-            self.on_key("y")
+        for label, key in (("Run / pause", " "), ("Step", "s"), ("Reset", "r"), ("Undo (z)", "z"), ("Redo (y)", "y")):
+            if gui.button(label):                       # the keys' actions, guarded as a key press is
+                self.on_key(key)
         sp = gui.slider_float("speed x", mon.speed, 0.01, 1.0)
         if _moved(sp, mon.speed):
             mon.speed = float(sp)
@@ -97,7 +98,15 @@ class ControlPanel:
         self._wrapped(gui, "orange halo yielding (thin: has yielded), Fy on the bar: yield forces; green loads;",
                       color=(1.0, 0.65, 0.2))
         self._wrapped(gui, "purple reactions, cyan selected, magenta diagnosis", color=(0.3, 0.85, 0.95))
-        gui.end()
+        self.show_keys = gui.checkbox("keys", self.show_keys)
+        if self.show_keys:                              # made from the key table of the mode
+            for line in self.key_help():
+                self._wrapped(gui, line, color=(0.8, 0.8, 0.8))
+
+    def key_help(self):
+        """The on-screen key help: one line per row of the mode's key table (render/window/keys.py)."""
+        from render.window.keys import help_lines
+        return help_lines(self.key_table())
 
     def selection_panel(self, gui):
         s = self.s
@@ -124,7 +133,7 @@ class ControlPanel:
                 s.set_rod(k, "damping", c)
             if gui.button("Force method: this rod"):
                 self.run_force_method(f"rod:{m.rod_ids[k]}")
-            from render.window_predict import predict_panel
+            from render.window.predict import predict_panel
             predict_panel(gui, self, k)
         elif kind == "particle" and k < m.n_particles:
             R = s.sim.derived()["reaction"][k]

@@ -1,4 +1,4 @@
-"""The 3D window's geometry in a GGUI scene (a helper of render/window3d.py): rods as lines
+"""The 3D window's geometry in a GGUI scene (a helper of render/window/app3d.py): rods as lines
 coloured by axial force with the 2D colour scale (render/frame.py `force_colours`), halos for
 yielding / buckled rods and the selection pushed slightly behind the rods (the depth test keeps
 the rod over its halo), particles as spheres, supports as pin glyphs (a square pyramid under the

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from .frame import GHOST, NODE, UNITS, YIELD_HALO, colour_table
+from render.frame import GHOST, NODE, UNITS, YIELD_HALO, colour_table
 
 TEXT_HZ = 10.0                     # text layer rebuilds per second, at most
 BACKGROUND = (255, 255, 255)
@@ -25,7 +25,7 @@ BACKGROUND = (255, 255, 255)
 
 def get_font(size):
     try:                           # the lecture frames' font, whatever render/overlay.py chose
-        from .overlay import font
+        from render.overlay import font
         return font(size)
     except Exception:              # noqa: BLE001 - a font is a font
         return ImageFont.load_default(size=size)

@@ -1,13 +1,13 @@
-"""The live frame of `fpm view` on the GGUI canvas (a mixin of `render.window.ViewerApp`):
+"""The live frame of `fpm view` on the GGUI canvas (a mixin of `render.window.app2d.ViewerApp`):
 the lecture frame's geometry as canvas primitives, its text as a layer rebuilt only when it
-changes (`render/live.py`), and the build-mode aids (snap ring, the rod being drawn)."""
+changes (`render/window/canvas.py`), and the build-mode aids (snap ring, the rod being drawn)."""
 import math
 import time
 
 import numpy as np
 
 from engine.model.model import buckled, yielded
-from render.frame import BUCKLE_HALO, GHOST, NODE, YIELD_HALO, build_frame
+from render.frame import BUCKLE_HALO, GHOST, NODE, YIELD_HALO, build_frame, drawn_positions
 
 PANEL = (0.68, 0.0, 0.32, 1.0)   # imgui rectangle: x, y, width, height as window fractions
 HIGHLIGHT = (0, 190, 215)        # selection: cyan, which no legend entry uses
@@ -20,15 +20,10 @@ VECTOR_MIN = 400                 # above this many rods: array geometry, no rod 
 
 
 class LiveDrawing:
-    # -- live drawing (GGUI primitives, render/live.py) -----------------------------------------
-    def _drawn_positions(self, st):
-        m = self.s.model
-        from render.frame import drawn_positions
-        return drawn_positions(m, st.x, self.view.scale)
-
+    # -- live drawing (GGUI primitives, render/window/canvas.py) -----------------------------------------
     def draw_live(self, prims, text, now):
         """One frame on the GGUI canvas; returns (geometry ms, text ms)."""
-        from render import live
+        import render.window.canvas as live
         t0 = time.perf_counter()
         s, m, view = self.s, self.s.model, self.view
         s.sim.refresh()
@@ -49,7 +44,7 @@ class LiveDrawing:
                              yielded=yl, buckled=bk, vector=vector)
         finally:
             view.labels, view.node_ids = labels, ids
-        P = self.camera.px(self._drawn_positions(st)) if m.n_particles else np.zeros((0, 2))
+        P = self.camera.px(drawn_positions(m, st.x, view.scale)) if m.n_particles else np.zeros((0, 2))
         # rods: ghost, halos, selection, rods
         if vector:
             a = fr.arrays
@@ -121,7 +116,7 @@ class LiveDrawing:
             key = self._text_key(fr)
             if key != self.text_key:
                 tb = time.perf_counter()
-                self.text_boxes = text.build(self._text_items(fr, P), [])
+                self.text_boxes = text.build(self.text_items(fr, P), [])
                 self.leaders = list(fr.leaders) if self.view.labels else []
                 self.leaders_new = True
                 self.text_cost = time.perf_counter() - tb
@@ -155,8 +150,11 @@ class LiveDrawing:
         rt = self.mon.real_time_text().replace("×", "x")      # the canvas font may lack ×
         return f"t = {s.sim.t:.3f} s   {rt}" + ("   BUILD" if self.build_mode else "")
 
-    def _text_items(self, fr, P):
-        from render import live
+    def text_items(self, fr, P):
+        """The canvas text of frame `fr` (P: the particles' pixels): (kind, xy [px], text, rgb,
+        size [px], anchor) with kind 'text' | 'boxed' (a rod label on a white box), anchor 'l' |
+        'c' | 'r'; what render/window/canvas.py `TextLayer.build` draws."""
+        import render.window.canvas as live
         sz = self._font_size()
         big = int(sz * 1.35)
         dark = (20, 20, 20)
@@ -217,7 +215,7 @@ class LiveDrawing:
                 heads.append(c + 45.0 * np.array([ux, -uy]))
         if tails:
             arrows = [(t, h, MECHANISM, "", True) for t, h in zip(tails, heads)]
-            from render import live
+            import render.window.canvas as live
             a0, a1, ac, at, atc = live.arrow_geometry(arrows, 2)
             prims.lines("mech", a0, a1, ac, 2)
             prims.triangles("mech_heads", at, atc)

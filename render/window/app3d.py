@@ -1,43 +1,41 @@
 """The interactive window for `dimension: 3` scenes (`fpm view` picks it by the model's dim): the
-same Session, run monitor and imgui panel as the 2D window (render/window.py, window_panel.py,
-window_state.py), the structure drawn in a GGUI 3D scene (render/window3d_draw.py) through an
-orbit camera (render/orbit.py), the title, colour bar and messages as the 2D window's canvas
-text layer over it.
+same Session, run monitor, imgui panel, event loop and key table rows as the 2D window
+(render/window/app2d.py, panel.py, state.py, loop.py, keys.py), the structure drawn in a GGUI 3D
+scene (render/window/draw3d.py) through an orbit camera (render/orbit.py), the title, colour bar
+and messages as the 2D window's canvas text layer over it.
 
 Mouse: click a particle (the nearest drawn particle within SNAP_PX pixels of the cursor: the
 ray under the mouse) or a rod (within ROD_PX_PICK pixels of its drawn line) to select it; drag a
 particle to move it in the view plane through it (kinematic grab, as in 2D). Drag on empty space
-orbits; shift + drag or right drag pans. Keys: Left / Right turn the azimuth by 10°, PageUp /
-PageDown (or q / e) the elevation, + / - zoom, h refits the view; the 2D window's keys otherwise
-(space run/pause, s step, r reset, l labels, i node ids, f pin/unpin, x delete, z undo, y redo,
-Up / Down load factor, p screenshot, w save, Esc quit). Build mode (b): clicks on empty space add
-particles on the horizontal work plane (through the particle a rod is drawn from, else the
-selected one, else the lowest joints; snapped to the 0.25 m grid), particle clicks chain rods.
+orbits; shift + drag or right drag pans. Keys: the 3D table of render/window/keys.py (the 2D keys
+plus the camera turns: Left / Right the azimuth, PageUp / PageDown or q / e the elevation).
+Build mode (b): clicks on empty space add particles on the horizontal work plane (through the
+particle a rod is drawn from, else the selected one, else the lowest joints; snapped to the
+0.25 m grid), particle clicks chain rods.
 """
 import time
 import warnings
 
 import numpy as np
 
-from engine.session.commands import CommandError
 from engine.model.model import buckled, yielded
-from render.frame import can_touch, live_contact_scale, model_position
+from render.frame import drawn_positions, model_position
 from render.orbit import OrbitCamera
-from render.window import ViewerApp
-from render.window_draw import PANEL, SNAP_PX
+from render.window.app2d import ViewerApp
+from render.window.draw2d import PANEL, SNAP_PX
 
 ROD_PX_PICK = 6.0       # [px] a click this close to a drawn rod selects it
 STEP_DEG = 10.0         # key turns
-ZOOM_STEP = 1.25
 TITLE_PX = 70        # [px] kept clear at the top (title, subtitle) and bottom (messages) by the fit
 LABELS_MAX = 30      # rod force labels (l) on structures up to this many rods
 CBAR_INSET = 40      # [px] the colour bar's tick values stay left of the panel
 
 
 class ViewerApp3D(ViewerApp):
+    dim = 3
+
     def __init__(self, session, view, scene_name, size=(1280, 720), log_path=None, out_dir="."):
         self.drag = None                 # camera drag: ("orbit" | "pan", last cursor [px])
-        self.shot_path = None            # a screenshot asked for, saved with the next frame
         super().__init__(session, view, scene_name, size=size, log_path=log_path, out_dir=out_dir)
         self.build_mode = False
 
@@ -60,14 +58,9 @@ class ViewerApp3D(ViewerApp):
         self._scale_for = None
         self._colour_scale()
 
-    def _drawn(self):
-        m = self.s.model
-        from render.frame import drawn_positions
-        return drawn_positions(m, self.s.state().x, self.view.scale)
-
     def layout_record(self):
         m = self.s.model
-        X = self._drawn()
+        X = self.drawn()
         P, _ = self.cam.project(X) if m.n_particles else (np.zeros((0, 2)), None)
         return {"particles": {pid: [float(P[i, 0]), float(P[i, 1])] for i, pid in enumerate(m.particle_ids)},
                 "rods": {rid: [float((P[a, 0] + P[b, 0]) / 2), float((P[a, 1] + P[b, 1]) / 2)]
@@ -81,7 +74,7 @@ class ViewerApp3D(ViewerApp):
         m = self.s.model
         if not m.n_particles:
             return None
-        P, z = self.cam.project(self._drawn())
+        P, z = self.cam.project(self.drawn())
         d = np.hypot(P[:, 0] - px, P[:, 1] - py)
         near = np.flatnonzero((d <= SNAP_PX) & (z > 0))
         if len(near):
@@ -97,8 +90,8 @@ class ViewerApp3D(ViewerApp):
                 return ("rod", r)
         return None
 
-    # -- input -------------------------------------------------------------------------------------
-    def on_click(self, cursor, pan=False):
+    # -- input (the loop calls the 2D window's guarded on_* entry points, which land here) ----------
+    def click(self, cursor, pan=False):
         if self.in_panel(cursor):
             return
         px, py = cursor[0] * self.W, (1 - cursor[1]) * self.H
@@ -112,11 +105,7 @@ class ViewerApp3D(ViewerApp):
                 self.message = "the work plane is edge-on or behind the eye here: orbit to see it from above"
                 s.log.append(("refused", {"message": self.message}))
                 return
-            try:
-                self._build_click(p, item)
-            except CommandError as e:
-                self.message = str(e)
-                s.log.append(("refused", {"message": str(e)}))
+            self._build_click(p, item)
             return
         if item is not None:
             s.select(item)
@@ -126,6 +115,11 @@ class ViewerApp3D(ViewerApp):
         if s.selection is not None and not pan:
             s.select(None)
         self.drag = ("pan" if pan else "orbit", (px, py))
+
+    def right_click(self, cursor):
+        """Ends the rod chain being drawn, as in 2D, and starts a pan drag."""
+        self.end_chain()
+        self.click(cursor, pan=True)
 
     # -- building on a work plane ------------------------------------------------------------------
     def _snap_world(self, p):
@@ -144,7 +138,7 @@ class ViewerApp3D(ViewerApp):
     def work_point(self, px, py):
         """The point of the work plane under the cursor (the ray through the pixel), snapped to the
         GRID when the grid point is within SNAP_PX on screen; None when the ray misses the plane."""
-        from render.window_draw import GRID
+        from render.window.draw2d import GRID
         z0 = self.work_z()
         eye, _ = self.cam.eye_and_centre()
         ray = self.cam.view_plane_point(px, py, self.cam.target) - eye
@@ -158,12 +152,12 @@ class ViewerApp3D(ViewerApp):
         gp, _ = self.cam.project(g)
         return g if np.hypot(gp[0, 0] - px, gp[0, 1] - py) <= SNAP_PX else p
 
-    def on_drag(self, cursor):
+    def drag_to(self, cursor):
         px, py = cursor[0] * self.W, (1 - cursor[1]) * self.H
         if self.s.grab is not None:
             i = self.s.grab[0]
             m = self.s.model
-            p = self.cam.view_plane_point(px, py, self._drawn()[i])
+            p = self.cam.view_plane_point(px, py, self.drawn()[i])
             self.s.grab_move(model_position(m, i, p, self.view.scale))
             return
         if self.drag is None:
@@ -174,7 +168,7 @@ class ViewerApp3D(ViewerApp):
             (self.cam.pan if kind == "pan" else self.cam.orbit)(dx, dy)
             self.drag = (kind, (px, py))
 
-    def end_drag(self):
+    def release(self):
         if self.s.grab is not None:
             self.s.grab_end()
         if self.drag is not None:
@@ -184,29 +178,32 @@ class ViewerApp3D(ViewerApp):
     def _camera_moved(self):
         self.s.log.append(("camera", {**self.cam.state(), "particles": self.layout_record()["particles"]}))
 
-    def on_key(self, key):
+    # -- the camera keys' actions (render/window/keys.py, CAMERA3D; the rest are the 2D window's) ----
+    def _turn(self, d_azimuth, d_elevation):
         c = self.cam
-        turns = {"Left": (-STEP_DEG, 0), "Right": (STEP_DEG, 0), "Prior": (0, STEP_DEG), "Next": (0, -STEP_DEG),
-                 "Page_Up": (0, STEP_DEG), "Page_Down": (0, -STEP_DEG), "q": (0, STEP_DEG), "e": (0, -STEP_DEG)}
-        if key in turns:
-            da, de = turns[key]
-            c.azimuth = (c.azimuth + da) % 360.0
-            c.orbit(0, de / 0.4)
-        elif key in ("+", "=", "equal", "plus"):
-            c.zoom(1 / ZOOM_STEP)
-        elif key in ("-", "minus"):
-            c.zoom(ZOOM_STEP)
-        elif key == "h":
-            self._fit_camera()
-        elif key == "f" and self.s.selection is not None and self.s.selection[0] == "particle":
-            k = self.s.selection[1]
-            try:
-                self.s.set_support(k, [not self.s.model.support[k].all()] * 3)
-            except CommandError as e:
-                self.message = str(e)
-            return
-        else:
-            return super().on_key(key)
+        c.azimuth = (c.azimuth + d_azimuth) % 360.0
+        c.orbit(0, d_elevation / 0.4)
+        self._camera_moved()
+
+    def do_turn_left(self):
+        self._turn(-STEP_DEG, 0)
+
+    def do_turn_right(self):
+        self._turn(STEP_DEG, 0)
+
+    def do_tilt_up(self):
+        self._turn(0, STEP_DEG)
+
+    def do_tilt_down(self):
+        self._turn(0, -STEP_DEG)
+
+    def zoom(self, k):
+        """The view × k: the eye k times nearer the target."""
+        self.cam.zoom(1 / k)
+        self._camera_moved()
+
+    def do_fit_view(self):
+        self._fit_camera()
         self._camera_moved()
 
     def screenshot(self, path=None):
@@ -217,12 +214,11 @@ class ViewerApp3D(ViewerApp):
 
     # -- drawing -------------------------------------------------------------------------------------
     def draw_scene(self, d):
-        from render.window3d_draw import draw_structure
+        from render.window.draw3d import draw_structure
         s, m = self.s, self.s.model
         s.sim.refresh()
         st, der = s.state(), s.sim.derived()
         F = np.asarray(der["rod_force"]) if m.n_rods else np.zeros(0)
-        from render.frame import drawn_positions
         xd = drawn_positions(m, st.x, self.view.scale)
         loads = m.external_force(s.sim.t, with_gravity=False) if (m.n_loads or m.n_moving) else None
         R = np.where(m.support, np.asarray(der["reaction"], float), 0.0) if m.support.any() else None
@@ -241,7 +237,7 @@ class ViewerApp3D(ViewerApp):
         mechs = self.mon.check[1]
         if not mechs or self.s.running:
             return
-        from render.window3d_draw import arrows
+        from render.window.draw3d import arrows
         ids = self.s.model.particle_ids
         t, h = [], []
         for pid, u in mechs[0][2].items():
@@ -256,7 +252,7 @@ class ViewerApp3D(ViewerApp):
             d.lines("mech", a0, a1, (30, 30, 30), 2.5)
 
     def _text_items3d(self):
-        from render import live
+        import render.window.canvas as live
         sz = self._font_size()
         items = [("text", (self.cw / 2, sz * 0.6 + sz * 0.7), self.view.title or self.name, (20, 20, 20), int(sz * 1.35), "c"),
                  ("text", (sz * 0.6, sz * 2.9), self._subtitle(), (60, 60, 60), sz - 4, "l"),
@@ -275,12 +271,12 @@ class ViewerApp3D(ViewerApp):
                                              yield_marks(m, self.fmax))[4]
         if self.view.labels and 0 < m.n_rods <= LABELS_MAX:     # force values at the rod midpoints
             from render.frame import format_force
-            P, _ = self.cam.project(self._drawn())
+            P, _ = self.cam.project(self.drawn())
             F = self.s.sim.derived()["rod_force"]
             items += [("boxed", (P[a] + P[b]) / 2, format_force(F[r], self.view.force_unit), (10, 10, 10), sz - 4, "c")
                       for r, (a, b) in enumerate(m.rod_nodes)]
         if self.node_ids and m.n_particles:
-            P, _ = self.cam.project(self._drawn())
+            P, _ = self.cam.project(self.drawn())
             items += [("text", (p[0] + 9, p[1] - 12), pid, (70, 70, 70), sz - 3, "l")
                       for pid, p in zip(m.particle_ids, P)]
         y = self.H - sz
@@ -297,7 +293,7 @@ class ViewerApp3D(ViewerApp):
 
     def draw_overlay2d(self, prims, text, now):
         """Colour bar, panel backdrop and the text layer on the canvas over the scene."""
-        from render import live
+        import render.window.canvas as live
         m = self.s.model
         if m.n_rods:
             gt, gc, e0, e1, _ = live.colourbar_geometry(self.fmax, self.view.force_unit, self.cw - CBAR_INSET,
@@ -314,106 +310,35 @@ class ViewerApp3D(ViewerApp):
                 self.text_builds += 1
         text.draw()
 
-    # -- loop -------------------------------------------------------------------------------------------
-    def run(self, exit_after=None, screenshot=None):
+    # -- the window (render/window/loop.py runs it; ViewerApp.run opens it) ----------------------------
+    def open(self, window):
         import taichi as ti
-        from render.live import Prims, TextLayer
-        from render.window3d_draw import Scene3D
-        window = ti.ui.Window(f"FPM Studio - {self.name}", (self.W, self.H), vsync=False, show_window=True,
-                              fps_limit=60)
-        canvas = window.get_canvas()
-        gui = window.get_gui()
+        from render.window.canvas import Prims, TextLayer
+        from render.window.draw3d import Scene3D
+        self.canvas = window.get_canvas()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)
-            scene = ti.ui.Scene()        # per-field vertex buffers (see render/window3d_draw.py)
-        tcam = ti.ui.Camera()
-        draw = Scene3D(ti, scene)
-        prims = Prims(canvas, self.W, self.H)
-        text = TextLayer(prims, self.cw, self.H)
-        self.write_log({"event": "layout", **self.layout_record()})
-        t_start = last = time.perf_counter()
-        frames, closing = 0, False
-        while window.running:
-            t_frame = time.perf_counter()
-            frame_dt, last = t_frame - last, t_frame
-            for e in window.get_events(ti.ui.PRESS):
-                if e.key == ti.ui.LMB:
-                    self.on_click(window.get_cursor_pos(), pan=window.is_pressed(ti.ui.SHIFT))
-                elif e.key == ti.ui.RMB:
-                    if self.build_mode and self.pending_rod is not None:
-                        self.end_chain()
-                    self.on_click(window.get_cursor_pos(), pan=True)
-                elif e.key == ti.ui.ESCAPE:
-                    closing = True
-                elif e.key == ti.ui.SPACE:
-                    self.on_key(" ")
-                elif e.key == ti.ui.UP:
-                    self.s.set_load_factor(self.s.load_factor * 1.1)
-                elif e.key == ti.ui.DOWN:
-                    self.s.set_load_factor(self.s.load_factor / 1.1)
-                elif isinstance(e.key, str):
-                    self.on_key(e.key)
-            for e in window.get_events(ti.ui.RELEASE):
-                if e.key in (ti.ui.LMB, ti.ui.RMB):
-                    self.end_drag()
-            cur = window.get_cursor_pos()
-            self.cursor = None if self.in_panel(cur) else (cur[0] * self.W, (1 - cur[1]) * self.H)
-            if window.is_pressed(ti.ui.LMB) or window.is_pressed(ti.ui.RMB):
-                self.on_drag(cur)
-            t0 = time.perf_counter()
-            self.mon.advance(frame_dt if frames else 0.0)
-            if self.mon.collapsed_now:
-                self.mon.collapsed_now = False
-                if self.view.scale != 1.0:
-                    self.view.scale = 1.0
-                    self.message = "displacement scale set to 1 to show the collapse as it is"
-            if self.view.scale > 1.0 and can_touch(self.s.model):      # a free body on the structure
-                k, msg = live_contact_scale(self.s.model, self.view.scale, self.s.state().x)
-                if msg:
-                    self.view.scale, self.message = k, msg
-            t1 = time.perf_counter()
-            canvas.set_background_color((1.0, 1.0, 1.0))
-            self.cam.apply(tcam)
-            scene.set_camera(tcam)
-            scene.ambient_light((0.85, 0.85, 0.85))
-            eye, _ = self.cam.eye_and_centre()
-            scene.point_light(tuple(map(float, eye)), (0.5, 0.5, 0.5))
-            self.draw_scene(draw)
-            canvas.scene(scene)
-            t2 = time.perf_counter()
-            self.draw_overlay2d(prims, text, t2)
-            self.panel(gui)
-            t3 = time.perf_counter()
-            last_frame = closing or (exit_after is not None and frames > 0 and t3 - t_start > exit_after)
-            if self.shot_path:
-                window.save_image(self.shot_path)
-                self.s.log.append(("screenshot", {"path": self.shot_path.rsplit("/", 1)[-1]}))
-                self.shot_path = None
-            if last_frame and screenshot:
-                window.save_image(screenshot)
-            window.show()
-            t4 = time.perf_counter()
-            frames += 1
-            if frames == 1:
-                t_start = time.perf_counter()
-                self.s.log.append(("ready", {"first_frame_ms": round(1e3 * (t4 - t_frame), 1)}))   # input is seen from now
-            self.timings.append((1e3 * (t4 - t_frame), 1e3 * (t1 - t0), 1e3 * (t2 - t1), 1e3 * (t3 - t2),
-                                 0.0, 1e3 * (t4 - t3)))
-            if len(self.s.log) > self.logged:
-                self.write_log()
-            if last_frame:
-                break
-        seconds = max(time.perf_counter() - t_start, 1e-9)
-        frames = max(frames - 1, 0)
-        T = np.array(self.timings[1:] or self.timings)
-        med = np.median(T, axis=0)
-        self.write_log({"event": "exit", "frames": frames, "seconds": seconds, "t": self.s.sim.t,
-                        "real_time_ratio": self.mon.ratio, "camera": self.cam.state(),
-                        "median_ms": dict(zip(("frame", "simulation", "scene", "overlay_panel", "_", "present"),
-                                              map(float, med))),
-                        "layout": self.layout_record()})
-        self.summary = (f"fpm view: {frames} frames in {seconds:.1f} s, {frames / seconds:.1f} fps "
-                        f"(median frame {med[0]:.1f} ms: simulation {med[1]:.1f} ms, "
-                        f"drawing {med[2] + med[3]:.1f} ms)")
-        self.detail = (f"fpm view (3D): median per frame: scene {med[2]:.1f} ms, overlay + panel {med[3]:.1f} ms, "
-                       f"present {med[5]:.1f} ms; real time x{self.mon.ratio:.2f}; text rebuilds {self.text_builds}")
+            self.scene = ti.ui.Scene()        # per-field vertex buffers (see render/window/draw3d.py)
+        self.tcam = ti.ui.Camera()
+        self.scene_draw = Scene3D(ti, self.scene)
+        self.prims = Prims(self.canvas, self.W, self.H)
+        self.text = TextLayer(self.prims, self.cw, self.H)
+
+    def draw(self, now):
+        """The 3D scene, then the colour bar and the text layer over it; returns (scene ms,
+        overlay ms)."""
+        t0 = time.perf_counter()
+        self.canvas.set_background_color((1.0, 1.0, 1.0))
+        self.cam.apply(self.tcam)
+        self.scene.set_camera(self.tcam)
+        self.scene.ambient_light((0.85, 0.85, 0.85))
+        eye, _ = self.cam.eye_and_centre()
+        self.scene.point_light(tuple(map(float, eye)), (0.5, 0.5, 0.5))
+        self.draw_scene(self.scene_draw)
+        self.canvas.scene(self.scene)
+        t1 = time.perf_counter()
+        self.draw_overlay2d(self.prims, self.text, t1)
+        return 1e3 * (t1 - t0), 1e3 * (time.perf_counter() - t1)
+
+    def exit_record(self):
+        return {"camera": self.cam.state()}
