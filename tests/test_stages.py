@@ -50,8 +50,12 @@ def run(P, d, *loops, t=0.0, dt=1e-3):
     stages.run_alone(P, d, tuple(loops), t, dt)
 
 
-ROD_PASS = Loop("eval_rod_forces", forces.scatter_loop, Opt(write=True))
-CLEAR = Loop("clear_forces", forces.clear_loop, Opt(write=True))
+def rod_pass(P):
+    return stages.loop(P, forces.scatter_loop, Opt(write=True))
+
+
+def clear(P):
+    return stages.loop(P, forces.clear_loop, Opt(write=True))
 
 
 def test_rod_stage_alone_is_hookes_law():
@@ -59,7 +63,7 @@ def test_rod_stage_alone_is_hookes_law():
     set_rods(d, L0=[1.0, 2.0], EA=[100.0, 300.0])
     x = np.array([[0.0, 0.0], [1.1, 0.0], [1.1, 1.8]])       # ε = +0.1 (tension), −0.1 (compression)
     d.st.x.from_numpy(x)
-    run(P, d, CLEAR, ROD_PASS)
+    run(P, d, clear(P), rod_pass(P))
     f = d.out.f.to_numpy()
     F0, F1 = 100.0 * 0.1, 300.0 * -0.1                         # N = EA·ε
     np.testing.assert_allclose(f[0], [F0, 0.0], rtol=1e-12)   # tension pulls the first node along +e
@@ -76,7 +80,7 @@ def test_rod_store_stage_reads_each_rods_row_of_the_shared_material_table():
     set_rods(d, L0=[1.0, 2.0], EA=[100.0, 300.0])
     d.rods.mat.from_numpy(np.array([1, 0], np.int32))        # rod 0 → row 1 (EA 300), rod 1 → row 0
     d.st.x.from_numpy(np.array([[0.0, 0.0], [1.1, 0.0], [1.1, 1.8]]))
-    run(P, d, Loop("eval_rods_store", forces.rods_store_loop))
+    run(P, d, stages.loop(P, forces.rods_store_loop))
     fv = d.out.rod_fvec.to_numpy()
     np.testing.assert_allclose(fv[0], [300.0 * 0.1, 0.0], rtol=1e-12)       # its force on its first node
     np.testing.assert_allclose(fv[1], [0.0, 100.0 * -0.1], atol=1e-12)   # compression pushes node 1 along −e
@@ -88,7 +92,7 @@ def test_plasticity_alone_loading_and_unloading():
     set_rods(d, L0=[L0, L0], EA=[EA, EA], fy=(fy, fy))
     x = np.array([[0.0, 0.0], [1.05, 0.0], [2.05, 0.0]])      # rod 0: ε = 0.05, rod 1: 0
     d.st.x.from_numpy(x)
-    run(P, d, CLEAR, ROD_PASS)
+    run(P, d, clear(P), rod_pass(P))
     ep = d.st.eps_p.to_numpy()
     assert ep[0] == pytest.approx(0.05 - fy / EA, rel=1e-12) and ep[1] == 0.0
     assert d.out.f.to_numpy()[0][0] == pytest.approx(fy, rel=1e-12)      # capped at the yield force
@@ -96,13 +100,13 @@ def test_plasticity_alone_loading_and_unloading():
     # unloading to ε = 0.04: elastic, εp unchanged, F = EA(ε − εp)
     x[1, 0], x[2, 0] = 1.04, 2.04
     d.st.x.from_numpy(x)
-    run(P, d, CLEAR, ROD_PASS)
+    run(P, d, clear(P), rod_pass(P))
     assert d.st.eps_p.to_numpy()[0] == pytest.approx(0.03, rel=1e-12)
     assert d.out.f.to_numpy()[0][0] == pytest.approx(EA * (0.04 - 0.03), rel=1e-9)
     # reversed into compression past −Fy: εp follows from the other side
     x[1, 0], x[2, 0] = 0.98, 1.98
     d.st.x.from_numpy(x)
-    run(P, d, CLEAR, ROD_PASS)
+    run(P, d, clear(P), rod_pass(P))
     assert d.st.eps_p.to_numpy()[0] == pytest.approx(-0.02 + fy / EA, abs=1e-15)
     assert d.out.f.to_numpy()[0][0] == pytest.approx(-fy, rel=1e-9)
 
@@ -113,7 +117,7 @@ def test_damping_alone_opposes_the_axial_relative_velocity():
     set_rods(d, L0=[1.0, 1.0], EA=[100.0, 100.0], C=(C, C))
     d.st.x.from_numpy(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]))   # unstretched: no elastic force
     d.st.v.from_numpy(np.array([[0.0, 0.0], [0.3, 0.5], [0.3, 0.5]]))   # rod 0 opens at 0.3 m/s
-    run(P, d, CLEAR, ROD_PASS, dt=dt)
+    run(P, d, clear(P), rod_pass(P), dt=dt)
     f = d.out.f.to_numpy()
     np.testing.assert_allclose(f[0], [C * 0.3, 0.0], rtol=1e-12)        # pulls node 0 after node 1
     np.testing.assert_allclose(f[1], [-C * 0.3, 0.0], rtol=1e-12)
@@ -126,7 +130,7 @@ def test_supports_alone_give_the_reaction_and_zero_acceleration():
     d.pt.fixed.from_numpy(np.array([[1, 1], [0, 1], [0, 0]], np.int32))
     d.out.f.from_numpy(np.array([[2.0, -3.0], [5.0, 7.0], [1.0, 1.0]]))
     d.st.v.from_numpy(np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]))
-    run(P, d, Loop("apply_supports", forces.supports_loop, Opt(write=True)))
+    run(P, d, stages.loop(P, forces.supports_loop, Opt(write=True)))
     np.testing.assert_array_equal(d.out.reaction.to_numpy(), [[-2.0, 3.0], [0.0, -7.0], [0.0, 0.0]])
     np.testing.assert_array_equal(d.st.a.to_numpy(), [[0.0, 0.0], [5.0, 0.0], [1.0, 1.0]])
     np.testing.assert_array_equal(d.st.v.to_numpy(), [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
@@ -141,7 +145,7 @@ def test_integrator_halves_alone(name):
     d.st.x.from_numpy(np.full((3, 2), x0))
     d.st.v.from_numpy(np.full((3, 2), v0))
     d.st.a.from_numpy(np.full((3, 2), a))
-    run(P, d, Loop("opening", stages.opening_loop), Loop("closing", stages.closing_loop), dt=dt)
+    run(P, d, Loop(stages.opening_loop), Loop(stages.closing_loop), dt=dt)
     x, v = d.st.x.to_numpy()[0, 0], d.st.v.to_numpy()[0, 0]
     if name == "euler":
         ve = v0 + a * dt
@@ -172,7 +176,7 @@ def test_contact_pass_alone_eqs_7_to_9():
     d.st.x.from_numpy(x)
     d.st.x_prev.from_numpy(np.array([[-0.2, 0.0], [1.1, 0.0], [5.0, 5.0]]))
     d.st.v.from_numpy(np.array([[1.0, 0.25], [-1.0, 0.0], [0.0, 0.0]]))
-    run(P, d, Loop("solve_collisions", contacts.collisions_loop))
+    run(P, d, stages.loop(P, contacts.collisions_loop))
     xs, vs = d.st.x.to_numpy(), d.st.v.to_numpy()
     assert xs[1, 0] - xs[0, 0] == pytest.approx(1.0, rel=1e-12)            # touching
     w1, w2 = 1 / m1, 1 / m2
@@ -189,7 +193,7 @@ def test_rod_stage_in_3d_is_the_same_law():
     P, d = tiny({"rods"}, dim=3)
     set_rods(d, L0=[3.0, 1.0], EA=[50.0, 50.0])
     d.st.x.from_numpy(np.array([[0.0, 0.0, 0.0], [1.1, 2.2, 2.2], [1.1, 2.2, 3.2]]))
-    run(P, d, CLEAR, ROD_PASS)
+    run(P, d, clear(P), rod_pass(P))
     f = d.out.f.to_numpy()
     np.testing.assert_allclose(f[0], 50.0 * 0.1 * np.array([1, 2, 2]) / 3, rtol=1e-12)
     assert abs(f[2]).max() < 1e-12 and math.isclose(np.linalg.norm(f[1] + f[0]), 0.0, abs_tol=1e-12)
@@ -228,7 +232,7 @@ def test_oblique_sphere_collision_in_3d():
     v = np.array([[1.0, 0.2, 0.1], [-1.5, 0.0, 0.3]])
     x = x_prev + 0.2 * v                     # overlapping by the end of the step (|d1| = 0.95 < 1)
     P, d = contact_device(x, x_prev, v, [0.5, 0.5], m, dim=3, restitution=e)
-    run(P, d, Loop("solve_collisions", contacts.collisions_loop))
+    run(P, d, stages.loop(P, contacts.collisions_loop))
     # the line of centres at contact: |d0 + τ(d1 − d0)| = 1
     d0, d1 = x_prev[1] - x_prev[0], x[1] - x[0]
     tau = min(np.roots([np.dot(d1 - d0, d1 - d0), 2 * np.dot(d0, d1 - d0), np.dot(d0, d0) - 1.0]).real)
@@ -259,7 +263,7 @@ def test_grid_broad_phase_finds_every_near_pair(dim, layout):
     x = rng.uniform(0, 4.0, (n, dim))
     r = rng.uniform(0.05, 0.2, n)
     P, d = contact_device(x, x, np.zeros((n, dim)), r, np.ones(n), dim=dim, layout=layout)
-    run(P, d, Loop("broad_phase", broad_phase))
+    run(P, d, Loop(broad_phase))
     k = int(d.cs.n_pairs[None])
     got = {tuple(sorted(p)) for p in zip(d.cs.pair_i.to_numpy()[:k], d.cs.pair_j.to_numpy()[:k])}
     D = np.linalg.norm(x[:, None] - x[None], axis=-1)
@@ -280,7 +284,7 @@ def test_broad_phase_with_a_position_that_is_not_finite_finds_no_pairs_and_stays
     xb = x.copy()
     xb[3] = [bad, 0.5]
     d.st.x.from_numpy(xb)
-    run(P, d, Loop("broad_phase", broad_phase))
+    run(P, d, Loop(broad_phase))
     k = int(d.cs.n_pairs[None])
     assert 3 not in set(d.cs.pair_i.to_numpy()[:k]) | set(d.cs.pair_j.to_numpy()[:k])
     if bad != bad:      # NaN: the bounding box skips it, its cell index is clamped into the grid
@@ -289,7 +293,162 @@ def test_broad_phase_with_a_position_that_is_not_finite_finds_no_pairs_and_stays
         assert int(d.cs.live[None]) == 0 and k == 0
     d.cs.n_pairs[None] = 0
     d.st.x.from_numpy(x)                                  # finite again: every near pair back
-    run(P, d, Loop("broad_phase", broad_phase))
+    run(P, d, Loop(broad_phase))
     D = np.linalg.norm(x[:, None] - x[None], axis=-1)
     want = int(np.triu(D < 0.2 * (1 + d.cs.margin), 1).sum())
     assert int(d.cs.live[None]) == 40 and int(d.cs.n_pairs[None]) == want > 0
+
+
+# -- the declarations are true (engine/core/access.py) ----------------------------------------
+# Every loop run ALONE on a small model whose fields hold generic values: nothing outside its
+# declared writes changes (bit for bit), and changing a field outside its declared reads changes
+# none of its declared writes.
+
+def truss_doc(collisions=False):
+    """5 particles, 7 rods, a pin and a roller; a ramped, a scheduled and a moving load; yield
+    limits and damping on every rod (radii and walls when `collisions`)."""
+    pos = [(0, 0), (2, 0), (4, 0), (1, 1.5), (3, 1.5)]
+    parts = [{"id": f"P{k}", "pos": list(p), "mass": 1.0 + 0.25 * k} for k, p in enumerate(pos)]
+    parts[0]["support"], parts[2]["support"] = ["x", "y"], ["y"]
+    if collisions:
+        for p in parts:
+            p["radius"] = 0.6
+    pairs = [(0, 1), (1, 2), (0, 3), (3, 1), (1, 4), (4, 2), (3, 4)]
+    rods = [{"id": f"R{k}", "nodes": [f"P{i}", f"P{j}"], "EA": 1e5 * (1 + 0.1 * k), "damping": 5.0 + k,
+             "yield_tension": 40.0 + k, "yield_compression": 30.0 + k} for k, (i, j) in enumerate(pairs)]
+    loads = [{"node": "P3", "force": [3.0, -20.0], "ramp": 1.0},
+             {"node": "P4", "force": [-5.0, -10.0], "schedule": [[0, 0], [0.2, 1.0], [1.0, 0.5]]},
+             {"moving": {"path": ["P0", "P1", "P2"], "speed": 2.0, "start": 0.1}, "force": [0.0, -15.0]}]
+    doc = {"format": "fpm-scene/1", "name": "t", "particles": parts, "rods": rods, "loads": loads,
+           "gravity": [0.0, -9.81]}
+    if collisions:
+        doc["collisions"] = {"restitution": 0.7}
+        doc["walls"] = {"box": [-0.5, -0.5, 4.2, 3.0], "ground": -0.2, "restitution": 0.5}
+    return doc
+
+
+# Index fields (counts, rod ends, adjacency, load nodes, the contact grid's cells and pairs) are
+# declared like any other but never perturbed: a changed index reads out of bounds.
+INDEX_FIELDS = {"ctl.n_particles", "ctl.n_rods", "ctl.n_loads", "ctl.n_moving", "ctl.n_path",
+                "rods.i", "rods.j", "rods.begin", "rods.end_start", "rods.adj_end", "rods.mat",
+                "loads.node", "loads.sched_start", "loads.sched_len", "loads.move_sched_start",
+                "loads.move_sched_len", "loads.move_path_start", "loads.move_path_len", "loads.path_node",
+                "cs.idx", "cs.n", "cs.live", "cs.max_sweeps", "cs.nc", "cs.cell_count", "cs.cell_start",
+                "cs.cell_of", "cs.slot_id", "cs.slot_cell", "cs.pair_i", "cs.pair_j", "cs.pair_start",
+                "cs.n_pairs"}
+FLAGS = {"pt.fixed", "rods.tension_only", "ctl.stop_flag"}      # 0/1: perturbed to 1 − value
+
+
+def all_fields(d):
+    return {f"{g.name}.{k}": v for g in d.groups() for k, v in g.fields().items()}
+
+
+def generic_state(sim, rng):
+    """Values that make every branch of the step act: moved positions (rods stretched past yield),
+    velocities, accelerations, plastic strains, non-zero buffers and ledgers."""
+    f = all_fields(sim.d)
+    n, r = sim.model.n_particles, sim.model.n_rods
+
+    def fill(name, scale, shift=0.0):
+        a = f[name].to_numpy()
+        a[...] = shift + scale * rng.uniform(-1, 1, a.shape)
+        return a
+
+    x = f["st.x"].to_numpy()
+    x[:n] += rng.uniform(-0.02, 0.02, (n, x.shape[1]))
+    f["st.x"].from_numpy(x)
+    if "st.x_prev" in f:
+        f["st.x_prev"].from_numpy(x - 0.01 * rng.uniform(-1, 1, x.shape))
+    for name, scale, shift in (("st.v", 0.5, 0), ("st.a", 3.0, 0), ("out.f", 5.0, 0), ("out.fd", 2.0, 0),
+                               ("out.reaction", 4.0, 0), ("out.rod_force", 9.0, 0), ("out.rod_fvec", 6.0, 0),
+                               ("out.fext", 3.0, 0), ("led.work_loads", 1.0, 2.0), ("led.diss_damping", 1.0, 2.0),
+                               ("led.diss_plastic", 1.0, 2.0), ("led.diss_contacts", 1.0, 2.0),
+                               ("ctl.residual", 1.0, 1.5), ("ctl.ke", 1.0, 2.0), ("ctl.ke_prev", 1.0, 2.0)):
+        if name in f:
+            f[name].from_numpy(fill(name, scale, shift))
+    ep = f["st.eps_p"].to_numpy()
+    ep[:r] = rng.uniform(-2e-4, 2e-4, r)
+    f["st.eps_p"].from_numpy(ep)
+    v = f["pt.fixed"].to_numpy()             # velocities on restrained components: the supports zero them
+    f["ctl.eq_count"][None] = 3
+    return v
+
+
+def snapshot(fields):
+    return {k: v.to_numpy() for k, v in fields.items()}
+
+
+def restore(fields, snap, names):
+    for k in names:
+        if fields[k].shape == () and not isinstance(fields[k], ti.MatrixField):
+            fields[k][None] = snap[k][()]
+        else:
+            fields[k].from_numpy(snap[k])
+
+
+def perturbed(name, a):
+    if name in FLAGS:
+        return (1 - a).astype(a.dtype)
+    if np.issubdtype(a.dtype, np.integer):
+        return a + 1
+    return (a * 1.25 + 0.125).astype(a.dtype)
+
+
+def same(a, b):
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def check_loop(sim, lp, t, dt):
+    """The two checks for one loop; returns (the writes that changed, the reads that mattered)."""
+    P, d = sim.plan, sim.d
+    fields = all_fields(d)
+    undeclared = (lp.reads | lp.writes) - set(fields) - {k for k in lp.reads | lp.writes if k.startswith("bm.")}
+    assert not undeclared, f"{lp.name} declares fields the device does not have: {sorted(undeclared)}"
+    writes = lp.writes & set(fields)
+    base = snapshot(fields)
+    stages.run_alone(P, d, (lp,), t, dt)
+    after = snapshot(fields)
+    changed = {k for k in fields if not same(base[k], after[k])}
+    assert changed <= writes, f"{lp.name} wrote {sorted(changed - writes)}, not in its declared writes"
+    mattered = set()
+    for k in sorted(set(fields) - INDEX_FIELDS):
+        restore(fields, base, writes)
+        restore(fields, {k: perturbed(k, base[k])}, [k])
+        stages.run_alone(P, d, (lp,), t, dt)
+        moved = {w for w in writes if w != k and not same(fields[w].to_numpy(), after[w])}
+        restore(fields, base, [k])
+        if k not in lp.reads:
+            assert not moved, f"{lp.name}: changing {k} (not declared read) changed {sorted(moved)}"
+        elif moved:
+            mattered.add(k)
+    restore(fields, base, writes)
+    return changed, mattered
+
+
+CASES = [("fused", "verlet", {}), ("fused", "taylor2", {}), ("gather", "verlet", {}),
+         ("gather", "taylor2", {}), ("gather", "verlet", {"stop_equilibrium": True}),
+         ("fused", "verlet", {"static": True}), ("fused", "verlet", {"collisions": True}),
+         ("fused", "taylor2", {"collisions": True})]
+
+
+@pytest.mark.parametrize("layout,integrator,kw", CASES)
+def test_every_loop_reads_and_writes_only_what_it_declares(layout, integrator, kw):
+    from engine.core.simulation import Simulation
+    from engine.model.model import build_model
+    from engine.model.scene import parse_scene
+    kw = dict(kw)
+    collisions = kw.pop("collisions", False)
+    model = build_model(parse_scene(truss_doc(collisions), "t.yaml"))
+    effects = {"gravity", "loads", "rods", "plasticity", "damping"} | ({"collisions", "walls"} if collisions else set())
+    sim = Simulation(model, frozenset(effects), integrator, dt=1e-3, layout=layout, **kw)
+    assert sim.plan.layout == layout and (sim.plan.has_collisions, sim.plan.has_walls) == (collisions, collisions)
+    generic_state(sim, np.random.default_rng(5))
+    lists = [stages.step_loops(sim.plan)]
+    if layout == "gather" and not kw:
+        lists.append(stages.force_loops(sim.plan, "refresh"))     # the one-pass gather, write off
+    if layout == "fused" and integrator == "verlet" and not kw and not collisions:
+        lists.append(stages.force_loops(sim.plan, "prime"))
+        lists.append(stages.force_loops(sim.plan, "refresh"))
+    for loops in lists:
+        for lp in loops:
+            check_loop(sim, lp, t=0.35, dt=1e-3)

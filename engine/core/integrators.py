@@ -16,9 +16,18 @@ loops it already has (the engine's stage list says where: engine/core/stages.py)
             ω dt < 2, the cheap baseline.
 
 Every kernel argument is explicit: P is the frozen plan (engine/core/plan.py), st the state fields
-(x, v, a, x_prev), i the particle, dt the step.
+(x, v, a, x_prev), i the particle, dt the step. `opening_stage(P)` and `closing_stage(P)` declare
+the halves as stages of the step: their names in `engine.passes` and the fields they read and
+write (engine/core/access.py).
 """
 import taichi as ti
+
+from engine.core.access import stage
+
+
+def _prev(P):
+    return "st.x_prev" if P.has_collisions else ""
+
 
 @ti.func
 def _save_prev(P: ti.template(), st: ti.template(), i):
@@ -32,6 +41,13 @@ class Verlet:
     name = "verlet"
     forces_after_opening = True    # forces at the drifted positions x_{n+1}
     closing_moves_x = False        # the closing half is a kick only
+
+    def opening_stage(self, P):
+        # the half kick takes a_n, the previous step's acceleration: carried on purpose
+        return stage("kick_drift", reads="st.x st.v", carried="st.a", writes=f"st.x st.v {_prev(P)}")
+
+    def closing_stage(self, P):
+        return stage("kick", reads="st.v st.a", writes="st.v")
 
     @ti.func
     def open(self, x, v, a, dt):
@@ -57,6 +73,9 @@ class Verlet:
 @ti.data_oriented
 class Taylor2:
     name = "taylor2"
+
+    def closing_stage(self, P):
+        return stage("integrate_taylor2", reads="st.x st.v st.a", writes=f"st.x st.v {_prev(P)}")
     forces_after_opening = False   # forces at the step's start, then the update
     closing_moves_x = True
 
@@ -78,6 +97,9 @@ class Taylor2:
 @ti.data_oriented
 class Euler:
     name = "euler"
+
+    def closing_stage(self, P):
+        return stage("integrate_euler", reads="st.x st.v st.a", writes=f"st.x st.v {_prev(P)}")
     forces_after_opening = False
     closing_moves_x = True
 

@@ -1,9 +1,11 @@
 """The step as a list of named loops, built once from the plan (paper section 2.1).
 
-A `Loop` is one parallel loop (or one serial block) of the step; its name joins the stages it
-runs with "+" ("eval_rod_forces+plasticity+eval_rod_damping" is one loop over the rods doing
-Hooke, the return map and the damping). `step_loops(P)` is what the step kernel runs, in order,
-and `engine.passes` in every result is printed from that same list. Typical lists:
+A `Loop` is one parallel loop (or one serial block) of the step, running one or more stages: its
+loop function declares them (`@declares`, engine/core/access.py: each stage's name and the device
+fields it reads and writes), and the loop's name joins their names with "+"
+("eval_rod_forces+plasticity+eval_rod_damping" is one loop over the rods doing Hooke, the return
+map and the damping). `step_loops(P)` is what the step kernel runs, in order, and
+`engine.passes` in every result is printed from that same list. Typical lists:
 
     verlet, fused      kick_drift+clear_forces+eval_gravity → eval_loads → eval_rod_forces+… →
                        apply_supports+kick
@@ -21,6 +23,7 @@ from typing import NamedTuple
 
 import taichi as ti
 
+from engine.core.access import declares, stage
 from engine.core.kernels import beams, contacts, forces
 
 
@@ -31,24 +34,35 @@ class Opt(NamedTuple):
 
 
 class Loop(NamedTuple):
-    name: str
-    run: object             # a ti.func (P, d, t, dt, drift_next, opt)
+    run: object             # a ti.func (P, d, t, dt, drift_next, opt) carrying `.stages`
     opt: Opt = Opt()
+    stages: tuple = ()      # the Stages it runs (engine/core/access.py), from `run.stages(P, opt)`
+
+    @property
+    def name(self) -> str:
+        return "+".join(s.name for s in self.stages)
+
+    @property
+    def reads(self) -> frozenset:
+        return frozenset().union(*(s.reads for s in self.stages))
+
+    @property
+    def writes(self) -> frozenset:
+        return frozenset().union(*(s.writes for s in self.stages))
 
 
-def _join(*parts):
-    return "+".join(p for part in parts for p in ([part] if isinstance(part, str) else part))
-
-
-def _rod_parts(P):
-    return [n for n, on in (("plasticity", P.has_plasticity), ("eval_rod_damping", P.has_damping)) if on]
-
-
-def _closing_name(P):
-    return "kick" if P.integrator.forces_after_opening else f"integrate_{P.integrator.name}"
+def loop(P, run, opt=Opt()) -> Loop:
+    """The loop function `run` with options `opt`, with the stages it declares for plan P."""
+    return Loop(run, opt, run.stages(P, opt))
 
 
 # -- loops that are not force stages ----------------------------------------------------------
+def _opening_stages(P, opt):
+    clear = [forces.clear_stage(P, True)] + ([forces.gravity_stage(P)] if P.has_gravity else [])
+    return [P.integrator.opening_stage(P)] + (clear if P.clear_in_opening else [])
+
+
+@declares(_opening_stages, over="ctl.n_particles")
 @ti.func
 def opening_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """The integrator's opening (Verlet: half kick + drift) for every particle; in the scatter
@@ -59,6 +73,7 @@ def opening_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.
             forces.start_forces(P, d.pt, d.ctl, d.out, i, True)
 
 
+@declares(lambda P, opt: [P.integrator.closing_stage(P)], over="ctl.n_particles")
 @ti.func
 def closing_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """The integrator's closing as its own loop: a scene with no force stage (a stays 0)."""
@@ -66,6 +81,13 @@ def closing_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.
         P.integrator.closing(P, d.st, i, ti.cast(dt, P.real))
 
 
+def _kinetic_damping_stages(P, opt):
+    bm = "bm.turn bm.J bm.omega" if P.beams else ""
+    return [stage("kinetic_damping", reads=f"pt.mass st.v ctl.ke_prev ctl.ke_resets {bm}",
+                  writes="ctl.ke ctl.ke_prev ctl.ke_resets st.v " + ("bm.omega" if P.beams else ""))]
+
+
+@declares(_kinetic_damping_stages, over="ctl.n_particles")
 @ti.func
 def kinetic_damping_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Dynamic relaxation: at each peak of the kinetic energy, stop every particle."""
@@ -88,6 +110,9 @@ def kinetic_damping_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, 
                 d.bm.omega[i] = 0.0
 
 
+@declares(lambda P, opt: [stage("check_equilibrium",
+                                reads="ctl.settle_time ctl.residual ctl.eq_threshold ctl.eq_count",
+                                writes="ctl.eq_count ctl.stop_flag")])
 @ti.func
 def equilibrium_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Counts the steps in a row whose residual (after the settle time) is below the threshold;
@@ -104,9 +129,9 @@ def equilibrium_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt:
 def contact_loops(P):
     out = []
     if P.has_collisions:
-        out.append(Loop("solve_collisions", contacts.collisions_loop))
+        out.append(loop(P, contacts.collisions_loop))
     if P.has_walls:
-        out.append(Loop("solve_walls", contacts.walls_loop))
+        out.append(loop(P, contacts.walls_loop))
     return out
 
 
@@ -115,57 +140,50 @@ def force_loops(P, mode="step"):
     runs in the particle loop), "prime" (writes a and εp, no closing) or "refresh" (forces,
     reactions and rod forces only; writes no state)."""
     write, closing = mode != "refresh", mode == "step"
-    g = ["eval_gravity"] if P.has_gravity else []
-    close = [_closing_name(P)] if closing else []
     loops = []
     if P.rods_by == "store" and write:
         if P.has_loads:
-            loops.append(Loop("eval_loads_ext", forces.loads_ext_loop))
+            loops.append(loop(P, forces.loads_ext_loop))
         if P.has_rods:
-            loops.append(Loop(_join("eval_rods_store", _rod_parts(P)), forces.rods_store_loop))
-        merge = closing and P.merge_opening
-        loops.append(Loop(_join("gather_particles", g, "apply_supports", close, ["kick_drift_next"] if merge else []),
-                          forces.gather_loop, Opt(True, closing, merge)))
+            loops.append(loop(P, forces.rods_store_loop))
+        loops.append(loop(P, forces.gather_loop, Opt(True, closing, closing and P.merge_opening)))
         return loops
     if P.rods_by in ("store", "both_ends"):
-        loops.append(Loop(_join("gather_forces_both_ends", g, _rod_parts(P) if P.has_rods else []),
-                          forces.both_ends_loop, Opt(write)))
+        loops.append(loop(P, forces.both_ends_loop, Opt(write)))
         if P.has_loads:
-            loops.append(Loop("eval_loads", forces.loads_loop))
+            loops.append(loop(P, forces.loads_loop))
     else:
         if not (closing and P.clear_in_opening):
-            loops.append(Loop(_join("clear_forces", g), forces.clear_loop, Opt(write)))
+            loops.append(loop(P, forces.clear_loop, Opt(write)))
         if P.has_loads:
-            loops.append(Loop("eval_loads", forces.loads_loop))
+            loops.append(loop(P, forces.loads_loop))
         if P.has_rods:
-            loops.append(Loop(_join("eval_rod_forces", _rod_parts(P)), forces.scatter_loop, Opt(write)))
+            loops.append(loop(P, forces.scatter_loop, Opt(write)))
     if P.beams:                                   # frames: moments and shear, then rotations
-        loops.append(Loop(beams.loop_names(P)[0], beams.beams_loop, Opt(write, closing)))
-    loops.append(Loop(_join("apply_supports", close), forces.supports_loop, Opt(write, closing)))
+        loops.append(loop(P, beams.beams_loop, Opt(write, closing)))
+    loops.append(loop(P, forces.supports_loop, Opt(write, closing)))
     if P.beams:
-        loops.append(Loop(_join(beams.loop_names(P)[1], ["turn"] if closing else []), beams.turn_loop, Opt(write, closing)))
+        loops.append(loop(P, beams.turn_loop, Opt(write, closing)))
     return loops
 
 
 def step_loops(P, opening_done=False):
     """The loops of one step, in order. `opening_done`: the previous step's particle pass already
     took this step's opening (`P.merge_opening`)."""
-    integ = P.integrator
     loops = []
-    if integ.forces_after_opening:
+    if P.integrator.forces_after_opening:
         if not opening_done:
-            loops.append(Loop(_join("kick_drift", ["clear_forces"] + (["eval_gravity"] if P.has_gravity else [])
-                                    if P.clear_in_opening else []), opening_loop))
+            loops.append(loop(P, opening_loop))
         loops += contact_loops(P)
         if P.has_forces:
             loops += force_loops(P, "step")
     else:
-        loops += force_loops(P, "step") if P.has_forces else [Loop(_closing_name(P), closing_loop)]
+        loops += force_loops(P, "step") if P.has_forces else [loop(P, closing_loop)]
         loops += contact_loops(P)
     if P.static:
-        loops.append(Loop("kinetic_damping", kinetic_damping_loop))
+        loops.append(loop(P, kinetic_damping_loop))
     if P.track_residual:
-        loops.append(Loop("check_equilibrium", equilibrium_loop))
+        loops.append(loop(P, equilibrium_loop))
     return loops
 
 

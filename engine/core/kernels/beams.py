@@ -25,6 +25,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from engine.core.access import declares, stage
 from engine.core.kernels import forces
 
 
@@ -72,13 +73,6 @@ class BeamFields:
                     (fb.place(f) if n == () else fb.dense(ti.i, n).place(f))
             if any(w == wide for _, _, w in pending):
                 self._trees.append(fb.finalize())
-
-
-def loop_names(P):
-    """The two stage names (engine/core/stages.py), listing what each loop does."""
-    parts = (["plasticity"] if P.has_plasticity else []) + (["bending_damping"] if P.has_damping else [])
-    first = "+".join(["eval_beams"] + parts + (["eval_moment_loads"] if P.has_loads else []))
-    return first, "apply_rz_supports"
 
 
 # -- one beam ---------------------------------------------------------------------------------
@@ -199,6 +193,32 @@ def eval_beam(P: ti.template(), d: ti.template(), r, write: ti.template()):
 
 
 # -- the stages -------------------------------------------------------------------------------
+def _beams_stages(P, opt):
+    """eval_beams (moments and shear; in a Verlet step first the opening of θ on α_n, carried),
+    then the return map on the end rotations, the bending dashpot and the moment loads."""
+    write = opt.write
+    opening = opt.closing and P.integrator.forces_after_opening
+    fd = "out.fd" if P.has_damping and P.damping_apart(write) else ""
+    out = [stage("eval_beams",
+                 reads=f"bm.n_beams bm.beam bm.turn rods.i rods.j st.x bm.e0 bm.theta bm.k bm.rel bm.beta_p out.f "
+                       + ("bm.omega" if opening else ""),
+                 carried="bm.alpha" if opening else "",
+                 writes="out.f bm.torque " + ("bm.theta bm.omega" if opening else "") + ("" if write else " bm.M"))]
+    if P.has_plasticity:
+        out.append(stage("plasticity", reads="bm.Mp bm.beta_p bm.diss_plastic",
+                         writes="bm.diss_plastic bm.beta_p" if write else ""))
+    if P.has_damping:
+        out.append(stage("bending_damping", reads=f"st.v bm.omega bm.c bm.diss_damping {fd}",
+                         writes=f"out.f bm.torque {fd} " + ("bm.diss_damping" if write else "")))
+    if P.has_loads:
+        out.append(stage("eval_moment_loads",
+                         reads="ctl.n_loads loads.node loads.ramp loads.sched_start loads.sched_len loads.sched_t "
+                               "loads.sched_f bm.load_moment bm.omega bm.work " + ("ctl.load_level" if P.static else ""),
+                         writes="bm.torque " + ("bm.work" if write else "")))
+    return out
+
+
+@declares(_beams_stages, over="ctl.n_particles")
 @ti.func
 def beams_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Before the supports: (in a Verlet step) the opening of θ; then the moment loads and every
@@ -229,6 +249,18 @@ def beams_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.te
         d.bm.diss_plastic[None] += acc[1]
 
 
+def _turn_stages(P, opt):
+    """apply_rz_supports (the rotational supports, α = J⁻¹·moment), then (in a step) the closing of θ."""
+    out = [stage("apply_rz_supports", reads="bm.turn bm.rz bm.torque bm.inv_J bm.omega bm.inv_len",
+                 carried="bm.reaction_m",
+                 writes="bm.reaction_m " + ("bm.alpha bm.omega " if opt.write else "")
+                        + ("ctl.residual" if P.track_residual else ""))]
+    if opt.write and opt.closing:
+        out.append(stage("turn", reads="bm.theta bm.omega bm.alpha", writes="bm.theta bm.omega"))
+    return out
+
+
+@declares(_turn_stages, over="ctl.n_particles")
 @ti.func
 def turn_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """After the supports: each turning particle's angular acceleration J⁻¹·(net moment), or, on

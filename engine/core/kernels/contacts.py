@@ -23,6 +23,7 @@ rods (the adjacency: joined pairs do not collide), cs (the grid, pairs, restitut
 """
 import taichi as ti
 
+from engine.core.access import declares, stage
 from engine.core.kernels.forces import material_of
 
 BLOCK = 4096   # particles per bounding-box block (one atomic per block, not per particle)
@@ -332,6 +333,41 @@ def _half(P: ti.template(), dt):
     return h
 
 
+def _energy_reads(P):
+    """What `local_energy` reads: mass, gravity, the rods at the particle and a (Verlet and euler:
+    the velocity the step ends with, vi + a·dt/2; a_n under Verlet, carried)."""
+    g = ("pt.weight" if P.static else "ctl.gravity") if P.has_gravity else ""
+    rods = ("rods.i rods.j rods.L0 rods.EA st.eps_p " + ("rods.mat" if P.shared_materials else "")
+            if P.has_rods else "")
+    return f"pt.mass st.x st.a rods.begin rods.end_start rods.adj_end {g} {rods}"
+
+
+def _a_carried(P):
+    return "st.a" if P.integrator.forces_after_opening else ""
+
+
+def _wall_reads(P):
+    return "cs.wall_e cs.wall_box cs.wall_ground pt.fixed pt.radius st.x st.v"
+
+
+GRID = ("cs.bb cs.origin cs.h cs.nc cs.live cs.n_pairs cs.cell_count cs.cell_start cs.cell_of cs.slot_id "
+        "cs.slot_cell cs.slot_x cs.slot_r cs.pair_i cs.pair_j")
+
+
+def _collision_stages(P, opt):
+    # the grid's bounding box starts from what the last step reset it to (carried); the sweeps'
+    # stamps and clock go on from the last step's
+    walls = _wall_reads(P) if P.has_walls else ""
+    return [stage("solve_collisions",
+                  reads=f"st.x st.x_prev st.v pt.radius cs.idx cs.n cs.h_min cs.max_sweeps cs.w cs.restitution "
+                        f"rods.begin rods.end_start rods.adj_end rods.i rods.j led.diss_contacts {walls} "
+                        + _energy_reads(P),
+                  carried=f"cs.bb cs.touched cs.sweeps_done {_a_carried(P)}",
+                  writes=f"st.x st.v led.diss_contacts cs.touched cs.sweeps_done cs.pair_overflow {GRID} "
+                         + ("" if P.fused else "cs.pair_start"))]
+
+
+@declares(_collision_stages)
 @ti.func
 def collisions_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Broad phase, then serial Gauss–Seidel sweeps over the pairs (and the walls, when present,
@@ -377,6 +413,9 @@ def _reflect(x, v, lim, e, sign):
     return ti.Vector([xo, vo])
 
 
+@declares(lambda P, opt: [stage("solve_walls", reads=f"{_wall_reads(P)} led.diss_contacts {_energy_reads(P)}",
+                                carried=_a_carried(P), writes="st.x st.v led.diss_contacts")],
+          over="ctl.n_particles")
 @ti.func
 def walls_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Every particle against the walls, in blocks of the ledger (each block's energy summed in

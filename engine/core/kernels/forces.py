@@ -19,8 +19,14 @@ How rod forces reach the particles (`P.rods_by`):
              equilibrium residual, which needs the damping part apart).
 Rods are held sorted by their first node, so the rods a particle begins are one contiguous run
 (`rods.begin`); the rods it ends are listed in `rods.adj_end` (CSR, `rods.end_start`).
+
+Each loop function declares, just above it (`@declares`, engine/core/access.py), the stages it
+runs and the fields each reads and writes; the `*_stage(s)` functions below hold the declarations
+that several loops share.
 """
 import taichi as ti
+
+from engine.core.access import declares, stage
 
 
 def zero(P):
@@ -317,7 +323,60 @@ def supported(P: ti.template(), pt: ti.template(), st: ti.template(), out: ti.te
     return a, v
 
 
+# -- the declarations shared by several loops (engine/core/access.py) --------------------------
+def gravity_stage(P):
+    """m·g (static mode: the physical weight × the load factor) into the loop's force sum."""
+    return stage("eval_gravity", reads="pt.weight ctl.load_level" if P.static else "pt.mass ctl.gravity")
+
+
+def clear_stage(P, write):
+    return stage("clear_forces", writes="out.f out.fd" if P.damping_apart(write) else "out.f")
+
+
+def rod_stages(P, head, write, into, adds):
+    """The rod law as stages: `head` (Hooke, F = EA(ε − εp), into the field `into`, which it adds to
+    when `adds`), then plasticity and damping when the plan has them. `into` = "out.rod_fvec"
+    (the two-pass gather) takes the damping force too; otherwise it goes to fd when kept apart."""
+    mat = "rods.mat" if P.shared_materials else ""
+    cables = "rods.tension_only" if P.has_cables else ""
+    refresh = "out.rod_force" if not write else ""
+    out = [stage(head, reads=f"rods.i rods.j rods.L0 rods.inv_L0 rods.EA st.x st.eps_p {mat} {cables} "
+                             + (into if adds else ""),
+                 writes=f"{into} {refresh}")]
+    if P.has_plasticity:
+        out.append(stage("plasticity", reads=f"rods.eps_t rods.eps_c rods.EA rods.L0 st.eps_p {mat} led.diss_plastic",
+                         writes="led.diss_plastic " + ("st.eps_p" if write else "")))
+    if P.has_damping:
+        fd = "out.fd" if into != "out.rod_fvec" and P.damping_apart(write) else into
+        out.append(stage("eval_rod_damping", reads=f"st.v rods.C {mat} {cables} led.diss_damping "
+                                                   + (fd if adds else ""),
+                         writes=f"led.diss_damping {fd}"))
+    return out
+
+
+def supports_stage(P, write, reads):
+    """Supports on the net force (`reads`: where it comes from): reactions of the restrained
+    components (the free ones keep theirs: read, carried), a = F/m and v = 0 where restrained."""
+    return stage("apply_supports", reads=f"pt.fixed pt.inv_mass st.v {reads}", carried="out.reaction",
+                 writes="out.reaction " + ("st.a st.v" if write else ""))
+
+
+def loads_reads(P):
+    """The fields a load evaluation reads (fixed and moving loads, schedules, the work ledger)."""
+    f32 = "st.x loads.x_eval loads.path_x_eval" if P.precision == "f32" else "st.v"
+    return (f"ctl.n_loads ctl.n_moving loads.node loads.force loads.ramp loads.sched_start loads.sched_len "
+            f"loads.sched_t loads.sched_f loads.move_force loads.move_speed loads.move_start loads.move_ramp "
+            f"loads.move_sched_start loads.move_sched_len loads.move_path_start loads.move_path_len "
+            f"loads.path_node loads.path_s led.work_loads {f32} " + ("ctl.load_level" if P.static else ""))
+
+
+def loads_writes(P):
+    return "led.work_loads " + ("loads.x_eval loads.path_x_eval" if P.precision == "f32" else "")
+
+
 # -- the stages: loops over particles or rods (engine/core/stages.py composes them) ----------------
+@declares(lambda P, opt: [clear_stage(P, opt.write)] + ([gravity_stage(P)] if P.has_gravity else []),
+          over="ctl.n_particles")
 @ti.func
 def clear_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """f = m·g (or 0), fd = 0 for every particle (scatter layouts)."""
@@ -325,6 +384,7 @@ def clear_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.te
         start_forces(P, d.pt, d.ctl, d.out, i, opt.write)
 
 
+@declares(lambda P, opt: [stage("eval_loads", reads=loads_reads(P) + " out.f", writes="out.f " + loads_writes(P))])
 @ti.func
 def loads_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Nodal loads at time t, added to f: the fixed ones, then the moving ones, in one loop,
@@ -338,6 +398,9 @@ def loads_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.te
             moving_load_into(P, d.loads, d.ctl, d.st, d.led, k - d.ctl.n_loads[None], t, dt, d.out.f)
 
 
+# fext is zeroed at the loaded particles only; the others keep the 0 of the upload (carried)
+@declares(lambda P, opt: [stage("eval_loads_ext", reads=loads_reads(P) + " ctl.n_path", carried="out.fext",
+                                writes="out.fext " + loads_writes(P))])
 @ti.func
 def loads_ext_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Two-pass gather: the nodal loads into the per-particle buffer fext, serially (loads on the
@@ -354,6 +417,7 @@ def loads_ext_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: t
             moving_load_into(P, d.loads, d.ctl, d.st, d.led, m, t, dt, d.out.fext)
 
 
+@declares(lambda P, opt: rod_stages(P, "eval_rod_forces", opt.write, "out.f", adds=True), over="ctl.n_rods")
 @ti.func
 def scatter_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Scatter layouts: every rod once, in fixed blocks (one block in the fused layout), each
@@ -367,6 +431,7 @@ def scatter_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.
         add_to_ledgers(P, d.led, b, acc, dt)
 
 
+@declares(lambda P, opt: rod_stages(P, "eval_rods_store", True, "out.rod_fvec", adds=False), over="ctl.n_rods")
 @ti.func
 def rods_store_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Two-pass gather, pass 1: every rod once, in parallel (by blocks), no atomics: its force on
@@ -382,6 +447,19 @@ def rods_store_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: 
         add_to_ledgers(P, d.led, b, acc, dt)
 
 
+def _gather_stages(P, opt):
+    gather = stage("gather_particles", reads=("out.fext " if P.has_loads else "")
+                   + ("out.rod_fvec rods.begin rods.end_start rods.adj_end" if P.has_rods else ""))
+    out = [gather] + ([gravity_stage(P)] if P.has_gravity else []) + [supports_stage(P, True, "")]
+    if opt.closing:
+        out.append(P.integrator.closing_stage(P))
+    if opt.merge:       # the next step's opening, on this step's a (in registers): not carried
+        s = P.integrator.opening_stage(P)
+        out.append(s._replace(name=s.name + "_next", carried=frozenset()))
+    return out
+
+
+@declares(_gather_stages, over="ctl.n_particles")
 @ti.func
 def gather_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Two-pass gather, pass 2: each particle sums gravity, its loads (fext) and its rods' stored
@@ -423,6 +501,19 @@ def gather_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.t
         d.st.v[i] = v
 
 
+def _both_ends_stages(P, opt):
+    rods = P.has_rods
+    head = stage("gather_forces_both_ends", reads="rods.begin rods.end_start rods.adj_end" if rods else "",
+                 writes="out.f out.fd")
+    out = [head] + ([gravity_stage(P)] if P.has_gravity else [])
+    if rods:
+        law = rod_stages(P, "rod_law", opt.write, "out.f", adds=False)   # the law's reads, under head's name
+        out[0] = head._replace(reads=head.reads | law[0].reads, writes=head.writes | law[0].writes)
+        out += law[1:]
+    return out
+
+
+@declares(_both_ends_stages, over="ctl.n_particles")
 @ti.func
 def both_ends_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """One-pass gather: each particle sums gravity and its rods' forces over the fixed adjacency
@@ -454,6 +545,15 @@ def both_ends_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: t
         add_to_ledgers(P, d.led, b, led, dt)
 
 
+def _supports_stages(P, opt):
+    net = "out.f " + ("out.fd" if P.damping_apart(opt.write) else "")
+    s = supports_stage(P, opt.write, net)
+    if P.track_residual:        # max |f| over the free components, from 0 each evaluation
+        s = s._replace(writes=s.writes | {"ctl.residual"})
+    return [s] + ([P.integrator.closing_stage(P)] if opt.closing else [])
+
+
+@declares(_supports_stages, over="ctl.n_particles")
 @ti.func
 def supports_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Every particle: the supports on f (+ fd), the equilibrium residual max|f| over free
