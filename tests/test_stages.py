@@ -398,41 +398,41 @@ def same(a, b):
     return a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
-def check_loop(sim, lp, t, dt):
-    """The two checks for one loop; returns (the writes that changed, the reads that mattered)."""
+def check_loop(sim, lp, t, dt, perturb=None):
+    """The two checks for one loop (each kernel launch costs ~3 ms here: the perturbed runs
+    restore only what changed and read back only the declared writes)."""
     P, d = sim.plan, sim.d
     fields = all_fields(d)
-    undeclared = (lp.reads | lp.writes) - set(fields) - {k for k in lp.reads | lp.writes if k.startswith("bm.")}
-    assert not undeclared, f"{lp.name} declares fields the device does not have: {sorted(undeclared)}"
-    writes = lp.writes & set(fields)
+    unknown = (lp.reads | lp.writes) - set(fields)
+    assert not unknown, f"{lp.name} declares fields the device does not have: {sorted(unknown)}"
     base = snapshot(fields)
     stages.run_alone(P, d, (lp,), t, dt)
     after = snapshot(fields)
     changed = {k for k in fields if not same(base[k], after[k])}
-    assert changed <= writes, f"{lp.name} wrote {sorted(changed - writes)}, not in its declared writes"
-    mattered = set()
-    for k in sorted(set(fields) - INDEX_FIELDS):
-        restore(fields, base, writes)
+    assert changed <= lp.writes, f"{lp.name} wrote {sorted(changed - lp.writes)}, not in its declared writes"
+    for k in sorted((perturb or set(fields)) - lp.reads - INDEX_FIELDS):
+        restore(fields, base, changed)
         restore(fields, {k: perturbed(k, base[k])}, [k])
         stages.run_alone(P, d, (lp,), t, dt)
-        moved = {w for w in writes if w != k and not same(fields[w].to_numpy(), after[w])}
+        moved = {w for w in lp.writes if w != k and not same(fields[w].to_numpy(), after[w])}
+        assert not moved, f"{lp.name}: changing {k} (not declared read) changed {sorted(moved)}"
         restore(fields, base, [k])
-        if k not in lp.reads:
-            assert not moved, f"{lp.name}: changing {k} (not declared read) changed {sorted(moved)}"
-        elif moved:
-            mattered.add(k)
-    restore(fields, base, writes)
-    return changed, mattered
+    restore(fields, base, changed)
+    return changed
 
 
-CASES = [("fused", "verlet", {}), ("fused", "taylor2", {}), ("gather", "verlet", {}),
-         ("gather", "taylor2", {}), ("gather", "verlet", {"stop_equilibrium": True}),
-         ("fused", "verlet", {"static": True}), ("fused", "verlet", {"collisions": True}),
-         ("fused", "taylor2", {"collisions": True})]
+# the default tier checks both layouts, both integrators, the merged opening, the one-pass
+# gather with the residual, and contacts; the heavy tier the rest of the matrix (each case
+# compiles its loops alone: 6–12 s)
+HEAVY = pytest.mark.heavy
+CASES = [("fused", "verlet", {}), ("gather", "verlet", {}), ("gather", "verlet", {"stop_equilibrium": True}),
+         ("fused", "taylor2", {"collisions": True}),
+         pytest.param("fused", "taylor2", {}, marks=HEAVY), pytest.param("gather", "taylor2", {}, marks=HEAVY),
+         pytest.param("fused", "verlet", {"static": True}, marks=HEAVY),
+         pytest.param("fused", "verlet", {"collisions": True}, marks=HEAVY)]
 
 
-@pytest.mark.parametrize("layout,integrator,kw", CASES)
-def test_every_loop_reads_and_writes_only_what_it_declares(layout, integrator, kw):
+def truss_sim(layout, integrator, kw):
     from engine.core.simulation import Simulation
     from engine.model.model import build_model
     from engine.model.scene import parse_scene
@@ -443,12 +443,36 @@ def test_every_loop_reads_and_writes_only_what_it_declares(layout, integrator, k
     sim = Simulation(model, frozenset(effects), integrator, dt=1e-3, layout=layout, **kw)
     assert sim.plan.layout == layout and (sim.plan.has_collisions, sim.plan.has_walls) == (collisions, collisions)
     generic_state(sim, np.random.default_rng(5))
+    return sim
+
+
+@pytest.mark.parametrize("layout,integrator,kw", CASES)
+def test_every_loop_reads_and_writes_only_what_it_declares(layout, integrator, kw):
+    sim = truss_sim(layout, integrator, kw)
     lists = [stages.step_loops(sim.plan)]
     if layout == "gather" and not kw:
         lists.append(stages.force_loops(sim.plan, "refresh"))     # the one-pass gather, write off
-    if layout == "fused" and integrator == "verlet" and not kw and not collisions:
+    if layout == "fused" and integrator == "verlet" and not kw:
         lists.append(stages.force_loops(sim.plan, "prime"))
         lists.append(stages.force_loops(sim.plan, "refresh"))
     for loops in lists:
         for lp in loops:
             check_loop(sim, lp, t=0.35, dt=1e-3)
+
+
+def test_the_declaration_check_can_fail():
+    """A loop whose declaration leaves out a field it reads (the damping's st.v), or one it
+    writes (the damping ledger), is caught, naming the loop and the field."""
+    sim = truss_sim("fused", "verlet", {})
+    rods = next(lp for lp in stages.step_loops(sim.plan) if lp.run is forces.scatter_loop)
+
+    def without(lp, stage_name, reads=(), writes=()):
+        st = tuple(s._replace(reads=s.reads - set(reads), writes=s.writes - set(writes))
+                   if s.name == stage_name else s for s in lp.stages)
+        return lp._replace(stages=st)
+    no_v = without(rods, "eval_rod_damping", reads={"st.v"})
+    assert "st.v" not in no_v.reads                       # no other stage of the loop lists it
+    with pytest.raises(AssertionError, match=r"eval_rod_forces\+plasticity\+eval_rod_damping: changing st\.v"):
+        check_loop(sim, no_v, t=0.35, dt=1e-3, perturb={"st.v", "st.x"})
+    with pytest.raises(AssertionError, match=r"wrote \['led\.diss_damping'\]"):
+        check_loop(sim, without(rods, "eval_rod_damping", writes={"led.diss_damping"}), t=0.35, dt=1e-3)
