@@ -476,3 +476,59 @@ def test_the_declaration_check_can_fail():
         check_loop(sim, no_v, t=0.35, dt=1e-3, perturb={"st.v", "st.x"})
     with pytest.raises(AssertionError, match=r"wrote \['led\.diss_damping'\]"):
         check_loop(sim, without(rods, "eval_rod_damping", writes={"led.diss_damping"}), t=0.35, dt=1e-3)
+
+
+# -- the order of the step lists ---------------------------------------------------------------
+def plans():
+    """Every layout × integrator × mode × effect set that choose_plan accepts (no device)."""
+    import itertools
+    eff = ["gravity", "loads", "rods", "plasticity", "damping", "collisions", "walls"]
+    for bits in itertools.product([0, 1], repeat=len(eff)):
+        effects = frozenset(e for e, b in zip(eff, bits) if b)
+        for integ, layout, (track, static), beams in itertools.product(
+                ("verlet", "taylor2", "euler"), ("fused", "gather", "atomic"),
+                ((False, False), (True, False), (True, True)), (False, True)):
+            model = SimpleNamespace(n_particles=3, n_rods=2, dim=2, walls={"box": [0, 0, 1, 1], "ground": 0},
+                                    beams=object() if beams else None)
+            try:
+                yield choose_plan(model, effects, integ, "f64", layout, track, static, arch=ti.x64)
+            except ValueError:          # frames off the fused layout, taylor2 on frames …
+                continue
+
+
+def test_every_step_list_reads_a_per_step_quantity_only_after_it_is_written():
+    checked = 0
+    for P in plans():
+        lists = {"step": stages.step_loops(P), "after opening": stages.step_loops(P, opening_done=True)}
+        if P.has_forces:
+            lists |= {"prime": stages.force_loops(P, "prime"), "refresh": stages.force_loops(P, "refresh")}
+        for what, loops in lists.items():
+            assert stages.order_problems(loops) == [], (what, P.layout, P.integrator.name, sorted(P.effects))
+            checked += 1
+    assert checked > 3000
+
+
+def test_the_order_check_can_fail():
+    """Lists put out of order are caught, with both loops named: the loads added before the
+    forces are cleared, the update before the rod forces are in, the particles gathering rod
+    forces not yet stored, and Verlet's opening kick without its a_n carried over."""
+    P, _ = tiny({"gravity", "loads", "rods"}, integrator="taylor2")
+    clear, loads, rods, update = stages.step_loops(P)
+    assert [lp.name for lp in (clear, loads, rods, update)] == [
+        "clear_forces+eval_gravity", "eval_loads", "eval_rod_forces", "apply_supports+integrate_taylor2"]
+    assert stages.order_problems([loads, clear, rods, update]) == [
+        "eval_loads (stage eval_loads) reads out.f before clear_forces+eval_gravity (stage clear_forces) "
+        "writes it for this step"]
+    assert stages.order_problems([clear, loads, update, rods]) == [
+        "apply_supports+integrate_taylor2 (stage apply_supports) reads out.f before eval_rod_forces "
+        "(stage eval_rod_forces) writes it for this step"]
+    assert stages.order_problems([clear, rods, loads, update]) == []     # adding in either order is fine
+    Pv, _ = tiny({"gravity", "rods"}, integrator="verlet", layout="gather")
+    v = stages.step_loops(Pv)                             # kick_drift, eval_rods_store, gather_particles+…
+    assert stages.order_problems([v[0], v[2], v[1]]) == [
+        "gather_particles+eval_gravity+apply_supports+kick+kick_drift_next (stage gather_particles) "
+        "reads out.rod_fvec before eval_rods_store (stage eval_rods_store) writes it for this step"]
+    uncarried = [v[0]._replace(stages=tuple(s._replace(carried=frozenset()) for s in v[0].stages))] + v[1:]
+    assert stages.order_problems(uncarried) == [
+        "kick_drift (stage kick_drift) reads st.a before gather_particles+eval_gravity+apply_supports+kick+"
+        "kick_drift_next (stage apply_supports) writes it for this step"]

@@ -187,6 +187,31 @@ def step_loops(P, opening_done=False):
     return loops
 
 
+# What one step computes afresh (forces, stored rod forces, the loads' buffer, accelerations, the
+# residual, the frame's moments): a loop may read one only after the loop that writes it for this
+# step, unless it declares the read `carried` (the value an earlier step left, on purpose).
+PER_STEP = frozenset({"out.f", "out.fd", "out.rod_fvec", "out.fext", "st.a", "ctl.residual",
+                      "bm.torque", "bm.alpha"})
+
+
+def order_problems(loops, per_step=PER_STEP) -> list:
+    """Where a list of loops uses a per-step quantity out of order: one message per pair, naming
+    both loops. A quantity is started by the stages that write it without reading it (clear_forces:
+    f = 0), added to by those that read and write it (eval_loads: f += …) and used by those that
+    only read it (apply_supports): starters come before every stage that reads it, and every
+    writer before a stage that only reads it. Stages run in list order (within a loop, in the
+    order it lists them: each element goes through them in turn); carried reads are exempt."""
+    flat = [(lp.name, s) for lp in loops for s in lp.stages]
+    problems = []
+    for k, (name, s) in enumerate(flat):
+        for f in sorted((s.reads - s.carried) & per_step):
+            for wname, w in flat[k + 1:]:
+                if f in w.writes and (f not in w.reads or f not in s.writes):
+                    problems.append(f"{name} (stage {s.name}) reads {f} before {wname} "
+                                    f"(stage {w.name}) writes it for this step")
+    return problems
+
+
 def passes(P) -> tuple:
     """The names of the step's loops, in order (`engine.passes` of a result)."""
     return tuple(loop.name for loop in step_loops(P))

@@ -208,12 +208,12 @@ def _beams_stages(P, opt):
         out.append(stage("plasticity", reads="bm.Mp bm.beta_p bm.diss_plastic",
                          writes="bm.diss_plastic bm.beta_p" if write else ""))
     if P.has_damping:
-        out.append(stage("bending_damping", reads=f"st.v bm.omega bm.c bm.diss_damping {fd}",
+        out.append(stage("bending_damping", reads=f"st.v bm.omega bm.c bm.diss_damping out.f bm.torque {fd}",
                          writes=f"out.f bm.torque {fd} " + ("bm.diss_damping" if write else "")))
     if P.has_loads:
         out.append(stage("eval_moment_loads",
                          reads="ctl.n_loads loads.node loads.ramp loads.sched_start loads.sched_len loads.sched_t "
-                               "loads.sched_f bm.load_moment bm.omega bm.work " + ("ctl.load_level" if P.static else ""),
+                               "loads.sched_f bm.load_moment bm.omega bm.work bm.torque " + ("ctl.load_level" if P.static else ""),
                          writes="bm.torque " + ("bm.work" if write else "")))
     return out
 
@@ -251,7 +251,9 @@ def beams_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.te
 
 def _turn_stages(P, opt):
     """apply_rz_supports (the rotational supports, α = J⁻¹·moment), then (in a step) the closing of θ."""
-    out = [stage("apply_rz_supports", reads="bm.turn bm.rz bm.torque bm.inv_J bm.omega bm.inv_len",
+    # the moments' share of the residual is a max onto the supports' (ctl.residual read too)
+    out = [stage("apply_rz_supports", reads="bm.turn bm.rz bm.torque bm.inv_J bm.omega bm.inv_len "
+                                            + ("ctl.residual" if P.track_residual else ""),
                  carried="bm.reaction_m",
                  writes="bm.reaction_m " + ("bm.alpha bm.omega " if opt.write else "")
                         + ("ctl.residual" if P.track_residual else ""))]
