@@ -6,16 +6,12 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
+from .overlay import font   # DejaVu Sans, as in every other picture (Pillow's default set words without spaces)
+
 INK = (40, 40, 40)
 GREY = (150, 150, 150)
 MODE = (214, 90, 20)
 SUPPORT = (60, 110, 60)
-
-
-def _font(size):
-    """DejaVu Sans, as in every other picture (Pillow's default font set words without spaces)."""
-    from .overlay import font
-    return font(size)
 
 
 def _arrow(d, a, b, rgb, w=3):
@@ -90,7 +86,7 @@ def draw_panel(model, check, k, size=(480, 400), labels=True):
         for a, b in model.rod_nodes:
             if moved[a] or moved[b]:          # the rods the mode moves, displaced, dashed
                 _dashed(d, Q[a], Q[b], MODE)
-    f = _font(max(12, min(W, H) // 26))
+    f = font(max(12, min(W, H) // 26))
     for i in joints:
         _support(d, P[i], model.support[i], 8)
         d.ellipse([P[i][0] - 4, P[i][1] - 4, P[i][0] + 4, P[i][1] + 4], fill=INK)
@@ -148,7 +144,7 @@ def mode_figure(model, check, path, per_row=3, panel=None):
     ks = list(range(len(check.mechanisms))) or [None]
     cols = min(per_row, len(ks))
     rows = (len(ks) + cols - 1) // cols
-    f = _font(15)
+    f = font(15)
     counts = (f"structure check: j = {check.joints} joints, m = {check.rods} rods, r = {check.restraints} "
               f"restraints: {check.message}")
     width = cols * panel[0]

@@ -79,7 +79,7 @@ def fresh_taichi_per_module(request):
         gc.collect()
         taichi.reset()                          # the program of the collection (or none)
         os.environ["TI_OFFLINE_CACHE_FILE_PATH"] = path    # read by ti.init and by `fpm` subprocesses
-        backend._ARCH = None                    # tools.backend.init runs ti.init once: once more
+        backend.forget()                        # tools.backend.init runs ti.init once: once more
         init("cpu", threads=2)
         yield
         pool.clear()

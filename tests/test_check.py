@@ -251,9 +251,9 @@ def test_mode_figure_font_and_footer(tmp_path):
     # Pillow's default font set "internalmechanism" without its space and lacks the project's
     # glyphs; with DejaVu the message takes three lines and the fixed footer cut the third
     from PIL import Image
-    from render.mode_figure import _font, mode_figure
+    from render.mode_figure import font, mode_figure
     from render.overlay import font_path
-    assert _font(14).path == font_path()
+    assert font(14).path == font_path()      # the figure's labels: the project's font
     model = truss(SQUARE, ["AB", "BC", "CD", "DA"])
     c = check_structure(model)
     out = tmp_path / "m.png"

@@ -136,7 +136,6 @@ def test_parallel_broad_phase_order_is_reproducible():
     sim = Simulation(m, effects=frozenset({"collisions"}), dt=1e-3, layout="atomic")
     orders = set()
     for _ in range(20):
-        sim._broad_phase()
-        n = sim.d.cs.n_pairs[None]
-        orders.add(sim.d.cs.pair_i.to_numpy()[:n].tobytes() + sim.d.cs.pair_j.to_numpy()[:n].tobytes())
-    assert n > 100_000 and len(orders) == 1
+        pairs = sim.contact_pairs(sort=False)
+        orders.add(pairs.tobytes())
+    assert len(pairs) > 100_000 and len(orders) == 1

@@ -122,11 +122,11 @@ def assert_matches(t, q, got, where):
 # --------------------------------------------------------------------------------- the sheets
 @pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
 def test_every_generated_answer_matches_an_independent_solve(seed):
-    from tools.exercise_cmd import _scene_text
+    from tools.exercise_cmd import scene_text
     kinds = set()
     sections = 0
     for pid, doc, qs, sol in random_exercise(7, seed):
-        t = Truss(_scene_text(doc))
+        t = Truss(scene_text(doc))
         key = ex.answer_key(sol, qs)
         asks_forces = any(q["kind"] not in ("indeterminacy", "stable") for q in qs)
         if asks_forces:

@@ -45,7 +45,7 @@ def test_pooled_results_are_byte_identical_to_fresh():
     for k in COMPARED:
         assert pooled[k] == fresh[k], SCENES[k][0]
     assert json.loads(fresh[1][0])["status"] == "completed" and fresh[1][2] == "fused"
-    caps = [e[1] for e in pool._kept]
+    caps = pool.capacities()
     assert {"particles": 16, "rods": 16}.items() <= caps[0].items()     # rounded up: padded
     assert any(c["particles"] == 2 and c["rods"] == 0 for c in caps)   # collisions: exact
 
@@ -66,4 +66,4 @@ def test_a_held_or_changed_simulation_is_not_handed_out():
     gone = weakref.ref(b)
     del b
     d = make_simulation(model, st)
-    assert gone() is None or (d is not gone() and all(e[2] is not gone() for e in pool._kept))
+    assert gone() is None or (d is not gone() and not pool.holds(gone()))

@@ -117,22 +117,81 @@ def test_the_layer_rule_can_fail():
     assert LAYERS[layer("engine.core.simulation")] >= LAYERS[layer("engine.model.scene")]
 
 
-def private_imports():
-    """(module, 'package.name') for every `from X import _name` of a name from another package."""
+def modules_of_tests():
+    """{'tests.test_x': path, ...} for every module of tests/ (conftest included)."""
+    folder = os.path.join(ROOT, "tests")
+    return {f"tests.{f[:-3]}": os.path.join(folder, f) for f in sorted(os.listdir(folder)) if f.endswith(".py")}
+
+
+def private_imports(sources=None):
+    """(module, 'package.name') for every `from X import _name` of a name from another package,
+    the tests included (tests/ is a package of its own: every private name of engine/, render/ or
+    tools/ it imports counts). `sources`: {module: text} to scan instead of the files."""
     out = []
-    for name, path in modules().items():
-        package = name.rpartition(".")[0] if not path.endswith("__init__.py") else name
-        for node in ast.walk(ast.parse(open(path, encoding="utf-8").read(), path)):
+    project = modules()
+    if sources is None:
+        sources = {name: open(path, encoding="utf-8").read()
+                   for name, path in {**project, **modules_of_tests()}.items()}
+    for name, text in sources.items():
+        package = name if project.get(name, "").endswith("__init__.py") else name.rpartition(".")[0]
+        for node in ast.walk(ast.parse(text, name)):
             if isinstance(node, ast.ImportFrom) and node.module and not node.level:
-                src_pkg = node.module.rpartition(".")[0] if node.module in modules() else node.module
+                if node.module.split(".")[0] not in PACKAGES:
+                    continue          # taichi, numpy, tests.* …
+                src_pkg = node.module.rpartition(".")[0] if node.module in project else node.module
                 for a in node.names:
                     if a.name.startswith("_") and src_pkg != package:
                         out.append((name, f"{node.module}.{a.name}"))
     return out
 
 
+# TEMPORARY, with PENDING_WINDOW_WORK below: the window test beside app._wrap_chars imports the
+# panel's line wrapper (render/window_panel.py, the window helper's file)
+PENDING_WINDOW_IMPORTS = {("tests.test_pictures", "render.window_panel._wrap")}
+
+
 def test_no_private_name_is_imported_across_packages():
-    assert private_imports() == []
+    found = set(private_imports())
+    assert found - PENDING_WINDOW_IMPORTS == set()
+    assert PENDING_WINDOW_IMPORTS - found == set(), "fixed: take these out of PENDING_WINDOW_IMPORTS"
+
+
+# namedtuple's own methods: public API, underscored only so as not to clash with field names
+NAMEDTUPLE_API = {"_replace", "_asdict", "_fields", "_make", "_field_defaults"}
+# TEMPORARY: the window helper's branch replaces these four reads in tests/test_window3d.py,
+# tests/test_window_logic.py and tests/test_pictures.py by public API; remove them from this list
+# when it is merged (an entry no test uses any more fails the test below)
+PENDING_WINDOW_WORK = {("tests.test_window3d", "app._drawn"), ("tests.test_window_logic", "app._draw_stage"),
+                       ("tests.test_pictures", "app._text_items"), ("tests.test_pictures", "app._wrap_chars")}
+
+
+def private_attributes(source, module="tests.t"):
+    """(module, 'obj._attr') for every use of a private attribute in a test: `x._y` where _y is not
+    a dunder, x is not `self` or `cls`, and _y is not namedtuple API."""
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.endswith("__") \
+                and node.attr not in NAMEDTUPLE_API \
+                and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+            out.append((module, ast.unparse(node)))
+    return out
+
+
+def test_no_test_reads_a_private_attribute():
+    found = {hit for name, path in modules_of_tests().items()
+             for hit in private_attributes(open(path, encoding="utf-8").read(), name)}
+    assert found - PENDING_WINDOW_WORK == set()
+    assert PENDING_WINDOW_WORK - found == set(), "fixed: take these out of PENDING_WINDOW_WORK"
+
+
+def test_the_private_checks_can_fail():
+    src = "import x\nx.pool._kept\nsim._broad_phase()\nself._ok\nt._replace(a=1)\nq.__class__\nbackend._ARCH = None\n"
+    assert sorted(private_attributes(src)) == [("tests.t", "backend._ARCH"), ("tests.t", "sim._broad_phase"),
+                                               ("tests.t", "x.pool._kept")]
+    assert private_imports({"tests.test_t": "from render.mode_figure import _font, mode_figure\n"
+                                             "from tests.test_effects import _helper\n",
+                            "engine.core.x": "from engine.core.pool import _kept\n"}) == [
+        ("tests.test_t", "render.mode_figure._font")]      # same package (engine.core): allowed
 
 
 def test_commands_import_the_cli_helpers_never_the_cli():

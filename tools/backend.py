@@ -36,6 +36,13 @@ def init(arch="cpu", threads=None):
     return ti
 
 
+def forget():
+    """The next `init` runs `ti.init` again (after `taichi.reset()`: the test suite starts a fresh
+    Taichi program for each test module)."""
+    global _ARCH
+    _ARCH = None
+
+
 def actual_arch():
     """The backend Taichi runs on ("x64", "cuda", "vulkan", …): ti.init falls back to the CPU,
     with only a log line, when the requested GPU backend is missing."""

@@ -64,7 +64,7 @@ def cmd_exercise(args):
     if args.random is not None:
         seed = 1 if args.seed is None else args.seed
         from engine.lessons.exercise_gen import random_exercise
-        problems = [(pid, doc, _scene_text(doc), qs, sol) for pid, doc, qs, sol in random_exercise(args.random, seed)]
+        problems = [(pid, doc, scene_text(doc), qs, sol) for pid, doc, qs, sol in random_exercise(args.random, seed)]
     else:
         seed = None
         problems = [_scene_problem(items[0])]
@@ -102,7 +102,7 @@ def _scene_problem(path):
     return "p1", scene.raw, text, scene_questions(sol), sol
 
 
-def _scene_text(doc):
+def scene_text(doc):
     """A generated scene as a hand-written one looks: one line per particle, rod and load."""
     out = []
     for key, v in doc.items():

@@ -108,6 +108,16 @@ def acquire(model, effects=None, integrator="verlet", precision="f64", dt=1e-4,
     return sim
 
 
+def capacities() -> list:
+    """The capacities of the kept simulations (copies), least recently used first."""
+    return [dict(entry[1]) for entry in _kept]
+
+
+def holds(sim) -> bool:
+    """Whether the pool keeps this simulation (to hand out again)."""
+    return any(entry[2] is sim for entry in _kept)
+
+
 def clear():
     """Forget every kept simulation."""
     _kept.clear()

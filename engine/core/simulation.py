@@ -478,12 +478,15 @@ class Simulation:
         contacts.build_grid(self.plan, self.d.st, self.d.pt, self.d.cs)
         contacts.find_pairs(self.plan, self.d.rods, self.d.cs)
 
-    def contact_pairs(self):
-        """(P, 2) sorted index pairs (i < j) the grid broad phase finds at the current positions."""
+    def contact_pairs(self, sort=True):
+        """(P, 2) sorted index pairs (i < j) the grid broad phase finds at the current positions;
+        `sort=False`: the pairs as found, in the order the contact sweeps take them."""
         self._broad_phase()
         cs = self.d.cs
         n = min(int(cs.n_pairs[None]), cs.pair_capacity)
         i, j = cs.pair_i.to_numpy()[:n], cs.pair_j.to_numpy()[:n]
+        if not sort:
+            return np.stack([i, j], axis=1)
         pairs = np.sort(np.stack([i, j], axis=1), axis=1)
         return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
