@@ -97,7 +97,10 @@ class Plan:
         """Two-pass gather: the particle pass may take the NEXT step's opening (Verlet's kick and
         drift) when nothing runs between the two (no contacts, walls, kinetic damping or
         equilibrium check): the same operations in the same order, bit-identical."""
-        return (self.rods_by == "store" and self.integrator.forces_after_opening
+        # … and only where that pass exists: with no force stage (free particles, no gravity) the
+        # step is the opening alone, and merging it away left later steps empty (found by
+        # tests/test_behaviour.py: 800 steps moved a free particle by one)
+        return (self.rods_by == "store" and self.integrator.forces_after_opening and self.has_forces
                 and not (self.has_collisions or self.has_walls or self.static or self.track_residual))
 
     def damping_apart(self, write):
