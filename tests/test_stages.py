@@ -327,6 +327,20 @@ def truss_doc(collisions=False):
     return doc
 
 
+def frame_doc():
+    """A portal: fixed bases, one rz support, a released girder end, plastic moments, damping and
+    a ramped force with a moment."""
+    mat = {"type": "beam", "EA": 1e6, "EI": 2e3, "mass_per_length": 2.0, "damping": 50.0, "plastic_moment": 30.0}
+    parts = [{"id": "A", "pos": [0.0, 0.0], "support": "fixed"}, {"id": "B", "pos": [0.0, 2.0]},
+             {"id": "C", "pos": [3.0, 2.0], "support": ["rz"]}, {"id": "D", "pos": [3.0, 0.0], "support": "fixed"}]
+    rods = [{"id": "AB", "nodes": ["A", "B"], "material": "m"},
+            {"id": "BC", "nodes": ["B", "C"], "material": "m", "release": ["end"]},
+            {"id": "DC", "nodes": ["D", "C"], "material": "m"}]
+    loads = [{"node": "B", "force": [20.0, -10.0], "moment": 15.0, "ramp": 1.0}]
+    return {"format": "fpm-scene/1", "name": "t", "materials": {"m": mat}, "particles": parts, "rods": rods,
+            "loads": loads, "gravity": [0.0, -9.81]}
+
+
 # Index fields (counts, rod ends, adjacency, load nodes, the contact grid's cells and pairs) are
 # declared like any other but never perturbed: a changed index reads out of bounds.
 INDEX_FIELDS = {"ctl.n_particles", "ctl.n_rods", "ctl.n_loads", "ctl.n_moving", "ctl.n_path",
@@ -335,12 +349,15 @@ INDEX_FIELDS = {"ctl.n_particles", "ctl.n_rods", "ctl.n_loads", "ctl.n_moving", 
                 "loads.move_sched_len", "loads.move_path_start", "loads.move_path_len", "loads.path_node",
                 "cs.idx", "cs.n", "cs.live", "cs.max_sweeps", "cs.nc", "cs.cell_count", "cs.cell_start",
                 "cs.cell_of", "cs.slot_id", "cs.slot_cell", "cs.pair_i", "cs.pair_j", "cs.pair_start",
-                "cs.n_pairs"}
-FLAGS = {"pt.fixed", "rods.tension_only", "ctl.stop_flag"}      # 0/1: perturbed to 1 − value
+                "cs.n_pairs", "bm.n_beams", "bm.beam"}
+FLAGS = {"pt.fixed", "rods.tension_only", "ctl.stop_flag", "bm.turn", "bm.rz", "bm.rel"}      # 0/1: perturbed to 1 − value
 
 
 def all_fields(d):
-    return {f"{g.name}.{k}": v for g in d.groups() for k, v in g.fields().items()}
+    out = {f"{g.name}.{k}": v for g in d.groups() for k, v in g.fields().items()}
+    if hasattr(d, "bm"):            # a frame's fields (engine/core/kernels/beams.py)
+        out |= {f"bm.{k}": v for k, v in vars(d.bm).items() if isinstance(v, (ti.Field, ti.MatrixField))}
+    return out
 
 
 def generic_state(sim, rng):
@@ -369,9 +386,13 @@ def generic_state(sim, rng):
     ep = f["st.eps_p"].to_numpy()
     ep[:r] = rng.uniform(-2e-4, 2e-4, r)
     f["st.eps_p"].from_numpy(ep)
-    v = f["pt.fixed"].to_numpy()             # velocities on restrained components: the supports zero them
     f["ctl.eq_count"][None] = 3
-    return v
+    for name, scale, shift in (("bm.theta", 0.05, 0), ("bm.omega", 0.5, 0), ("bm.alpha", 3.0, 0),
+                               ("bm.torque", 5.0, 0), ("bm.reaction_m", 4.0, 0), ("bm.M", 6.0, 0),
+                               ("bm.beta_p", 0.002, 0), ("bm.work", 1.0, 2.0), ("bm.diss_damping", 1.0, 2.0),
+                               ("bm.diss_plastic", 1.0, 2.0)):
+        if name in f:
+            f[name].from_numpy(fill(name, scale, shift))
 
 
 def snapshot(fields):
@@ -429,7 +450,8 @@ CASES = [("fused", "verlet", {}), ("gather", "verlet", {}), ("gather", "verlet",
          ("fused", "taylor2", {"collisions": True}),
          pytest.param("fused", "taylor2", {}, marks=HEAVY), pytest.param("gather", "taylor2", {}, marks=HEAVY),
          pytest.param("fused", "verlet", {"static": True}, marks=HEAVY),
-         pytest.param("fused", "verlet", {"collisions": True}, marks=HEAVY)]
+         pytest.param("fused", "verlet", {"collisions": True}, marks=HEAVY),
+         ("fused", "verlet", {"frame": True}), pytest.param("fused", "verlet", {"frame": True, "static": True}, marks=HEAVY)]
 
 
 def truss_sim(layout, integrator, kw):
@@ -438,7 +460,8 @@ def truss_sim(layout, integrator, kw):
     from engine.model.scene import parse_scene
     kw = dict(kw)
     collisions = kw.pop("collisions", False)
-    model = build_model(parse_scene(truss_doc(collisions), "t.yaml"))
+    doc = frame_doc() if kw.pop("frame", False) else truss_doc(collisions)
+    model = build_model(parse_scene(doc, "t.yaml"))
     effects = {"gravity", "loads", "rods", "plasticity", "damping"} | ({"collisions", "walls"} if collisions else set())
     sim = Simulation(model, frozenset(effects), integrator, dt=1e-3, layout=layout, **kw)
     assert sim.plan.layout == layout and (sim.plan.has_collisions, sim.plan.has_walls) == (collisions, collisions)
@@ -452,12 +475,21 @@ def test_every_loop_reads_and_writes_only_what_it_declares(layout, integrator, k
     lists = [stages.step_loops(sim.plan)]
     if layout == "gather" and not kw:
         lists.append(stages.force_loops(sim.plan, "refresh"))     # the one-pass gather, write off
-    if layout == "fused" and integrator == "verlet" and not kw:
+    if layout == "fused" and integrator == "verlet" and kw in ({}, {"frame": True}):
         lists.append(stages.force_loops(sim.plan, "prime"))
         lists.append(stages.force_loops(sim.plan, "refresh"))
+    changed = set()
     for loops in lists:
         for lp in loops:
-            check_loop(sim, lp, t=0.35, dt=1e-3)
+            changed |= check_loop(sim, lp, t=0.35, dt=1e-3)
+    # the generic values make every effect act (else its declarations would go unchecked)
+    acts = {"st.eps_p", "led.diss_plastic", "led.diss_damping", "led.work_loads"}
+    if kw.get("frame"):             # its rods yield in bending only
+        acts = acts - {"st.eps_p", "led.diss_plastic"} | {"bm.beta_p", "bm.diss_plastic", "bm.diss_damping",
+                                                           "bm.work", "bm.reaction_m"}
+    if kw.get("collisions"):
+        acts |= {"led.diss_contacts"}
+    assert acts <= changed, sorted(acts - changed)
 
 
 def test_the_declaration_check_can_fail():
