@@ -1,6 +1,9 @@
 """Kernel-level tests: each stage of the step run ALONE on a few fields built by hand (no
 Simulation, no scene), against its closed form. The stage functions are the ones the step runs
-(engine/core/stages.py composes them); `stages.run_alone` launches any list of them.
+(engine/core/stages.py composes them); `stages.run_alone` launches any list of them. Then the
+stage declarations (engine/core/access.py) held to the code: every loop of the step run alone on a
+small model reads and writes only what it declares, bit for bit; and every step list of every plan
+reads a per-step quantity only after this step wrote it (`stages.order_problems`).
 """
 import math
 from types import SimpleNamespace
@@ -387,6 +390,8 @@ def generic_state(sim, rng):
     ep[:r] = rng.uniform(-2e-4, 2e-4, r)
     f["st.eps_p"].from_numpy(ep)
     f["ctl.eq_count"][None] = 3
+    if "ctl.load_level" in f:       # static mode: the loads' factor (0 before the first increment)
+        f["ctl.load_level"][None] = 0.7
     for name, scale, shift in (("bm.theta", 0.05, 0), ("bm.omega", 0.5, 0), ("bm.alpha", 3.0, 0),
                                ("bm.torque", 5.0, 0), ("bm.reaction_m", 4.0, 0), ("bm.M", 6.0, 0),
                                ("bm.beta_p", 0.002, 0), ("bm.work", 1.0, 2.0), ("bm.diss_damping", 1.0, 2.0),

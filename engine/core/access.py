@@ -54,7 +54,3 @@ def declares(stages_of, over=""):
         fn.stages = stages
         return fn
     return attach
-
-
-def renamed(s: Stage, name) -> Stage:
-    return s._replace(name=name)
