@@ -145,26 +145,12 @@ def private_imports(sources=None):
     return out
 
 
-# TEMPORARY, with PENDING_WINDOW_WORK below: the window test beside app._wrap_chars imports the
-# panel's line wrapper (render/window_panel.py, the window helper's file)
-PENDING_WINDOW_IMPORTS = {("tests.test_pictures", "render.window_panel._wrap")}
-
-
 def test_no_private_name_is_imported_across_packages():
-    found = set(private_imports())
-    assert found - PENDING_WINDOW_IMPORTS == set()
-    assert PENDING_WINDOW_IMPORTS - found == set(), "fixed: take these out of PENDING_WINDOW_IMPORTS"
+    assert private_imports() == []
 
 
 # namedtuple's own methods: public API, underscored only so as not to clash with field names
 NAMEDTUPLE_API = {"_replace", "_asdict", "_fields", "_make", "_field_defaults"}
-# TEMPORARY: the window helper's branch replaces these four reads in tests/test_window3d.py,
-# tests/test_window_logic.py and tests/test_pictures.py by public API; remove them from this list
-# when it is merged (an entry no test uses any more fails the test below)
-PENDING_WINDOW_WORK = {("tests.test_window3d", "app._drawn"), ("tests.test_window_logic", "app._draw_stage"),
-                       ("tests.test_pictures", "app._text_items"), ("tests.test_pictures", "app._wrap_chars")}
-
-
 def private_attributes(source, module="tests.t"):
     """(module, 'obj._attr') for every use of a private attribute in a test: `x._y` where _y is not
     a dunder, x is not `self` or `cls`, and _y is not namedtuple API."""
@@ -180,8 +166,7 @@ def private_attributes(source, module="tests.t"):
 def test_no_test_reads_a_private_attribute():
     found = {hit for name, path in modules_of_tests().items()
              for hit in private_attributes(open(path, encoding="utf-8").read(), name)}
-    assert found - PENDING_WINDOW_WORK == set()
-    assert PENDING_WINDOW_WORK - found == set(), "fixed: take these out of PENDING_WINDOW_WORK"
+    assert found == set()
 
 
 def test_the_private_checks_can_fail():
