@@ -11,11 +11,20 @@ STEP = 0.1              # piped output: a line at every 10% of the positions
 
 
 def add_parser(sub):
-    r = sub.add_parser("influence", help="influence line of a rod force for a unit moving load",
-                       epilog="example: fpm influence scenes/pratt_bridge.yaml --rod U1L2 --path L0,L1,L2,L3,L4 "
-                              "--png inf.png --envelope")
+    import argparse
+    r = sub.add_parser("influence", help="influence line of a rod force (a beam's moment or shear) for a unit moving load",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="examples:\n  fpm influence scenes/pratt_bridge.yaml --rod U1L2 --path L0,L1,L2,L3,L4 "
+                              "--png inf.png --envelope\n"
+                              "  fpm influence scenes/propped_cantilever.yaml --rod AC --quantity moment --end A "
+                              "--path A,C,M,E,B --png clamp.png")
     r.add_argument("scene")
     r.add_argument("--rod", required=True, help="the rod whose force is plotted")
+    r.add_argument("--quantity", default="axial", choices=("axial", "moment", "shear"),
+                   help="axial force (default; any rod), or on a beam (type: beam) its end moment "
+                        "[N m per N, counter-clockwise on the beam's end] or its shear [N/N]")
+    r.add_argument("--end", help="with --quantity moment: the beam's end, start or end (its nodes' order), "
+                                 "or the id of that end's particle")
     r.add_argument("--path", required=True, help="particle ids the unit load travels along, e.g. L0,L1,L2")
     r.add_argument("-o", "--output", help="fpm-influence/1 JSON file (default: stdout)")
     r.add_argument("--png", help="plot both lines with the truss drawn above the axis")
@@ -44,6 +53,8 @@ def cmd_influence(args):
         check_output_folder(p, InputError)
     speeds = parse_speeds(args, InputError)
     scene = load(args.scene)
+    if speeds and getattr(scene, "beams", None) is not None:
+        raise InputError("--speed: the moving-load crossing takes trusses only so far: this scene has beams")
     from engine.lessons.influence import InfluenceError, influence, public
     from engine.model.model import build_model
     model = build_model(scene)
@@ -55,7 +66,8 @@ def cmd_influence(args):
     init("cpu")
     try:
         res = influence(model, args.rod, path, per_segment=args.samples, envelope=args.envelope,
-                        progress=position_progress(f"fpm influence {os.path.basename(args.scene)}"))
+                        progress=position_progress(f"fpm influence {os.path.basename(args.scene)}"),
+                        quantity=args.quantity, end=args.end)
     except InfluenceError as e:
         raise InputError(str(e))
     runs = []
@@ -77,11 +89,33 @@ def cmd_influence(args):
     write_json(args.output, public(res))
     if args.png:
         plot(model, res, args.png, runs)
-    print(f"fpm influence: {args.rod}, {len(res['positions'])} positions; engine vs direct stiffness: "
+    print(f"fpm influence: {what(model, res)}, {len(res['positions'])} positions; engine vs "
+          f"{'the frame solve' if getattr(model, 'beams', None) is not None else 'direct stiffness'}: "
           f"largest difference {res['max_error_of_peak']:.2e} of the peak"
           + "".join(f"; at {c['speed']:g} m/s dynamic amplification {c['amplification']:.3f}" for c in runs),
           file=sys.stderr)
     return 0
+
+
+def what(model, res):
+    """The quantity in words: 'AC' (its axial force), 'the moment of AC at A', 'the shear of AC'."""
+    q = res.get("quantity", "axial")
+    if q == "axial":
+        return res["rod"]
+    if q == "shear":
+        return f"the shear of {res['rod']}"
+    r = model.rod_ids.index(res["rod"])
+    at = model.particle_ids[model.rod_nodes[r, 0 if res["end"] == "start" else 1]]
+    return f"the moment of {res['rod']} at {at}"
+
+
+def axis_label(model, res):
+    q = res.get("quantity", "axial")
+    if q == "axial":
+        return f"force in {res['rod']} per newton [N/N]\n(tension +)"
+    if q == "shear":
+        return f"shear of {res['rod']} per newton [N/N]\n((M_start + M_end)/L)"
+    return (f"{what(model, res)}\nper newton [N m/N] (counter-clockwise\non the beam's end +)")
 
 
 def parse_speeds(args, error):
@@ -166,11 +200,12 @@ def plot(model, res, path, runs=()):
     top.set_aspect("equal", adjustable="datalim")
     top.axis("off")
     import textwrap
-    title = (f"{res['scene']}: influence line of {res['rod']} (red) for a unit downward load on "
+    title = (f"{res['scene']}: influence line of {what(model, res)} (red) for a unit downward load on "
              + "-".join(res["path"]))
     top.set_title(textwrap.fill(title, 95, max_lines=3, placeholder=" …"), fontsize=10)  # long paths cut at the edge
     ax.axhline(0, color="k", lw=0.8)
-    ax.plot(horiz, res["exact"], "-", color="C0", lw=2, label="direct stiffness (exact, linear)")
+    solver = "frame solve" if getattr(model, "beams", None) is not None else "direct stiffness"
+    ax.plot(horiz, res["exact"], "-", color="C0", lw=2, label=f"{solver} (exact, linear)")
     if "values" in res:
         ax.plot(horiz, res["values"], "o", color="C1", ms=7, mfc="none", mew=2,
                 label=f"FPM engine runs to equilibrium (max diff {res['max_error_of_peak']:.1e} of peak)")
@@ -180,7 +215,7 @@ def plot(model, res, path, runs=()):
         ax.plot(np.where(inside, h, np.nan), c["dynamic"], "-", color=plt.get_cmap("plasma")(0.85 * k / max(1, len(runs) - 1)),
                 lw=1.2, label=f"load at {c['speed']:g} m/s (dynamic amplification {c['amplification']:.3f})")
     ax.set_xlabel(label)
-    ax.set_ylabel(f"force in {res['rod']} per newton [N/N]\n(tension +)")
+    ax.set_ylabel(axis_label(model, res))
     ax.grid(alpha=0.3)
     if runs:    # below the axis: the histories fill the plot
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=7.5)

@@ -1,6 +1,10 @@
 """Influence lines (docs/files.md): the force in one rod for a unit downward load (1 N) travelling
 along a path of particles, shared between the end particles of the segment it is on in
-proportion to its position (a simply supported deck stringer between panel points).
+proportion to its position (a simply supported deck stringer between panel points). On a frame
+(docs/frames.md) the quantity may also be a beam's end moment (`moment`, at its start or end,
+counter-clockwise on the beam's end, as the result file's) or its shear (`shear`, the result
+file's (M_start + M_end)/L): `exact` from the frame solve (engine/analysis/frame_statics.py),
+`values` from engine runs of the frame (engine/lessons/frame_stages.py).
 
 `exact`: the direct-stiffness solution (sparse, one factorisation for every position).
 `values`: engine runs to static equilibrium in the linear range (static mode: dynamic relaxation
@@ -27,6 +31,37 @@ class InfluenceError(ValueError):
 
 
 MAX_POSITIONS = 1000       # sampled positions (engine runs to equilibrium) of one influence line
+QUANTITIES = ("axial", "moment", "shear")
+ENDS = ("start", "end")
+UNITS = {"axial": "N/N", "moment": "N m/N", "shear": "N/N"}
+
+
+def parse_quantity(model, rod, quantity="axial", end=None):
+    """(rod index, quantity, end index or None) from --rod, --quantity and --end (start, end or
+    the id of one of the rod's end particles); one line for what the rod does not have."""
+    if quantity not in QUANTITIES:
+        raise InfluenceError(f"--quantity: expected {'|'.join(QUANTITIES)}, got '{quantity}'")
+    if rod not in model.rod_ids:
+        raise InfluenceError(f"--rod: no rod '{rod}' in the scene")
+    r = model.rod_ids.index(rod)
+    b = getattr(model, "beams", None)
+    if quantity != "axial" and (b is None or not b.is_beam[r]):
+        raise InfluenceError(f"--quantity {quantity}: rod '{rod}' is not a beam (type: beam); "
+                             "a truss rod carries an axial force only (--quantity axial)")
+    if quantity != "moment":
+        if end is not None:
+            raise InfluenceError(f"--end: only --quantity moment has an end (the {quantity} force is the "
+                                 "same all along the rod: no loads act along its span)")
+        return r, quantity, None
+    if end is None:
+        raise InfluenceError(f"--quantity moment: name the end of '{rod}' with --end start|end "
+                             "(or the id of its end particle)")
+    names = [model.particle_ids[i] for i in model.rod_nodes[r]]
+    if end in ENDS:
+        return r, quantity, ENDS.index(end)
+    if end in names and names[0] != names[1]:
+        return r, quantity, names.index(end)
+    raise InfluenceError(f"--end: expected start, end, {names[0]} or {names[1]} (the ends of '{rod}'), got '{end}'")
 
 
 def parse_path(model, names):
@@ -102,13 +137,12 @@ def engine_forces(model, path, F, N_exact, tolerance=1e-10, progress=None):
     return out_N, steps
 
 
-def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False, progress=None) -> dict:
-    if getattr(model, "beams", None) is not None:    # (docs/frames.md: what frames do not have yet)
-        raise InfluenceError("influence lines take trusses only so far: this scene has beams (type: beam)")
-    if rod not in model.rod_ids:
-        raise InfluenceError(f"--rod: no rod '{rod}' in the scene")
-    r = model.rod_ids.index(rod)
+def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False, progress=None,
+              quantity="axial", end=None) -> dict:
+    r, quantity, e = parse_quantity(model, rod, quantity, end)
     path = parse_path(model, path_names)
+    if getattr(model, "beams", None) is not None:
+        return frame_influence(model, r, quantity, e, path, path_names, per_segment, engine, envelope, progress)
     model = _unstrained(model)               # forces from the unit load alone (no pre-strain)
     pos, seg, frac = sample(model, path, per_segment)
     if engine and len(pos) > MAX_POSITIONS:     # one engine run each: 20,001 ran for hours, silently
@@ -139,6 +173,75 @@ def influence(model, rod, path_names, per_segment=2, engine=True, envelope=False
             rid: {"max": float(src[:, k].max()), "min": float(src[:, k].min()),
                   "max_exact": float(N_exact[:, k].max()), "min_exact": float(N_exact[:, k].min())}
             for k, rid in enumerate(model.rod_ids)}
+    return res
+
+
+def _pick(sol, quantity, e):
+    """(…, R) the quantity of every rod from (stacked) frame solutions: the axial force, the
+    moment at end e, or the shear."""
+    return sol["N"] if quantity == "axial" else sol["shear"] if quantity == "shear" else sol["moment"][..., e]
+
+
+def frame_influence(model, r, quantity, e, path, path_names, per_segment, engine, envelope, progress):
+    """`influence` on a frame: the frame solve at every sampled position, and the engine's
+    static runs beside it (one simulation, re-uploaded per position: the kernels compile once)."""
+    from engine.analysis.stiffness_sparse import Mechanism
+    from engine.lessons import frame_stages
+    model = _unstrained(model)
+    pos, seg, frac = sample(model, path, per_segment)
+    if engine and len(pos) > MAX_POSITIONS:
+        raise InfluenceError(f"--path: {len(pos):,} sampled positions would take as many engine runs; "
+                             f"at most {MAX_POSITIONS:,} (a shorter path or fewer --samples)")
+    F = np.zeros((len(pos), model.n_particles, 3))
+    F[:, :, :2] = unit_loads(model, path, seg, frac)
+    sup, rel = frame_stages.support3(model), model.beams.release
+    try:
+        sols = [frame_stages.exact(model, sup, rel, f) for f in F]
+    except Mechanism:
+        from engine.analysis.check import check_structure
+        raise InfluenceError(f"the structure is a mechanism ({check_structure(model).message}): "
+                             "it has no influence lines")
+    stack = lambda key, ss: np.array([s[key] for s in ss])
+    ex = {k: stack(k, sols) for k in ("N", "moment", "shear")}
+    Q_exact = _pick(ex, quantity, e)
+    res = {"format": FORMAT, "scene": model.name, "rod": model.rod_ids[r], "path": list(path_names)}
+    if quantity != "axial":
+        res["quantity"] = quantity
+        if e is not None:
+            res["end"] = ENDS[e]
+        res["unit"] = UNITS[quantity]
+    res["positions"] = [float(p) for p in pos]
+    Q_engine, steps = None, 0
+    if engine:
+        eng = {"N": np.zeros((len(F), model.n_rods)), "moment": np.zeros((len(F), model.n_rods, 2)),
+               "shear": np.zeros((len(F), model.n_rods))}
+        sim = None
+        free = ~sup
+        for p in range(len(F)):
+            if np.any(F[p][free]):          # else the load goes straight into a support: 0
+                out = frame_stages.run_stage(model, sup, rel, F[p], InfluenceError, "an engine run",
+                                             reuse=sim, lin=sols[p])
+                sim = out["sim"]
+                for k in eng:
+                    eng[k][p] = out[k]
+                steps += out["steps"]
+            if progress:
+                progress(p + 1, len(F))
+        Q_engine = _pick(eng, quantity, e)
+        res["values"] = [float(v) for v in Q_engine[:, r]]
+    res["exact"] = [float(v) for v in Q_exact[:, r]]
+    if Q_engine is not None:
+        peak = max(float(np.abs(Q_exact[:, r]).max()), 1e-300)
+        res["max_error_of_peak"] = float(np.abs(Q_engine[:, r] - Q_exact[:, r]).max() / peak)
+        res["engine_steps"] = steps
+    res["_exact_all"], res["_engine_all"] = Q_exact, Q_engine    # (P, R): every rod's line
+    if envelope:     # the same quantity (a moment: at the same end) of every rod that has it
+        src = Q_engine if Q_engine is not None else Q_exact
+        has = model.beams.is_beam if quantity != "axial" else np.ones(model.n_rods, bool)
+        res["envelope"] = {
+            rid: {"max": float(src[:, k].max()), "min": float(src[:, k].min()),
+                  "max_exact": float(Q_exact[:, k].max()), "min_exact": float(Q_exact[:, k].min())}
+            for k, rid in enumerate(model.rod_ids) if has[k]}
     return res
 
 
