@@ -36,6 +36,15 @@ def moment_scale(model) -> float:
     return _SCALE[key]
 
 
+def share_moment_scale(models, moment=None):
+    """Draw the moment diagrams of several models (the force method's stages) to one depth: the
+    largest of their own scales, or `moment` [N m] when given. Returns that moment."""
+    top = float(moment) if moment else max(moment_scale(m) for m in models)
+    for m in models:
+        _SCALE[id(m)] = top
+    return top
+
+
 def add_beams(fr, model, state, derived, view, camera, rod_px, format_force):
     """Replace each beam's straight segment in fr.rods by its deformed curve; add the moment
     diagram, its end values (label requests, first in line; `format_force(value [N], unit)`

@@ -7,9 +7,11 @@ import numpy as np
 
 def add_parser(sub):
     r = sub.add_parser("force-method", help="the three stages of the adapted force method",
-                       epilog="example: fpm force-method scenes/hyperstatic_square.yaml --redundant rod:CD --png stages.png")
+                       epilog="examples: fpm force-method scenes/hyperstatic_square.yaml --redundant rod:CD --png stages.png; "
+                              "fpm force-method scenes/propped_cantilever.yaml --redundant support:A.rz --png stages.png")
     r.add_argument("scene")
-    r.add_argument("--redundant", required=True, help="rod:ID or support:NODE.x|y (|z in 3D)")
+    r.add_argument("--redundant", required=True, help="rod:ID or support:NODE.x|y (|z in 3D); on a frame "
+                                                       "support:NODE.x|y|rz (a reaction force or moment)")
     r.add_argument("-o", "--output", help="JSON file (default: stdout)")
     r.add_argument("--png", help="three-panel figure of the stages")
     r.add_argument("--scale", type=float, help="displacement magnification in the figure")
@@ -37,10 +39,15 @@ def cmd_force_method(args):
     write_json(args.output, res.to_json())
     if args.png:
         three_panels(scene, model, res, args.png, args.scale)
-    print(f"fpm force-method: X = {res.X:.6g} N (direct stiffness {res.X_exact:.6g} N, "
+    u = getattr(res, "units", ("m", "m/N", "N"))[2]
+    print(f"fpm force-method: X = {res.X:.6g} {u} ({solver(model)} {res.X_exact:.6g} {u}, "
           f"error {res.relative_error:.2e}); superposition residual {res.superposition_residual:.2e}",
           file=sys.stderr)
     return 0
+
+
+def solver(model):
+    return "frame solve" if getattr(model, "beams", None) is not None else "direct stiffness"
 
 
 def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
@@ -83,8 +90,15 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
         cam = fit_camera(model, view, drawn, layout=lay)
     bar_w = 110
     out = Image.new("RGB", (panel[0] * 3 + bar_w, panel[1] + 96), (255, 255, 255))
-    dunit = ("m", "m", "m/N")          # Δ2: the response to a unit action, per newton
-    what = f"elongation of {label}" if kind == "rod" else f"displacement of {label}"
+    du, du2, xu = getattr(res, "units", ("m", "m/N", "N"))    # a frame's rz: rad, rad/(N m), N m
+    dunit = (du, du, du2)              # Δ2: the response to a unit action, per newton (metre)
+    what = (f"elongation of {label}" if kind == "rod" else f"rotation of {label}" if du == "rad"
+            else f"displacement of {label}")
+    frame = getattr(model, "beams", None) is not None
+    models = [s.frame_model(model) for s in st]
+    if frame:                           # one depth of the moment diagram in all three panels
+        from render.beams_draw import share_moment_scale
+        share_moment_scale(models)
     titles = ["(0) original structure", f"(1) base structure: {label} released, the load",
               "(2) base structure: unit action × X"]
     for k, s in enumerate(st):
@@ -95,9 +109,10 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
             fr = build_frame3d(s.frame_model(model), state, derived, view, cam, cam3d, fmax, 0.0,
                                effects=("loads",), layout=lay)
         else:
-            fr = build_frame(s.frame_model(model), state, derived, view, cam, fmax, 0.0, effects=("loads",), layout=lay)
+            fr = build_frame(models[k], state, derived, view, cam, fmax, 0.0, effects=("loads",), layout=lay)
         fr.colourbar, fr.subtitle = None, ""
-        fr.legend = f"Δ{k} = {s.delta:.4g} {dunit[k]}  ({what}" + (", per newton of X)" if k == 2 else ")")
+        per = "newton metre" if xu == "N m" else "newton"
+        fr.legend = f"Δ{k} = {s.delta:.4g} {dunit[k]}  ({what}" + (f", per {per} of X)" if k == 2 else ")")
         im = draw_geometry(fr)
         if k > 0 and kind == "rod":             # the released rod, dashed
             i, j = model.rod_nodes[which]
@@ -114,9 +129,12 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     f = font(fpx)
     d0, d1, d2 = res.delta
     check = "Δ0 = Δ1 + X·Δ2"
-    line1 = (f"{check}:  {d0:.4g} m = {d1:.4g} m + X × ({d2:.4g} m/N)   →   X = {X / 1e3:.5g} kN"
-             f"   (direct stiffness {res.X_exact / 1e3:.5g} kN, error {res.relative_error:.1e})")
-    line2 = (f"superposition N0 = N1 + X·N2: residual {res.superposition_residual:.1e};  red = tension, "
+    ku = "kN·m" if xu == "N m" else "kN"
+    line1 = (f"{check}:  {d0:.4g} {du} = {d1:.4g} {du} + X × ({d2:.4g} {du2})   →   X = {X / 1e3:.5g} {ku}"
+             f"   ({solver(model)} {res.X_exact / 1e3:.5g} {ku}, error {res.relative_error:.1e})")
+    sup = "M0 = M1 + X·M2" if frame else "N0 = N1 + X·N2"
+    brown = "brown: bending moments on the tension side;  " if frame else ""
+    line2 = (f"superposition {sup}: residual {res.superposition_residual:.1e};  {brown}red = tension, "
              f"blue = compression;  displacements × {view.scale:g}{note};  redundant {label}")
     xy = (14, panel[1] + 14)
     d.text(xy, line1, fill=(20, 20, 20), font=f)
