@@ -113,14 +113,18 @@ def test_parallel_layouts_refuse_frames():
         choose_plan(m, infer_effects(m), layout="gather")
 
 
-def test_influence_and_force_method_refuse_frames():
+def test_influence_and_force_method_on_frames_refuse_what_they_do_not_have():
+    # (tests/test_influence_frames.py and test_force_method_frames.py test what they do)
     from engine.lessons.force_method import ForceMethodError, parse_redundant
     from engine.lessons.influence import InfluenceError, influence
     m = portal()
-    with pytest.raises(InfluenceError, match="beams"):
-        influence(m, "AB", ["B", "M", "C"])
-    with pytest.raises(ForceMethodError, match="beams"):
-        parse_redundant(m, "support:D.x")
+    line = influence(m, "AB", ["B", "M", "C"], engine=False)          # the axial force, as on trusses
+    assert len(line["exact"]) == 5 and "quantity" not in line
+    with pytest.raises(InfluenceError, match="name the end"):
+        influence(m, "AB", ["B", "M", "C"], quantity="moment", engine=False)
+    assert parse_redundant(m, "support:A.rz") == ("support", (0, 2))
+    with pytest.raises(ForceMethodError, match="takes a truss"):
+        parse_redundant(m, "rod:AB")
 
 
 def test_pictures_draw_the_moment_diagram_curves_and_hinges():
