@@ -217,7 +217,8 @@ def plot(model, res, path, runs=()):
     ax.set_xlabel(label)
     ax.set_ylabel(axis_label(model, res))
     ax.grid(alpha=0.3)
-    if runs:    # below the axis: the histories fill the plot
+    if runs or getattr(model, "beams", None) is not None:    # below the axis: the histories (a
+        # beam's line peaks in every corner) fill the plot
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=7.5)
     else:
         ax.legend(loc="best", fontsize=9)
