@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from engine.analysis import frame_statics
-from engine.lessons.force_method import ForceMethodError, force_method
+from engine.lessons.force_method import ForceMethodError
+from engine.lessons.force_method_frame import force_method
 from engine.model.model import build_model
 from tests.conftest import load, scene_path
 from tools import cli

@@ -115,7 +115,8 @@ def test_parallel_layouts_refuse_frames():
 
 def test_influence_and_force_method_on_frames_refuse_what_they_do_not_have():
     # (tests/test_influence_frames.py and test_force_method_frames.py test what they do)
-    from engine.lessons.force_method import ForceMethodError, parse_redundant
+    from engine.lessons.force_method import ForceMethodError
+    from engine.lessons.force_method_frame import parse_redundant
     from engine.lessons.influence import InfluenceError, influence
     m = portal()
     line = influence(m, "AB", ["B", "M", "C"], engine=False)          # the axial force, as on trusses

@@ -23,7 +23,11 @@ def cmd_force_method(args):
     if args.png and not args.png.lower().endswith(".png"):
         raise InputError(f"--png: expected a .png file name, got '{args.png}'")
     scene = load(args.scene)
-    from engine.lessons.force_method import ForceMethodError, force_method
+    from engine.lessons.force_method import ForceMethodError
+    if getattr(scene, "beams", None) is not None:     # a frame (docs/frames.md)
+        from engine.lessons.force_method_frame import force_method
+    else:
+        from engine.lessons.force_method import force_method
     from engine.model.model import build_model
     model = build_model(scene)
     if model.has_yield or model.n_loads and (np.any(model.load_ramp > 0) or np.any(model.load_sched_start >= 0)):

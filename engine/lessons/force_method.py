@@ -37,9 +37,9 @@ class ForceMethodError(ValueError):
 
 def parse_redundant(model, text):
     """'rod:CD' → ("rod", r); 'support:D.x' → ("support", (i, c)); c in x, y (z in 3D)."""
-    if getattr(model, "beams", None) is not None:    # a frame: support:NODE.x|y|rz
-        from engine.lessons.force_method_frame import parse_redundant as frame_redundant
-        return frame_redundant(model, text)
+    if getattr(model, "beams", None) is not None:    # a frame: engine/lessons/force_method_frame.py
+        raise ForceMethodError("this is the trusses' force method: a scene with beams (type: beam) takes "
+                               "engine.lessons.force_method_frame")
     axes = _axes(model)
     choice = "|".join(axes)
     kind, _, name = text.partition(":")
@@ -263,9 +263,6 @@ def redundant_label(model, kind, which):
 
 
 def force_method(model, redundant: str) -> ForceMethodResult:
-    if getattr(model, "beams", None) is not None:    # a frame (engine/lessons/force_method_frame.py)
-        from engine.lessons.force_method_frame import force_method as frame_force_method
-        return frame_force_method(model, redundant)
     kind, which = parse_redundant(model, redundant)
     if model.n_loads == 0 or not np.any(model.load_force):
         raise ForceMethodError("the scene has no loads: the force method needs a loaded structure")
