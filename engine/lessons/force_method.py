@@ -37,8 +37,9 @@ class ForceMethodError(ValueError):
 
 def parse_redundant(model, text):
     """'rod:CD' → ("rod", r); 'support:D.x' → ("support", (i, c)); c in x, y (z in 3D)."""
-    if getattr(model, "beams", None) is not None:    # (docs/frames.md: what frames do not have yet)
-        raise ForceMethodError("the force method takes trusses only so far: this scene has beams (type: beam)")
+    if getattr(model, "beams", None) is not None:    # a frame: engine/lessons/force_method_frame.py
+        raise ForceMethodError("this is the trusses' force method: a scene with beams (type: beam) takes "
+                               "engine.lessons.force_method_frame")
     axes = _axes(model)
     choice = "|".join(axes)
     kind, _, name = text.partition(":")
