@@ -249,10 +249,10 @@ view: {scale: 100}
 def _linear_force_method(model, rod):
     """The force method's result, its stages from the direct-stiffness solver (the figure test
     needs the numbers, not the dynamic relaxation that `engine.lessons.force_method` runs)."""
-    from engine.lessons.force_method import assemble, nodal_loads, unit_action
+    from engine.lessons.force_method import assemble, unit_action
     w = model.rod_ids.index(rod)
     base = np.array([r for r in range(model.n_rods) if r != w])
-    F = nodal_loads(model)
+    F = model.nodal_loads()
     sol = [statics.solve(model, F=F), statics.solve(model, F=F, rods=base),
            statics.solve(model, F=unit_action(model, "rod", w), rods=base)]
     runs = [{"x": model.x0 + s["u"], "x_small": model.x0 + s["u"], "scale": 1.0, "N": s["N"], "R": s["reaction"]}

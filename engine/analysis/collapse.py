@@ -14,13 +14,6 @@ import numpy as np
 from engine.analysis import statics
 
 
-def _loads(model):
-    F = np.zeros((model.n_particles, model.x0.shape[1]))
-    if model.n_loads:
-        np.add.at(F, model.load_node, model.load_force)
-    return F
-
-
 def _unstrained(model):
     """The same model with rest lengths equal to the initial distances: the increments of a
     linear solve carry no pre-strain force."""
@@ -30,7 +23,7 @@ def _unstrained(model):
 
 def event_to_event(model, max_events=None):
     model = _unstrained(model)
-    F = _loads(model)
+    F = model.nodal_loads()
     R = model.n_rods
     yielded = np.zeros(R, bool)
     N = np.zeros(R)
@@ -90,7 +83,7 @@ def forces_along_path(model, lam_max=1.0):
         m = _unstrained(model)
         yielded = np.isin(model.rod_ids, [r for e in events for r in e["yielded"]])
         try:
-            inc = statics.solve(m, F=_loads(m), rods=np.flatnonzero(~yielded))["N"]
+            inc = statics.solve(m, F=m.nodal_loads(), rods=np.flatnonzero(~yielded))["N"]
             out.append(last["N"] + (lam_max - last["lambda"]) * inc)
         except statics.Mechanism:
             pass                                     # collapsed before lam_max
@@ -109,9 +102,9 @@ def residual_forces(model, lam_max):
     for e in ev[1:k + 1]:
         for rid in e["yielded"]:
             yielded[model.rod_ids.index(rid)] = True
-    inc = statics.solve(model, F=_loads(model), rods=np.flatnonzero(~yielded))
+    inc = statics.solve(model, F=model.nodal_loads(), rods=np.flatnonzero(~yielded))
     N_max = ev[k]["N"] + (lam_max - ev[k]["lambda"]) * inc["N"]
-    N_el = statics.solve(model, F=_loads(model))["N"]
+    N_el = statics.solve(model, F=model.nodal_loads())["N"]
     return N_max - lam_max * N_el
 
 

@@ -45,14 +45,6 @@ def exercise_model(model):
     return model.with_changes(rest_length=np.sqrt((d ** 2).sum(axis=1)))
 
 
-def nodal_loads(model):
-    """(N, 2) the nodal loads at their full value [N]."""
-    F = np.zeros((model.n_particles, model.x0.shape[1]))
-    if model.n_loads:
-        np.add.at(F, model.load_node, model.load_force)
-    return F
-
-
 @dataclass
 class Solution:
     """Everything the answers are read from."""
@@ -67,7 +59,7 @@ class Solution:
 def solve_problem(model) -> Solution:
     model = exercise_model(model)
     c = check_structure(model)
-    F = nodal_loads(model)
+    F = model.nodal_loads()
     N = R = None
     if c.stable:
         s = statics.solve(model, F=F)

@@ -270,14 +270,14 @@ def force_method(model, redundant: str) -> ForceMethodResult:
         raise ForceMethodError("the scene has no loads: the force method needs a loaded structure")
     all_rods = np.arange(model.n_rods)
     try:
-        exact0 = statics.solve(model, F=nodal_loads(model), support=model.support)
+        exact0 = statics.solve(model, F=model.nodal_loads(), support=model.support)
     except statics.Mechanism as e:
         raise ForceMethodError(f"the original structure is already a mechanism ({statics.describe_mode(model, e.mode)}): "
                                "nothing is redundant")
     _, base_rods, base_sup = _release(model, kind, which)
     label = redundant_label(model, kind, which)
     try:
-        statics.solve(model, F=nodal_loads(model), rods=base_rods, support=base_sup)
+        statics.solve(model, F=model.nodal_loads(), rods=base_rods, support=base_sup)
     except statics.Mechanism as e:
         raise ForceMethodError(f"releasing {label} leaves the structure {statics.describe_mode(model, e.mode)}: "
                                "it is not a redundant; choose another rod or support component")
@@ -286,7 +286,7 @@ def force_method(model, redundant: str) -> ForceMethodResult:
         raise ForceMethodError(f"{label} joins supports that hold both its ends along it: its unit action "
                                "moves nothing (Δ2 = 0), so the force method cannot find X; "
                                "choose another rod or support component")
-    F, unit = nodal_loads(model), unit_action(model, kind, which)
+    F, unit = model.nodal_loads(), unit_action(model, kind, which)
     loaded = max(int(np.any(F != 0, axis=1).sum()), int(np.any(unit != 0, axis=1).sum()))
     shared = {"capacity": {"particles": model.n_particles, "rods": model.n_rods, "loads": loaded}}
     runs = (_run_stage(model, all_rods, model.support, F, shared=shared),
@@ -312,8 +312,8 @@ def assemble(model, redundant, runs, X_exact, exact_N) -> ForceMethodResult:
     # superposition on the rod forces: N0 = N1 + X·N2
     N0, N1, N2 = s0["N"], s1["N"], s2["N"]
     resid = float(np.abs(N0 - (N1 + X * N2)).max() / max(np.abs(N0).max(), 1e-300))
-    where = ((np.arange(model.n_rods), model.support, nodal_loads(model), 1.0),
-             (base_rods, base_sup, nodal_loads(model), 1.0),
+    where = ((np.arange(model.n_rods), model.support, model.nodal_loads(), 1.0),
+             (base_rods, base_sup, model.nodal_loads(), 1.0),
              (base_rods, base_sup, unit_action(model, kind, which) * X, X))
     stages = [Stage(index=k, name=STAGE_NAMES[k], rods=np.asarray(rods, int), support=sup, loads=F,
                     N=s["N"], R=s["R"], x=s["x"], x0=model.x0, delta=d, factor=float(f),
@@ -325,9 +325,3 @@ def assemble(model, redundant, runs, X_exact, exact_N) -> ForceMethodResult:
         superposition_residual=resid, stages=stages, exact_N=np.asarray(exact_N, float))
 
 
-def nodal_loads(model):
-    """The model's nodal loads summed per particle [N], (n_particles, dim)."""
-    F = np.zeros(model.x0.shape)
-    if model.n_loads:
-        np.add.at(F, model.load_node, model.load_force)
-    return F

@@ -34,8 +34,8 @@ def loads3(model):
     """(N, 3) the scene's nodal forces and moments at their full value (ramps and schedules at
     factor 1), gravity left out [N, N, N m]."""
     F = np.zeros((model.n_particles, 3))
+    F[:, :2] = model.nodal_loads()
     if model.n_loads:
-        np.add.at(F[:, :2], model.load_node, model.load_force)
         np.add.at(F[:, 2], model.load_node, model.beams.load_moment)
     return F
 

@@ -167,6 +167,14 @@ class Model:
                 F[b] += w * P
         return F
 
+    def nodal_loads(self) -> np.ndarray:
+        """(N, dim) the nodal loads summed per particle at their full value [N] (ramps and
+        schedules at factor 1; no moving load, no gravity): what the linear analyses load."""
+        F = np.zeros((self.n_particles, self.dim))
+        if self.n_loads:
+            np.add.at(F, self.load_node, self.load_force)
+        return F
+
     def external_force(self, t: float, with_gravity=True) -> np.ndarray:
         """(N, dim) nodal loads at time t [N] (fixed and moving; plus gravity m·g)."""
         F = np.zeros((self.n_particles, self.dim))
