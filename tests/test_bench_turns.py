@@ -83,3 +83,51 @@ def test_against_refuses_a_folder_that_is_not_a_checkout(tmp_path, capsys):
     assert main(["bench", "--against", str(tmp_path), "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a checkout" in err[0] and str(tmp_path) in err[0]
+
+
+@needs_cc
+@pytest.mark.parametrize("integ", ["verlet", "taylor2", "euler"])
+def test_the_c_step_is_the_engines_step(tmp_path, integ):
+    """The C reference does the engine's work, not less: after 200 steps of a loaded, damped
+    lattice that yields, its displacements, plastic flow included, and its damping energy are
+    the engine's to round-off (its strain is len/L0 − 1 where the engine takes (len − L0)/L0, and
+    it sums a particle's forces in its own order: a few ulp per step)."""
+    import numpy as np
+    from engine.run.runner import make_simulation, settings_for
+    from engine.run.stability import auto_dt
+    from engine.model.effects import infer_effects
+    tmp = str(tmp_path)
+    scene, model, _ = lattice_model(6, 5, tmp, load=1.0, fy=60.0, damping=50.0)
+    data = os.path.join(tmp, "lat.bin")
+    write_c_input(model, data)
+    dt, steps = auto_dt(model, infer_effects(model), 1.0), 200
+    lib_path, _ = compile_c(tmp, shared=True)
+    lib = ctypes.CDLL(lib_path)
+    lib.c_step_run.restype = ctypes.c_double
+    lib.c_step_run.argtypes = [ctypes.c_long, ctypes.c_int, ctypes.c_double]
+    lib.c_step_x.restype = ctypes.c_double
+    lib.c_step_x.argtypes = [ctypes.c_long]
+    assert lib.c_step_load(data.encode()) == 0
+    lib.c_step_run(steps, lib.c_step_integrator(integ.encode()), dt)
+    xc = np.array([lib.c_step_x(k) for k in range(2 * model.n_particles)]).reshape(-1, 2)
+    st = settings_for(scene, model, dt=dt, integrator=integ)
+    sim = make_simulation(model, st)
+    sim.advance(steps)
+    state = sim.get_state()
+    assert (state.eps_p != 0).any()                           # it yields: the return map is compared
+    u_engine, u_c = state.x - model.x0, xc - model.x0
+    scale = np.abs(u_engine).max()
+    assert scale > 0 and np.abs(u_c - u_engine).max() <= 1e-9 * scale
+    diss_c = ctypes.c_double.in_dll(lib, "c_step_dissipated").value
+    diss_engine = sim.measure()["dissipated_damping"]
+    assert diss_engine > 0 and diss_c == pytest.approx(diss_engine, rel=1e-9)
+
+
+@needs_cc
+def test_the_bandwidth_probe_measures_copy_and_triad(tmp_path):
+    """tools/bandwidth.c on small arrays: both rates positive and of one order (a triad moves
+    1.5 × a copy's bytes per element in about 1.5 × its time on any memory: 0.3–3 × each other)."""
+    from tools.bench_memory import bandwidth
+    bw = bandwidth(str(tmp_path), threads=1, n=1 << 20, reps=3)
+    assert bw["threads"] == 1 and bw["doubles"] == 1 << 20
+    assert bw["copy_GBps"] > 0.1 and 0.3 < bw["triad_GBps"] / bw["copy_GBps"] < 3

@@ -176,24 +176,57 @@ def bench_effects(nx, ny, repeats, tmp, log):
     return rows
 
 
-def bench_startup(log):
-    code = ("import time; t0 = time.perf_counter(); import sys; sys.path.insert(0, %r)\n"
-            "from tools.backend import init; init('cpu')\n"
-            "from engine.model.scene import load_scene; from engine.model.model import build_model\n"
-            "from engine.run.runner import settings_for, make_simulation\n"
-            "sc = load_scene(%r); m = build_model(sc); st = settings_for(sc, m)\n"
-            "sim = make_simulation(m, st); sim.advance(1); print(time.perf_counter() - t0)") % (
-        ROOT, os.path.join(scene_dir(), "two_bar.yaml"))
-    times = []
+STARTUP_PHASES = ("import taichi", "ti.init", "import engine", "load + build", "build the step", "first step")
+STARTUP_CODE = """import time; t = [time.perf_counter()]; import sys; sys.path.insert(0, {root!r})
+import taichi; t.append(time.perf_counter())
+from tools.backend import init; init('cpu'); t.append(time.perf_counter())
+from engine.model.scene import load_scene; from engine.model.model import build_model
+from engine.run.runner import settings_for, make_simulation; t.append(time.perf_counter())
+sc = load_scene({scene!r}); m = build_model(sc); st = settings_for(sc, m); t.append(time.perf_counter())
+sim = make_simulation(m, st); t.append(time.perf_counter())
+sim.advance(1); sim.get_state(); t.append(time.perf_counter())
+print(' '.join(repr(b - a) for a, b in zip(t, t[1:])))"""
+
+
+def _wall(cmd, env=None, timeout=300):
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env, timeout=timeout)
+    return time.perf_counter() - t0 if p.returncode == 0 else float("nan")
+
+
+def bench_startup(log, tmp=None):
+    """Where a fresh process's first step goes (warm kernel cache, the best of 3 processes per
+    phase), a warm and a cold `fpm run` of a lecture scene (cold: an empty kernel cache), and
+    the window's first frame: the wall time of `fpm view SCENE --exit-after 0.001` (start, one
+    frame, close) under Xvfb, where xvfb-run is installed."""
+    scene = os.path.join(scene_dir(), "two_bar.yaml")
+    code = STARTUP_CODE.format(root=ROOT, scene=scene)
+    runs = []
     for _ in range(3):
         t0 = time.perf_counter()
-        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
         wall = time.perf_counter() - t0
         if p.returncode == 0:
-            times.append((float(p.stdout.strip().splitlines()[-1]), wall))
-    inside, process = times[-1] if times else (float("nan"), float("nan"))
-    log(f"startup: import + first step {inside:.2f} s (whole process {process:.2f} s, warm cache)")
-    return {"import_and_first_step_s": inside, "process_s": process}
+            runs.append(([float(x) for x in p.stdout.strip().splitlines()[-1].split()], wall))
+    phases = {k: min(r[0][i] for r in runs) for i, k in enumerate(STARTUP_PHASES)} if runs else {}
+    inside = sum(phases.values()) if phases else float("nan")
+    process = min(r[1] for r in runs) if runs else float("nan")
+    fpm = [sys.executable, "-m", "tools.cli"]
+    warm = min(_wall(fpm + ["run", scene, "--brief"]) for _ in range(2))
+    cold_cache = tempfile.mkdtemp(dir=tmp)
+    cold = _wall(fpm + ["run", scene, "--brief"], env=dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cold_cache))
+    view = float("nan")
+    import shutil
+    if shutil.which("xvfb-run"):
+        view_scene = os.path.join(scene_dir(), "hyperstatic_square.yaml")
+        cmd = ["xvfb-run", "-a", "-s", "-screen 0 1280x800x24"] + fpm + ["view", view_scene, "--exit-after", "0.001"]
+        _wall(cmd)                                           # its kernels into the cache
+        view = min(_wall(cmd) for _ in range(2))
+    log(f"startup: import + first step {inside:.2f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in phases.items())
+        + f"; whole process {process:.2f} s, warm cache); fpm run two_bar warm {warm:.2f} s, cold {cold:.2f} s; "
+        f"fpm view first frame (start to close) {view:.2f} s")
+    return {"import_and_first_step_s": inside, "process_s": process, "phases_s": phases,
+            "fpm_run_warm_s": warm, "fpm_run_cold_s": cold, "view_first_frame_s": view}
 
 
 def bench_realtime(repeats, log):
@@ -288,9 +321,9 @@ def compile_c(tmp, shared=False):
     src = os.path.join(ROOT, "tools", "c_step.c")
     exe = os.path.join(tmp, "libc_step.so" if shared else "c_step")
     lib = ["-shared", "-fPIC"] if shared else []
-    for flags, note in ((["-fopenmp"], f"gcc -O3 -march=native -fopenmp, {C_THREADS} threads"),
-                        ([], "gcc -O3 -march=native, no OpenMP: 1 thread")):
-        p = subprocess.run([cc, "-O3", "-march=native", *lib, *flags, "-o", exe, src, "-lm"],
+    for flags, note in ((["-fopenmp"], f"gcc -O3 -march=native -fno-math-errno -fopenmp, {C_THREADS} threads"),
+                        ([], "gcc -O3 -march=native -fno-math-errno, no OpenMP: 1 thread")):
+        p = subprocess.run([cc, "-O3", "-march=native", "-fno-math-errno", *lib, *flags, "-o", exe, src, "-lm"],
                            capture_output=True, text=True)
         if p.returncode == 0:
             return exe, note
@@ -377,9 +410,14 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
     from engine.run.runner import make_simulation, settings_for
     from engine.run.stability import auto_dt
     from tools import bench_turns
+    from tools import bench_memory
     exe, note = compile_c(tmp)
     lib = compile_c(tmp, shared=True)[0] if exe else None
     log(f"end to end: C reference: {note}")
+    bw = bench_memory.bandwidth(tmp, threads=C_THREADS)
+    if bw:
+        log(f"end to end: memory bandwidth on {bw['threads']} threads: copy {bw['copy_GBps']:.1f} GB/s, "
+            f"triad {bw['triad_GBps']:.1f} GB/s (tools/bandwidth.c)")
     rows = []
     for nx, ny in sizes:
         scene, model, _ = lattice_model(nx, ny, tmp, load=0.1, fy=2.0e5, damping=2.0e3)
@@ -397,7 +435,8 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
             threads = 1 if layout == "fused" else C_THREADS
             t_adv, t_run = runner_overhead(sim, model, st, max(short, delta // 2))
             calibrate(sim, steps_for(model.n_rods), 0.25)      # compiled and warm
-            per = {k: [] for k in ("in", "e2e", "c", "c_passive", "run_in", "run_c", "run_cp")}
+            other = C_THREADS if threads == 1 else 1          # the C on the other thread count too
+            per = {k: [] for k in ("in", "e2e", "c", "c_passive", "c_other", "run_in", "run_c", "run_cp", "run_cbest")}
             for _ in range(rounds):
                 sim.set_state(model.state())
                 sim.reset_ledgers()
@@ -411,8 +450,10 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
                 t_c = c_step_time(exe, data, c_steps, integ, dt, threads) if exe else float("nan")
                 t_cp = (c_step_time(exe, data, c_steps, integ, dt, threads, "passive")
                         if exe and threads > 1 else float("nan"))
-                for k, v in (("in", t_in), ("e2e", t_e2e), ("c", t_c), ("c_passive", t_cp)):
+                t_co = c_step_time(exe, data, c_steps, integ, dt, other) if exe else float("nan")
+                for k, v in (("in", t_in), ("e2e", t_e2e), ("c", t_c), ("c_passive", t_cp), ("c_other", t_co)):
                     per[k].append(model.n_rods / v if v > 0 else float("nan"))
+                per["run_cbest"].append(min(t_c, t_co) / t_e2e)
                 per["run_in"].append(t_in / t_e2e)
                 per["run_c"].append(t_c / t_e2e)
                 per["run_cp"].append(t_cp / t_e2e)
@@ -429,7 +470,18 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
                    "c_note": note, "c_threads": threads,
                    "run_vs_in_process": med["run_in"][0], "run_vs_in_process_range": med["run_in"][1:],
                    "run_vs_c": med["run_c"][0], "run_vs_c_range": med["run_c"][1:],
-                   "run_vs_c_passive": med["run_cp"][0], "per_round": per}
+                   "run_vs_c_passive": med["run_cp"][0],
+                   "c_other_threads": other, "c_other_rod_updates_per_s": med["c_other"][0],
+                   "run_vs_best_c": med["run_cbest"][0], "run_vs_best_c_range": med["run_cbest"][1:],
+                   "per_round": per}
+            row["bandwidth"] = bw
+            row["engine_bytes_per_rod"] = bench_memory.engine_bytes_per_rod(
+                layout, integ, model.n_particles, model.n_rods)
+            row["c_bytes_per_rod"] = bench_memory.c_bytes_per_rod(model.n_particles, model.n_rods)
+            row["run_bandwidth_fraction"], row["memory_limit_rod_updates_per_s"] = bench_memory.fraction_and_limit(
+                row["fpm_run_rod_updates_per_s"], row["engine_bytes_per_rod"], bw)
+            row["c_bandwidth_fraction"], row["c_memory_limit_rod_updates_per_s"] = bench_memory.fraction_and_limit(
+                row["c_rod_updates_per_s"], row["c_bytes_per_rod"], bw)
             if turn:
                 row["in_turn_vs_c"] = turn["ratio"]
                 row["in_turn_vs_c_quartiles"] = turn["ratio_quartiles"]
@@ -520,6 +572,21 @@ def markdown_end_to_end(res) -> list:
                 f"{100 * r.get('runner_overhead', float('nan')):+.1f}% | {_in_turn(r)} | "
                 f"{_num(r.get('run_vs_c_via_in_turn', float('nan')), '.2f')} |"
                 for r in rows]
+        bw = rows[0].get("bandwidth")
+        if bw:
+            out += ["", f"What the memory allows: STREAM triad {bw['triad_GBps']:.1f} GB/s, copy {bw['copy_GBps']:.1f} GB/s "
+                    f"on {bw['threads']} threads (tools/bandwidth.c, the best of 10). Bytes per rod-update: a count of "
+                    "the arrays each loop of the step reads and writes (tools/bench_memory.py: each once per loop, a write "
+                    "also allocated). % of triad: the rate × those bytes over the triad bandwidth (over 100%: the step "
+                    "runs from the caches, the core is the limit); the memory's limit: triad / bytes.", "",
+                    "| rods | integrator | layout | C on the other thread count M/s (threads) | run / the faster C | bytes/rod-update engine | C | fpm run % of triad | C % of triad | memory's limit, engine M/s | C M/s |",
+                    "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+            out += [f"| {r['rods']:,} | {r['integrator']} | {r['layout']} | "
+                    f"{_num(r['c_other_rod_updates_per_s'] / 1e6)} ({r['c_other_threads']}) | "
+                    f"{r['run_vs_best_c']:.2f}{rng(r, 'run_vs_best_c')} | {r['engine_bytes_per_rod']:.0f} | "
+                    f"{r['c_bytes_per_rod']:.0f} | {_num(100 * r['run_bandwidth_fraction'], '.0f')}% | "
+                    f"{_num(100 * r['c_bandwidth_fraction'], '.0f')}% | {_num(r['memory_limit_rod_updates_per_s'] / 1e6)} | "
+                    f"{_num(r['c_memory_limit_rod_updates_per_s'] / 1e6)} |" for r in rows]
     return out
 
 
@@ -553,7 +620,13 @@ def markdown(res):
         out += [f"| {r['effects']} | {r['step_s'] * 1e6:.2f} | {r['relative']:.2f} | {r['rods'] / r['step_s'] / 1e6:.1f} | "
                 f"{', '.join(r['passes'])} |" for r in rows]
     s = res["startup"]
-    out += ["", f"Start-up (import + first step, warm cache): {s['import_and_first_step_s']:.2f} s; whole process {s['process_s']:.2f} s.", ""]
+    out += ["", f"Start-up (import + first step, warm cache): {s['import_and_first_step_s']:.2f} s; whole process {s['process_s']:.2f} s."]
+    if s.get("phases_s"):
+        out += ["", "| " + " | ".join(s["phases_s"]) + " | `fpm run` two_bar, warm | the same, cold cache | `fpm view` to its first frame |",
+                "|" + "---:|" * (len(s["phases_s"]) + 3),
+                "| " + " | ".join(f"{v:.2f} s" for v in s["phases_s"].values())
+                + f" | {s['fpm_run_warm_s']:.2f} s | {s['fpm_run_cold_s']:.2f} s | {_num(s['view_first_frame_s'], '.2f')} s |"]
+    out += [""]
     out += ["| lecture scene | rods | dt [s] | 100 substeps [ms] | draw [ms] | fps | substeps in 16.7 ms |",
             "|---|---:|---:|---:|---:|---:|---:|"]
     out += [f"| {r['scene']} | {r['rods']} | {r['dt']:.3g} | {r['advance_ms']:.2f} | {r['draw_ms']:.2f} | {r['fps']:.0f} | {r['substeps_in_16ms']:,} |"
@@ -586,7 +659,8 @@ def cmd_bench(args):
         res = {"arch": args.arch, "ran_on": ran_on, "repeats": rep, "machine": machine()}
         if args.against:
             from tools import bench_turns
-            if not os.path.isfile(os.path.join(args.against, "engine", "simulation.py")):
+            if not any(os.path.isfile(os.path.join(args.against, "engine", *p, "simulation.py"))
+                       for p in (("core",), ())):
                 print(f"fpm bench: --against {args.against}: not a checkout of FPM Studio "
                       "(no engine/core/simulation.py there)", file=sys.stderr)
                 return 2
@@ -623,7 +697,7 @@ def cmd_bench(args):
         res["effects"] = bench_effects(18, 18, rep, tmp, log)
         if not args.quick:
             res["effects_large"] = bench_effects(577, 577, rep, tmp, log)
-        res["startup"] = bench_startup(log)
+        res["startup"] = bench_startup(log, tmp)
         res["end_to_end"] = bench_end_to_end(E2E_QUICK if args.quick else E2E_SIZES, rep, tmp, log,
                                              seconds=1.5 if args.quick else 4.0, turns=max(2, args.rounds))
         res["realtime"] = bench_realtime(rep, log)

@@ -164,6 +164,18 @@ def _lattice_writer():
     raise RuntimeError("no lattice_model in this checkout's tools")
 
 
+def _engine_name(path, name):
+    """engine.<layer>.<module>.<name> of the target checkout, or engine.<module>.<name> in one from
+    before engine/ had layer packages (the code `--against` compares with)."""
+    import importlib
+    for mod in ("engine." + path, "engine." + path.rpartition(".")[2]):
+        try:
+            return getattr(importlib.import_module(mod), name)
+        except ImportError:
+            pass
+    raise RuntimeError(f"no {name} in this checkout's engine")
+
+
 def engine_worker(root, reply):
     sys.path[0] = root               # the other checkout's packages, not this script's folder
     import engine
@@ -174,9 +186,10 @@ def engine_worker(root, reply):
     from tools.backend import init
     init("cpu")
     import taichi as ti
-    from engine.model.model import build_model
-    from engine.run.runner import make_simulation, settings_for
-    from engine.model.scene import load_scene
+    build_model = _engine_name("model.model", "build_model")
+    make_simulation = _engine_name("run.runner", "make_simulation")
+    settings_for = _engine_name("run.runner", "settings_for")
+    load_scene = _engine_name("model.scene", "load_scene")
     lattice_model = _lattice_writer()
     tmp = tempfile.mkdtemp()
 
