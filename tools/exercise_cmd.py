@@ -278,7 +278,7 @@ def _check_questions(sol, p, place):
 
 def read_answers_file(path, problems):
     from engine.lessons.exercise import ExerciseError, read_answers
-    from engine.model.limits import parse_yaml
+    from engine.model.limits import decode_text, parse_yaml
     from tools.cli_helpers import InputError
     ctx = _Ctx(path)
     try:
@@ -287,12 +287,7 @@ def read_answers_file(path, problems):
     except OSError as e:
         raise InputError(f"{path}: cannot read: {e.strerror}")
     try:
-        if b"\0" in data:
-            ctx.fail("", "not a text file; expected YAML answers like {p1: {q1: 0}}")
-        try:
-            text = data.decode("utf-8")
-        except UnicodeDecodeError:
-            ctx.fail("", "not UTF-8 text")
+        text = decode_text(ctx, data, "YAML answers like {p1: {q1: 0}}")
         return read_answers(parse_yaml(ctx, text), [p for p, _ in problems], ctx.file)
     except ExerciseError as e:
         raise InputError(str(e))

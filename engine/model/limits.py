@@ -420,3 +420,14 @@ def check_run_length(fail, dt, duration, max_steps=None):
              f"than the {bound:,} allowed; give a larger dt or a shorter duration, or raise the "
              "bound with --max-steps N")
     return steps
+
+
+def decode_text(ctx, data, expected):
+    """The bytes of an input file as text: one line through `ctx.fail` for binary data or text
+    that is not UTF-8 (`expected`: what the file should hold, for the message)."""
+    if b"\0" in data:
+        ctx.fail("", f"not a text file (binary data); expected {expected}")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        ctx.fail("", f"not UTF-8 text; expected {expected}")

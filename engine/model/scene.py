@@ -241,13 +241,7 @@ def load_scene(path, text=None) -> Scene:
     """Read and validate a scene file. Raises SceneError (one line) on any problem."""
     ctx = Ctx(path)
     if text is None:
-        data = limits.read_scene_text(ctx, path)
-        if b"\0" in data:
-            ctx.fail("", "not a text file (binary data); expected a YAML scene")
-        try:
-            text = data.decode("utf-8")
-        except UnicodeDecodeError:
-            ctx.fail("", "not UTF-8 text; expected a YAML scene")
+        text = limits.decode_text(ctx, limits.read_scene_text(ctx, path), "a YAML scene")
     doc = limits.parse_yaml(ctx, text)     # YAML 1.2 core schema, aliases bounded
     try:
         return parse_scene(doc, path, ctx)
