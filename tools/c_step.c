@@ -8,15 +8,18 @@
    (verlet: closing half kick, then the next step's kick and drift; taylor2: x += v dt + a dt²/2,
    v += a dt; euler: v += a dt, x += v dt). f64 throughout.
 
-   What makes it fast, each measured (docs/performance.md):
+   Its choices (what they give on this machine: docs/performance.md):
    - one OpenMP parallel region for a whole block of steps, the two loops as `omp for` with a
      static schedule (a barrier between them, no fork and join per loop: at 1e3 rods a fork and
-     join costs about as much as the loop);
+     join costs about as much as the loop: +22% at 1,008 rods on 2 threads, medians of 9 runs
+     taken in turn with the plain version this replaced);
    - the rod's per-step data in one 16-byte record {i, j, 1/L0} (32-bit indices), its plastic
      strain beside it, and the material (EA, C, εt, εc) as rows of a table indexed by a 32-bit
      row number (a lattice has one row, which stays in L1);
    - the damping power summed per thread across the block (no reduction per step);
    - positions and velocities as (x, y) pairs: the two reads of a rod's end are one cache line.
+   On a shared 2-core host the same A/B read −12% at 999,941 rods (107 against 121 M
+   rod-updates/s, 9 runs each, the runs' spread ±30%): not settled there.
    OpenMP when compiled with -fopenmp (OMP_NUM_THREADS threads).
 
    usage: c_step FILE STEPS INTEGRATOR DT      (INTEGRATOR: verlet | taylor2 | euler)
