@@ -49,7 +49,8 @@ bench: $(VENV)/.installed
 
 # docs/performance.md is written by fpm bench (machine, commit, load), never by hand
 perf-doc: $(VENV)/.installed
-	$(FPM) bench --quick -o out/bench --doc docs/performance.md
+	$(FPM) bench --only-end-to-end -o out/bench
+	$(FPM) bench --quick -o out/bench --end-to-end-from out/bench/bench_end_to_end.json --doc docs/performance.md
 
 accuracy: $(VENV)/.installed
 	$(FPM) accuracy -o out/accuracy

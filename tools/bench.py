@@ -51,6 +51,10 @@ def add_parser(sub):
                    help="only the end-to-end table (fpm run against in-process and plain C)")
     r.add_argument("--only-3d", action="store_true",
                    help="only the space-lattice table (3D against 2D rod-updates/s, ~1e6 rods each)")
+    r.add_argument("--end-to-end-from", metavar="JSON",
+                   help="take the end-to-end table from an earlier `fpm bench --only-end-to-end` "
+                        "(its bench_end_to_end.json) instead of measuring it again (make perf-doc: the "
+                        "1e3 and 1e6-rod rows beside a --quick run of the rest)")
     r.add_argument("--against", metavar="CHECKOUT",
                    help="only this engine against the one in another checkout (a git worktree of an "
                         "older commit, say), each in a process of its own, block by block in turn")
@@ -551,6 +555,11 @@ def markdown_end_to_end(res) -> list:
     out = []
     if res.get("end_to_end"):
         rows = res["end_to_end"]
+        em = res.get("end_to_end_machine")
+        if em:
+            out += ["", f"The end-to-end tables come from `fpm bench --only-end-to-end` on {em.get('date', '?')} at commit "
+                    f"{em.get('commit', '?')}" + (f" (load average at its start {em['load_average'][0]:.2f})"
+                                                  if em.get("load_average") else "") + "."]
         out += ["", f"End to end: `fpm run --brief` from the difference of two runs ({rows[0]['c_note']} "
                 "for the plain C step, 1 thread beside the serial fused layout). Each row: "
                 f"{rows[0].get('rounds', 1)} rounds of in-process block (as many steps as the long run's extra ones), short run, long run and C taken in turn; "
@@ -698,8 +707,13 @@ def cmd_bench(args):
         if not args.quick:
             res["effects_large"] = bench_effects(577, 577, rep, tmp, log)
         res["startup"] = bench_startup(log, tmp)
-        res["end_to_end"] = bench_end_to_end(E2E_QUICK if args.quick else E2E_SIZES, rep, tmp, log,
-                                             seconds=1.5 if args.quick else 4.0, turns=max(2, args.rounds))
+        if args.end_to_end_from:
+            with open(args.end_to_end_from) as fh:
+                earlier = json.load(fh)
+            res["end_to_end"], res["end_to_end_machine"] = earlier["end_to_end"], earlier["machine"]
+        else:
+            res["end_to_end"] = bench_end_to_end(E2E_QUICK if args.quick else E2E_SIZES, rep, tmp, log,
+                                                 seconds=1.5 if args.quick else 4.0, turns=max(2, args.rounds))
         res["realtime"] = bench_realtime(rep, log)
         from tools import accuracy
         res["accuracy"] = accuracy.bench_row(log, quick=args.quick)
