@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from engine.model.beams import end_rotations
+
 SEGMENTS = 16                 # straight pieces per drawn beam and per diagram
 DIAGRAM = (176, 96, 16)       # the bending moment diagram's colour (brown-orange)
 HINGE_FILL = (255, 255, 255)
@@ -68,15 +70,13 @@ def add_beams(fr, model, state, derived, view, camera, rod_px, format_force):
     corner = member_ends(model, supports=False)
     peak = _peaks(model, M)
     said = set()
+    ends = end_rotations(x0, state.x, theta, model.rod_nodes)     # β = θ − ψ, the kernels' rule
     for r in beams:
         i, j = model.rod_nodes[r]
-        d0 = x0[j] - x0[i]
-        d = state.x[j] - state.x[i]
-        psi = np.arctan2(d0[0] * d[1] - d0[1] * d[0], d0 @ d)       # the chord's rotation
         # the curve bends by the elastic end rotations; a plastic hinge's rotation is a kink at
         # the end, between this curve and its neighbour
         bp = state.rot["beta_p"][r] if state.rot is not None else (0.0, 0.0)
-        beta = [_wrap(theta[i] - psi) - bp[0], _wrap(theta[j] - psi) - bp[1]]
+        beta = [float(ends[r, 0] - bp[0]), float(ends[r, 1] - bp[1])]
         if b.release[r, 0] or not _turns(model, i):
             beta[0] = _free_end(beta, 0, b.release[r])
         if b.release[r, 1] or not _turns(model, j):
@@ -238,10 +238,6 @@ def _free_end(beta, end, release):
     moment there), or 0 when both ends are free."""
     other = beta[1 - end]
     return 0.0 if release.all() else -0.5 * other
-
-
-def _wrap(a):
-    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 __all__ = ["add_beams", "clamp_glyph", "moment_scale"]

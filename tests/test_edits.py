@@ -231,6 +231,145 @@ def test_an_edit_on_a_frame_keeps_its_beam_tables():
     assert_same(out, model_of(d))
 
 
+# -- frames: beams built by edits ------------------------------------------------------------------
+IPE300 = {"EA": 1.13e9, "EI": 1.756e7, "mass_per_length": 42.2, "damping": 2.0e5}
+
+
+def cantilever_doc():
+    """A 3 m cantilever of one beam: A clamped (x, y, rz), B free, 10 kN down at B."""
+    return {"format": "fpm-scene/1", "name": "cantilever",
+            "particles": [{"id": "A", "pos": [0.0, 0.0], "mass": 1.0, "support": "fixed"},
+                          {"id": "B", "pos": [3.0, 0.0], "mass": 2.0}],
+            "rods": [{"id": "AB", "nodes": ["A", "B"], "type": "beam", **IPE300}],
+            "loads": [{"node": "B", "force": [0.0, -1.0e4]}]}
+
+
+def empty_model():
+    return model_of({"format": "fpm-scene/1", "name": "cantilever"})
+
+
+@pytest.mark.parametrize("rz_first", [True, False])
+def test_a_cantilever_built_by_edits_is_the_loaders(rz_first):
+    """Clamped first (a frame without beams gains one) or beam first (a truss becomes a frame,
+    then A is clamped): either way every array of the loader's model, Beams included."""
+    m = edits.add_particle(empty_model(), [0.0, 0.0], mass=1.0, pid="A")
+    m = edits.add_particle(m, [3.0, 0.0], mass=2.0, pid="B")
+    clamp = lambda m: edits.set_support(m, 0, [True, True, True])
+    if rz_first:
+        m = clamp(m)
+        assert m.beams is not None and not m.beams.is_beam.size
+    m = edits.add_rod(m, 0, 1, rid="AB", kind="beam", EA=IPE300["EA"], EI=IPE300["EI"],
+                      mass_per_length=IPE300["mass_per_length"], damping=IPE300["damping"])
+    if not rz_first:
+        m = clamp(m)
+    m = edits.add_load(m, 1, [0.0, -1.0e4])
+    want = model_of(cantilever_doc())
+    assert want.beams is not None and want.beams.inertia[1] > 0
+    assert_same(m, want)
+    assert m.beams.inertia == pytest.approx([42.2 * 3.0 ** 3 / 24] * 2, rel=1e-15)   # m_b·L0²/24 each end
+
+
+def test_a_beam_with_its_release_and_plastic_moment_as_the_scene_gives_it():
+    d = scene_doc("portal_frame.yaml")
+    m = model_of(d)
+    out = edits.add_rod(m, index(m, "A"), index(m, "M"), rid="AM", kind="beam", EI=5.0e6,
+                        release=["end"], plastic_moment=1.5e5, yield_tension=9.0e5)
+    r = out.n_rods - 1
+    d["rods"].append({"id": "AM", "nodes": ["A", "M"], "type": "beam", "EA": float(out.EA[r]), "EI": 5.0e6,
+                      "mass": float(out.rod_mass[r]), "damping": float(out.damping[r]), "release": ["end"],
+                      "plastic_moment": 1.5e5, "yield_tension": 9.0e5})
+    assert_same(out, model_of(d))
+    beams = m.beams.is_beam        # copied from the beams: their median EA, mass per length, damping
+    assert out.EA[r] == np.median(m.EA) and out.rod_mass[r] / out.rest_length[r] == pytest.approx(
+        np.median(m.rod_mass[beams] / m.rest_length[beams]), rel=1e-15)
+    assert edits.add_rod(m, index(m, "A"), index(m, "M"), kind="beam").beams.EI[-1] == np.median(m.beams.EI)
+
+
+def test_a_truss_that_gains_a_beam_becomes_a_frame():
+    """As a scene with that one beam: Beams appears, the other rods bars (EI 0), rotational
+    inertia lumped at the beam's ends only; its defaults: EI = EA·(L0/20)², the rods' mass per
+    length; deleting the beam gives the truss back."""
+    d = busy_doc()
+    m = model_of(d)
+    assert m.beams is None
+    a, b = index(m, "L0"), index(m, "U3")
+    out = edits.add_rod(m, a, b, kind="beam")
+    r = out.n_rods - 1
+    L0 = float(np.hypot(*(m.x0[b] - m.x0[a])))
+    assert out.beams is not None and list(np.flatnonzero(out.beams.is_beam)) == [r]
+    assert out.beams.EI[r] == pytest.approx(out.EA[r] * (L0 / edits.SLENDERNESS) ** 2, rel=1e-15)
+    d["rods"].append({"id": out.rod_ids[r], "nodes": ["L0", "U3"], "type": "beam", "EA": float(out.EA[r]),
+                      "EI": float(out.beams.EI[r]), "mass": float(out.rod_mass[r]), "damping": float(out.damping[r])})
+    assert_same(out, model_of(d))
+    J = np.zeros(m.n_particles)
+    J[[a, b]] = out.rod_mass[r] * L0 ** 2 / 24
+    assert out.beams.inertia == pytest.approx(J, rel=1e-15, abs=0)
+    assert_same(edits.delete_rod(out, r), m)
+
+
+def test_a_first_beam_without_mass_to_copy_is_steel():
+    """Massless bars: the beam's mass per length is (ρ/E)·EA, so its turning ends have inertia."""
+    lone = model_of({"format": "fpm-scene/1", "particles": [
+        {"id": "P", "pos": [0, 0], "mass": 1.0, "support": ["x", "y"]}, {"id": "Q", "pos": [1, 0], "mass": 1.0},
+        {"id": "S", "pos": [1, 1], "mass": 1.0}]})
+    bar = edits.add_rod(lone, 0, 1)
+    assert bar.rod_mass[0] == 0 and bar.beams is None
+    out = edits.add_rod(bar, 1, 2, kind="beam", EA=2.1e8)
+    assert out.rod_mass[1] == pytest.approx(7850.0 * 2.1e8 / 2.1e11, rel=1e-12)   # ρA, A = EA/E, 1 m
+    assert (out.beams.inertia[[1, 2]] > 0).all()
+    with pytest.raises(EditError, match="'Q' turns with its beams but has no rotational inertia"):
+        edits.add_rod(bar, 1, 2, kind="beam", mass_per_length=0.0)
+
+
+@pytest.mark.parametrize("pid", ["M", "B", "A"])
+def test_delete_a_particle_on_a_frame_as_the_scene_without_it(pid):
+    """Its beams and loads go; rz, inertia and the moment load's rows are renumbered."""
+    d = scene_doc("portal_frame.yaml")
+    d["loads"].append({"node": "C", "moment": 3.0e3})
+    d["particles"][3]["inertia"] = 2.5
+    m = model_of(d)
+    out = edits.delete_particle(m, index(m, pid))
+    gone = {r["id"] for r in d["rods"] if pid in r["nodes"]}
+    d["particles"] = [p for p in d["particles"] if p["id"] != pid]
+    d["rods"] = [r for r in d["rods"] if r["id"] not in gone]
+    d["loads"] = [ld for ld in d["loads"] if ld["node"] != pid]
+    assert_same(out, model_of(d))
+    assert_lumped(out)
+    b = out.beams
+    assert len(b.rz) == out.n_particles and len(b.is_beam) == out.n_rods and len(b.load_moment) == out.n_loads
+
+
+@pytest.mark.parametrize("rod", ["AB", "BM", "DC"])
+def test_delete_a_beam_as_the_scene_without_it(rod):
+    d = scene_doc("portal_frame.yaml")
+    d["rods"][1]["release"] = ["end"]
+    m = model_of(d)
+    out = edits.delete_rod(m, m.rod_ids.index(rod))
+    d["rods"] = [r for r in d["rods"] if r["id"] != rod]
+    assert_same(out, model_of(d))
+    assert len(out.beams.release) == out.n_rods == 3
+
+
+def test_frame_edits_the_loader_would_refuse_are_refused():
+    """A moment left acting on nothing, a turning end left without inertia: one line, nothing
+    changed (the loader's own rule, engine/model/beams.py `frame_problems`)."""
+    d = cantilever_doc()
+    d["loads"].append({"node": "B", "moment": 1.0e3})
+    m = model_of(d)
+    before = snapshot(m)
+    with pytest.raises(EditError, match=r"^deleting 'AB': particle 'B' has no beam end .* acts on nothing"):
+        edits.delete_rod(m, 0)
+    with pytest.raises(EditError, match="a beam's: add the rod as a beam"):
+        edits.add_rod(m, 0, edits.add_particle(m, [0, 3]).n_particles - 1, EI=1.0)
+    with pytest.raises(EditError, match="a bar or a beam"):
+        edits.add_rod(edits.add_particle(m, [0, 3]), 0, 2, kind="column")
+    with pytest.raises(EditError, match="EI: must be positive"):
+        edits.add_rod(edits.add_particle(m, [0, 3]), 0, 2, kind="beam", EI=-1.0)
+    with pytest.raises(EditError, match="released ends"):
+        edits.add_rod(edits.add_particle(m, [0, 3]), 0, 2, kind="beam", release=["middle"])
+    assert_same(m, before)
+
+
 # -- undo: an edit leaves the model it was given as it was -----------------------------------------
 EDITS = [
     lambda m: edits.add_particle(m, [1.0, 9.0]),
@@ -244,6 +383,8 @@ EDITS = [
     lambda m: edits.set_support(m, 5, [True, False]),
     lambda m: edits.set_load_forces(m, np.zeros((m.n_loads, 2))),
     lambda m: edits.add_moving_load(m, [5, 6, 7], [0.0, -1.0], 1.0),
+    lambda m: edits.add_rod(m, 1, 7, kind="beam"),
+    lambda m: edits.set_support(m, 5, [True, False, True]),
 ]
 
 

@@ -82,19 +82,27 @@ def scene_arrays(ctx, p, r, loads, n0):
     if not is_beam.any() and not rz.any() and not np.any(moments) and not np.any(inertia):
         return None
     n = len(p["ids"])
-    nodes = r["nodes"]
-    rot = rotation_dof(n, nodes, is_beam, release)
+    J = lumped_inertia(n, inertia, r["nodes"], is_beam, r["mass"], r["rest"])
     place = lambda i: f"particles[{i - n0}]" if i >= n0 else f"arrays (particle '{p['ids'][i]}')"
-    for k, ld in enumerate(loads):
-        if moments[k] != 0 and not rot[ld["node"]]:
-            ctx.fail(f"loads[{k}].moment", f"particle '{p['ids'][ld['node']]}' has no beam end rigidly "
-                     "joined to it: a moment there acts on nothing")
-    J = lumped_inertia(n, inertia, nodes, is_beam, r["mass"], r["rest"])
-    for i in np.flatnonzero(rot & ~rz & ~(J > 0)):
-        ctx.fail(place(i), f"particle '{p['ids'][i]}' turns with its beams but has no rotational "
-                 "inertia (give it 'inertia' [kg m²] or its beams 'mass_per_length')")
+    node = np.array([ld["node"] for ld in loads], int)
+    for kind, k, text in frame_problems(p["ids"], r["nodes"], is_beam, release, rz, J, node, moments):
+        ctx.fail(f"loads[{k}].moment" if kind == "load" else place(k), text)
     return {"is_beam": is_beam, "release": release, "plastic_moment": mp, "rz": rz,
             "inertia": inertia, "load_moment": moments}
+
+
+def frame_problems(ids, rod_nodes, is_beam, release, rz, inertia, load_node, load_moment):
+    """What a frame must not have, in the loader's order (the loader and the window's edits,
+    engine/model/edits.py, both refuse it): ("load", k, text) for a moment load on a particle
+    that no beam end is rigidly joined to, ("particle", i, text) for a particle that turns but
+    has no rotational inertia J (lumped, `inertia`) and no rz support."""
+    rot = rotation_dof(len(ids), rod_nodes, is_beam, release)
+    for k in np.flatnonzero((np.asarray(load_moment) != 0) & ~rot[np.asarray(load_node, int)]):
+        yield ("load", int(k), f"particle '{ids[load_node[k]]}' has no beam end rigidly joined to it: "
+               "a moment there acts on nothing")
+    for i in np.flatnonzero(rot & ~rz & ~(inertia > 0)):
+        yield ("particle", int(i), f"particle '{ids[i]}' turns with its beams but has no rotational "
+               "inertia (give it 'inertia' [kg m²] or its beams 'mass_per_length')")
 
 
 # -- the rules ------------------------------------------------------------------------------
@@ -114,6 +122,18 @@ def lumped_inertia(n, own, rod_nodes, is_beam, rod_mass, rest_length):
     for e in (0, 1):
         np.add.at(J, rod_nodes[:, e], share)
     return J
+
+
+def end_rotations(x0, x, theta, rod_nodes):
+    """(K, 2) each rod's end rotations relative to its chord, β = θ − ψ wrapped to (−π, π] [rad],
+    at positions x [m] and particle rotations θ [rad]; ψ is the chord's turn from its direction
+    at x0 (the kernels' rule, engine/core/kernels/beams.py `eval_beam`)."""
+    rod_nodes = np.asarray(rod_nodes, int).reshape(-1, 2)
+    d0 = x0[rod_nodes[:, 1]] - x0[rod_nodes[:, 0]]
+    d = x[rod_nodes[:, 1]] - x[rod_nodes[:, 0]]
+    psi = np.arctan2(d0[:, 0] * d[:, 1] - d0[:, 1] * d[:, 0], (d0 * d).sum(axis=1))
+    beta = np.asarray(theta, float)[rod_nodes] - psi[:, None]
+    return np.arctan2(np.sin(beta), np.cos(beta))
 
 
 def bending_dashpot(damping, rest_length):
@@ -168,20 +188,6 @@ class Beams:
         if model.n_loads:
             np.add.at(M, model.load_node, self.load_moment * model.load_factor(t))
         return M
-
-
-def build_beams(scene, rod_mass, rest_length):
-    """`Beams` from the scene's beam data (None when it has none)."""
-    b = getattr(scene, "beams", None)
-    if b is None:
-        return None
-    n = len(scene.particle_ids)
-    EI = np.where(b["is_beam"], scene.rod_EI, 0.0)
-    return Beams(is_beam=b["is_beam"].copy(), EI=EI.astype(float), release=b["release"].copy(),
-                 plastic_moment=b["plastic_moment"].astype(float), rz=b["rz"].copy(),
-                 own_inertia=b["inertia"].astype(float),
-                 inertia=lumped_inertia(n, b["inertia"], scene.rod_nodes, b["is_beam"], rod_mass, rest_length),
-                 load_moment=b["load_moment"].astype(float))
 
 
 # -- results ----------------------------------------------------------------------------------

@@ -79,7 +79,7 @@ class Table:
                 if k not in row or np.array_equal(value, self.spec[k]):
                     out[k] = None
                     continue
-                col = np.full(n, self.spec[k])
+                col = np.full((n,) + np.shape(value), self.spec[k])    # (a beam's release: (n, 2))
             if isinstance(col, list):
                 out[k] = col + [value]
             else:
@@ -236,22 +236,28 @@ def model_fields(t: Tables) -> dict:
     return fields
 
 
+def _column(table, key, dtype, shape=()):
+    """A frame column as an array, its default in every row where the table has none (a truss
+    gaining its first beam, rz or moment has some frame columns and not the others)."""
+    col = table[key]
+    if col is None:
+        return np.full((len(table),) + shape, table.spec[key], dtype)
+    return np.array(col, dtype).reshape((len(table),) + shape)
+
+
 def _beams(t, nodes, rod_mass, rest):
-    """The frame part (`Beams`), or None: no frame columns, or nothing in them that a frame has."""
+    """The frame part (`Beams`), or None when nothing in the tables is a frame's: no beam, no rz,
+    no moment load, no own rotational inertia (the loader's rule, engine/model/beams.py)."""
     p, r, ld = t.particles, t.rods, t.loads
-    if p["rz"] is None or r["is_beam"] is None:
-        return None
-    is_beam, rz = np.asarray(r["is_beam"], bool), np.asarray(p["rz"], bool)
-    own_j = np.asarray(p["own_inertia"], float)
-    moment = np.asarray(ld["moment"] if ld["moment"] is not None else np.zeros(len(ld)), float)
+    is_beam, rz = _column(r, "is_beam", bool), _column(p, "rz", bool)
+    own_j, moment = _column(p, "own_inertia", float), _column(ld, "moment", float)
     if not (is_beam.any() or rz.any() or np.any(moment) or np.any(own_j)):
         return None
-    return Beams(is_beam=is_beam.copy(), EI=np.where(is_beam, np.asarray(r["EI"], float), 0.0),
-                 release=np.asarray(r["release"], bool).reshape(-1, 2).copy(),
-                 plastic_moment=np.asarray(r["plastic_moment"], float).copy(), rz=rz.copy(),
-                 own_inertia=own_j.copy(),
+    return Beams(is_beam=is_beam, EI=np.where(is_beam, _column(r, "EI", float), 0.0),
+                 release=_column(r, "release", bool, (2,)),
+                 plastic_moment=_column(r, "plastic_moment", float), rz=rz, own_inertia=own_j,
                  inertia=lumped_inertia(len(p), own_j, nodes, is_beam, rod_mass, rest),
-                 load_moment=moment.copy())
+                 load_moment=moment)
 
 
 # -- into tables ------------------------------------------------------------------------------
