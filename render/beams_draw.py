@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.model.beams import end_rotations
+from engine.model.beams import end_rotations, released_end_slope
 
 SEGMENTS = 16                 # straight pieces per drawn beam and per diagram
 DIAGRAM = (176, 96, 16)       # the bending moment diagram's colour (brown-orange)
@@ -71,16 +71,18 @@ def add_beams(fr, model, state, derived, view, camera, rod_px, format_force):
     peak = _peaks(model, M)
     said = set()
     ends = end_rotations(x0, state.x, theta, model.rod_nodes)     # β = θ − ψ, the kernels' rule
+    curves, sides = {}, {}        # each beam's curve (screen px), its diagram's side at the ends
     for r in beams:
         i, j = model.rod_nodes[r]
         # the curve bends by the elastic end rotations; a plastic hinge's rotation is a kink at
         # the end, between this curve and its neighbour
         bp = state.rot["beta_p"][r] if state.rot is not None else (0.0, 0.0)
         beta = [float(ends[r, 0] - bp[0]), float(ends[r, 1] - bp[1])]
+        k_r = b.EI[r] / model.rest_length[r]
         if b.release[r, 0] or not _turns(model, i):
-            beta[0] = _free_end(beta, 0, b.release[r])
+            beta[0] = _free_end(beta, 0, b.release[r], M[r, 0], k_r)
         if b.release[r, 1] or not _turns(model, j):
-            beta[1] = _free_end(beta, 1, b.release[r])
+            beta[1] = _free_end(beta, 1, b.release[r], M[r, 1], k_r)
         a, c = xd[i], xd[j]
         dd = c - a
         Ld = float(np.hypot(*dd))
@@ -89,6 +91,7 @@ def add_beams(fr, model, state, derived, view, camera, rod_px, format_force):
         ba, bb = view.scale * beta[0], view.scale * beta[1]
         w = Ld * (ba * s * (1 - s) ** 2 - bb * s ** 2 * (1 - s))      # Hermite, end slopes β
         curve = camera.px(a[None] + s[:, None] * dd[None] + w[:, None] * n[None])
+        curves[r] = curve
         p0, p1, rgb, width, halo = rods[r]
         rods[r] = (curve[0], curve[1], rgb, width, halo)
         rods += [(curve[k], curve[k + 1], rgb, width, halo) for k in range(1, SEGMENTS)]
@@ -115,11 +118,17 @@ def add_beams(fr, model, state, derived, view, camera, rod_px, format_force):
             c = dia[k] + 16 * u
             labels.append((c - 130 * t, c + 130 * t,
                            f"{format_force(abs(m[k]), unit).lstrip('+')} {unit}·m", 10.0 + abs(m[k])))
+        sides[r] = (dia[0] - on[0], dia[-1] - on[-1])
         for e_, k in ((0, 0), (1, SEGMENTS)):
             if hinge[r, e_] or b.release[r, e_]:
-                c_ = curve[k] + (curve[1 if k == 0 else SEGMENTS - 1] - curve[k]) * 0.25
-                fr.discs.append((c_, max(3.0, 1.6 * rod_px), HINGE_FILL))
+                # beside the particle's dot, which is drawn over the discs (at a quarter of the
+                # first piece the circle hid under it): its radius off the dot's edge, along the
+                # curve, at most a quarter of the beam
+                rh = max(3.0, 1.6 * rod_px)
+                along = min(max(3.0, 1.2 * rod_px) + rh + 1.0, 0.25 * _length(curve))
+                fr.discs.append((_along(curve if k == 0 else curve[::-1], along), rh, HINGE_FILL))
     _moment_arcs(fr, model, derived, camera, rods, labels, rod_px, format_force, unit)
+    _moment_pairs(fr, derived.get("moment_pairs", ()), curves, sides, rods, labels, rod_px, format_force, unit)
     fr.rods = rods
     labels.sort(key=lambda q: -q[3])
     # a beam's axial force label only where it carries one (a beam's "0.0" is noise)
@@ -152,19 +161,66 @@ def _moment_arcs(fr, model, derived, camera, rods, labels, rod_px, format_force,
     w = max(2, rod_px // 2 + 1)
     for i, mval, rgb in items:
         c = P[i]
-        a = np.linspace(0.25 * np.pi, 1.75 * np.pi, 19) * np.sign(mval)   # screen angles, y down
-        pts = c[None] + R * np.stack([np.cos(a), -np.sin(a)], axis=1)
-        rods += [(pts[k], pts[k + 1], rgb, w, 0) for k in range(len(pts) - 1)]
-        tip, prev = pts[-1], pts[-2]
-        u = (tip - prev) / max(float(np.hypot(*(tip - prev))), 1e-9)
-        n = np.array([-u[1], u[0]])
-        head = 0.5 * R
-        rods += [(tip, tip - head * u + 0.5 * head * n, rgb, w, 0), (tip, tip - head * u - 0.5 * head * n, rgb, w, 0)]
+        pts = _arc(rods, c, R, np.linspace(0.25 * np.pi, 1.75 * np.pi, 19) * np.sign(mval), rgb, w, 0.5 * R)
         if rgb != LOAD_ARC:
             continue
         out = (pts[9] - c) / R
         labels.append((c + (R + 14) * out, c + (R + 44) * out,
                        f"{format_force(abs(mval), unit).lstrip('+')} {unit}·m", 20.0 + abs(mval)))
+
+
+def _moment_pairs(fr, pairs, curves, sides, rods, labels, rod_px, format_force, unit):
+    """A pair of moments across a hinge (the force method's unit action × X on a frame,
+    `derived["moment_pairs"]`: (beam, end, M [N m]) — M counter-clockwise on the beam's end,
+    −M on its joint): two green arcs about the joint, the one over the beam turning counter-
+    clockwise for M > 0, the one over the joint's side the other way, and |M| once, on the side
+    away from the diagram (whose own value there is the same moment)."""
+    r0 = max(14.0, 6.0 * rod_px)                 # the moment arcs' radius (above)
+    R = 1.5 * r0                                 # outside a support's reaction arc there
+    w = max(2, rod_px // 2 + 1)
+    for r, e, mval in pairs:
+        curve = curves[r]
+        h, nxt = (curve[0], curve[1]) if e == 0 else (curve[-1], curve[-2])
+        u = (nxt - h) / max(float(np.hypot(*(nxt - h))), 1e-9)
+        phi = float(np.arctan2(-u[1], u[0]))         # into the beam, as a screen angle (y down)
+        sweep = np.linspace(-0.3 * np.pi, 0.3 * np.pi, 9) * np.sign(mval)
+        for a in (phi + sweep, phi + np.pi - sweep):
+            pts = _arc(rods, h, R, a, LOAD_ARC, w, 0.5 * r0)
+            # the labels keep off the arcs (the diagram's values at a knee covered them)
+            fr.keep_clear.append((np.concatenate([pts, rods[-2][1][None], rods[-1][1][None]]), w + 2.0))
+        side = sides[r][e]
+        if float(np.hypot(*side)) > 1.0:
+            out = -side / float(np.hypot(*side))
+        else:                                        # no diagram there: up the screen
+            out = np.array([u[1], -u[0]]) if u[0] >= 0 else np.array([-u[1], u[0]])
+        labels.append((h + (R + 14) * out, h + (R + 44) * out,
+                       f"{format_force(abs(mval), unit).lstrip('+')} {unit}·m", 20.0 + abs(mval)))
+
+
+def _length(pts):
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+
+
+def _along(pts, d):
+    """The point d px along the polyline pts from its first point."""
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    k = int(np.searchsorted(np.cumsum(seg), d))
+    if k >= len(seg):
+        return pts[-1]
+    t = (d - (np.cumsum(seg)[k] - seg[k])) / max(float(seg[k]), 1e-9)
+    return pts[k] + t * (pts[k + 1] - pts[k])
+
+
+def _arc(rods, c, R, a, rgb, w, head):
+    """Segments of an arc about c (screen px) through the screen angles a (radians, y down),
+    with an arrowhead `head` px long at its last point; returns the arc's points."""
+    pts = c[None] + R * np.stack([np.cos(a), -np.sin(a)], axis=1)
+    rods += [(pts[k], pts[k + 1], rgb, w, 0) for k in range(len(pts) - 1)]
+    tip, prev = pts[-1], pts[-2]
+    u = (tip - prev) / max(float(np.hypot(*(tip - prev))), 1e-9)
+    n = np.array([-u[1], u[0]])
+    rods += [(tip, tip - head * u + 0.5 * head * n, rgb, w, 0), (tip, tip - head * u - 0.5 * head * n, rgb, w, 0)]
+    return pts
 
 
 def member_ends(model, supports=True):
@@ -233,11 +289,11 @@ def _turns(model, i):
     return bool(model.beams.rotation_dof(model)[i])
 
 
-def _free_end(beta, end, release):
-    """A released end's slope relative to the chord: the condensed beam's, −β_other/2 (zero
-    moment there), or 0 when both ends are free."""
-    other = beta[1 - end]
-    return 0.0 if release.all() else -0.5 * other
+def _free_end(beta, end, release, moment, k):
+    """A released end's slope relative to the chord: the beam's law with that end's moment
+    (engine/model/beams.released_end_slope: −β_other/2 at a hinge, where it is zero; the force
+    method's pair across a hinge gives it one), or 0 when both ends are free."""
+    return 0.0 if release.all() else released_end_slope(beta[1 - end], moment, k)
 
 
 __all__ = ["add_beams", "clamp_glyph", "moment_scale"]

@@ -341,6 +341,7 @@ class Frame:
     supports: list = field(default_factory=list)  # (polygon points, rollers: [(centre, r)])
     walls: list = field(default_factory=list)     # (p0, p1): the scene's walls (box edges, ground line)
     arrows: list = field(default_factory=list)    # (tail, head, rgb, label, label at head?)
+    keep_clear: list = field(default_factory=list)  # (points (K, 2), half-width px): strokes no label may cover
     labels: list = field(default_factory=list)    # placed rod labels (centre, text), filled by the overlay
     rod_labels: list = field(default_factory=list)   # requests: (p0, p1, text, priority)
     node_labels: list = field(default_factory=list)  # requests: (centre, text, marker radius, rod directions)

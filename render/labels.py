@@ -105,6 +105,8 @@ def place(fr, measure, text_px):
             g.add((c[0] - r, c[1] - r, c[0] + r, c[1] + r))
     for tail, head, *_ in fr.arrows:
         g.add_segment(np.asarray(tail, float), np.asarray(head, float), 3.0)
+    for pts, half in getattr(fr, "keep_clear", ()):       # e.g. a moment pair's arcs (beams_draw)
+        g.add_squares(pts, half)
     fr.boxes = []
     # arrow values: beyond the free end, else beside it
     arrow_spots = []

@@ -8,10 +8,13 @@ import numpy as np
 def add_parser(sub):
     r = sub.add_parser("force-method", help="the three stages of the adapted force method",
                        epilog="examples: fpm force-method scenes/hyperstatic_square.yaml --redundant rod:CD --png stages.png; "
-                              "fpm force-method scenes/propped_cantilever.yaml --redundant support:A.rz --png stages.png")
+                              "fpm force-method scenes/propped_cantilever.yaml --redundant support:A.rz --png stages.png; "
+                              "fpm force-method scenes/continuous_beam.yaml --redundant hinge:BM2.start --png stages.png")
     r.add_argument("scene")
     r.add_argument("--redundant", required=True, help="rod:ID or support:NODE.x|y (|z in 3D); on a frame "
-                                                       "support:NODE.x|y|rz (a reaction force or moment)")
+                                                       "support:NODE.x|y|rz (a reaction force or moment) or "
+                                                       "hinge:BEAM.start|end (a beam's end moment, a hinge "
+                                                       "inserted there)")
     r.add_argument("-o", "--output", help="JSON file (default: stdout)")
     r.add_argument("--png", help="three-panel figure of the stages")
     r.add_argument("--scale", type=float, help="displacement magnification in the figure")
@@ -96,15 +99,16 @@ def three_panels(scene, model, res, path, scale=None, panel=(560, 460)):
     out = Image.new("RGB", (panel[0] * 3 + bar_w, panel[1] + 96), (255, 255, 255))
     du, du2, xu = getattr(res, "units", ("m", "m/N", "N"))    # a frame's rz: rad, rad/(N m), N m
     dunit = (du, du, du2)              # Δ2: the response to a unit action, per newton (metre)
-    what = (f"elongation of {label}" if kind == "rod" else f"rotation of {label}" if du == "rad"
-            else f"displacement of {label}")
+    what = (f"elongation of {label}" if kind == "rod" else f"rotation across the hinge at {label}"
+            if kind == "hinge" else f"rotation of {label}" if du == "rad" else f"displacement of {label}")
     frame = getattr(model, "beams", None) is not None
     models = [s.frame_model(model) for s in st]
     if frame:                           # one depth of the moment diagram in all three panels
         from render.beams_draw import share_moment_scale
         share_moment_scale(models)
-    titles = ["(0) original structure", f"(1) base structure: {label} released, the load",
-              "(2) base structure: unit action × X"]
+    base = f"hinge at {label}" if kind == "hinge" else f"{label} released"
+    titles = ["(0) original structure", f"(1) base structure: {base}, the load",
+              "(2) base structure: unit " + ("pair" if kind == "hinge" else "action") + " × X"]
     for k, s in enumerate(st):
         state, derived = s.frame_state()
         view.title = titles[k]

@@ -224,7 +224,7 @@ class ForceMethodResult:
     """What `force_method` finds: X, its direct-stiffness value, the three stages, the check."""
     model: object
     redundant: str          # as given: 'rod:CD', 'support:D.x'
-    kind: str               # "rod" | "support"
+    kind: str               # "rod" | "support"; on a frame also "hinge" (force_method_frame)
     which: object           # rod index, or (particle index, component)
     label: str              # 'CD', 'D.x'
     X: float

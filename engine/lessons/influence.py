@@ -22,6 +22,7 @@ from engine.analysis import statics
 from engine.lessons.force_method import TARGET_STRAIN, _stage_model, run_to_equilibrium, stage_settings
 from engine.run.runner import make_simulation
 from engine.analysis.stiffness_sparse import solve_many
+from engine.model.beams import ENDS, end_index
 
 FORMAT = "fpm-influence/1"
 
@@ -32,7 +33,6 @@ class InfluenceError(ValueError):
 
 MAX_POSITIONS = 1000       # sampled positions (engine runs to equilibrium) of one influence line
 QUANTITIES = ("axial", "moment", "shear")
-ENDS = ("start", "end")
 UNITS = {"axial": "N/N", "moment": "N m/N", "shear": "N/N"}
 
 
@@ -56,11 +56,10 @@ def parse_quantity(model, rod, quantity="axial", end=None):
     if end is None:
         raise InfluenceError(f"--quantity moment: name the end of '{rod}' with --end start|end "
                              "(or the id of its end particle)")
+    e = end_index(model, r, end)
+    if e is not None:
+        return r, quantity, e
     names = [model.particle_ids[i] for i in model.rod_nodes[r]]
-    if end in ENDS:
-        return r, quantity, ENDS.index(end)
-    if end in names and names[0] != names[1]:
-        return r, quantity, names.index(end)
     raise InfluenceError(f"--end: expected start, end, {names[0]} or {names[1]} (the ends of '{rod}'), got '{end}'")
 
 

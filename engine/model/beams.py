@@ -23,6 +23,7 @@ import numpy as np
 ROD_KEYS = ("type", "release", "plastic_moment")     # beam keys on a rod (release: rods only)
 ROD_TYPES = ("rod", "beam")
 RELEASE = {"start": 1, "end": 2}
+ENDS = ("start", "end")                             # a rod's ends, in the order of its `nodes`
 
 
 # -- scene keys (called by engine/model/scene.py with its error context) ----------------------------
@@ -113,6 +114,22 @@ def rotation_dof(n, rod_nodes, is_beam, release):
         sel = is_beam & ~release[:, e]
         rot[rod_nodes[sel, e]] = True
     return rot
+
+
+def end_index(model, r, name):
+    """0 or 1: the end of rod r named `start`, `end` or by the id of its end particle; None for
+    any other name (and for a particle id on a rod whose two ends are that particle)."""
+    if name in ENDS:
+        return ENDS.index(name)
+    ids = [model.particle_ids[i] for i in model.rod_nodes[r]]
+    return ids.index(name) if name in ids and ids[0] != ids[1] else None
+
+
+def released_end_slope(beta_other, moment, k):
+    """A released end's rotation relative to the chord [rad], from the beam's law with that
+    end's moment M known (zero at a hinge; the force method's unit pair across one, otherwise):
+    M = k(4β + 2β_other), k = EI/L0, gives β = M/(4k) − β_other/2."""
+    return moment / (4.0 * k) - 0.5 * beta_other
 
 
 def lumped_inertia(n, own, rod_nodes, is_beam, rod_mass, rest_length):
