@@ -177,15 +177,3 @@ def test_fpm_check_on_a_frame(tmp_path, capsys):
     assert c["stable"] is False and c["indeterminacy"] == -1 and len(c["mechanisms"]) == 1
     mode = c["mechanisms"][0]["mode"]
     assert len(mode["B"]) == 3 and max(abs(v) for p in mode.values() for v in p[:2]) == pytest.approx(1.0)
-
-
-def test_window_building_refuses_frames_in_one_line():
-    # the beams' per-rod and per-particle tables are not carried by live edits yet
-    from engine.session.commands import CommandError, Session
-    m = build_model(load("propped_cantilever.yaml"))
-    s = Session(m)
-    for call in (lambda: s.add_particle([1.0, 1.0]), lambda: s.add_rod(0, 2), lambda: s.delete(("rod", 0)),
-                 lambda: s.add_load(1, [0.0, -1.0])):
-        with pytest.raises(CommandError, match="not on a frame yet"):
-            call()
-    assert s.model is m

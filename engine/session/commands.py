@@ -11,6 +11,8 @@ are `session.run`'s (RunControl); `sim`, `running` and `state()` stay here as th
 shorthand. Dragging is a
 kinematic grab: the grabbed particle is held at the cursor (both components restrained while
 held; its reaction is the force the hand applies) and released with the drag velocity.
+On a frame the edits carry the rotational state (θ, ω per particle, βp per rod) row by row
+(`Session._carried`); `add_rod(..., kind="beam")` draws a beam (docs/frames.md).
 """
 from __future__ import annotations
 
@@ -24,7 +26,8 @@ from engine.session.commands_scene import SceneWriteError, scene_document, write
 from engine.model import edits
 from engine.model.edits import EditError, fresh_id, loader_rule  # noqa: F401 (the window's names)
 from engine.model.effects import infer_effects
-from engine.model.model import Model, State, row_norm
+from engine.model.beams import end_rotations
+from engine.model.model import Model, State, new_rotation_state, row_norm
 
 CommandError = EditError     # an edit that cannot be applied (shown to the user, nothing changed)
 
@@ -145,15 +148,19 @@ class Session:
 
     def set_particle(self, i, key, value):
         new = edits.set_particle(self.model, i, key, value)
-        st = self.state()
+        st = self._carried(new, self.state())        # support_rz on a truss: it becomes a frame
         st.v[new.support] = 0.0
+        if st.rot is not None:
+            st.rot["omega"][new.beams.rz] = 0.0
         self._apply("set_particle", new, st, particle=self.model.particle_ids[i], key=key, value=value)
 
     def set_support(self, i, restrained):
         """Restrain (True) or free each component of particle i in one undoable step."""
         new = edits.set_support(self.model, i, restrained)
-        st = self.state()
+        st = self._carried(new, self.state())        # rz on a truss: it becomes a frame
         st.v[new.support] = 0.0
+        if st.rot is not None:
+            st.rot["omega"][new.beams.rz] = 0.0
         self._apply("support", new, st, particle=self.model.particle_ids[i],
                     support=[c for c, r in zip("xyz", new.support[i]) if r])
 
@@ -185,14 +192,12 @@ class Session:
 
     def add_load(self, i, force):
         """A load `force` [N] on particle i (the base value; the factor applies)."""
-        self._not_on_frames("adding a load")
         new = edits.add_load(self.model, i, force)
         self.base_load_force = np.vstack([self.base_load_force, np.asarray(force, float).reshape(1, -1)])
         self._apply("add_load", self._scaled(new), node=self.model.particle_ids[i], force=list(map(float, force)))
 
     def remove_load(self, k):
         """Nodal load k taken away."""
-        self._not_on_frames("removing a load")
         new = edits.remove_load(self.model, k)
         self.base_load_force = np.delete(self.base_load_force, k, axis=0)
         self._apply("remove_load", new, load=k, node=self.model.particle_ids[self.model.load_node[k]])
@@ -231,17 +236,35 @@ class Session:
         self.log.append(("effect", {"name": name, "on": bool(on), "passes": list(self.sim.passes)}))
 
     # -- building -----------------------------------------------------------------------------
-    def _not_on_frames(self, what):
-        """Frames (beams) keep per-rod and per-particle tables (engine/model/beams.py) that the
-        window's building does not carry yet: refused in one line (docs/frames.md)."""
-        if getattr(self.model, "beams", None) is not None:
-            raise CommandError(f"{what}: not on a frame yet (a scene with beams is edited in its file)")
+    def _carried(self, new, st, keep_p=None, keep_r=None, x=None, v=None, eps_p=None, beam_rest=None):
+        """`st` carried onto the edited model `new`: the particles `keep_p` and rods `keep_r` kept
+        (bool masks of the old model's, default all), x/v/eps_p given or taken from `st`, and on a
+        frame its rotational state with them: a new particle starts with θ = ω = 0, a new rod's
+        plastic end rotations βp = 0, or for a new beam (`beam_rest`) its end rotations relative
+        to its chord now, so it starts unbent as a new rod starts unstretched (its rest length
+        the distance now); a truss that becomes a frame starts every rotation at 0, a frame that
+        loses its last beam drops them (engine/model/model.py `State.rot`)."""
+        keep_p = np.ones(self.model.n_particles, bool) if keep_p is None else keep_p
+        keep_r = np.ones(self.model.n_rods, bool) if keep_r is None else keep_r
+        x = st.x[keep_p] if x is None else x
+        v = st.v[keep_p] if v is None else v
+        eps_p = st.eps_p[keep_r] if eps_p is None else eps_p
+        rot = None
+        if new.beams is not None:
+            old = st.rot if st.rot is not None else new_rotation_state(self.model)
+            grow = lambda a, n, shape=(): np.concatenate([a, np.zeros((n - len(a),) + shape)])
+            rot = {"theta": grow(old["theta"][keep_p], new.n_particles),
+                   "omega": grow(old["omega"][keep_p], new.n_particles),
+                   "beta_p": grow(np.asarray(old["beta_p"]).reshape(-1, 2)[keep_r], new.n_rods, (2,))}
+            if beam_rest is not None:
+                r = beam_rest
+                rot["beta_p"][r] = end_rotations(new.x0, x, rot["theta"], new.rod_nodes[[r]])[0]
+        return State(x, v, eps_p, st.t, rot)
 
     def add_particle(self, pos, mass=1.0, pid=None):
-        self._not_on_frames("adding a particle")
         new = edits.add_particle(self.model, pos, mass, pid)
         st = self.state()
-        st2 = State(np.vstack([st.x, new.x0[-1]]), np.vstack([st.v, np.zeros(new.dim)]), st.eps_p, st.t)
+        st2 = self._carried(new, st, x=np.vstack([st.x, new.x0[-1]]), v=np.vstack([st.v, np.zeros(new.dim)]))
         self._apply("add_particle", new, st2, id=new.particle_ids[-1], pos=list(map(float, pos)))
         return new.n_particles - 1
 
@@ -249,30 +272,31 @@ class Session:
         """Index of the rod joining particles i and j (either way round), else None."""
         return edits.rod_between(self.model, i, j)
 
-    def add_rod(self, i, j, EA=None, rid=None, **props):
-        """A rod from i to j, its rest length their distance now (engine/model/edits.py `add_rod`)."""
-        self._not_on_frames("adding a rod")
+    def add_rod(self, i, j, EA=None, rid=None, kind="bar", **props):
+        """A rod from i to j, its rest length their distance now (engine/model/edits.py `add_rod`):
+        `kind` "bar" (axial only) or "beam" (it bends: `EI`, `release`, `plastic_moment` among
+        `props`; defaults and the truss that becomes a frame there). A beam starts unbent."""
         m, st = self.model, self.state()
-        new = edits.add_rod(m, i, j, EA=EA, rid=rid, x=st.x, **props)
-        st2 = State(st.x, st.v, np.append(st.eps_p, 0.0), st.t)
-        self._apply("add_rod", new, st2, id=new.rod_ids[-1], nodes=[m.particle_ids[i], m.particle_ids[j]])
+        new = edits.add_rod(m, i, j, EA=EA, rid=rid, x=st.x, kind=kind, **props)
+        beam = new.beams is not None and bool(new.beams.is_beam[-1])
+        st2 = self._carried(new, st, eps_p=np.append(st.eps_p, 0.0), beam_rest=new.n_rods - 1 if beam else None)
+        self._apply("add_rod", new, st2, id=new.rod_ids[-1], nodes=[m.particle_ids[i], m.particle_ids[j]],
+                    kind=kind)
         return new.n_rods - 1
 
     def delete(self, item):
-        self._not_on_frames("deleting")
         kind, k = item
         m, st = self.model, self.state()
         if kind == "rod":
             new = edits.delete_rod(m, k)
-            keep = np.arange(m.n_rods) != k
-            st2 = State(st.x, st.v, st.eps_p[keep], st.t)
+            st2 = self._carried(new, st, keep_r=np.arange(m.n_rods) != k)
             name = m.rod_ids[k]
         else:
             new = edits.delete_particle(m, k)
             keep_p = np.arange(m.n_particles) != k
             keep_r = ~(m.rod_nodes == k).any(axis=1)
+            st2 = self._carried(new, st, keep_p=keep_p, keep_r=keep_r)
             self.base_load_force = self.base_load_force[m.load_node != k]
-            st2 = State(st.x[keep_p], st.v[keep_p], st.eps_p[keep_r], st.t)
             name = m.particle_ids[k]
         self.selection = None
         self._apply("delete", new, st2, kind=kind, id=name)
