@@ -157,3 +157,34 @@ def test_force_error_readout_says_why_there_is_no_linear_solution():
     from engine.analysis import statics
     assert why == "" and N == pytest.approx(0.01 * statics.solve(m)["N"], rel=1e-9, abs=1e-9)
     assert linear_forces(small, frozenset({"rods", "loads", "collisions"}))[1] == "contacts"
+
+
+def test_build_mode_draws_beams_on_a_frame_and_t_chooses_rod_or_beam():
+    """On the cantilever (a frame) build mode draws beams: rigid ends, the scene's beams' EI
+    (docs/frames.md); `t` switches the next member to a rod; `f` on a joint that turns goes
+    pinned → clamped (rz) → free."""
+    from render.window.keys import TABLES, lookup, mode
+    assert lookup(TABLES[mode(2, True)], "t").action == "next_member"
+    assert lookup(TABLES[mode(2, False)], "t") is None and lookup(TABLES[mode(3, True)], "t") is None
+    app = app_for(load("cantilever.yaml"))
+    s = app.s
+    app.on_key("b")
+    assert app.build_mode and app.member == "beam" and "start a beam" in app.status_line()
+    d = s.model.particle_ids.index("D")
+    click(app, *app.camera.px(s.model.x0[d]))             # start at the tip D
+    click(app, *app.camera.px(s.model.x0[d] + [0.0, 1.0]))   # empty space 1 m above: N5 and a beam
+    b = s.model.beams
+    assert s.model.particle_ids[-1] == "N5" and s.model.rod_nodes[-1].tolist() == [d, 4]
+    assert b.is_beam[-1] and b.EI[-1] == 1.756e7 and not b.release[-1].any()
+    assert app.message.startswith("added N5 and beam")
+    app.on_key("t")
+    assert app.member == "rod" and "rod from N5" in app.status_line()
+    click(app, *app.camera.px(s.model.x0[d] + [1.0, 1.0]))   # N6, joined by a rod
+    assert not s.model.beams.is_beam[-1] and s.model.n_rods == 5
+    app.end_chain()
+    s.select(("particle", 4))                             # N5 turns with its beam
+    for expect in ([True, True, False], [True, True, True], [False, False, False]):
+        app.on_key("f")
+        assert [*s.model.support[4], bool(s.model.beams.rz[4])] == expect
+    s.run.step(200)
+    assert np.isfinite(s.state().x).all()

@@ -13,7 +13,9 @@ Mouse: click a particle or rod to select it; drag a particle to move it (kinemat
 held at the cursor and released with the drag velocity). Build mode: click empty space to add a
 particle (snapped to a 0.25 m grid within SNAP_PX pixels); click a particle to start a rod, then
 particles one after the other to chain rods (empty space: a new particle joined to the chain);
-right click, c or Esc ends the chain. The status line says what the next click does.
+right click, c or Esc ends the chain. `t` chooses what the next rods drawn are: rods (axial
+only) or beams (they bend; rigid ends, EI by the edits' rule, docs/frames.md); a scene with beams
+opens drawing beams. The status line says what the next click does.
 """
 import dataclasses
 import json
@@ -35,6 +37,7 @@ from render.window.panel import ControlPanel
 
 LOAD_STEP = 1.1          # Up / Down: the load factor × / ÷ this
 ZOOM_STEP = 1.25         # + / -: the view × / ÷ this
+MEMBERS = {"rod": "bar", "beam": "beam"}   # build mode's choice (t) → the edits' kind (engine/model/edits.py)
 
 
 
@@ -52,6 +55,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
         self.out_dir = out_dir
         self.build_mode = session.model.n_particles == 0
         self.pending_rod = None
+        self.member = "beam" if session.model.beams is not None and session.model.beams.is_beam.any() else "rod"
         self.message = ""
         self.fm = None                               # force-method summary for the panel
         self.fm_result = None
@@ -176,10 +180,11 @@ class ViewerApp(LiveDrawing, ControlPanel):
             return "click: select   drag a particle: move it   b: build mode"
         nxt = fresh_id(m.particle_ids, "N")
         if self.pending_rod is None or self.pending_rod >= m.n_particles:
-            return f"click empty space: add particle {nxt}   a particle: start a rod from it   a rod: select it"
+            return (f"click empty space: add particle {nxt}   a particle: start a {self.member} from it   "
+                    "a rod: select it" + ("   t: rod / beam" if self.dim == 2 else ""))
         a = m.particle_ids[self.pending_rod]
-        return (f"rod from {a}: click a particle to join it, empty space: new particle {nxt} joined to {a}; "
-                "right click / c: stop")
+        return (f"{self.member} from {a}: click a particle to join it, empty space: new particle {nxt} joined "
+                f"to {a}; right click / c: stop")
 
     # -- input (the loop, render/window/loop.py, calls these; each runs guarded) ----------------
     def on_click(self, cursor, pan=False):
@@ -232,9 +237,9 @@ class ViewerApp(LiveDrawing, ControlPanel):
             i = s.add_particle(self._snap_world(p))
             if pending is not None:
                 self.pending_rod = None
-                s.add_rod(pending, i)
+                self._add_member(pending, i)
                 self.pending_rod = i
-                self.message = f"added {s.model.particle_ids[i]} and rod {s.model.rod_ids[-1]}"
+                self.message = f"added {s.model.particle_ids[i]} and {self._member_text(-1)}"
             else:
                 self.message = f"added particle {s.model.particle_ids[i]}"
             s.select(("particle", i))
@@ -249,8 +254,19 @@ class ViewerApp(LiveDrawing, ControlPanel):
             self.message = "rod chain ended"
         else:
             self.pending_rod = j            # the chain goes on from the clicked particle either way
-            s.add_rod(pending, j)
-            self.message = f"added rod {s.model.rod_ids[-1]} ({s.model.particle_ids[pending]}-{s.model.particle_ids[j]})"
+            self._add_member(pending, j)
+            self.message = (f"added {self._member_text(-1)} "
+                            f"({s.model.particle_ids[pending]}-{s.model.particle_ids[j]})")
+
+    def _add_member(self, i, j):
+        """The member chosen with `t` from particle i to j (a beam: rigid ends, the edits' EI)."""
+        return self.s.add_rod(i, j, kind=MEMBERS[self.member])
+
+    def _member_text(self, r):
+        m = self.s.model
+        if m.beams is not None and m.beams.is_beam[r]:
+            return f"beam {m.rod_ids[r]} (EI = {m.beams.EI[r]:.4g} N m2)"
+        return f"rod {m.rod_ids[r]}"
 
     def end_chain(self):
         if self.pending_rod is not None:
@@ -317,13 +333,27 @@ class ViewerApp(LiveDrawing, ControlPanel):
     def do_end_chain(self):
         self.end_chain()
 
+    def do_next_member(self):
+        """t: the next members drawn are rods or beams (the window's choice, not an edit)."""
+        self.member = "beam" if self.member == "rod" else "rod"
+        self.message = f"next member: {self.member}"
+        self.s.log.append(("next_member", {"member": self.member}))
+
     def do_pin(self):
+        """f: pin / unpin; a joint that turns with its beams goes pinned → clamped (rz) → free."""
         s = self.s
         if s.selection is None or s.selection[0] != "particle":
             self.message = "f pins a particle: select one first"
             return
         k = s.selection[1]
-        s.set_support(k, [not s.model.support[k].all()] * s.model.dim)
+        m = s.model
+        pinned = bool(m.support[k].all())
+        if m.beams is not None and m.beams.rotation_dof(m)[k]:
+            clamped = pinned and bool(m.beams.rz[k])
+            s.set_support(k, [not clamped] * m.dim + [pinned and not clamped])
+            self.message = f"{m.particle_ids[k]}: " + ("free" if clamped else "clamped" if pinned else "pinned")
+        else:
+            s.set_support(k, [not pinned] * m.dim)
 
     def do_delete(self):
         if self.s.selection is None:

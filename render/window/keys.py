@@ -4,7 +4,8 @@ names GGUI reports (`ti.ui.UP` is "Up", `ti.ui.SPACE` is " "), the action (the w
 here; the panel's key help is made from the same rows, so it lists exactly the keys that work.
 
 A key means one thing wherever it is bound: the 2D and 3D tables share every row of the keys both
-windows have (Esc, Up, Down, + / -, h, ...); 3D adds the camera turns, build mode adds `c`."""
+windows have (Esc, Up, Down, + / -, h, ...); 3D adds the camera turns, build mode adds `c`, and
+2D build mode `t`, the choice of the next member drawn (a rod or a beam: frames are planar)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ SHARED = _rows(
     (("l",), "labels", "rod force labels on / off"),
     (("i",), "node_ids", "node ids on / off"),
     (("b",), "build_mode", "build mode on / off"),
-    (("f",), "pin", "pin / unpin the selected particle"),
+    (("f",), "pin", "pin / unpin the selected particle (a frame's joint: pin, clamp, free)"),
     (("x", "Delete", "BackSpace"), "delete", "delete the selection"),
     (("z",), "undo", "undo the last edit"),
     (("y",), "redo", "redo"),
@@ -44,6 +45,9 @@ SHARED = _rows(
 BUILD = _rows(
     (("c",), "end_chain", "end the rod chain (or right click)"),
 )
+BUILD2D = _rows(
+    (("t",), "next_member", "next member drawn: rod / beam"),
+)
 CAMERA3D = _rows(
     (("Left",), "turn_left", "turn the view 10 deg left (azimuth)"),
     (("Right",), "turn_right", "turn the view 10 deg right (azimuth)"),
@@ -53,7 +57,7 @@ CAMERA3D = _rows(
 
 TABLES = {
     "2d": SHARED,
-    "2d build": SHARED + BUILD,
+    "2d build": SHARED + BUILD + BUILD2D,
     "3d": SHARED + CAMERA3D,
     "3d build": SHARED + BUILD + CAMERA3D,
 }

@@ -70,6 +70,10 @@ class ControlPanel:
         b = gui.checkbox("build mode (b)", self.build_mode)
         if b != self.build_mode:
             self.on_key("b")
+        if self.build_mode and self.dim == 2:          # frames are planar: the choice is 2D's
+            beam = gui.checkbox("next member: beam (t), else rod", self.member == "beam")
+            if beam != (self.member == "beam"):
+                self.on_key("t")
         if self.build_mode:
             self._wrapped(gui, self.status_line(), color=(0.4, 0.85, 0.95))
         if s.model.n_loads:
@@ -117,6 +121,9 @@ class ControlPanel:
             d = s.sim.derived()
             ends = f"{m.particle_ids[m.rod_nodes[k, 0]]}-{m.particle_ids[m.rod_nodes[k, 1]]}"
             gui.text(f"rod {m.rod_ids[k]} ({ends}): N = {d['rod_force'][k] / 1e3:+.2f} kN")
+            if m.beams is not None and m.beams.is_beam[k] and "moment" in d:
+                Ma, Mb = d["moment"][k]
+                gui.text(f"beam: EI = {_eng(float(m.beams.EI[k]))}N m2   M = {Ma / 1e3:+.2f}, {Mb / 1e3:+.2f} kN m")
             ea = float(m.EA[k])
             lg = gui.slider_float("EA (log scale)", math.log10(ea), 2.0, 12.0)
             gui.text(f"EA = {_eng(ea)}N")
