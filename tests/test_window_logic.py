@@ -188,3 +188,22 @@ def test_build_mode_draws_beams_on_a_frame_and_t_chooses_rod_or_beam():
         assert [*s.model.support[4], bool(s.model.beams.rz[4])] == expect
     s.run.step(200)
     assert np.isfinite(s.state().x).all()
+
+
+def test_force_error_readout_on_a_frame_measures_the_bending_too():
+    """The cantilever's axial forces are zero to round-off in the linear solution: measured
+    alone, the readout said 3.53e12 %. With the end moments (over L0) beside them it is the
+    large-rotation deviation: the tip load's component along the turned chord, P·sin θ with
+    θ ≈ 2.4e-3 rad on the last beam, against the largest M/L0, P·L/L0 = 3P (measured: 0.0823 %,
+    CD's axial force 24.7 N; the moments agree to 1e-6)."""
+    app = app_for(load("cantilever.yaml"))
+    s, mon = app.s, app.mon
+    s.running = True
+    for _ in range(60):                                   # 3 s: at rest (the equilibrium stop) by ~1 s
+        mon.advance(0.05)
+        mon.accuracy_text()
+    line = mon.accuracy_text()[2]
+    assert line.endswith("% (at rest)"), line
+    shown = float(line.split("solution ")[1].split(" %")[0]) / 100
+    N_tip = abs(s.sim.derived()["rod_force"]).max()       # the linear solution's is 0
+    assert shown == pytest.approx(N_tip / 3.0e4, rel=0.01)   # 3 digits shown

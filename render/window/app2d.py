@@ -180,8 +180,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
             return "click: select   drag a particle: move it   b: build mode"
         nxt = fresh_id(m.particle_ids, "N")
         if self.pending_rod is None or self.pending_rod >= m.n_particles:
-            return (f"click empty space: add particle {nxt}   a particle: start a {self.member} from it   "
-                    "a rod: select it" + ("   t: rod / beam" if self.dim == 2 else ""))
+            return f"click empty space: add particle {nxt}   a particle: start a {self.member} from it   a rod: select it"
         a = m.particle_ids[self.pending_rod]
         return (f"{self.member} from {a}: click a particle to join it, empty space: new particle {nxt} joined "
                 f"to {a}; right click / c: stop")

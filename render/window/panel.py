@@ -160,6 +160,11 @@ class ControlPanel:
                 new = gui.checkbox(f"support {c}", on)
                 if new != on:
                     s.set_particle(k, key, new)
+            if m.beams is not None and m.dim == 2:     # a frame's joint: its rotation held (a clamp)
+                on = bool(m.beams.rz[k])
+                new = gui.checkbox("support rz (clamp)", on)
+                if new != on:
+                    s.set_particle(k, "support_rz", new)
             loads = np.flatnonzero(m.load_node == k)
             if len(loads) and m.dim == 3:        # the particle's first load: its magnitude, same direction
                 q = int(loads[0])

@@ -67,8 +67,8 @@ def structure_check(model):
 
 
 def linear_forces(model, effects):
-    """(rod forces [N] of the linear solution under the full loads, "") where the linear
-    solution is the answer at rest, else (None, why not): contacts, moving loads, no rods, a
+    """(rod forces [N] of the linear solution under the full loads — on a frame with its beams'
+    end moments, `member_forces` —, "") where the linear solution is the answer at rest, else (None, why not): contacts, moving loads, no rods, a
     mechanism, rods at or past yield under the full load, too large for the dense solve."""
     if effects & {"collisions", "walls"}:
         return None, "contacts"
@@ -81,7 +81,11 @@ def linear_forces(model, effects):
     try:
         if getattr(model, "beams", None) is not None:     # a frame: its own solve (3 dof a node)
             from engine.analysis import frame_statics
-            N = frame_statics.solve(model)["N"]
+            sol = frame_statics.solve(model)
+            N = sol["N"]
+            if np.any(N >= model.yield_tension) or np.any(-N >= model.yield_compression):
+                return None, "rods yield under the full load"
+            return member_forces(model, N, sol["moment"]), ""
         else:
             N = statics.solve(model)["N"]
     except statics.Mechanism:
@@ -89,6 +93,16 @@ def linear_forces(model, effects):
     if np.any(N >= model.yield_tension) or np.any(-N >= model.yield_compression):
         return None, "rods yield under the full load"
     return N, ""
+
+
+def member_forces(model, rod_force, moment=None):
+    """What the readout compares [N]: the rods' axial forces, and on a frame besides them each
+    beam's end moments over its rest length (M/L0, the end shear each makes): a cantilever's axial
+    forces are zero to round-off, and measured alone its relative error was 1e12 %."""
+    if getattr(model, "beams", None) is None or moment is None:
+        return np.asarray(rod_force, float)
+    b = model.beams.is_beam
+    return np.concatenate([np.asarray(rod_force, float), (np.asarray(moment)[b] / model.rest_length[b, None]).ravel()])
 
 
 def force_error(forces, linear):
@@ -295,4 +309,8 @@ class RunMonitor:
         # run's own equilibrium stop reached
         if len(self._rest_seen) < REST_SAMPLES and self.status != "equilibrium":
             return "force error vs linear solution: once at rest"
-        return f"force error vs linear solution {100 * force_error(s.sim.derived()['rod_force'], N):.3g} % (at rest)"
+        if m.beams is not None:
+            s.sim.refresh()             # a frame's end moments are the last refresh's (derived())
+        d = s.sim.derived()
+        now = member_forces(m, d["rod_force"], d.get("moment"))
+        return f"force error vs linear solution {100 * force_error(now, N):.3g} % (at rest)"
