@@ -261,3 +261,19 @@ def test_the_loop_runs_the_window_in_2d_and_3d_until_esc(name, tmp_path):
     events = [json.loads(line)["event"] for line in open(app.log_path)]
     assert events[0] == "layout" and "ready" in events and "run" in events and events[-1] == "exit"
     assert FPS_LINE.match(app.summary), app.summary
+
+
+def test_the_loop_draws_a_frame_whose_check_finds_a_mechanism(tmp_path):
+    """A beam drawn from a truss joint to a new particle leaves a mechanism (the beam and the
+    joint turn together); the paused window draws its mode as arrows. A frame's mode has three
+    numbers a joint, [ux, uy, θ]: the drawing unpacked two and closed the window (found under
+    Xvfb)."""
+    app = app_for("hyperstatic_square.yaml")
+    s = app.s
+    app.build_mode, app.member = True, "beam"
+    e = s.add_particle([2.5, 0.75])
+    s.add_rod(s.model.particle_ids.index("B"), e, kind="beam")
+    w = FakeWindow([{}, {}, {}, {"press": ["Escape"]}])
+    loop.run(app, w, screenshot=str(tmp_path / "shot.png"))
+    assert w.shown == 4 and app.mon.check[1] and len(app.mon.check[1][0][2]["B"]) == 3
+    assert "mech" in app.prims.pool                       # the arrows were drawn

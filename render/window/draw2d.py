@@ -208,7 +208,8 @@ class LiveDrawing:
         _, _, mode = mechs[0]
         ids = self.s.model.particle_ids
         tails, heads = [], []
-        for pid, (ux, uy) in mode.items():
+        for pid, u in mode.items():
+            ux, uy = u[0], u[1]                  # a frame's mode has the rotation third (docs/frames.md)
             if pid in ids and math.hypot(ux, uy) > 0.05:
                 c = P[ids.index(pid)]
                 tails.append(c)
