@@ -186,6 +186,7 @@ def test_build_mode_draws_beams_on_a_frame_and_t_chooses_rod_or_beam():
     for expect in ([True, True, False], [True, True, True], [False, False, False]):
         app.on_key("f")
         assert [*s.model.support[4], bool(s.model.beams.rz[4])] == expect
+        assert s.log[-1][1]["support"] == [c for c, on in zip(("x", "y", "rz"), expect) if on]   # --log
     s.run.step(200)
     assert np.isfinite(s.state().x).all()
 

@@ -162,7 +162,8 @@ class Session:
         if st.rot is not None:
             st.rot["omega"][new.beams.rz] = 0.0
         self._apply("support", new, st, particle=self.model.particle_ids[i],
-                    support=[c for c, r in zip("xyz", new.support[i]) if r])
+                    support=[c for c, r in zip("xyz", new.support[i]) if r]
+                    + (["rz"] if new.beams is not None and new.beams.rz[i] else []))
 
     def _scaled(self, model):
         """`model` with every load at its base value × the load factor."""

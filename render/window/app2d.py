@@ -182,8 +182,7 @@ class ViewerApp(LiveDrawing, ControlPanel):
         if self.pending_rod is None or self.pending_rod >= m.n_particles:
             return f"click empty space: add particle {nxt}   a particle: start a {self.member} from it   a rod: select it"
         a = m.particle_ids[self.pending_rod]
-        return (f"{self.member} from {a}: click a particle to join it, empty space: new particle {nxt} joined "
-                f"to {a}; right click / c: stop")
+        return f"{self.member} from {a}: click a particle, or empty space for new particle {nxt}; right click / c: stop"
 
     # -- input (the loop, render/window/loop.py, calls these; each runs guarded) ----------------
     def on_click(self, cursor, pan=False):
