@@ -113,3 +113,21 @@ def test_what_a_frame_still_refuses_is_one_line():
     with pytest.raises(CommandError, match="a rod is a bar or a beam"):
         s.add_rod(0, 2, kind="cable")
     assert s.model.n_rods == 3
+
+
+def test_a_frame_built_in_the_window_saves_as_a_frame(tmp_path):
+    """`w` on a frame wrote a truss (no type, EI, release, rz): the saved scene reads back with
+    the beams, their EI, releases, plastic moments, rz supports and nodal moments."""
+    from engine.model.scene import load_scene
+    sc = load("propped_cantilever.yaml")
+    s = Session.for_scene(sc)
+    e = s.add_particle([2.0, 1.5])
+    s.add_rod(0, e, kind="beam", release="end", plastic_moment=5.0e4)
+    s.set_support(e, [True, True, True])
+    s.save(str(tmp_path / "edited.yaml"))
+    m2 = build_model(load_scene(str(tmp_path / "edited.yaml")))
+    b, b2 = s.model.beams, m2.beams
+    assert m2.rod_ids == s.model.rod_ids and m2.particle_ids == s.model.particle_ids
+    for key in ("is_beam", "EI", "release", "plastic_moment", "rz", "own_inertia", "load_moment"):
+        assert np.array_equal(getattr(b2, key), getattr(b, key)), key
+    assert np.array_equal(m2.support, s.model.support)

@@ -20,6 +20,7 @@ def scene_document(model, state, integrator, precision, effects=None, name=None)
     """The structure (at the state's positions and velocities) as an fpm-scene/1 document;
     `effects` (a set) is written only when the user chose the effects."""
     m, st = model, state
+    b = m.beams                  # a frame's keys (docs/frames.md); its beams start unbent where saved
     parts = []
     for i, pid in enumerate(m.particle_ids):
         p = {"id": pid, "pos": [float(v) for v in st.x[i]]}
@@ -29,8 +30,11 @@ def scene_document(model, state, integrator, precision, effects=None, name=None)
             p["radius"] = float(m.radius[i])
         if np.any(st.v[i]):
             p["vel"] = [float(v) for v in st.v[i]]
-        if m.support[i].any():
-            p["support"] = [c for c, s in zip("xyz", m.support[i]) if s]
+        sup = [c for c, s in zip("xyz", m.support[i]) if s] + (["rz"] if b is not None and b.rz[i] else [])
+        if sup:
+            p["support"] = sup
+        if b is not None and b.own_inertia[i] > 0:
+            p["inertia"] = float(b.own_inertia[i])
         parts.append(p)
     rods = []
     for r, rid in enumerate(m.rod_ids):
@@ -41,6 +45,12 @@ def scene_document(model, state, integrator, precision, effects=None, name=None)
                 d[key] = float(getattr(m, key)[r])
         if m.euler_load is not None and np.isfinite(m.euler_load[r]):   # as EI with k = 1
             d["EI"] = float(m.euler_load[r] * m.rest_length[r] ** 2 / math.pi ** 2)
+        if b is not None and b.is_beam[r]:
+            d["type"], d["EI"] = "beam", float(b.EI[r])
+            if b.release[r].any():
+                d["release"] = [e for e, on in zip(("start", "end"), b.release[r]) if on]
+            if np.isfinite(b.plastic_moment[r]):
+                d["plastic_moment"] = float(b.plastic_moment[r])
         if m.damping[r] > 0:
             d["damping"] = float(m.damping[r])
         if m.rod_mass[r] > 0:
@@ -49,6 +59,8 @@ def scene_document(model, state, integrator, precision, effects=None, name=None)
     loads = []
     for k in range(m.n_loads):
         ld = {"node": m.particle_ids[m.load_node[k]], "force": [float(v) for v in m.load_force[k]]}
+        if b is not None and b.load_moment[k] != 0:
+            ld["moment"] = float(b.load_moment[k])
         if m.load_ramp[k] > 0:
             ld["ramp"] = float(m.load_ramp[k])
         elif m.load_sched_start[k] >= 0:
