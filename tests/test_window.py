@@ -221,6 +221,47 @@ def test_lecture_scene_select_and_fps_line(tmp_path):
         w.close()
 
 
+def test_build_beams_by_clicks_on_a_truss_and_clamp_with_f(tmp_path):
+    """t then two clicks draw a beam from B of the hyperstatic square to a new joint (the truss
+    becomes a frame whose check finds a mechanism: the beam turns about B; drawing its arrows
+    closed the window once), a click on C closes it into a stiff corner, f twice clamps the new
+    joint (rz), w saves a frame, Esc ends the chain then closes, the screenshot is drawn."""
+    w = Window(tmp_path, [scene_path("hyperstatic_square.yaml")])
+    try:
+        P = w.layout["particles"]
+        B, C = P["B"], P["C"]
+        w.key("b")
+        w.key("t")
+        assert w.wait("next_member", where=lambda e: e["member"] == "beam")
+        new = (B[0] + 110, (B[1] + C[1]) / 2)
+        w.click(*B)
+        w.click(*new)                                     # N5, joined to B by a beam
+        assert w.wait("add_rod", where=lambda e: e["kind"] == "beam" and e["nodes"][0] == "B")
+        time.sleep(1.0)                                   # frames drawn with the mechanism's arrows
+        assert w.app.poll() is None, w.app.stderr.read()[-2000:]
+        w.click(*C)
+        assert w.wait("add_rod", 2)
+        w.click(*C, button="3")
+        w.click(*new)                                     # selects N5 (and starts a chain from it)
+        w.key("f")
+        w.key("f")
+        assert w.wait("support", where=lambda e: e["particle"] == "N5" and e["support"] == ["x", "y", "rz"])
+        w.key("w")
+        assert w.wait("save")
+        doc = yaml.safe_load(open(tmp_path / "edited_scene.yaml"))
+        beams = [r for r in doc["rods"] if r.get("type") == "beam"]
+        assert len(beams) == 2 and all(r["EI"] > 0 for r in beams)
+        assert [p["support"] for p in doc["particles"] if p["id"] == "N5"] == [["x", "y", "rz"]]
+        w.key("Escape")                                   # ends the chain from N5
+        w.key("Escape")
+        out, err = w.app.communicate(timeout=60)
+        assert w.app.returncode == 0, err[-2000:]
+        from PIL import Image
+        assert np.asarray(Image.open(w.shot).convert("L"), float).std() > 10
+    finally:
+        w.close()
+
+
 @pytest.mark.parametrize("case", ["equilibrium", "collapsed", "diverged"])
 def test_view_run_ends_with_fpm_runs_status_and_time(tmp_path, case):
     """`fpm view SCENE --run` prints on closing the status and time `fpm run` reports for the
