@@ -131,3 +131,22 @@ def test_a_frame_built_in_the_window_saves_as_a_frame(tmp_path):
     for key in ("is_beam", "EI", "release", "plastic_moment", "rz", "own_inertia", "load_moment"):
         assert np.array_equal(getattr(b2, key), getattr(b, key)), key
     assert np.array_equal(m2.support, s.model.support)
+
+
+def test_a_beams_EI_edited_live_halves_the_tip_deflection():
+    """set_rod(r, "EI", 2·EI) on every beam of the shipped cantilever (the panel's EI slider):
+    the tip deflection at rest is PL³/(3·2EI) (measured 6.2e-7 off at the equilibrium stop,
+    t = 0.52 s), asserted within the first test's 1e-5; a rod's EI is
+    refused in one line (a truss rod's EI is its buckling load's, set in the scene)."""
+    s = cantilever_session()
+    for r in range(s.model.n_rods):
+        s.set_rod(r, "EI", 2 * EI_IPE300)
+    assert s.model.beams.EI.tolist() == [2 * EI_IPE300] * 3
+    s.run.step(200_000)
+    tip = s.model.particle_ids.index("D")
+    assert s.state().x[tip, 1] == pytest.approx(-1.0e4 * 3.0 ** 3 / (3 * 2 * EI_IPE300), rel=1e-5)
+    t = Session(build_model(load("hyperstatic_square.yaml")))
+    with pytest.raises(CommandError, match="'EI' is a beam's: rod AB is not a beam"):
+        t.set_rod(0, "EI", 1.0e5)
+    with pytest.raises(CommandError, match="EI"):
+        s.set_rod(0, "EI", -1.0)

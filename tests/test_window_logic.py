@@ -189,6 +189,11 @@ def test_build_mode_draws_beams_on_a_frame_and_t_chooses_rod_or_beam():
         assert s.log[-1][1]["support"] == [c for c, on in zip(("x", "y", "rz"), expect) if on]   # --log
     s.run.step(200)
     assert np.isfinite(s.state().x).all()
+    from tests.test_window_loop import FakeGui
+    s.select(("rod", 3))                                  # the beam D–N5: its EI and end moments
+    gui = FakeGui()
+    app.panel(gui)
+    assert any(line.startswith("beam: EI = 17.56 MN m2   M = ") for line in gui.lines), gui.lines
 
 
 def test_force_error_readout_on_a_frame_measures_the_bending_too():

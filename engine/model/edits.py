@@ -176,13 +176,16 @@ def delete_rod(model: Model, r: int) -> Model:
 
 
 def set_rod(model: Model, r: int, key: str, value) -> Model:
-    """Rod r's `key` (ROD_KEYS) to `value`, checked by the loader's rule for that key
-    (engine/model/scene.py: EA and yield forces positive, damping not negative); a yield force of
-    inf is no limit, as the key left out. The compression limit stays capped by the Euler load."""
-    if key not in ROD_KEYS:
-        raise EditError(f"unknown rod property '{key}'")
+    """Rod r's `key` (ROD_KEYS; a beam's also EI [N m²] and plastic_moment [N m]) to `value`,
+    checked by the loader's rule for that key (engine/model/scene.py: EA, EI, yield forces and
+    plastic moment positive, damping not negative); a yield force or plastic moment of inf is no
+    limit, as the key left out. The compression limit stays capped by the Euler load."""
+    beam = model.beams is not None and bool(model.beams.is_beam[r])
+    if key not in ROD_KEYS + (("EI", "plastic_moment") if beam else ()):
+        raise EditError(f"'{key}' is a beam's: rod {model.rod_ids[r]} is not a beam" if key in BEAM_KEYS
+                        else f"unknown rod property '{key}'")
     value = float(value)
-    if not (key.startswith("yield") and value == math.inf):
+    if not ((key.startswith("yield") or key == "plastic_moment") and value == math.inf):
         value = loader_rule(key, value, f"rod {model.rod_ids[r]}: {key}")
     t = model.tables()
     return Model.from_tables(t.with_changes(rods=t.rods.set(key, r, value)))

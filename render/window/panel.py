@@ -123,7 +123,11 @@ class ControlPanel:
             gui.text(f"rod {m.rod_ids[k]} ({ends}): N = {d['rod_force'][k] / 1e3:+.2f} kN")
             if m.beams is not None and m.beams.is_beam[k] and "moment" in d:
                 Ma, Mb = d["moment"][k]
-                gui.text(f"beam: EI = {_eng(float(m.beams.EI[k]))}N m2   M = {Ma / 1e3:+.2f}, {Mb / 1e3:+.2f} kN m")
+                ei = float(m.beams.EI[k])
+                gui.text(f"beam: EI = {_eng(ei)}N m2   M = {Ma / 1e3:+.2f}, {Mb / 1e3:+.2f} kN m")
+                lg = gui.slider_float("EI (log scale)", math.log10(ei), 0.0, 10.0)
+                if _moved(lg, math.log10(ei)):
+                    s.set_rod(k, "EI", 10 ** lg)
             ea = float(m.EA[k])
             lg = gui.slider_float("EA (log scale)", math.log10(ea), 2.0, 12.0)
             gui.text(f"EA = {_eng(ea)}N")
