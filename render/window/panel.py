@@ -124,7 +124,7 @@ class ControlPanel:
             if m.beams is not None and m.beams.is_beam[k] and "moment" in d:
                 Ma, Mb = d["moment"][k]
                 ei = float(m.beams.EI[k])
-                gui.text(f"beam: EI = {_eng(ei)}N m2   M = {Ma / 1e3:+.2f}, {Mb / 1e3:+.2f} kN m")
+                self._wrapped(gui, f"beam: EI = {_eng(ei)}N m2   M = {Ma / 1e3:+.2f}, {Mb / 1e3:+.2f} kN m")
                 lg = gui.slider_float("EI (log scale)", math.log10(ei), 0.0, 10.0)
                 if _moved(lg, math.log10(ei)):
                     s.set_rod(k, "EI", 10 ** lg)
