@@ -157,3 +157,59 @@ def test_force_error_readout_says_why_there_is_no_linear_solution():
     from engine.analysis import statics
     assert why == "" and N == pytest.approx(0.01 * statics.solve(m)["N"], rel=1e-9, abs=1e-9)
     assert linear_forces(small, frozenset({"rods", "loads", "collisions"}))[1] == "contacts"
+
+
+def test_build_mode_draws_beams_on_a_frame_and_t_chooses_rod_or_beam():
+    """On the cantilever (a frame) build mode draws beams: rigid ends, the scene's beams' EI
+    (docs/frames.md); `t` switches the next member to a rod; `f` on a joint that turns goes
+    pinned → clamped (rz) → free."""
+    from render.window.keys import TABLES, lookup, mode
+    assert lookup(TABLES[mode(2, True)], "t").action == "next_member"
+    assert lookup(TABLES[mode(2, False)], "t") is None and lookup(TABLES[mode(3, True)], "t") is None
+    app = app_for(load("cantilever.yaml"))
+    s = app.s
+    app.on_key("b")
+    assert app.build_mode and app.member == "beam" and "start a beam" in app.status_line()
+    d = s.model.particle_ids.index("D")
+    click(app, *app.camera.px(s.model.x0[d]))             # start at the tip D
+    click(app, *app.camera.px(s.model.x0[d] + [0.0, 1.0]))   # empty space 1 m above: N5 and a beam
+    b = s.model.beams
+    assert s.model.particle_ids[-1] == "N5" and s.model.rod_nodes[-1].tolist() == [d, 4]
+    assert b.is_beam[-1] and b.EI[-1] == 1.756e7 and not b.release[-1].any()
+    assert app.message.startswith("added N5 and beam")
+    app.on_key("t")
+    assert app.member == "rod" and "rod from N5" in app.status_line()
+    click(app, *app.camera.px(s.model.x0[d] + [1.0, 1.0]))   # N6, joined by a rod
+    assert not s.model.beams.is_beam[-1] and s.model.n_rods == 5
+    app.end_chain()
+    s.select(("particle", 4))                             # N5 turns with its beam
+    for expect in ([True, True, False], [True, True, True], [False, False, False]):
+        app.on_key("f")
+        assert [*s.model.support[4], bool(s.model.beams.rz[4])] == expect
+        assert s.log[-1][1]["support"] == [c for c, on in zip(("x", "y", "rz"), expect) if on]   # --log
+    s.run.step(200)
+    assert np.isfinite(s.state().x).all()
+    from tests.test_window_loop import FakeGui
+    s.select(("rod", 3))                                  # the beam D–N5: its EI and end moments
+    gui = FakeGui()
+    app.panel(gui)
+    assert any(line.startswith("beam: EI = 17.56 MN m2   M = ") for line in gui.lines), gui.lines
+
+
+def test_force_error_readout_on_a_frame_measures_the_bending_too():
+    """The cantilever's axial forces are zero to round-off in the linear solution: measured
+    alone, the readout said 3.53e12 %. With the end moments (over L0) beside them it is the
+    large-rotation deviation: the tip load's component along the turned chord, P·sin θ with
+    θ ≈ 2.4e-3 rad on the last beam, against the largest M/L0, P·L/L0 = 3P (measured: 0.0823 %,
+    CD's axial force 24.7 N; the moments agree to 1e-6)."""
+    app = app_for(load("cantilever.yaml"))
+    s, mon = app.s, app.mon
+    s.running = True
+    for _ in range(60):                                   # 3 s: at rest (the equilibrium stop) by ~1 s
+        mon.advance(0.05)
+        mon.accuracy_text()
+    line = mon.accuracy_text()[2]
+    assert line.endswith("% (at rest)"), line
+    shown = float(line.split("solution ")[1].split(" %")[0]) / 100
+    N_tip = abs(s.sim.derived()["rod_force"]).max()       # the linear solution's is 0
+    assert shown == pytest.approx(N_tip / 3.0e4, rel=0.01)   # 3 digits shown

@@ -70,6 +70,10 @@ class ControlPanel:
         b = gui.checkbox("build mode (b)", self.build_mode)
         if b != self.build_mode:
             self.on_key("b")
+        if self.build_mode and self.dim == 2:          # frames are planar: the choice is 2D's
+            beam = gui.checkbox("next member: beam (t), else rod", self.member == "beam")
+            if beam != (self.member == "beam"):
+                self.on_key("t")
         if self.build_mode:
             self._wrapped(gui, self.status_line(), color=(0.4, 0.85, 0.95))
         if s.model.n_loads:
@@ -117,6 +121,13 @@ class ControlPanel:
             d = s.sim.derived()
             ends = f"{m.particle_ids[m.rod_nodes[k, 0]]}-{m.particle_ids[m.rod_nodes[k, 1]]}"
             gui.text(f"rod {m.rod_ids[k]} ({ends}): N = {d['rod_force'][k] / 1e3:+.2f} kN")
+            if m.beams is not None and m.beams.is_beam[k] and "moment" in d:
+                Ma, Mb = d["moment"][k]
+                ei = float(m.beams.EI[k])
+                self._wrapped(gui, f"beam: EI = {_eng(ei)}N m2   M = {Ma / 1e3:+.2f}, {Mb / 1e3:+.2f} kN m")
+                lg = gui.slider_float("EI (log scale)", math.log10(ei), 0.0, 10.0)
+                if _moved(lg, math.log10(ei)):
+                    s.set_rod(k, "EI", 10 ** lg)
             ea = float(m.EA[k])
             lg = gui.slider_float("EA (log scale)", math.log10(ea), 2.0, 12.0)
             gui.text(f"EA = {_eng(ea)}N")
@@ -153,6 +164,11 @@ class ControlPanel:
                 new = gui.checkbox(f"support {c}", on)
                 if new != on:
                     s.set_particle(k, key, new)
+            if m.beams is not None and m.dim == 2:     # a frame's joint: its rotation held (a clamp)
+                on = bool(m.beams.rz[k])
+                new = gui.checkbox("support rz (clamp)", on)
+                if new != on:
+                    s.set_particle(k, "support_rz", new)
             loads = np.flatnonzero(m.load_node == k)
             if len(loads) and m.dim == 3:        # the particle's first load: its magnitude, same direction
                 q = int(loads[0])
