@@ -89,6 +89,50 @@ def test_two_bar_frame_dynamic_to_equilibrium_matches_the_frame_solve():
     compare(TWO_BAR)
 
 
+# a fixed-base two-bay frame (the lecture scene scenes/two_bay_collapse.yaml's geometry, elastic:
+# no plastic moment): three columns share the sway, the inner one carries both girders' ends. The
+# loads are small because the engine is geometrically exact and the solve linear: the columns'
+# compression amplifies the sway by about 1/(1 - P/Pcr), P/Pcr ≈ 5e4 N / 2e7 N ≈ 2.6e-3 at 20 kN
+# loads (measured there: the sway 0.22% above the solve's). At 200 N it is ≈ 2.6e-5, well inside
+# compare's 1e-3
+TWO_BAY = """
+format: fpm-scene/1
+name: Two-bay frame, elastic
+simulation: {mode: static, stop: equilibrium, tolerance: 1.0e-8, duration: 10}
+materials:
+  ipe300: {type: beam, EA: 1.13e9, EI: 1.756e7, mass_per_length: 42.2}
+particles:
+  - {id: A, pos: [0.0, 0.0], support: fixed}
+  - {id: B, pos: [0.0, 4.0]}
+  - {id: M1, pos: [3.0, 4.0]}
+  - {id: C, pos: [6.0, 4.0]}
+  - {id: M2, pos: [9.0, 4.0]}
+  - {id: E, pos: [12.0, 4.0]}
+  - {id: D, pos: [6.0, 0.0], support: fixed}
+  - {id: F, pos: [12.0, 0.0], support: fixed}
+rods:
+  - {id: AB, nodes: [A, B], material: ipe300}
+  - {id: DC, nodes: [D, C], material: ipe300}
+  - {id: FE, nodes: [F, E], material: ipe300}
+  - {id: BM1, nodes: [B, M1], material: ipe300}
+  - {id: M1C, nodes: [M1, C], material: ipe300}
+  - {id: CM2, nodes: [C, M2], material: ipe300}
+  - {id: M2E, nodes: [M2, E], material: ipe300}
+loads:
+  - {node: B, force: [200, 0.0]}
+  - {node: M1, force: [0.0, -200]}
+  - {node: M2, force: [0.0, -300]}
+"""
+
+
+def test_two_bay_frame_static_mode_matches_the_frame_solve():
+    m, out, ex = compare(TWO_BAY)
+    # it sways with the wind, and the columns' base moments share the overturning: none is zero
+    ids = m.particle_ids
+    assert ex["u"][ids.index("B"), 0] > 0 and ex["u"][ids.index("E"), 0] > 0
+    assert np.all(np.abs(ex["reaction"][[ids.index(n) for n in "ADF"], 2]) > 10)
+
+
 def elastica_tip(alpha):
     """Tip (x, y)/L of a cantilever under a tip load of fixed direction (downward), α = PL²/EI:
     EI θ'' = P cos θ, θ(0) = 0, θ'(L) = 0, shot on θ'(0) (s and lengths in units of L)."""
