@@ -3,9 +3,10 @@ name: Two-bay frame collapsing
 description: >-
   A fixed-base two-bay frame (bays 6 m, height 4 m, every member Mp = 223 kN m) under wind H at
   the top left and a load V at each mid-span, H = V, both growing to 250 kN over 4 s. Virtual
-  work: the beam mechanisms need V = 8Mp/L = 297 kN, the sway H = 6Mp/h = 334 kN, the combined
-  one (hinges at the three bases, both mid-spans and the right end of each girder)
-  H·h + V·L = 9Mp, H = V = 201 kN: it governs, and the frame collapses by it.
+  work: the beam mechanisms need V = 8Mp/L = 297 kN, the sway H = 6Mp/h = 334 kN, the sway with
+  one bay's beam mechanism H = V = 9Mp/(h + L/2) = 287 kN, the combined one with both bays
+  (hinges at the three bases, both mid-spans and the right end of each girder)
+  H·h + 2·V·L/2 = 11Mp, H = V = 245 kN: it governs, and the frame collapses by it.
 simulation: {dt: auto, duration: 6.0}
 materials:
   ipe300: {type: beam, EA: 1.13e9, EI: 1.756e7, mass_per_length: 42.2, damping: 4.0e4,

@@ -134,3 +134,25 @@ def test_unloading_is_elastic_and_leaves_a_residual_moment():
     assert 0.01 * MP < np.abs(M).max() < MP            # residual moments, below Mp
     R = out.derived["reaction"][m.support.any(axis=1)]
     assert np.abs(R.sum(axis=0)).max() < 1e-4 * MP
+
+
+def test_two_bay_lecture_scene_collapses_by_the_combined_mechanism_at_its_textbook_load():
+    # scenes/two_bay_collapse.yaml: H at B and V at each mid-span, H = V; h = 4, L = 6. Virtual
+    # work, a sway θ: the beam mechanism V = 8Mp/L (4θ of hinges against V·(L/2)θ), the sway
+    # H = 6Mp/h (six hinges θ), sway with one bay's beam mechanism 9Mp/(h + L/2), and the combined
+    # one with both bays: hinges θ at the three bases, 2θ at both mid-spans and at both girders'
+    # right ends, 11Mp·θ = H·h·θ + 2·V·(L/2)·θ, so H = V = 11Mp/(h + L): the lowest, it governs
+    text = open("scenes/two_bay_collapse.yaml").read()
+    Mp = float(yaml.safe_load(text)["materials"]["ipe300"]["plastic_moment"])  # YAML 1.1 reads 2.23e5 as text
+    h, L = 4.0, 6.0
+    textbook = 11 * Mp / (h + L)
+    assert textbook < min(8 * Mp / L, 6 * Mp / h, 9 * Mp / (h + L / 2))
+    top = 1.25 * textbook
+    lam, hinges = mechanism_load(text, {"B": (top, 0.0), "M1": (0.0, -top), "M2": (0.0, -top)})
+    assert lam is not None
+    assert lam * 1.25 == pytest.approx(1.0, abs=0.02)
+    m = build_model(parse_scene(yaml.safe_load(text), "two_bay.yaml"))
+    where = {(m.rod_ids[r], m.particle_ids[m.rod_nodes[r, e]]) for r, e in zip(*np.nonzero(hinges))}
+    assert {p for _, p in where} == {"A", "D", "F", "M1", "M2", "C", "E"}
+    # at the inner joint C it is the left girder's end that hinges (the right girder turns with C)
+    assert ("M1C", "C") in where and ("CM2", "C") not in where
