@@ -10,14 +10,18 @@ from PIL import Image
 
 from engine.run.result import atomic_path, forget_temp, fsync_path, new_temp
 
+from .beams_draw import DIAGRAM
 from .frame import (COMPRESSION, DISC_FILL, GHOST, LOAD, NEUTRAL, NODE, REACTION, TENSION,
                     YIELD_HALO, BUCKLE_HALO, colour_table)
 
 
 def shared_palette():
-    """A 256-colour palette: the force map, greys, and the annotation colours."""
+    """A 256-colour palette: the force map, greys, and the annotation colours (a colour drawn but
+    missing here is quantised to its nearest entry: the moment diagram's brown became the
+    tension red in every frame GIF)."""
     cols = [(255, 255, 255), (0, 0, 0), NODE, GHOST, NEUTRAL, TENSION, COMPRESSION, LOAD,
-            REACTION, YIELD_HALO, BUCKLE_HALO, DISC_FILL, (255, 220, 160), (200, 230, 200), (230, 200, 235)]
+            REACTION, YIELD_HALO, BUCKLE_HALO, DISC_FILL, DIAGRAM, (255, 220, 160), (200, 230, 200),
+            (230, 200, 235)]
     cols += colour_table(96)
     grey = 256 - len(cols)
     cols += [(int(255 * k / (grey - 1)),) * 3 for k in range(grey)]

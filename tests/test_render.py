@@ -11,7 +11,8 @@ from PIL import Image
 from engine.model.model import build_model
 from engine.model.model import yielded
 from engine.run.runner import make_simulation, run, settings_for
-from render.frame import YIELD_HALO
+from render.beams_draw import DIAGRAM
+from render.frame import LOAD, REACTION, YIELD_HALO
 from tests.conftest import ROOT, load, scene_path
 from tools import cli
 from render.animation import FrameRenderer, make_view
@@ -84,6 +85,24 @@ def test_gif_frames_timing_and_motion(tmp_path):
     last = np.asarray(Image.open(frames / pngs[-1]).convert("L"), float)
     assert first.std() > 10 and last.std() > 10          # nothing blank
     assert np.abs(first - last).mean() > 1.0             # the structure moved / forces changed
+
+
+def test_a_frame_gif_keeps_the_colours_its_png_frames_have(tmp_path):
+    # the GIF's one shared palette must hold every colour a frame draws: the moment diagram's
+    # brown was missing and came out as the tension red in every frame GIF
+    gif, frames = tmp_path / "c.gif", tmp_path / "f"
+    assert cli.main(["render", scene_path("propped_cantilever.yaml"), "-o", str(gif), "--frames-dir",
+                     str(frames), "--frames", "2", "--duration", "0.5", "--size", "400x300"]) == 0
+    png = np.asarray(Image.open(frames / sorted(os.listdir(frames))[-1]).convert("RGB"))
+    im = Image.open(gif)
+    im.seek(im.n_frames - 1)
+    out = np.asarray(im.convert("RGB"))
+    drawn = {tuple(c) for c in np.unique(png.reshape(-1, 3), axis=0)}
+    assert DIAGRAM in drawn
+    for colour in (DIAGRAM, LOAD, REACTION):
+        assert colour in drawn
+        where = np.all(png == colour, axis=2)        # (the lines' antialiased edges may round to it too)
+        assert np.all(out[where] == colour), colour
 
 
 def test_render_refuses_bad_arguments(tmp_path, capsys):
