@@ -105,6 +105,21 @@ def test_a_frame_gif_keeps_the_colours_its_png_frames_have(tmp_path):
         assert np.all(out[where] == colour), colour
 
 
+def test_a_static_mode_scene_renders_its_equilibrium_not_the_unloaded_start(tmp_path):
+    # static mode relaxes in pseudo-time (t stays 0): the animation is the equilibrium it reached
+    import yaml
+    doc = yaml.safe_load(open(scene_path("two_bar.yaml")))
+    doc["simulation"] = {"mode": "static", "stop": "equilibrium", "tolerance": 1e-8}
+    path = tmp_path / "static.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    frames = tmp_path / "f"
+    assert cli.main(["render", str(path), "-o", str(tmp_path / "s.gif"), "--frames-dir", str(frames),
+                     "--size", "400x300"]) == 0
+    first = np.asarray(Image.open(frames / sorted(os.listdir(frames))[0]).convert("RGB"))
+    # the supports' reactions are drawn (purple), as they are only under load; none at the start
+    assert np.all(first == REACTION, axis=2).sum() > 50
+
+
 def test_render_refuses_bad_arguments(tmp_path, capsys):
     assert cli.main(["render", scene_path("two_bar.yaml"), "-o", str(tmp_path / "x.png")]) == 2
     assert cli.main(["render", scene_path("two_bar.yaml"), "-o", str(tmp_path / "x.gif"), "--size", "huge"]) == 2

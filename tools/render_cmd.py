@@ -118,10 +118,17 @@ def cmd_render(args):
         out = run(sim, st, frame_every=every, on_frame=on_frame,
                   progress=progress_printer(f"fpm render {os.path.basename(args.scene)}"))
         last = None
+        # static mode relaxes in pseudo-time (t stays at the loads' final time): its picture is the
+        # equilibrium it reached, not the unloaded start that the first frame holds
+        static = st.mode == "static" and out.status != "diverged"
+        if static:
+            renderer.frames.clear()
+            if recorder is not None:
+                recorder.frames.clear()
         if recorder is not None and out.status != "diverged" and (not recorder.frames or out.time > recorder.frames[-1][0]):
             recorder.add(out.state, out.derived, out.time, last=True)
         if buffered:      # the first pass is in memory: camera and scale fit every frame
-            if renderer.frames and out.time > renderer.frames[-1][2] and out.status != "diverged":
+            if (static or renderer.frames and out.time > renderer.frames[-1][2]) and out.status != "diverged":
                 renderer.collect(out.state, out.derived, out.time)       # the state it stopped in
             for im in renderer.images():
                 for w in writers:
