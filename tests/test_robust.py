@@ -60,7 +60,7 @@ def test_yaml12_accepts_what_yaml11_refused(tmp_path):
 @pytest.mark.parametrize("change, place, word", [
     (("EA: 1.0e6", "EA: 1.0e6, mass_per_length: 1:30"), "rods[0].mass_per_length", "'1:30'"),  # not 90
     (("mass: 1.0}", "mass: 1.0, support: 1}"), "particles[1].support", "list"),                # not a pin
-    (("mass: 1.0}", "mass: 1.0, support: yes}"), "particles[1].support[0]", "'yes'"),
+    (("mass: 1.0}", "mass: 1.0, support: yes}"), "particles[1].support", "'yes'"),
     (("history", "history"), "history.every", "whole number"),
 ])
 def test_yaml11_surprises_refused(tmp_path, change, place, word):

@@ -44,6 +44,10 @@ def test_messages_name_the_place():
     d["materials"]["steel"]["EA"] = "stiff"
     with pytest.raises(SceneError, match=r"materials\.steel\.EA: expected a number"):
         parse_scene(d, "x.yaml")
+    d = copy.deepcopy(doc)
+    d["particles"][0]["support"] = "pinned"          # (the words it takes: pin, fixed, none)
+    with pytest.raises(SceneError, match=r"particles\[0\]\.support: expected 'pin' .*'fixed'.* got 'pinned'"):
+        parse_scene(d, "x.yaml")
 
 
 def test_yaml12_exponent_numbers():

@@ -686,6 +686,10 @@ def _support(ctx, v, place):
     if v is True or v in ("pin", axes):
         return (True,) * d
     if isinstance(v, str):
+        if v not in axes:
+            clamp = ", 'fixed' (a frame's clamp: x, y and rz)" if d == 2 else ""
+            ctx.fail(place, f"expected 'pin' (every component){clamp}, 'none' or a list of restrained "
+                            f"components like {like}, got '{v}'")
         v = [v]
     if not isinstance(v, list):
         ctx.fail(place, f"expected a list of restrained components like {like}, got {_kind(v)}")
