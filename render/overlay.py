@@ -136,17 +136,26 @@ def _legend(d, text, lay, f):
                fill=(60, 60, 60), font=f)
 
 
-def _arrow(d, tail, head, rgb, width):
-    d.line([tuple(tail), tuple(head)], fill=rgb, width=width)
+def arrowhead(tail, head, width):
+    """An arrow's head [px], the one rule of the pictures and the window: (the unit direction u,
+    the head's base point, its triangle (3, 2)), or None for an arrow of no length. The head is
+    12 + width long (at most half the arrow), 0.9 of that wide."""
     v = head - tail
     L = float(np.hypot(*v))
     if L <= 0:
-        return
+        return None
     u = v / L
     n = np.array([-u[1], u[0]])
     hl = min(12 + width, 0.5 * L)
     base = head - u * hl
-    d.polygon([tuple(head), tuple(base + n * hl * 0.45), tuple(base - n * hl * 0.45)], fill=rgb)
+    return u, base, np.array([head, base + n * hl * 0.45, base - n * hl * 0.45])
+
+
+def _arrow(d, tail, head, rgb, width):
+    d.line([tuple(tail), tuple(head)], fill=rgb, width=width)
+    h = arrowhead(tail, head, width)
+    if h is not None:
+        d.polygon([tuple(p) for p in h[2]], fill=rgb)
 
 
 @lru_cache(maxsize=16)

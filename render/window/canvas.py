@@ -18,6 +18,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from render.frame import GHOST, NODE, UNITS, YIELD_HALO, colour_table
+from render.overlay import arrowhead
 
 TEXT_HZ = 10.0                     # text layer rebuilds per second, at most
 BACKGROUND = (255, 255, 255)
@@ -263,18 +264,14 @@ def arrow_geometry(arrows, width):
     """Frame arrows (tail, head, rgb, text, at_head) → shaft segments, head triangles, colours."""
     p0, p1, cols, tri, tcol = [], [], [], [], []
     for tail, head, rgb, _txt, _at in arrows:
-        v = head - tail
-        L = float(np.hypot(*v))
-        if L <= 0:
+        h = arrowhead(tail, head, width)
+        if h is None:
             continue
-        u = v / L
-        n = np.array([-u[1], u[0]])
-        hl = min(12 + width, 0.5 * L)
-        base = head - u * hl
+        u, base, corners = h
         p0.append(tail)
         p1.append(base + u * 1.0)
         cols.append(rgb)
-        tri += [head, base + n * hl * 0.45, base - n * hl * 0.45]
+        tri += list(corners)
         tcol += [rgb] * 3
     return (np.array(p0).reshape(-1, 2), np.array(p1).reshape(-1, 2), np.array(cols, float).reshape(-1, 3),
             np.array(tri).reshape(-1, 2), np.array(tcol, float).reshape(-1, 3))
