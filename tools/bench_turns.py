@@ -151,6 +151,20 @@ def _serve(build, reply):
             reply({"error": f"{type(e).__name__}: {e}"})
 
 
+def probe(timed, least_s=0.02):
+    """Seconds per step of `timed(steps)`, from blocks doubled until one lasts `least_s`: a
+    one-step probe of a lecture-size lattice is mostly the launch (0.10 ms for a 10 µs step), so
+    the blocks sized from it lasted ~12 ms instead of BLOCK_S, and a core waking from the pause
+    between blocks ran a third of each block slow (both sides of a 1,008-rod row, engine against
+    itself, read 62–67 M rod-updates/s in turn and 97 alone)."""
+    steps = 1
+    while True:
+        s = timed(steps)
+        if s >= least_s or steps >= 1 << 20:
+            return s / steps
+        steps *= 2
+
+
 def _lattice_writer():
     """The target checkout's lattice writer, looked up by name at run time (in a worker the
     `tools` package is the target checkout's, not necessarily this one): tools.bench_common in
@@ -213,8 +227,7 @@ def engine_worker(root, reply):
             sim.advance(steps)
             ti.sync()
             return time.perf_counter() - t0
-        probe = min(timed(1) for _ in range(3))
-        return timed, {"label": label, "layout": sim.layout, "count": count, "per": per, "probe_s": probe}
+        return timed, {"label": label, "layout": sim.layout, "count": count, "per": per, "probe_s": probe(timed)}
     _serve(build, reply)
 
 
@@ -236,9 +249,8 @@ def c_worker(lib_path, reply):
 
         def timed(steps):
             return lib.c_step_run(steps, integ, dt) * steps
-        probe = min(timed(1) for _ in range(3))
         return timed, {"label": f"C {row['integrator']}", "layout": "c", "count": 0, "per": "rod-updates",
-                       "probe_s": probe}
+                       "probe_s": probe(timed)}
     _serve(build, reply)
 
 
