@@ -81,3 +81,21 @@ def test_gather_drift_merge_is_bit_identical():
     assert np.any(a.eps_p != 0)
     assert np.abs(a.x - b.x).max() <= 1e-12 * np.abs(a.x).max()
     assert np.abs(a.eps_p - b.eps_p).max() <= 1e-12
+
+
+@pytest.mark.parametrize("integrator", ["taylor2", "euler"])
+def test_gather_keeps_a_in_registers_within_a_block(integrator):
+    """Taylor2 and euler in the two-pass gather store a only on the last step of an advance()
+    (P.a_per_block): 300 steps in one call and 300 calls of one step (each storing a) give the
+    same bits, the accelerations included."""
+    m = build_model(random_truss(seed=5, n=30))
+    eff = frozenset({"gravity", "loads", "rods", "plasticity", "damping"})
+    one = acquire(m, effects=eff, integrator=integrator, dt=2e-4, layout="gather")
+    assert one.plan.a_per_block and not one.plan.merge_opening
+    one.advance(300)
+    apart = acquire(m, effects=eff, integrator=integrator, dt=2e-4, layout="gather")
+    for _ in range(300):
+        apart.advance(1)
+    assert state_hash(one) == state_hash(apart)
+    a, b = one.d.st.a.to_numpy(), apart.d.st.a.to_numpy()
+    assert np.any(a != 0) and np.array_equal(a, b)

@@ -103,6 +103,17 @@ class Plan:
         return (self.rods_by == "store" and self.integrator.forces_after_opening and self.has_forces
                 and not (self.has_collisions or self.has_walls or self.static or self.track_residual))
 
+    @property
+    def a_per_block(self):
+        """Two-pass gather: the particle pass stores a only on a block's last step (an advance()
+        call), keeping it in registers on the others, where no later loop of the step and no
+        opening of the next one reads the field: 16 bytes a particle written and its line read
+        for ownership, each step (fpm bench, 999,941 rods: ~11 bytes per rod-update). Taylor2 and
+        euler close in that pass and read a nowhere else; Verlet only when it merges the next
+        opening (otherwise that opening reads a from the field)."""
+        return (self.rods_by == "store" and self.has_forces
+                and (self.merge_opening or not self.integrator.forces_after_opening))
+
     def damping_apart(self, write):
         """(Compile time.) Whether the damping forces go to their own buffer fd: for a refresh
         (reported apart) and for the equilibrium residual (it measures f without them); a plain

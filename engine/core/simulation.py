@@ -534,10 +534,10 @@ class Simulation:
             done = int(ctl.steps_done[None])
         else:
             done = 0
-            m = int(self.plan.merge_opening)
+            m, more = self.plan.merge_opening, int(self.plan.a_per_block)
             for k in range(n):
                 self._advance_one(self._t_base + (self._k + done) * self._dt, self._dt,
-                                  bool(m and k > 0), m * (k < n - 1))
+                                  bool(m and k > 0), more * (k < n - 1))
                 done += 1
                 if self.plan.track_residual and ctl.stop_flag[None]:
                     break

@@ -16,8 +16,9 @@ map and the damping). `step_loops(P)` is what the step kernel runs, in order, an
     static mode        … → kinetic_damping → check_equilibrium
 
 Every loop function has the signature (P, d, t, dt, drift_next, opt): the plan, the device
-fields (engine/core/device.py), the force time, the step, whether the two-pass gather also takes the
-next step's opening (run time), and the loop's compile-time options `opt`.
+fields (engine/core/device.py), the force time, the step, whether another step of the same
+advance() follows (run time: the two-pass gather then takes its opening and leaves a in registers,
+`P.merge_opening`, `P.a_per_block`), and the loop's compile-time options `opt`.
 """
 from typing import NamedTuple
 

@@ -463,8 +463,9 @@ def _gather_stages(P, opt):
 @ti.func
 def gather_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.template()):
     """Two-pass gather, pass 2: each particle sums gravity, its loads (fext) and its rods' stored
-    forces in a fixed order, then the supports and (in a step) the integrator's closing; with
-    `drift_next` ≠ 0 also the next step's opening (`P.merge_opening`)."""
+    forces in a fixed order, then the supports and (in a step) the integrator's closing.
+    `drift_next` ≠ 0: another step of this advance() follows — the pass then also takes its
+    opening (`P.merge_opening`) and leaves a unstored (`P.a_per_block`)."""
     for i in range(d.ctl.n_particles[None]):
         ftot = ti.Vector.zero(P.real, P.dim)
         if ti.static(P.has_gravity):
@@ -477,9 +478,9 @@ def gather_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.t
             for k in range(d.rods.end_start[i], d.rods.end_start[i + 1]):    # the rods i ends: −
                 ftot -= d.out.rod_fvec[d.rods.adj_end[k]]
         a, v = supported(P, d.pt, d.st, d.out, i, ftot)
-        if ti.static(opt.merge):
+        if ti.static(opt.closing and P.a_per_block):
             if not drift_next:
-                d.st.a[i] = a     # merged: the next opening took a in registers; only the last step stores it
+                d.st.a[i] = a     # a block's last step stores a; the others keep it in registers
         else:
             d.st.a[i] = a
         if ti.static(opt.closing):
