@@ -26,7 +26,11 @@ import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PAUSE_S = 0.02            # between two blocks
+PAUSE_S = 0.005           # between two blocks (a 20 ms pause let the cores go idle, and the
+                          # engine's team launch (engine/core/team.py) after it ran at 2/3 of
+                          # its speed: 114 against 170 M rod-updates/s at 1,008 rods, measured)
+C_SPINCOUNT = "20000"     # libgomp's spin before an idle worker sleeps (default 300,000, ~6 ms
+                          # here): spins past the end of a C block, not into the next one
 BLOCK_S = 0.12            # the length of a block [s], from a probe of side B (this engine)
 
 # the rows `fpm bench --against` times: lattices ({"lattice": [nx, ny], "integrator": …}, the
@@ -113,7 +117,8 @@ def against(other, rows, rounds, log):
 def against_c(lib, data, row, rounds, threads):
     """This engine (B) against the plain C library (A) on the lattice of `row` (`data` holds it
     for C, `row["dt"]` is both sides' step)."""
-    a = Worker("c", lib, env={"OMP_NUM_THREADS": str(threads), "FPM_C_DATA": data})
+    a = Worker("c", lib, env={"OMP_NUM_THREADS": str(threads), "FPM_C_DATA": data,
+                              "GOMP_SPINCOUNT": C_SPINCOUNT})
     b = Worker("engine", ROOT)
     try:
         return in_turn(a, b, row, rounds)

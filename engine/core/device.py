@@ -55,6 +55,10 @@ class Device:
         c.settle_time = S(ti.f64, ())
         c.stop_flag = S(ti.i32, ())
         c.steps_done = S(ti.i32, ())
+        team_counters = []
+        if P.team:                        # the team launch's counters (engine/core/team.py): element 0
+            team_counters = [ti.field(ti.i32) for _ in range(5)]
+            c.team_join, c.team_bar, c.team_state, c.team_gate, c.team_slow = team_counters
         if P.static:
             c.load_level = S(ti.f64, ())  # factor on every external force (load increments)
             c.ke, c.ke_prev = S(ti.f64, ()), S(ti.f64, ())
@@ -165,6 +169,14 @@ class Device:
             k.wall_e, k.wall_ground = S(real, ()), S(real, ())
             k.wall_box = S(real, 2 * D)   # lo then hi corner
         self._place(pending)
+        if team_counters:
+            # a tree of their own, each counter on a 64-byte line of its own: a worker spinning
+            # on a counter beside the counts the loops read (n_rods, …) slowed the other
+            # worker's loops ~3× (the line moved between the cores at every spin)
+            fb = ti.FieldsBuilder()
+            for f in team_counters:
+                fb.dense(ti.i, 16).place(f)
+            self._snode_trees.append(fb.finalize())
 
     def _place(self, pending):
         """Place the fields in two SNode trees of their own, one for the 8-byte types and one for

@@ -12,6 +12,10 @@ Layouts (how a step's loops are arranged; the same stage functions in each):
             "store"      rods store their end force, then particles sum them (two passes)
             "both_ends"  each particle evaluates its rods from both ends (one pass; the steps that
                          track the equilibrium residual need the damping forces apart)
+          … or, on the CPU where nothing runs between the two store passes, all the steps of
+          an advance() in ONE launch on a team of worker threads meeting at barriers (`team`,
+          engine/core/team.py; auto takes it from TEAM_MIN elements: at 1,008 rods 170 against
+          the fused layout's 105 M rod-updates/s, on 2 threads here)
   atomic  one launch per step, rod forces scattered with float atomic adds (not reproducible bit
           for bit, so `auto` never takes it)
 """
@@ -31,6 +35,10 @@ GATHER_MIN_RODS = 50_000  # rods from which the deterministic gather beats atomi
 # (codegen_cpu.cpp, `cpu_block_dim_adaptive`): with 2,048-rod blocks a 1e6-rod pass had 489
 # iterations, ONE task, and ran on one thread (measured: 6.9 ms per pass on 1 thread and on 2;
 # 64-rod blocks, 3.9 ms on 2).
+TEAM_MIN = 1_000         # particles + rods from which a team (engine/core/team.py) runs the steps
+TEAM_PER_WORKER = 600    # … and at least this many a worker (fpm bench: below ~1e3 the barriers
+                         # cost more than a second thread gains)
+TEAM_MAX = 8             # workers at most
 LEDGER_BLOCK = 64
 MEASURE_BLOCK = 256
 MEASURE_BLOCK_FUSED = 4096   # the serial layout: one thread anyway
@@ -55,6 +63,8 @@ class Plan:
     n_measure: int          # blocks of `measure`'s partial sums
     has_cables: bool = False   # tension-only rods present: the rod law's slack branch is compiled
     beams: bool = False     # frames: particle rotations and bending (engine/core/kernels/beams.py)
+    team: int = 0           # gather: worker threads that run a whole advance() in one launch
+                            # (engine/core/team.py); 0: a launch per step
 
     # -- what the effects switch on (compile time) ------------------------------------------
     @property
@@ -100,8 +110,10 @@ class Plan:
         # … and only where that pass exists: with no force stage (free particles, no gravity) the
         # step is the opening alone, and merging it away left later steps empty (found by
         # tests/test_behaviour.py: 800 steps moved a free particle by one)
+        # a team launch never merges (engine/core/team.py: the bits would depend on the chunking)
         return (self.rods_by == "store" and self.integrator.forces_after_opening and self.has_forces
-                and not (self.has_collisions or self.has_walls or self.static or self.track_residual))
+                and not (self.has_collisions or self.has_walls or self.static or self.track_residual)
+                and not self.team)
 
     @property
     def a_per_block(self):
@@ -121,8 +133,26 @@ class Plan:
         return self.has_damping and (not write or self.track_residual)
 
 
+def _team_size(model, effects, static, track, beams, gpu, team):
+    """Workers for the team launch (0: none). Only where nothing runs between the gather's two
+    passes (rods by store: no contacts, walls, kinetic damping, equilibrium check or frames), on
+    the CPU with at least 2 threads, from TEAM_MIN elements. `team`: None chooses; 0 never (a
+    launch per step); k asks for k workers (tests: the bits do not depend on it)."""
+    walls = "walls" in effects and getattr(model, "walls", None) is not None and any(
+        model.walls.get(k) is not None for k in ("box", "ground"))
+    forces_ = bool({"gravity", "loads", "rods"} & set(effects))
+    if gpu or not forces_ or static or track or beams or "collisions" in effects or walls or team == 0:
+        return 0
+    if team is not None:
+        return max(1, int(team))
+    threads = int(ti.lang.impl.current_cfg().cpu_max_num_threads)
+    size = model.n_particles + model.n_rods
+    w = min(threads, TEAM_MAX, size // TEAM_PER_WORKER)
+    return w if size >= TEAM_MIN and w >= 2 else 0
+
+
 def choose_plan(model, effects, integrator="verlet", precision="f64", layout="auto",
-                stop_equilibrium=False, static=False, capacity=None, arch=None) -> Plan:
+                stop_equilibrium=False, static=False, capacity=None, arch=None, team=None) -> Plan:
     """The one place where a simulation's layout is decided."""
     if integrator not in INTEGRATORS:
         raise ValueError(f"unknown integrator '{integrator}'")
@@ -138,16 +168,18 @@ def choose_plan(model, effects, integrator="verlet", precision="f64", layout="au
     # disc scenes stay serial at any size: their Gauss–Seidel sweeps are serial anyway
     # (fpm bench, 3e5 discs: fused 15.0, parallel 10.8 M particle-steps/s)
     discs = "collisions" in effects and model.n_rods < GATHER_MIN_RODS
+    track = bool(stop_equilibrium) or bool(static)
+    beams = getattr(model, "beams", None) is not None and "rods" in effects
+    workers = _team_size(model, effects, static, track, beams, gpu, team) if layout in ("auto", "gather") else 0
     if layout == "auto":
         # never `atomic`: its float atomic adds sum in whatever order the threads come, so its
-        # results are not reproducible bit for bit (docs/numerics.md); gather is, at any size
-        layout = "fused" if not gpu and (size <= FUSED_MAX or discs) else "gather"
-    track = bool(stop_equilibrium) or bool(static)
+        # results are not reproducible bit for bit (docs/numerics.md); gather is, at any size;
+        # a team runs the gather's steps on the CPU's threads in one launch (engine/core/team.py)
+        layout = "fused" if not gpu and not workers and (size <= FUSED_MAX or discs) else "gather"
     rods_by = "scatter" if layout != "gather" else ("both_ends" if track else "store")
     walls = model.walls if "walls" in effects else None
     cap = capacity or {}
     biggest = max(1, cap.get("particles", model.n_particles), cap.get("rods", model.n_rods))
-    beams = getattr(model, "beams", None) is not None and "rods" in effects
     if beams and layout != "fused":
         # the beam stages sum moments into the particles serially; the parallel layouts would
         # need their own adjacency for the end moments (not built): frames run fused
@@ -162,7 +194,8 @@ def choose_plan(model, effects, integrator="verlet", precision="f64", layout="au
                 has_ground=walls is not None and walls.get("ground") is not None,
                 ledger_block=block, n_ledger=-(-biggest // block),
                 measure_block=mblock, n_measure=-(-biggest // mblock),
-                has_cables="rods" in effects and _has_cables(model), beams=beams)
+                has_cables="rods" in effects and _has_cables(model), beams=beams,
+                team=workers if layout == "gather" else 0)
 
 
 def _has_cables(model) -> bool:

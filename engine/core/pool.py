@@ -46,10 +46,10 @@ def _sizes(model) -> dict:
             "schedule": len(model.sched_t), "moving": model.n_moving, "path": len(model.path_node)}
 
 
-def _key(model, effects, integrator, precision, stop_equilibrium, layout, static):
+def _key(model, effects, integrator, precision, stop_equilibrium, layout, static, team=None):
     """What a simulation is compiled for: its plan (engine/core/plan.py), less the ledger blocks that
     follow from the capacity ("auto" and "fused" on the CPU are the same plan)."""
-    P = choose_plan(model, effects, integrator, precision, layout, stop_equilibrium, static)
+    P = choose_plan(model, effects, integrator, precision, layout, stop_equilibrium, static, team=team)
     return dataclasses.replace(P, ledger_block=0, n_ledger=0, measure_block=0, n_measure=0)
 
 
@@ -71,19 +71,19 @@ def _free(entry) -> bool:
 
 
 def acquire(model, effects=None, integrator="verlet", precision="f64", dt=1e-4,
-            stop_equilibrium=False, layout="auto", static=False, capacity=None) -> Simulation:
+            stop_equilibrium=False, layout="auto", static=False, capacity=None, team=None) -> Simulation:
     """A simulation of `model` with these options (`Simulation`'s), as a fresh one starts: a
     kept one re-filled when one fits, else a new one (kept if the model is small). `capacity`:
     room at least this large (`Simulation`'s dict; live edits grow the model)."""
     if not isinstance(effects, frozenset):
         effects = infer_effects(model, effects)       # as Simulation does
     opts = dict(effects=effects, integrator=integrator, precision=precision, dt=dt,
-                stop_equilibrium=stop_equilibrium, layout=layout, static=static)
+                stop_equilibrium=stop_equilibrium, layout=layout, static=static, team=team)
     size = model.n_particles + model.n_rods
     need = {n: max(v, (capacity or {}).get(n, 0)) for n, v in _sizes(model).items()}
     if not _enabled or size > POOL_MAX_SIZE:
         return Simulation(model, capacity=capacity, **opts)
-    key = _key(model, effects, integrator, precision, stop_equilibrium, layout, static)
+    key = _key(model, effects, integrator, precision, stop_equilibrium, layout, static, team)
     exact = "collisions" in effects
     for k, entry in enumerate(_kept):
         if entry[0] != key or any((entry[1][n] != v) if exact else (entry[1][n] < v)

@@ -17,7 +17,7 @@ from collections import Counter
 import numpy as np
 import taichi as ti
 
-from engine.core import stages
+from engine.core import stages, team
 from engine.core.device import Device
 from engine.model.effects import infer_effects
 from engine.core.kernels import beams as beam_kernels, contacts, forces
@@ -82,11 +82,12 @@ class Simulation:
     """A model uploaded to Taichi fields, with its state, advanced by `advance(n)`."""
 
     def __init__(self, model, effects=None, integrator="verlet", precision="f64",
-                 dt=1e-4, stop_equilibrium=False, layout="auto", capacity=None, static=False):
+                 dt=1e-4, stop_equilibrium=False, layout="auto", capacity=None, static=False,
+                 team=None):
         effects = effects if isinstance(effects, frozenset) else infer_effects(model, effects)
         cap = capacity or {}
         self.plan = P = choose_plan(model, effects, integrator, precision, layout, stop_equilibrium,
-                                    static, cap)
+                                    static, cap, team=team)
         self.model = model
         self.effects = P.effects
         self.integrator_name = integrator
@@ -113,6 +114,8 @@ class Simulation:
         self._prime_loops = tuple(stages.force_loops(P, "prime")) if P.has_forces else ()
         self._refresh_loops = tuple(stages.force_loops(P, "refresh")) if P.has_forces else ()
         self.passes = stages.passes(P)
+        # the team launch runs the step loops' gather pass with its options (engine/core/team.py)
+        self._team_gather_opt = next((lp.opt for lp in self._loops if lp.run is forces.gather_loop), None)
         self.launches = Counter()   # kernel name → launches from Python
         self.steps_taken = 0
         self.origin = np.zeros(P.dim)  # x, x0 and the walls are held relative to it (upload_model)
@@ -418,6 +421,12 @@ class Simulation:
                 self.d.ctl.steps_done[None] += 1
 
     @ti.kernel
+    def _advance_team(self, nsub: ti.i32, t_base: ti.f64, k0: ti.f64, dt: ti.f64, alone: ti.i32,
+                      zero: ti.i32):
+        """nsub steps in one launch, on the plan's team of workers (engine/core/team.py)."""
+        team.advance(self.plan, self.d, self._team_gather_opt, nsub, t_base, k0, dt, alone, zero)
+
+    @ti.kernel
     def _advance_one(self, t: ti.f64, dt: ti.f64, opening_done: ti.template(), drift_next: ti.i32):
         if ti.static(opening_done):
             self._step(t, dt, self._loops_after_opening, drift_next)
@@ -532,6 +541,11 @@ class Simulation:
             self._advance_fused(n, self._t_base, float(self._k), self._dt)
             self.launches["advance_fused"] += 1
             done = int(ctl.steps_done[None])
+        elif self.plan.team:
+            size = self.model.n_particles + self.model.n_rods
+            self._advance_team(n, self._t_base, float(self._k), self._dt, int(n * size < team.WORK), 0)
+            self.launches["advance_team"] += 1
+            done = n
         else:
             done = 0
             m, more = self.plan.merge_opening, int(self.plan.a_per_block)

@@ -407,14 +407,20 @@ def loads_ext_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: t
     same node add in a fixed order: bit-reproducible)."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        for k in range(d.ctl.n_loads[None]):
-            d.out.fext[d.loads.node[k]] = ti.Vector.zero(P.real, P.dim)
-        for k in range(d.ctl.n_path[None]):
-            d.out.fext[d.loads.path_node[k]] = ti.Vector.zero(P.real, P.dim)
-        for k in range(d.ctl.n_loads[None]):
-            d.out.fext[d.loads.node[k]] += load_at(P, d.loads, d.ctl, d.st, d.led, k, t, dt)
-        for m in range(d.ctl.n_moving[None]):
-            moving_load_into(P, d.loads, d.ctl, d.st, d.led, m, t, dt, d.out.fext)
+        loads_into_fext(P, d, t, dt)
+
+
+@ti.func
+def loads_into_fext(P: ti.template(), d: ti.template(), t, dt):
+    """The body of `loads_ext_loop` (serial; the team launch calls it on one worker)."""
+    for k in range(d.ctl.n_loads[None]):
+        d.out.fext[d.loads.node[k]] = ti.Vector.zero(P.real, P.dim)
+    for k in range(d.ctl.n_path[None]):
+        d.out.fext[d.loads.path_node[k]] = ti.Vector.zero(P.real, P.dim)
+    for k in range(d.ctl.n_loads[None]):
+        d.out.fext[d.loads.node[k]] += load_at(P, d.loads, d.ctl, d.st, d.led, k, t, dt)
+    for m in range(d.ctl.n_moving[None]):
+        moving_load_into(P, d.loads, d.ctl, d.st, d.led, m, t, dt, d.out.fext)
 
 
 @declares(lambda P, opt: rod_stages(P, "eval_rod_forces", opt.write, "out.f", adds=True), over="ctl.n_rods")
@@ -437,14 +443,21 @@ def rods_store_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: 
     """Two-pass gather, pass 1: every rod once, in parallel (by blocks), no atomics: its force on
     its first node, (F + F_d)·e, into rod_fvec (the second node gets the opposite)."""
     B = ti.static(P.ledger_block)
-    nr = d.ctl.n_rods[None]
-    for b in range((nr + B - 1) // B):
-        acc = ti.Vector([0.0, 0.0], ti.f64)
-        for r in range(b * B, ti.min(b * B + B, nr)):
-            q = rod_axial(P, d.rods, d.st, d.out, r, True, True)
-            d.out.rod_fvec[r] = (q[0] + q[1]) * axis(P, q)
-            acc += ledger_terms(P, q)
-        add_to_ledgers(P, d.led, b, acc, dt)
+    for b in range((d.ctl.n_rods[None] + B - 1) // B):
+        rods_store_block(P, d, b, dt)
+
+
+@ti.func
+def rods_store_block(P: ti.template(), d: ti.template(), b, dt):
+    """Ledger block b of `rods_store_loop`: its rods' end forces into rod_fvec, its damping power
+    and plastic work into its ledger slots."""
+    B = ti.static(P.ledger_block)
+    acc = ti.Vector([0.0, 0.0], ti.f64)
+    for r in range(b * B, ti.min(b * B + B, d.ctl.n_rods[None])):
+        q = rod_axial(P, d.rods, d.st, d.out, r, True, True)
+        d.out.rod_fvec[r] = (q[0] + q[1]) * axis(P, q)
+        acc += ledger_terms(P, q)
+    add_to_ledgers(P, d.led, b, acc, dt)
 
 
 def _gather_stages(P, opt):
@@ -467,39 +480,45 @@ def gather_loop(P: ti.template(), d: ti.template(), t, dt, drift_next, opt: ti.t
     `drift_next` ≠ 0: another step of this advance() follows — the pass then also takes its
     opening (`P.merge_opening`) and leaves a unstored (`P.a_per_block`)."""
     for i in range(d.ctl.n_particles[None]):
-        ftot = ti.Vector.zero(P.real, P.dim)
-        if ti.static(P.has_gravity):
-            ftot = body_force(P, d.pt, d.ctl, i)
-        if ti.static(P.has_loads):
-            ftot += d.out.fext[i]
-        if ti.static(P.has_rods):
-            for r in range(d.rods.begin[i], d.rods.begin[i + 1]):    # the rods i begins: +
-                ftot += d.out.rod_fvec[r]
-            for k in range(d.rods.end_start[i], d.rods.end_start[i + 1]):    # the rods i ends: −
-                ftot -= d.out.rod_fvec[d.rods.adj_end[k]]
-        a, v = supported(P, d.pt, d.st, d.out, i, ftot)
-        if ti.static(opt.closing and P.a_per_block):
-            if not drift_next:
-                d.st.a[i] = a     # a block's last step stores a; the others keep it in registers
+        gather_particle(P, d, i, dt, drift_next, opt)
+
+
+@ti.func
+def gather_particle(P: ti.template(), d: ti.template(), i, dt, drift_next, opt: ti.template()):
+    """Particle i of `gather_loop`."""
+    ftot = ti.Vector.zero(P.real, P.dim)
+    if ti.static(P.has_gravity):
+        ftot = body_force(P, d.pt, d.ctl, i)
+    if ti.static(P.has_loads):
+        ftot += d.out.fext[i]
+    if ti.static(P.has_rods):
+        for r in range(d.rods.begin[i], d.rods.begin[i + 1]):    # the rods i begins: +
+            ftot += d.out.rod_fvec[r]
+        for k in range(d.rods.end_start[i], d.rods.end_start[i + 1]):    # the rods i ends: −
+            ftot -= d.out.rod_fvec[d.rods.adj_end[k]]
+    a, v = supported(P, d.pt, d.st, d.out, i, ftot)
+    if ti.static(opt.merge or (opt.closing and not P.integrator.forces_after_opening)):   # P.a_per_block
+        if not drift_next:
+            d.st.a[i] = a     # a block's last step stores a; the others keep it in registers
+    else:
+        d.st.a[i] = a
+    if ti.static(opt.closing):
+        # the integrator's closing (and, merged, the next step's opening) in registers; the
+        # same operations as its field form (`closing`), so the same bits
+        dtr = ti.cast(dt, P.real)
+        if ti.static(P.integrator.closing_moves_x):
+            x = d.st.x[i]
+            if ti.static(P.has_collisions):
+                d.st.x_prev[i] = x
+            x, v = P.integrator.close(x, v, a, dtr)
+            d.st.x[i] = x
         else:
-            d.st.a[i] = a
-        if ti.static(opt.closing):
-            # the integrator's closing (and, merged, the next step's opening) in registers; the
-            # same operations as its field form (`closing`), so the same bits
-            dtr = ti.cast(dt, P.real)
-            if ti.static(P.integrator.closing_moves_x):
-                x = d.st.x[i]
-                if ti.static(P.has_collisions):
-                    d.st.x_prev[i] = x
-                x, v = P.integrator.close(x, v, a, dtr)
-                d.st.x[i] = x
-            else:
-                _, v = P.integrator.close(v, v, a, dtr)
-                if ti.static(opt.merge):
-                    if drift_next:
-                        x, v = P.integrator.open(d.st.x[i], v, a, dtr)
-                        d.st.x[i] = x
-        d.st.v[i] = v
+            _, v = P.integrator.close(v, v, a, dtr)
+            if ti.static(opt.merge):
+                if drift_next:
+                    x, v = P.integrator.open(d.st.x[i], v, a, dtr)
+                    d.st.x[i] = x
+    d.st.v[i] = v
 
 
 def _both_ends_stages(P, opt):
