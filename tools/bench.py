@@ -107,18 +107,22 @@ def bench_lattices(sizes, repeats, tmp, log):
         scene, model, load_s = lattice_model(nx, ny, tmp)
         eff = infer_effects(model)
         dt = auto_dt(model, eff, 1.0)
+        # auto, then the others at 2e4 rods and more; "gather" a launch per step (team=0) beside
+        # auto's team
         layouts, ran, sims = ["auto"] + (["fused", "atomic", "gather"] if model.n_rods >= 20000 else []), [], []
         for layout in layouts:
-            if layout in ran or (layout == "fused" and model.n_rods > 100_000):
-                continue     # auto already ran it / the serial layout is not for 1e6 rods
-            sims.append(Simulation(model, effects=eff, dt=dt, layout=layout))
-            ran.append(sims[-1].layout)
+            if layout == "fused" and model.n_rods > 100_000:
+                continue     # the serial layout is not for 1e6 rods
+            sim = Simulation(model, effects=eff, dt=dt, layout=layout, team=0 if layout == "gather" else None)
+            if layout_label(sim) not in ran:      # (auto already ran it)
+                sims.append(sim)
+                ran.append(layout_label(sim))
         for sim, t in zip(sims, time_interleaved(sims, steps_for(model.n_rods), repeats)):
-            row = {"rods": model.n_rods, "particles": model.n_particles, "layout": sim.layout,
+            row = {"rods": model.n_rods, "particles": model.n_particles, "layout": layout_label(sim),
                    "step_s": t, "rod_updates_per_s": model.n_rods / t,
                    "bytes_per_rod": sim.memory_bytes() / model.n_rods, "load_s": load_s}
             rows.append(row)
-            log(f"lattice {model.n_rods:>9,} rods  {sim.layout:7s} {row['rod_updates_per_s'] / 1e6:8.1f} M rod-updates/s")
+            log(f"lattice {model.n_rods:>9,} rods  {row['layout']:17s} {row['rod_updates_per_s'] / 1e6:8.1f} M rod-updates/s")
         del sims
         t_np = numpy_step_time(model, eff, min(repeats, 3))
         for row in rows[-len(ran):]:
@@ -170,7 +174,7 @@ def bench_effects(nx, ny, repeats, tmp, log):
         eff = frozenset(eff)
         sims.append(Simulation(model, effects=eff, dt=auto_dt(model, eff, 1.0)))
     for (name, _), sim, t in zip(sets, sims, time_interleaved(sims, steps_for(model.n_rods), repeats)):
-        rows.append({"effects": name, "rods": model.n_rods, "layout": sim.layout, "step_s": t,
+        rows.append({"effects": name, "rods": model.n_rods, "layout": layout_label(sim), "step_s": t,
                      "passes": list(sim.passes)})
         log(f"effects {name:18s} {t * 1e6:8.2f} µs/step")
     del sims
@@ -315,6 +319,11 @@ E2E_QUICK = [(18, 18), (100, 100)]
 C_THREADS = 2            # where the engine runs its parallel layout; 1 where it runs the serial fused one
 
 
+def layout_label(sim) -> str:
+    """The layout as the tables print it: "gather, team of 2" where a team runs the steps."""
+    return sim.layout + (f", team of {sim.plan.team}" if sim.plan.team else "")
+
+
 def compile_c(tmp, shared=False):
     """tools/c_step.c compiled into tmp (OpenMP if the compiler has it), as a program or, with
     `shared`, as a library (tools/bench_turns.py): (path, note)."""
@@ -435,7 +444,7 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
         for integ in ("verlet", "taylor2", "euler"):
             st = settings_for(scene, model, dt=dt, integrator=integ)
             sim = make_simulation(model, st)
-            layout = sim.layout
+            layout, team = sim.layout, sim.plan.team
             threads = 1 if layout == "fused" else C_THREADS
             t_adv, t_run = runner_overhead(sim, model, st, max(short, delta // 2))
             calibrate(sim, steps_for(model.n_rods), 0.25)      # compiled and warm
@@ -466,7 +475,7 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
                                           turns, threads) if lib and threads > 1 else None)
             med = {k: _median_range(v) for k, v in per.items()}
             row = {"rods": model.n_rods, "particles": model.n_particles, "integrator": integ,
-                   "layout": layout, "steps_short": short, "steps_long": short + delta, "rounds": rounds,
+                   "layout": layout_label(sim), "team": team, "steps_short": short, "steps_long": short + delta, "rounds": rounds,
                    "in_process_rod_updates_per_s": med["in"][0],
                    "runner_overhead": t_run / t_adv - 1.0,
                    "fpm_run_rod_updates_per_s": med["e2e"][0],
@@ -480,7 +489,7 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
                    "per_round": per}
             row["bandwidth"] = bw
             row["engine_bytes_per_rod"] = bench_memory.engine_bytes_per_rod(
-                layout, integ, model.n_particles, model.n_rods)
+                layout, integ, model.n_particles, model.n_rods, team=bool(team))
             row["c_bytes_per_rod"] = bench_memory.c_bytes_per_rod(model.n_particles, model.n_rods)
             row["run_bandwidth_fraction"], row["memory_limit_rod_updates_per_s"] = bench_memory.fraction_and_limit(
                 row["fpm_run_rod_updates_per_s"], row["engine_bytes_per_rod"], bw)

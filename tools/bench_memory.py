@@ -66,7 +66,7 @@ def fraction_and_limit(rate, bytes_per_rod, bw):
     return rate * bytes_per_rod / triad, triad / bytes_per_rod
 
 
-def engine_bytes_per_rod(layout, integrator, particles, rods, real_bytes=8, dim=2, loads=True):
+def engine_bytes_per_rod(layout, integrator, particles, rods, real_bytes=8, dim=2, loads=True, team=False):
     """Bytes one rod-update of the engine's step moves by the same count (a lattice: rods,
     plasticity, damping, constant nodal loads, no gravity), from the loops of
     engine/core/stages.py and the fields of engine/core/device.py:
@@ -77,8 +77,11 @@ def engine_bytes_per_rod(layout, integrator, particles, rods, real_bytes=8, dim=
         particle;
       gather_particles+apply_supports+closing: rod_fvec read twice, adj_end 4 per rod; per
         particle begin and end_start 2 × 4, fext, fixed (i32 × dim), 1/m, x and v read and
-        written (taylor2, euler: a written + allocated too; verlet keeps a in registers but at
-        a block's last step and takes the next opening in the same loop);
+        written (a kept in registers but at a block's last step; verlet takes the next opening
+        in the same loop);
+    gather run by a team (`team`, engine/core/team.py) — the same, but Verlet's opening is a
+      loop of its own every step (x, v, a read; x, v written) and the particle pass stores a
+      (written + allocated);
     fused (serial, one thread: everything in the caches at the sizes it runs) —
       clear_forces: f and fd written + allocated; eval_rod_forces+…: the rod arrays as above
         and f, fd read and written per particle (the scatter); apply_supports+closing: f, fd,
@@ -88,8 +91,8 @@ def engine_bytes_per_rod(layout, integrator, particles, rods, real_bytes=8, dim=
     if layout == "gather":
         per_rod = rod_pass + 2 * vec + 2 * vec + 4
         per_particle = 2 * vec + 2 * 4 + (vec if loads else 0) + 4 * dim + R + 4 * vec
-        if integrator != "verlet":
-            per_particle += 2 * vec
+        if team and integrator == "verlet":
+            per_particle += 3 * vec + 2 * vec + 2 * vec
     else:
         per_rod = rod_pass
         per_particle = (2 * 2 * vec) + 2 * vec + 2 * 2 * vec + (vec if loads else 0) \
