@@ -10,7 +10,7 @@ per-vertex colours. GGUI draws no text and `set_image` cannot blend over geometr
 pixels becomes a one-pixel disc (`canvas.circles`, exact colour, blended over white as Pillow drew
 it); label boxes get white quads under their text, so a rod passes *under* its label as in the
 lecture frames. The text layer is rebuilt only when its content changes, at most `TEXT_HZ` times a
-second; between rebuilds its discs are drawn from the same Taichi fields without any upload.
+second; between rebuilds its discs are drawn from the same vertex buffer without any rewrite.
 """
 from __future__ import annotations
 
@@ -32,28 +32,51 @@ def get_font(size):
         return ImageFont.load_default(size=size)
 
 
+def ggui_core(canvas):
+    """GGUI's C++ canvas behind `canvas` (a `ti.ui.Canvas` of Taichi 1.7), or None (another object:
+    a test's fake canvas). Taichi's own `canvas.lines` / `triangles` / `circles` copy the Taichi
+    fields they are given into a NumPy vertex buffer with a kernel instantiated for each field
+    (three or four kernels per primitive group, ≈ 20 ms each to build even from the warm kernel
+    cache: 1.2 s of the window's first frame), then hand that array to this C++ canvas. `Prims`
+    fills the same buffer with NumPy and hands it over itself: no kernel at all."""
+    try:
+        from taichi.ui.canvas import Canvas
+        from taichi.ui.utils import get_field_info
+    except ImportError:
+        return None
+    core = getattr(canvas, "canvas", None) if isinstance(canvas, Canvas) else None
+    if core is None or not all(hasattr(core, k) for k in ("lines", "triangles", "circles")):
+        return None
+    return core, get_field_info
+
+
+VBO = 12      # GGUI's vertex: position 3, normal 3, texture coordinates 2, RGBA 4 (float32)
+
+
 class Prims:
-    """Fixed-capacity Taichi fields per named primitive group; unused slots parked off-screen.
-    Coordinates are canvas pixels (y down, origin top left of the window)."""
+    """Fixed-capacity vertex buffers per named primitive group; unused slots parked off-screen.
+    Coordinates are canvas pixels (y down, origin top left of the window). Each group is GGUI's
+    own vertex buffer layout (`VBO` float32 per vertex, what Taichi's canvas copies its fields
+    into), given straight to GGUI's C++ canvas (`ggui_core`); on any other canvas object, through
+    the public `lines` / `triangles` / `circles` calls with Taichi fields made from it."""
 
     def __init__(self, canvas, width, height):
-        import taichi as ti
-        self.ti, self.cv, self.W, self.H = ti, canvas, float(width), float(height)
+        self.cv, self.W, self.H = canvas, float(width), float(height)
+        self.core = ggui_core(canvas)
         self.pool = {}
 
     def _fields(self, key, n, radius=False):
-        ti = self.ti
+        """The group `key` with room for n vertices: [capacity, vertex buffer, has radius,
+        fallback fields (None until needed, or stale), vertices in use, digest of the upload]."""
         have = self.pool.get(key)
         if have is None or have[0] < n:
             cap = max(8, 1 << int(np.ceil(np.log2(max(n, 1)))))
-            v, c = ti.Vector.field(2, ti.f32, cap), ti.Vector.field(3, ti.f32, cap)
-            r = ti.field(ti.f32, cap) if radius else None
-            have = self.pool[key] = [cap, v, c, r, -1]
+            have = self.pool[key] = [cap, np.zeros((cap, VBO), np.float32), radius, None, -1]
         return have
 
     def _upload(self, f, pts, rgb, rad=None):
-        # every from_numpy is a kernel launch (≈ 0.3 ms here): data that did not change since the
-        # last frame (supports, colour bar, a paused structure) is not uploaded again
+        # data that did not change since the last frame (supports, colour bar, a paused
+        # structure) is not written again
         # a run blowing up between two checks can put points far off the canvas: clip them before
         # float32 (which would overflow to inf)
         pts = np.clip(np.asarray(pts, float), -1e30, 1e30).astype(np.float32)
@@ -67,21 +90,55 @@ class Prims:
         f[5:] = [digest]
 
     def _store(self, f, pts, rgb, rad=None):
-        cap = f[0]
-        v = np.full((cap, 2), -10.0, np.float32)
-        c = np.zeros((cap, 3), np.float32)
+        vbo = f[1]
+        vbo[:] = 0.0
+        vbo[:, 0:2] = -10.0                      # parked off-screen, black
+        vbo[:, 11] = 1.0                         # opaque (GGUI's alpha for an RGB colour)
         n = len(pts)
         if n:
-            v[:n, 0] = pts[:, 0] / self.W
-            v[:n, 1] = 1.0 - pts[:, 1] / self.H
-            c[:n] = np.broadcast_to(np.asarray(rgb, np.float32) / 255.0, (n, 3))
-        f[1].from_numpy(v)
-        f[2].from_numpy(c)
-        if rad is not None:
-            r = np.zeros(cap, np.float32)
-            r[:n] = np.broadcast_to(np.asarray(rad, np.float32), (n,)) / self.H
-            f[3].from_numpy(r)
+            vbo[:n, 0] = pts[:, 0] / self.W
+            vbo[:n, 1] = 1.0 - pts[:, 1] / self.H
+            vbo[:n, 8:11] = np.broadcast_to(np.asarray(rgb, np.float32) / 255.0, (n, 3))
+            if rad is not None:
+                vbo[:n, 3] = np.broadcast_to(np.asarray(rad, np.float32), (n,)) / self.H
+        f[3] = None                              # the fallback's fields are stale
         f[4] = n
+
+    def _fallback(self, f):
+        """Taichi fields holding group f (for a canvas that is not GGUI's own)."""
+        if f[3] is None:
+            import taichi as ti
+            cap, vbo = f[0], f[1]
+            v, c = ti.Vector.field(2, ti.f32, cap), ti.Vector.field(3, ti.f32, cap)
+            v.from_numpy(np.ascontiguousarray(vbo[:, 0:2]))
+            c.from_numpy(np.ascontiguousarray(vbo[:, 8:11]))
+            r = None
+            if f[2]:
+                r = ti.field(ti.f32, cap)
+                r.from_numpy(np.ascontiguousarray(vbo[:, 3]))
+            f[3] = (v, c, r)
+        return f[3]
+
+    def _draw(self, kind, f, width_px=None):
+        if f is None or f[4] <= 0:
+            return
+        if self.core is not None:
+            core, info = self.core
+            vbo = info(f[1])
+            if kind == "lines":
+                core.lines(vbo, info(None), True, (0.5, 0.5, 0.5), width_px / self.H)
+            elif kind == "triangles":
+                core.triangles(vbo, info(None), True, (0.5, 0.5, 0.5))
+            else:
+                core.circles(vbo, True, True, (0.5, 0.5, 0.5), 1.0)
+            return
+        v, c, r = self._fallback(f)
+        if kind == "lines":
+            self.cv.lines(v, width=width_px / self.H, per_vertex_color=c)
+        elif kind == "triangles":
+            self.cv.triangles(v, per_vertex_color=c)
+        else:
+            self.cv.circles(v, radius=1.0, per_vertex_color=c, per_vertex_radius=r)
 
     def lines(self, key, p0, p1, rgb, width_px, upload=True):
         if not upload:
@@ -94,8 +151,7 @@ class Prims:
             rgb = np.asarray(rgb, float)
             self._upload(f, np.stack([p0, p1], 1).reshape(-1, 2),
                          np.repeat(rgb, 2, axis=0) if rgb.ndim == 2 else rgb)
-        if f is not None and f[4] > 0:
-            self.cv.lines(f[1], width=width_px / self.H, per_vertex_color=f[2])
+        self._draw("lines", f, width_px)
 
     def triangles(self, key, pts, rgb, upload=True):
         if not upload:
@@ -106,8 +162,7 @@ class Prims:
                 return
             f = self._fields(key, len(pts))
             self._upload(f, pts, rgb)
-        if f is not None and f[4] > 0:
-            self.cv.triangles(f[1], per_vertex_color=f[2])
+        self._draw("triangles", f)
 
     def circles(self, key, centres, r_px, rgb, upload=True):
         if not upload:
@@ -118,8 +173,7 @@ class Prims:
                 return
             f = self._fields(key, len(centres), radius=True)
             self._upload(f, centres, rgb, r_px)
-        if f is not None and f[4] > 0:
-            self.cv.circles(f[1], radius=1.0, per_vertex_color=f[2], per_vertex_radius=f[3])
+        self._draw("circles", f)
 
     def hide(self, key):
         if key in self.pool:
