@@ -277,3 +277,23 @@ def test_the_loop_draws_a_frame_whose_check_finds_a_mechanism(tmp_path):
     loop.run(app, w, screenshot=str(tmp_path / "shot.png"))
     assert w.shown == 4 and app.mon.check[1] and len(app.mon.check[1][0][2]["B"]) == 3
     assert "mech" in app.prims.pool                       # the arrows were drawn
+
+
+def test_a_paused_window_starts_its_runs_watch_at_the_first_input_from_where_the_run_stood():
+    """The run monitor's watch and energy baseline (prime and measure kernels) wait, while the
+    window is paused and untouched, for the first input or the run starting; then they start
+    from the state the run stood in, before that input's action: a step taken with `s` is the
+    watch's first step, as when the watch was made at the first frame."""
+    app = app_for("hyperstatic_square.yaml")
+    e0 = app.s.sim.measure()
+    w = FakeWindow([{}, {}, {}])
+    loop.run(app, w)
+    assert app.mon.watch is None and app.s.sim.t == 0.0           # drawn, nothing else built
+    w = FakeWindow([{"press": ["s"]}, {}])
+    loop.run(app, w)
+    assert app.s.sim.t > 0.0                                       # the step was taken
+    assert app.mon.watch is not None and app.mon.watch.time == 0.0   # ... after the watch began
+    assert app.mon.base_e == e0
+    w = FakeWindow([{"press": [" "]}] + [{}] * 4)
+    loop.run(app, w)
+    assert app.s.running and app.mon.watch.done > 0               # the run goes on under it

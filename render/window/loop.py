@@ -26,7 +26,18 @@ LMB, RMB, SHIFT, PRESS, RELEASE = "LMB", "RMB", "Shift", "Press", "Release"
 
 
 def guarded(app, action, *args, **kwargs):
-    """Run one input's action; a refused edit becomes the panel's message and a log entry."""
+    """Run one input's action; a refused edit becomes the panel's message and a log entry. A
+    rebase of the run monitor that a paused frame put off (render/window/state.py
+    `RunMonitor.advance`) is done first, from the state the run stands in."""
+    mon = getattr(app, "mon", None)
+    if mon is not None:
+        mon.settle()
+    return _guarded(app, action, *args, **kwargs)
+
+
+def _guarded(app, action, *args, **kwargs):
+    """`guarded` without the monitor's settling (the panel, every frame: its widgets that change
+    the run are edits, which start a new run anyway, or the keys' actions, through `guarded`)."""
     try:
         return action(*args, **kwargs)
     except CommandError as e:
@@ -104,7 +115,7 @@ def run(app, window, exit_after=None, screenshot=None):
         t1 = time.perf_counter()
         geo_ms, text_ms = app.draw(t1)
         t2 = time.perf_counter()
-        guarded(app, app.panel, gui)
+        _guarded(app, app.panel, gui)
         t3 = time.perf_counter()
         last_frame = app.closing or (exit_after is not None and frames > 0 and t3 - t_start > exit_after)
         if app.shot_path:                  # `p` in 3D: the window as drawn (in 2D: saved at once)

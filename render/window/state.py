@@ -162,6 +162,13 @@ class RunMonitor:
         self._base_key = self._key()
         self.first, self.message, self.marked, self.note = None, "", [], ""
 
+    def settle(self):
+        """The rebase a paused window put off (`advance`), done now: the loop calls it before an
+        input's action, so the new run's watch and energy baseline start from the state the run
+        stood in when it was due, as if taken then."""
+        if self._key() != self._base_key:
+            self.rebase()
+
     def go_on(self):
         """Run on past a verdict that leaves the state usable (completed, equilibrium): a new
         watch from here; the closing line keeps the first verdict."""
@@ -188,7 +195,12 @@ class RunMonitor:
         number of steps taken."""
         s = self.s
         if self._key() != self._base_key:
-            self.rebase()
+            # paused, the run stays where it stands until an input (which settles the rebase
+            # first) or the run starting: the watch's kernels (prime, measure: ~0.5 s to build
+            # from the warm cache) wait until then, off the window's first frame. A model with
+            # events rebases at once (an event due at its first step changes what is drawn).
+            if s.running or len(s.model.events):
+                self.rebase()
         if not s.running:
             self.debt = 0.0
             return 0
