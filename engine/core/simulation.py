@@ -23,7 +23,7 @@ from engine.model.effects import infer_effects
 from engine.core.kernels import beams as beam_kernels, contacts, forces
 from engine.model.model import State
 from engine.core.plan import choose_plan
-from engine.core.upload import Batch
+from engine.core.upload import Batch, read
 
 def reference_origin(x0):
     """The origin of the engine's coordinates: the centre of the model's bounding box, rounded to
@@ -173,7 +173,7 @@ class Simulation:
             inv = np.where(model.mass > 0, 1.0 / np.where(model.mass > 0, model.mass, 1), 0.0)
         put(pt.inv_mass, _pad(inv.astype(r), N))
         put(pt.fixed, _pad(model.support.astype(np.int32), N))
-        d.out.reaction.fill(0)
+        put(d.out.reaction, np.zeros((N, P.dim), r))          # (in the batch: no fill kernel)
         put(pt.x0, _pad(self._to_engine(model.x0).astype(r), N))
         rods, nodes = d.rods, model.rod_nodes
         o, rows, table, index, self._removed_row = self._materials(model)
@@ -277,18 +277,22 @@ class Simulation:
         return x - self.origin if self.origin.any() else x
 
     def set_state(self, state):
+        """The state's positions, velocities and plastic strains (and a = 0) in one launch."""
         r, st = self.np_real, self.d.st
         N, R = self.caps["particles"], self.caps["rods"]
         xe = self._to_engine(state.x)
-        st.x.from_numpy(_pad(xe.astype(r), N))
-        st.v.from_numpy(_pad(state.v.astype(r), N))
-        st.eps_p.from_numpy(_pad(state.eps_p[self.rod_order].astype(r), R))
+        batch = Batch()
+        batch.put(st.x, _pad(xe.astype(r), N))
+        batch.put(st.v, _pad(state.v.astype(r), N))
+        batch.put(st.eps_p, _pad(state.eps_p[self.rod_order].astype(r), R))
         if self.plan.has_collisions:
-            st.x_prev.from_numpy(_pad(xe.astype(r), N))
+            batch.put(st.x_prev, _pad(xe.astype(r), N))
+        batch.put(st.a, np.zeros((N, self.plan.dim), r))     # _after_state_change's a = 0
+        batch.flush()
         if self.plan.beams:
             beam_kernels.set_state(self, state)
         self.t = float(state.t)
-        self._after_state_change()
+        self._after_state_change(a_zeroed=True)
 
     def refill(self, model, dt):
         """Start again as a fresh simulation of `model` would (engine/core/pool.py): its constants,
@@ -302,8 +306,9 @@ class Simulation:
         self.launches.clear()
         vars(self).pop("increment_plan", None)   # a static run's plan belongs to its model
 
-    def _after_state_change(self):
-        self.d.st.a.fill(0)
+    def _after_state_change(self, a_zeroed=False):
+        if not a_zeroed:
+            self.d.st.a.fill(0)
         self._sync_work_points()
         self._primed = False
         self._rod_force_fresh = False
@@ -311,12 +316,14 @@ class Simulation:
         self.d.ctl.stop_flag[None] = 0
 
     def get_state(self):
+        """The state in the model's frame and rod order: x, v and εp copied out in one launch."""
         n, st = self.model.n_particles, self.d.st
-        x = st.x.to_numpy()[:n].astype(float)
+        x, v, eps_p = read((st.x, st.v, st.eps_p))
+        x = x[:n].astype(float)
         if self.origin.any():
             x += self.origin
-        return State(x=x, v=st.v.to_numpy()[:n].astype(float), eps_p=self.plastic_strain(), t=self.t,
-                     rot=beam_kernels.get_state(self) if self.plan.beams else None)
+        return State(x=x, v=v[:n].astype(float), eps_p=self._model_order(eps_p[:self.model.n_rods]),
+                     t=self.t, rot=beam_kernels.get_state(self) if self.plan.beams else None)
 
     def plastic_strain(self):
         """Plastic strain per rod in the model's order [-], (n_rods,): one copy of one field."""
@@ -627,9 +634,14 @@ class Simulation:
             self._rod_forces_now()        # EA(ε − εp) at the current state: what the last step used
             self.launches["rod_forces_now"] += 1
             self._rod_force_fresh = True
-        rf = self._model_order(self.d.out.rod_force.to_numpy()[:nr]) if self.plan.has_rods else np.zeros(nr)
+        if self.plan.has_rods:            # both copied out in one launch
+            reaction, rod_force = read((self.d.out.reaction, self.d.out.rod_force))
+            rf = self._model_order(rod_force[:nr])
+        else:
+            reaction, = read((self.d.out.reaction,))
+            rf = np.zeros(nr)
         rf[self.removed] = 0.0            # (a removed rod's 0·ε may be −0)
-        out = {"reaction": self.d.out.reaction.to_numpy()[:n].astype(float), "rod_force": rf,
+        out = {"reaction": reaction[:n].astype(float), "rod_force": rf,
                "removed": self.removed.copy()}
         if self.plan.beams:
             out.update(beam_kernels.derived(self))
