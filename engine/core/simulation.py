@@ -120,8 +120,11 @@ class Simulation:
         self.steps_taken = 0
         self.origin = np.zeros(P.dim)  # x, x0 and the walls are held relative to it (upload_model)
         self.released_energy = 0.0     # strain energy the removed rods held [J] (remove_rods)
-        self.upload_model(model)
-        self.set_state(model.state())
+        # the constants and the initial state in one launch; the fields are new, so zero: what is
+        # zero, byte for byte, is not copied (fewer fields in the kernel, less for Taichi to load)
+        batch = Batch(skip_zeros=True)
+        self.upload_model(model, batch)
+        self.set_state(model.state(), batch)
 
     @property
     def capacity(self):
@@ -153,13 +156,15 @@ class Simulation:
         return self._mat
 
     # ---------------------------------------------------------------------------------------
-    def upload_model(self, model):
-        """(Re)load the constant data; used at start and by live edits (no recompilation)."""
+    def upload_model(self, model, batch=None):
+        """(Re)load the constant data; used at start and by live edits (no recompilation).
+        `batch`: queue the arrays there for the caller to copy (with the state: set_state)."""
         P, caps = self.plan, self.caps
         if not self.fits(model):
             raise ValueError("model exceeds the simulation's capacity (or has another dimension)")
         self.model = model
-        batch = Batch()           # the arrays, copied in one launch per dtype at the end
+        own = batch is None
+        batch = Batch() if own else batch    # the arrays, copied in one launch at the end
         put = batch.put
         d, r = self.d, self.np_real
         N, R, L = caps["particles"], caps["rods"], caps["loads"]
@@ -235,8 +240,9 @@ class Simulation:
             box = (np.subtract(w["box"], np.concatenate([o_, o_])) if w.get("box") is not None
                    else np.array([-1e30] * P.dim + [1e30] * P.dim))
             put(cs.wall_box, np.asarray(box, r))
-        batch.flush()
-        self._sync_work_points()
+        if own:                   # (else set_state flushes the batch and syncs)
+            batch.flush()
+            self._sync_work_points()
         self._primed = False
         self._rod_force_fresh = False
 
@@ -276,12 +282,13 @@ class Simulation:
     def _to_engine(self, x):
         return x - self.origin if self.origin.any() else x
 
-    def set_state(self, state):
-        """The state's positions, velocities and plastic strains (and a = 0) in one launch."""
+    def set_state(self, state, batch=None):
+        """The state's positions, velocities and plastic strains (and a = 0) in one launch
+        (with what `batch` holds already: upload_model's arrays)."""
         r, st = self.np_real, self.d.st
         N, R = self.caps["particles"], self.caps["rods"]
         xe = self._to_engine(state.x)
-        batch = Batch()
+        batch = Batch() if batch is None else batch
         batch.put(st.x, _pad(xe.astype(r), N))
         batch.put(st.v, _pad(state.v.astype(r), N))
         batch.put(st.eps_p, _pad(state.eps_p[self.rod_order].astype(r), R))

@@ -109,8 +109,12 @@ _DT = (np.float64, np.float32, np.int32)
 
 
 class Batch:
-    def __init__(self):
+    """Queued uploads; `skip_zeros`: leave out the arrays whose bytes are all zero (for fields
+    just allocated, which Taichi fills with zeros: −0.0 is copied)."""
+
+    def __init__(self, skip_zeros=False):
         self.items = []
+        self.skip_zeros = skip_zeros
 
     def put(self, field, array):
         """Queue `field.from_numpy(array)` (a 1D field of the array's length)."""
@@ -120,6 +124,10 @@ class Batch:
         self.items.append((field, a))
 
     def flush(self):
+        items = [(f, np.ascontiguousarray(a, dtype=_NP[f.dtype])) for f, a in self.items]
+        if self.skip_zeros:
+            items = [(f, a) for f, a in items if a.view(np.uint8).any()]
+        self.items = items
         if not self.items:
             return
         fields = tuple(f for f, _ in self.items)
@@ -127,7 +135,7 @@ class Batch:
         offs, size = _layout(fields, spec)
         bufs = [np.empty(max(s, 1), dt) for s, dt in zip(size, _DT)]
         for (f, a), (w, c, _), o in zip(self.items, spec, offs):
-            flat = np.ascontiguousarray(a, dtype=_NP[f.dtype]).reshape(-1)
+            flat = a.reshape(-1)
             if flat.size != f.shape[0] * max(c, 1):
                 raise ValueError(f"upload: {flat.size} values for a field of {f.shape[0]} × {max(c, 1)}")
             bufs[w][o:o + flat.size] = flat

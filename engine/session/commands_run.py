@@ -11,9 +11,23 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from engine.core import pool
 from engine.run import stability
 from engine.model.model import Model, State
+
+
+def same_state(a: State, b: State) -> bool:
+    """Whether two states are the same, byte for byte (−0.0 is not 0.0)."""
+    def eq(p, q):
+        p, q = np.asarray(p), np.asarray(q)
+        return p.dtype == q.dtype and p.shape == q.shape and p.tobytes() == q.tobytes()
+    if not (eq(a.x, b.x) and eq(a.v, b.v) and eq(a.eps_p, b.eps_p) and eq(float(a.t), float(b.t))):
+        return False
+    if a.rot is None or b.rot is None:
+        return a.rot is None and b.rot is None
+    return a.rot.keys() == b.rot.keys() and all(eq(a.rot[k], b.rot[k]) for k in a.rot)
 
 
 class RunControl:
@@ -72,7 +86,8 @@ class RunControl:
         it has room, else a new one; dt: `dt_for`; the equilibrium threshold as `fpm run` sets it."""
         dt = self.dt_for(model, effects)
         sim = self._sims.get(effects)
-        if sim is None or not sim.fits(model):
+        fresh = sim is None or not sim.fits(model)
+        if fresh:
             sim = pool.acquire(model, effects=effects, integrator=self.integrator,   # kept, re-filled
                                precision=self.precision, dt=dt, layout="fused", capacity=self.capacity(model),
                                stop_equilibrium=self.stop_equilibrium)
@@ -80,7 +95,10 @@ class RunControl:
         else:
             sim.upload_model(model)
         sim.dt = dt
-        sim.set_state(state)
+        # a simulation just built or re-filled holds model.state() already: setting it again
+        # would only cost a kernel (the window's first frame waited for it)
+        if not (fresh and same_state(state, model.state())):
+            sim.set_state(state)
         self.sim, self.model, self.effects = sim, model, effects
         self.arm_equilibrium()
 
