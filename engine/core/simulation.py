@@ -325,12 +325,17 @@ class Simulation:
     def get_state(self):
         """The state in the model's frame and rod order: x, v and εp copied out in one launch."""
         n, st = self.model.n_particles, self.d.st
-        x, v, eps_p = read((st.x, st.v, st.eps_p))
+        x, v, eps_p = read(self._readback(), (0, 1, 2))[:3]
         x = x[:n].astype(float)
         if self.origin.any():
             x += self.origin
         return State(x=x, v=v[:n].astype(float), eps_p=self._model_order(eps_p[:self.model.n_rods]),
                      t=self.t, rot=beam_kernels.get_state(self) if self.plan.beams else None)
+
+    def _readback(self):
+        """The fields get_state and derived copy out, one set: one readback kernel for both."""
+        st, out = self.d.st, self.d.out
+        return (st.x, st.v, st.eps_p, out.reaction, out.rod_force)
 
     def plastic_strain(self):
         """Plastic strain per rod in the model's order [-], (n_rods,): one copy of one field."""
@@ -641,12 +646,9 @@ class Simulation:
             self._rod_forces_now()        # EA(ε − εp) at the current state: what the last step used
             self.launches["rod_forces_now"] += 1
             self._rod_force_fresh = True
-        if self.plan.has_rods:            # both copied out in one launch
-            reaction, rod_force = read((self.d.out.reaction, self.d.out.rod_force))
-            rf = self._model_order(rod_force[:nr])
-        else:
-            reaction, = read((self.d.out.reaction,))
-            rf = np.zeros(nr)
+        want = (3, 4) if self.plan.has_rods else (3,)      # both copied out in one launch
+        reaction, rod_force = read(self._readback(), want)[3:]
+        rf = self._model_order(rod_force[:nr]) if self.plan.has_rods else np.zeros(nr)
         rf[self.removed] = 0.0            # (a removed rod's 0·ε may be −0)
         out = {"reaction": reaction[:n].astype(float), "rod_force": rf,
                "removed": self.removed.copy()}

@@ -71,14 +71,15 @@ def _copy_in(fields: ti.template(), spec: ti.template(), n: ti.i32, b0: ti.types
 
 @ti.kernel
 def _copy_out(fields: ti.template(), spec: ti.template(), n: ti.i32, b0: ti.types.ndarray(),
-              b1: ti.types.ndarray(), b2: ti.types.ndarray(), offs: ti.types.ndarray()):
-    """buffer spec[k][0] from offs[k] on ← fields[k] (row-major), every field in one loop."""
+              b1: ti.types.ndarray(), b2: ti.types.ndarray(), offs: ti.types.ndarray(), want: ti.i32):
+    """buffer spec[k][0] from offs[k] on ← fields[k] (row-major), every field whose bit k is set
+    in `want`, in one loop."""
     for i in range(n):
         for h in ti.static(range(len(fields))):
             for k in ti.static(range(len(fields[h]))):
                 f = ti.static(fields[h][k])
                 w, c, o = ti.static(spec[h][k][0], spec[h][k][1], spec[h][k][2])
-                if i < ti.static(f.shape[0]):
+                if i < ti.static(f.shape[0]) and (want >> o) & 1:
                     if ti.static(c == 0):
                         if ti.static(w == 0):
                             b0[offs[o] + i] = f[i]
@@ -96,12 +97,14 @@ def _copy_out(fields: ti.template(), spec: ti.template(), n: ti.i32, b0: ti.type
                                 b2[offs[o] + i * c + q] = f[i][q]
 
 
-def _layout(fields, spec):
-    """(offsets into each field's buffer, sizes of the three buffers)."""
+def _layout(fields, spec, mask=None):
+    """(offsets into each field's buffer, sizes of the three buffers); fields off in `mask` take
+    no room."""
     offs, size = [], [0, 0, 0]
-    for f, (w, c, _) in zip(fields, spec):
+    for k, (f, (w, c, _)) in enumerate(zip(fields, spec)):
         offs.append(size[w])
-        size[w] += f.shape[0] * max(c, 1)
+        if mask is None or mask[k]:
+            size[w] += f.shape[0] * max(c, 1)
     return np.array(offs, np.int32), size
 
 
@@ -143,16 +146,23 @@ class Batch:
         self.items = []
 
 
-def read(fields):
-    """[f.to_numpy() for f in fields] (the same arrays), copied out in one kernel launch."""
+def read(fields, want=None):
+    """[f.to_numpy() for f in fields] (the same arrays), copied out in one kernel launch; `want`:
+    the indices of the fields to copy (None for the others). Callers that read different fields
+    of one set pass the whole set and `want`: one kernel for all of them."""
     fields = tuple(fields)
+    want = range(len(fields)) if want is None else sorted(set(want))
+    if len(fields) > 31:
+        raise ValueError("read: at most 31 fields")
     spec = _spec(fields)
-    offs, size = _layout(fields, spec)
+    mask = [k in want for k in range(len(fields))]
+    offs, size = _layout(fields, spec, mask)
     bufs = [np.empty(max(s, 1), dt) for s, dt in zip(size, _DT)]
-    _copy_out(_chunks(fields), _chunks(spec), max(f.shape[0] for f in fields), *bufs, offs)
+    _copy_out(_chunks(fields), _chunks(spec), max(f.shape[0] for f in fields), *bufs, offs,
+              sum(1 << k for k in want))
     out = []
-    for f, (w, c, _), o in zip(fields, spec, offs):
+    for f, (w, c, _), o, on in zip(fields, spec, offs, mask):
         n = f.shape[0] * max(c, 1)
         a = bufs[w][o:o + n]
-        out.append(a.reshape(f.shape[0], c) if c else a)
+        out.append((a.reshape(f.shape[0], c) if c else a) if on else None)
     return out
