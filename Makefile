@@ -18,6 +18,9 @@ $(VENV)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(PINNED) $(PY) -m pip install -q pip
 	$(PINNED) $(PY) -m pip install -q -e '.[test]'
+	@# byte-compile the project, as pip does an installed wheel (an editable install is not; where
+	@# PYTHONDONTWRITEBYTECODE is set every start compiled ~110 modules: 0.17 s of the window's first frame)
+	$(PY) -m compileall -q engine render tools >/dev/null
 	touch $@
 
 system-deps:

@@ -208,6 +208,10 @@ def bench_startup(log, tmp=None):
     the window's first frame: the wall time of `fpm view SCENE --exit-after 0.001` (start, one
     frame, close) under Xvfb, where xvfb-run is installed."""
     scene = os.path.join(scene_dir(), "two_bar.yaml")
+    # the project's modules byte-compiled, as a user's second start finds them (make's install
+    # step compiles them; where PYTHONDONTWRITEBYTECODE is set nothing else would)
+    subprocess.run([sys.executable, "-m", "compileall", "-q"] + [os.path.join(ROOT, d) for d in ("engine", "render", "tools")],
+                   capture_output=True, timeout=300)
     code = STARTUP_CODE.format(root=ROOT, scene=scene)
     runs = []
     for _ in range(3):
@@ -638,7 +642,7 @@ def markdown(res):
         out += [f"| {r['effects']} | {r['step_s'] * 1e6:.2f} | {r['relative']:.2f} | {r['rods'] / r['step_s'] / 1e6:.1f} | "
                 f"{', '.join(r['passes'])} |" for r in rows]
     s = res["startup"]
-    out += ["", f"Start-up (import + first step, warm cache): {s['import_and_first_step_s']:.2f} s; whole process {s['process_s']:.2f} s."]
+    out += ["", f"Start-up (import + first step, warm kernel cache, the modules byte-compiled): {s['import_and_first_step_s']:.2f} s; whole process {s['process_s']:.2f} s."]
     if s.get("phases_s"):
         out += ["", "| " + " | ".join(s["phases_s"]) + " | `fpm run` two_bar, warm | the same, cold cache | `fpm view` to its first frame |",
                 "|" + "---:|" * (len(s["phases_s"]) + 3),
