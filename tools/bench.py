@@ -448,7 +448,7 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
         for integ in ("verlet", "taylor2", "euler"):
             st = settings_for(scene, model, dt=dt, integrator=integ)
             sim = make_simulation(model, st)
-            layout, team = sim.layout, sim.plan.team
+            layout, team, label = sim.layout, sim.plan.team, layout_label(sim)
             threads = 1 if layout == "fused" else C_THREADS
             t_adv, t_run = runner_overhead(sim, model, st, max(short, delta // 2))
             calibrate(sim, steps_for(model.n_rods), 0.25)      # compiled and warm
@@ -479,7 +479,7 @@ def bench_end_to_end(sizes, repeats, tmp, log, seconds=4.0, rounds=3, turns=40):
                                           turns, threads) if lib and threads > 1 else None)
             med = {k: _median_range(v) for k, v in per.items()}
             row = {"rods": model.n_rods, "particles": model.n_particles, "integrator": integ,
-                   "layout": layout_label(sim), "team": team, "steps_short": short, "steps_long": short + delta, "rounds": rounds,
+                   "layout": label, "team": team, "steps_short": short, "steps_long": short + delta, "rounds": rounds,
                    "in_process_rod_updates_per_s": med["in"][0],
                    "runner_overhead": t_run / t_adv - 1.0,
                    "fpm_run_rod_updates_per_s": med["e2e"][0],

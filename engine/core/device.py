@@ -57,8 +57,8 @@ class Device:
         c.steps_done = S(ti.i32, ())
         team_counters = []
         if P.team:                        # the team launch's counters (engine/core/team.py): element 0
-            team_counters = [ti.field(ti.i32) for _ in range(5)]
-            c.team_join, c.team_bar, c.team_state, c.team_gate, c.team_slow = team_counters
+            team_counters = [ti.field(ti.i32) for _ in range(6)]
+            c.team_join, c.team_bar, c.team_state, c.team_gate, c.team_slow, c.team_score = team_counters
         if P.static:
             c.load_level = S(ti.f64, ())  # factor on every external force (load increments)
             c.ke, c.ke_prev = S(ti.f64, ()), S(ti.f64, ())

@@ -31,8 +31,11 @@ from engine.core.kernels import forces
 
 SLOT = 512            # launch-loop iterations per worker (one task each; see above)
 PATIENCE = 1 << 22    # spins worker 0 waits for the team to form before running alone (~10 ms)
-SLOW = 1 << 18        # spins at a barrier that count as a slow wait (~1 ms: the other worker parked)
-SLOW_ENDS = 8         # slow waits in one launch after which the team ends (the machine is busy)
+SLOW = 1 << 18        # spins at a barrier that count as a slow wait (~2 ms: the other worker parked),
+SLOW_PER_ELEMENT = 8  # … or this many a particle + rod of a worker's share, if more (a phase of
+                      # 1e6 rods lasts ~5 ms: its ordinary waits passed 2^18 spins, measured)
+SCORE_ENDS = 256      # the slow-wait score that ends the team (score' = score − score/8 + 64 per
+                      # slow wait: six barriers in a row with one, never a few scattered ones)
 CLOSED = 1 << 24      # added to the join counter when worker 0 closes the team
 WORK = 5_000_000      # (particles + rods) × steps of a launch from which the team forms (~20 ms of
                       # steps): a launch pays ~1–3 ms for the OS to put the woken threads on two
@@ -73,23 +76,29 @@ def _join(W: ti.template(), ctl: ti.template(), zero, alone):
 
 
 @ti.func
-def _barrier(W: ti.template(), ctl: ti.template(), k, zero):
+def _barrier(W: ti.template(), ctl: ti.template(), k, zero, slow_spins):
     """The k-th barrier of this launch (from 1). Returns 1 if the team goes on past it, 0 if it
     ends here (worker 0 then takes every share; the others stop). The last worker to arrive
     decides, and publishes the decision with the release (the gate: 2k go on, 2k + 1 end), so
-    every worker reads the same one; it ends the team once SLOW_ENDS waits of SLOW spins have
-    been counted (a worker the OS keeps parking: the machine is busy; a few slow waits as the
-    launch starts are the OS placing the woken threads, and pass)."""
+    every worker reads the same one; it ends the team when waits of SLOW spins come barrier
+    after barrier (a worker the OS keeps parking: the machine is busy), by a score that forgets:
+    a few scattered slow waits (the OS placing the woken threads as a launch starts, a timer)
+    pass. A count per launch ended long launches (600 steps at 1e6 rods) on noise, measured."""
     if ti.atomic_add(ctl.team_bar[0], 1) == W * k - 1:
+        slow = _read(ctl.team_slow, zero)
+        ti.atomic_sub(ctl.team_slow[0], slow)
+        score = _read(ctl.team_score, zero)
+        new = score - score // 8 + 64 * slow
+        ti.atomic_add(ctl.team_score[0], new - score)
         end = 0
-        if _read(ctl.team_slow, zero) >= SLOW_ENDS:
+        if new >= SCORE_ENDS:
             end = 1
         ti.atomic_add(ctl.team_gate[0], 2 + end)
     else:
         spins = 0
         while _read(ctl.team_gate, zero) < 2 * k:
             spins += 1
-            if spins == SLOW:
+            if spins == slow_spins:
                 ti.atomic_add(ctl.team_slow[0], 1)
     return ti.cast(_read(ctl.team_gate, zero) == 2 * k, ti.i32)
 
@@ -112,6 +121,7 @@ def advance(P: ti.template(), d: ti.template(), gather_opt: ti.template(), nsub,
     d.ctl.team_state[0] = 0
     d.ctl.team_gate[0] = 0
     d.ctl.team_slow[0] = 0
+    d.ctl.team_score[0] = 0
     for k in range(W * SLOT):
         if k % SLOT == 0:
             w = _join(W, d.ctl, zero, alone_)
@@ -122,6 +132,7 @@ def advance(P: ti.template(), d: ti.template(), gather_opt: ti.template(), nsub,
                     u0, u1 = 0, W
                 n, nb = d.ctl.n_particles[None], (d.ctl.n_rods[None] + B - 1) // B
                 dtr = ti.cast(dt, P.real)
+                slow_spins = ti.max(SLOW, SLOW_PER_ELEMENT * ((n + d.ctl.n_rods[None]) // W))
                 k_bar = 0
                 live = 1                     # 0: this worker has stopped (the team ended)
                 # iteration s: step s − 1's rods and particles, then step s's opening (Verlet),
@@ -144,7 +155,7 @@ def advance(P: ti.template(), d: ti.template(), gather_opt: ti.template(), nsub,
                                     forces.rods_store_block(P, d, b, dt)
                         k_bar += 1
                         if not alone:
-                            live, alone, u0, u1 = _after(W, d.ctl, k_bar, zero, w, u0, u1)
+                            live, alone, u0, u1 = _after(W, d.ctl, k_bar, zero, w, u0, u1, slow_spins)
                         if live:
                             more = ti.cast(s < nsub, ti.i32)
                             for u in range(u0, u1):
@@ -165,15 +176,15 @@ def advance(P: ti.template(), d: ti.template(), gather_opt: ti.template(), nsub,
                                     d.st.v[i] = v
                         k_bar += 1
                         if not alone:
-                            live, alone, u0, u1 = _after(W, d.ctl, k_bar, zero, w, u0, u1)
+                            live, alone, u0, u1 = _after(W, d.ctl, k_bar, zero, w, u0, u1, slow_spins)
 
 
 @ti.func
-def _after(W: ti.template(), ctl: ti.template(), k, zero, w, u0, u1):
+def _after(W: ti.template(), ctl: ti.template(), k, zero, w, u0, u1, slow_spins):
     """Barrier k, then what this worker does next: (live, alone, u0, u1) — the team goes on
     (its own share), or it ended (worker 0 alone takes shares 0..W−1, the others stop)."""
     live, alone = 1, 0
-    if _barrier(W, ctl, k, zero) == 0:
+    if _barrier(W, ctl, k, zero, slow_spins) == 0:
         alone = 1
         if w == 0:
             u0, u1 = 0, W
