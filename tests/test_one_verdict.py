@@ -103,3 +103,25 @@ def test_a_divergence_is_placed_at_one_step_whoever_notices_it(chunk):
             w.at_stop()
         w.guard()
     assert (w.status, w.time) == (out.status, out.time)
+
+
+def test_the_panel_keeps_the_verdict_as_the_run_goes_on():
+    """A run that completed its duration goes on live; the watch judges again at later stops,
+    and the panel's note followed them ("completed at t = 3 s" of a 1 s scene). It states the
+    first verdict, as the closing line does."""
+    from render.window.state import RunMonitor
+    doc = scene_doc("two_bar.yaml")
+    doc["simulation"].pop("stop", None)
+    doc["simulation"]["duration"] = 0.05
+    session = Session.for_scene(parse_scene(doc, "d.yaml"))
+    mon = RunMonitor(session)
+    session.running = True
+    while mon.first is None:
+        mon.advance(1 / 60)
+    status, t = mon.first
+    assert status == "completed"
+    for _ in range(120):                     # two seconds more of live run
+        mon.advance(1 / 60)
+    assert session.sim.t > 10 * t
+    assert mon.note == f"completed at t = {t:.4g} s (the scene's duration; running on)"
+    assert mon.closing_line() == f"status completed at t = {t:.6g} s"

@@ -262,8 +262,12 @@ class RunMonitor:
             self.marked = w.rods_named
             self.collapsed_now = w.status == "collapsed"     # the window shows it at true scale
             return
-        self.note = (f"{w.status} at t = {w.time:.4g} s"
-                     + (" (the scene's duration; running on)" if w.status == "completed" else ""))
+        # the first verdict since the last edit, as the closing line states it: running on, the
+        # watch judges again at later stops, and the panel said "completed at t = 3 s (the
+        # scene's duration)" of a 1 s scene
+        status, t = self.first
+        self.note = (f"{status} at t = {t:.4g} s"
+                     + (" (the scene's duration; running on)" if status == "completed" else ""))
         self.go_on()
 
     def _balance(self):
